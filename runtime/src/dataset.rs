@@ -1,0 +1,37 @@
+//! The on-disk layout of a dataset: `scenes/<name>/` scene folders and
+//! `episodes/<split>.json.gz` R2R-CE episode files.
+
+use crate::episode::scene_name;
+use std::path::{Path, PathBuf};
+
+/// The three splits of R2R(-CE) and R2R-TopDown.
+pub const SPLITS: [&str; 3] = ["train", "val_seen", "val_unseen"];
+
+/// A dataset rooted at one folder.
+#[derive(Debug, Clone)]
+pub struct DatasetLayout {
+    pub root: PathBuf,
+}
+
+impl DatasetLayout {
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        Self { root: root.into() }
+    }
+
+    pub fn scenes_dir(&self) -> PathBuf {
+        self.root.join("scenes")
+    }
+
+    /// The scene folder an episode's `scene_id` points at.
+    pub fn scene_dir(&self, scene_id: &str) -> PathBuf {
+        self.scenes_dir().join(scene_name(scene_id))
+    }
+
+    pub fn episodes_file(&self, split: &str) -> PathBuf {
+        self.root.join("episodes").join(format!("{split}.json.gz"))
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+}

@@ -1,0 +1,281 @@
+//! R2R-CE episode files: `{split}.json.gz` holding `{"episodes": [...]}`. Unknown fields are
+//! ignored so real R2R-CE files load; missing required fields are refused by name.
+
+use crate::atomic_file::write_atomic_with;
+use crate::geometry::Pose;
+use flate2::read::GzDecoder;
+use flate2::write::GzEncoder;
+use flate2::Compression;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::io::{self, Read};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// R2R-CE uses integers; some derived datasets use strings. Both load and write back as
+/// they came.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum EpisodeId {
+    Num(u64),
+    Str(String),
+}
+
+impl fmt::Display for EpisodeId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EpisodeId::Num(n) => write!(f, "{n}"),
+            EpisodeId::Str(s) => f.write_str(s),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Instruction {
+    pub instruction_text: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instruction_tokens: Option<Vec<u32>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Goal {
+    pub position: [f64; 3],
+    pub radius: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeInfo {
+    /// Shortest-path length from start to goal in metres.
+    pub geodesic_distance: f64,
+}
+
+/// One navigation episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Episode {
+    pub episode_id: EpisodeId,
+    pub trajectory_id: EpisodeId,
+    /// R2R-CE's `mp3d/<scan>/<scan>.glb`, or a bare scene name; see [`scene_name`].
+    pub scene_id: String,
+    pub start_position: [f64; 3],
+    /// `[x, y, z, w]`.
+    pub start_rotation: [f64; 4],
+    pub instruction: Instruction,
+    pub reference_path: Vec<[f64; 3]>,
+    pub goals: Vec<Goal>,
+    pub info: EpisodeInfo,
+}
+
+/// The file's top level. Other top-level keys (R2R-CE's `instruction_vocab`) are ignored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeFile {
+    pub episodes: Vec<Episode>,
+}
+
+#[derive(Debug, Error)]
+pub enum EpisodeError {
+    #[error("cannot read {path}: {source}")]
+    Read { path: PathBuf, source: io::Error },
+    #[error("{path}: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    #[error("{path}: episode {episode}: {problem}")]
+    Invalid {
+        path: PathBuf,
+        episode: String,
+        problem: String,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: io::Error },
+}
+
+/// The scene folder name an episode refers to: `mp3d/X/X.glb` → `X`, `X` → `X`.
+pub fn scene_name(scene_id: &str) -> &str {
+    let last = scene_id.rsplit('/').next().unwrap_or(scene_id);
+    last.strip_suffix(".glb").unwrap_or(last)
+}
+
+impl Episode {
+    /// The start pose; `None` if the stored quaternion is degenerate.
+    pub fn start_pose(&self) -> Option<Pose> {
+        Pose::from_r2r(self.start_position, self.start_rotation)
+    }
+
+    /// The first goal's position (R2R-CE episodes have exactly one).
+    pub fn goal_position(&self) -> [f64; 3] {
+        self.goals[0].position
+    }
+
+    /// Length of the reference path on the ground plane, in metres.
+    pub fn reference_length(&self) -> f64 {
+        path_length_xz(&self.reference_path)
+    }
+
+    /// Number of whitespace-separated words of the instruction.
+    pub fn instruction_words(&self) -> usize {
+        self.instruction.instruction_text.split_whitespace().count()
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !finite(&self.start_position) {
+            return Err("start_position is not finite".into());
+        }
+        if self.start_pose().is_none() {
+            return Err(format!(
+                "start_rotation {:?} is not a valid [x, y, z, w] quaternion",
+                self.start_rotation
+            ));
+        }
+        if self.goals.is_empty() {
+            return Err("goals is empty; expected at least one goal".into());
+        }
+        if self
+            .goals
+            .iter()
+            .any(|g| !finite(&g.position) || !g.radius.is_finite())
+        {
+            return Err("a goal position or radius is not finite".into());
+        }
+        if self.reference_path.is_empty() || self.reference_path.iter().any(|p| !finite(p)) {
+            return Err("reference_path is empty or not finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// Ground-plane length of a polyline of `[x, y, z]` points.
+pub fn path_length_xz(points: &[[f64; 3]]) -> f64 {
+    points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][2] - w[0][2]))
+        .sum()
+}
+
+impl EpisodeFile {
+    /// Reads a `.json.gz` (or plain `.json`) episode file and checks every episode.
+    pub fn read(path: &Path) -> Result<Self, EpisodeError> {
+        let raw = std::fs::read(path).map_err(|source| EpisodeError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        let text = if raw.starts_with(&[0x1f, 0x8b]) {
+            let mut s = Vec::new();
+            GzDecoder::new(&raw[..])
+                .read_to_end(&mut s)
+                .map_err(|source| EpisodeError::Read {
+                    path: path.to_owned(),
+                    source,
+                })?;
+            s
+        } else {
+            raw
+        };
+        let file: EpisodeFile =
+            serde_json::from_slice(&text).map_err(|source| EpisodeError::Json {
+                path: path.to_owned(),
+                source,
+            })?;
+        for e in &file.episodes {
+            e.check().map_err(|problem| EpisodeError::Invalid {
+                path: path.to_owned(),
+                episode: e.episode_id.to_string(),
+                problem,
+            })?;
+        }
+        Ok(file)
+    }
+
+    /// Writes gzip-compressed JSON atomically. The bytes depend only on the episodes (no
+    /// timestamp in the gzip header), so the same data gives the same file.
+    pub fn write(&self, path: &Path) -> Result<(), EpisodeError> {
+        write_atomic_with(path, |w| {
+            let mut gz = GzEncoder::new(w, Compression::default());
+            serde_json::to_writer(&mut gz, self).map_err(io::Error::other)?;
+            gz.finish()?;
+            Ok(())
+        })
+        .map_err(|source| EpisodeError::Write {
+            path: path.to_owned(),
+            source,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const REAL_STYLE: &str = r#"{"episodes": [{"episode_id": 4991, "trajectory_id": 3279,
+        "scene_id": "mp3d/2azQ1b91cZZ/2azQ1b91cZZ.glb",
+        "start_position": [-16.267, 0.152, 0.710],
+        "start_rotation": [0, 0.984, 0, 0.176],
+        "info": {"geodesic_distance": 6.4},
+        "goals": [{"position": [-12.0, 0.15, 2.0], "radius": 3.0}],
+        "instruction": {"instruction_text": "Walk past the table.", "instruction_tokens": [2384, 1627, 0]},
+        "reference_path": [[-16.267, 0.152, 0.710], [-12.0, 0.15, 2.0]],
+        "extra_field": {"ignored": true}}],
+        "instruction_vocab": {"word_list": ["a"]}}"#;
+
+    #[test]
+    fn real_r2r_ce_layout_loads_and_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("val_seen.json");
+        std::fs::write(&plain, REAL_STYLE).unwrap();
+        let f = EpisodeFile::read(&plain).unwrap();
+        let e = &f.episodes[0];
+        assert_eq!(e.episode_id, EpisodeId::Num(4991));
+        assert_eq!(scene_name(&e.scene_id), "2azQ1b91cZZ");
+        assert_eq!(
+            e.instruction.instruction_tokens.as_deref(),
+            Some(&[2384, 1627, 0][..])
+        );
+        let gz = dir.path().join("val_seen.json.gz");
+        f.write(&gz).unwrap();
+        let back = EpisodeFile::read(&gz).unwrap();
+        assert_eq!(back, f);
+        let again = dir.path().join("again.json.gz");
+        back.write(&again).unwrap();
+        assert_eq!(std::fs::read(&gz).unwrap(), std::fs::read(&again).unwrap());
+    }
+
+    #[test]
+    fn missing_fields_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("train.json");
+        std::fs::write(&p, REAL_STYLE.replace("\"reference_path\"", "\"ref_path\"")).unwrap();
+        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("train.json") && e.contains("missing field `reference_path`"),
+            "{e}"
+        );
+        std::fs::write(
+            &p,
+            REAL_STYLE.replace("[0, 0.984, 0, 0.176]", "[0, 0, 0, 0]"),
+        )
+        .unwrap();
+        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("episode 4991") && e.contains("start_rotation"),
+            "{e}"
+        );
+        std::fs::write(
+            &p,
+            REAL_STYLE.replace("{\"position\": [-12.0, 0.15, 2.0], \"radius\": 3.0}", ""),
+        )
+        .unwrap();
+        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        assert!(e.contains("goals is empty"), "{e}");
+    }
+
+    #[test]
+    fn scene_names() {
+        assert_eq!(scene_name("mp3d/abc/abc.glb"), "abc");
+        assert_eq!(scene_name("house_0003"), "house_0003");
+        assert_eq!(
+            path_length_xz(&[[0.0, 0.0, 0.0], [3.0, 9.0, 4.0], [3.0, 0.0, 5.0]]),
+            6.0
+        );
+    }
+}

@@ -1,0 +1,21 @@
+//! The NavOne foundation that every process links: the world-frame geometry, the top-down
+//! map and its scene folder, R2R-CE episode files, the MP3D-41 category table and the
+//! navigation metrics of the paper (§5.1).
+
+pub mod atomic_file;
+pub mod categories;
+pub mod dataset;
+pub mod episode;
+pub mod geometry;
+pub mod map;
+pub mod metrics;
+pub mod ron_file;
+pub mod scene;
+
+pub use categories::{Category, CATEGORIES, FLOOR, NUM_CATEGORIES, VOID, WALL};
+pub use dataset::{DatasetLayout, SPLITS};
+pub use episode::{Episode, EpisodeError, EpisodeFile, Goal, Instruction};
+pub use geometry::{GridTransform, Pixel, Pose};
+pub use map::{MapError, MapMeta, TopDownMap};
+pub use metrics::{EpisodeMetrics, MetricsSummary, SUCCESS_DISTANCE_M};
+pub use scene::SceneError;
