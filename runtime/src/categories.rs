@@ -139,9 +139,9 @@ mod tests {
 
     #[test]
     fn colours_are_distinct() {
-        for a in 0..NUM_CATEGORIES {
-            for b in a + 1..NUM_CATEGORIES {
-                assert_ne!(CATEGORIES[a].color, CATEGORIES[b].color, "{a} vs {b}");
+        for (i, a) in CATEGORIES.iter().enumerate() {
+            for b in &CATEGORIES[i + 1..] {
+                assert_ne!(a.color, b.color, "{} vs {}", a.name, b.name);
             }
         }
     }

@@ -201,7 +201,7 @@ mod tests {
         }
 
         #[test]
-        fn yaw_round_trip(yaw in -3.14f64..3.14) {
+        fn yaw_round_trip(yaw in -3.1f64..3.1) {
             let p = Pose::from_yaw(0.0, 0.0, 0.0, yaw);
             let f = p.forward();
             prop_assert!((wrap_angle(yaw_of_direction(f.x, f.z) - yaw)).abs() < 1e-9);

@@ -1,1 +1,120 @@
-fn main() {}
+//! `navone-sim`: generate the synthetic R2R-TopDown-style dataset, draw an episode, print
+//! the dataset's statistics.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap, SPLITS};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "navone-sim",
+    version,
+    about = "Synthetic houses and the R2R-TopDown-style dataset for NavOne"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate houses (scene folders) and train / val_seen / val_unseen episodes.
+    Generate {
+        /// Output folder (created; existing files are replaced).
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Scales the paper's house and episode counts (1.0: 61 + 11 houses, 6196 / 439 /
+        /// 1003 episodes).
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+    },
+    /// Draw the four panels of the paper's Figure 2 for one episode.
+    Show {
+        #[arg(long)]
+        data: PathBuf,
+        /// Episode id; with --split, looked up in that split only.
+        #[arg(long)]
+        episode: String,
+        #[arg(long)]
+        split: Option<String>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Print the paper's Table 1 for a dataset.
+    Stats {
+        #[arg(long)]
+        data: PathBuf,
+    },
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().command {
+        Command::Generate { out, seed, scale } => {
+            let started = std::time::Instant::now();
+            let m = navone_sim::dataset::generate(&out, seed, scale)?;
+            tracing::info!(
+                houses = m.counts.train_houses + m.counts.unseen_houses,
+                seconds = format!("{:.1}", started.elapsed().as_secs_f64()),
+                "dataset written to {}",
+                out.display()
+            );
+            let stats = navone_sim::stats::split_stats(&DatasetLayout::new(&out))?;
+            print!("{}", navone_sim::stats::table(&stats));
+        }
+        Command::Show {
+            data,
+            episode,
+            split,
+            out,
+        } => {
+            let layout = DatasetLayout::new(&data);
+            let splits: Vec<&str> = match &split {
+                Some(s) if SPLITS.contains(&s.as_str()) => vec![s.as_str()],
+                Some(s) => bail!("--split {s}: expected one of {}", SPLITS.join(", ")),
+                None => SPLITS.to_vec(),
+            };
+            let mut found = None;
+            for s in splits {
+                let file = EpisodeFile::read(&layout.episodes_file(s))?;
+                if let Some(e) = file
+                    .episodes
+                    .into_iter()
+                    .find(|e| e.episode_id.to_string() == episode)
+                {
+                    found = Some((s, e));
+                    break;
+                }
+            }
+            let Some((s, ep)) = found else {
+                bail!("episode {episode} is in no split of {}", data.display());
+            };
+            let map = TopDownMap::load(&layout.scene_dir(&ep.scene_id))?;
+            let img = navone_sim::show::figure(&map, &ep);
+            navone_runtime::atomic_file::write_atomic_with(&out, |w| {
+                img.write_to(w, image::ImageFormat::Png)
+                    .map_err(std::io::Error::other)
+            })
+            .with_context(|| format!("cannot write {}", out.display()))?;
+            println!(
+                "{s} episode {episode} ({}) drawn to {}",
+                ep.scene_id,
+                out.display()
+            );
+            println!("{}", ep.instruction.instruction_text);
+        }
+        Command::Stats { data } => {
+            let stats = navone_sim::stats::split_stats(&DatasetLayout::new(&data))?;
+            print!("{}", navone_sim::stats::table(&stats));
+        }
+    }
+    Ok(())
+}

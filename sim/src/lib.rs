@@ -1,0 +1,16 @@
+//! Synthetic single-floor houses with the structure of Matterport3D scenes (rooms, doors,
+//! MP3D-41 furniture), their RGB / semantic / occupancy top-down maps, and an
+//! R2R-TopDown-style dataset of episodes whose instructions describe their paths.
+
+pub mod dataset;
+pub mod episodes;
+pub mod furnish;
+pub mod grid;
+pub mod house;
+pub mod instruction;
+pub mod layout;
+pub mod paint;
+pub mod rect;
+pub mod rooms;
+pub mod show;
+pub mod stats;

@@ -1,0 +1,80 @@
+//! `navone-sim stats`: the paper's Table 1 (mean path length, mean instruction length and
+//! sample count per split) for any dataset in the project's layout.
+
+use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SPLITS};
+use std::fmt::Write;
+
+/// Statistics of one split.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplitStats {
+    pub split: &'static str,
+    pub samples: usize,
+    pub mean_path_m: f64,
+    pub mean_instruction_words: f64,
+    /// Share of reference paths between 3 and 25 m.
+    pub in_range: f64,
+    pub min_path_m: f64,
+    pub max_path_m: f64,
+    pub scenes: usize,
+}
+
+pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeError> {
+    SPLITS
+        .iter()
+        .map(|&split| {
+            let file = EpisodeFile::read(&layout.episodes_file(split))?;
+            let eps = &file.episodes;
+            let n = eps.len().max(1) as f64;
+            let lens: Vec<f64> = eps.iter().map(|e| e.reference_length()).collect();
+            let mut scenes: Vec<&str> = eps.iter().map(|e| e.scene_id.as_str()).collect();
+            scenes.sort_unstable();
+            scenes.dedup();
+            Ok(SplitStats {
+                split,
+                samples: eps.len(),
+                mean_path_m: lens.iter().sum::<f64>() / n,
+                mean_instruction_words: eps
+                    .iter()
+                    .map(|e| e.instruction_words() as f64)
+                    .sum::<f64>()
+                    / n,
+                in_range: lens.iter().filter(|l| (3.0..=25.0).contains(*l)).count() as f64 / n,
+                min_path_m: lens.iter().copied().fold(f64::INFINITY, f64::min),
+                max_path_m: lens.iter().copied().fold(0.0, f64::max),
+                scenes: scenes.len(),
+            })
+        })
+        .collect()
+}
+
+/// Formats the table as the paper lays it out, plus the ranges.
+pub fn table(stats: &[SplitStats]) -> String {
+    let mut s = String::new();
+    let row = |s: &mut String, name: &str, f: &dyn Fn(&SplitStats) -> String| {
+        let _ = write!(s, "{name:<22}");
+        for st in stats {
+            let _ = write!(s, "{:>12}", f(st));
+        }
+        s.push('\n');
+    };
+    row(&mut s, "Metric", &|st| match st.split {
+        "train" => "Train".into(),
+        "val_seen" => "Val Seen".into(),
+        _ => "Val Unseen".into(),
+    });
+    row(&mut s, "Path Len. (m)", &|st| {
+        format!("{:.2}", st.mean_path_m)
+    });
+    row(&mut s, "Instr. Len.", &|st| {
+        format!("{:.1}", st.mean_instruction_words)
+    });
+    row(&mut s, "Total Samples", &|st| st.samples.to_string());
+    row(&mut s, "Scenes", &|st| st.scenes.to_string());
+    row(&mut s, "Path 3-25 m (%)", &|st| {
+        format!("{:.1}", 100.0 * st.in_range)
+    });
+    row(&mut s, "Path min-max (m)", &|st| {
+        format!("{:.1}-{:.1}", st.min_path_m, st.max_path_m)
+    });
+    s
+}
