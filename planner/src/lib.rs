@@ -1,2 +1,14 @@
-//! The NavOne planner: text encoder, network, path extractor (A*), training and evaluation.
-//! It reads maps and episodes through `navone-runtime`; its parts land with their issues.
+//! The NavOne planner: path extractor (A*), dense probability maps and their targets, the
+//! planners every model is compared with, and the evaluation harness. The text encoder,
+//! network and training land with their issues.
+
+pub mod baselines;
+pub mod bench;
+pub mod eval;
+pub mod extract;
+pub mod planner;
+pub mod prob_map;
+pub mod targets;
+
+pub use extract::{CostModel, Extraction, Extractor, Grid};
+pub use planner::{Plan, PlanError, PlanRequest, Planner};

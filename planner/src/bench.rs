@@ -1,0 +1,253 @@
+//! `navone-planner bench extract`: this project's A* against the `pathfinding` crate's on the
+//! same grid and costs, in one run, with medians, the ratio and a check that both found
+//! paths of equal cost. The grid is a building of walled rooms joined by doors, with a
+//! predicted-looking path map (a tube along one route plus low noise).
+
+use crate::eval::quantile;
+use crate::extract::{CostModel, Extractor, Grid, EPSILON};
+use ordered_float::OrderedFloat;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write;
+use std::time::Instant;
+
+pub struct BenchGrid {
+    pub n: usize,
+    pub path_prob: Vec<f32>,
+    pub goal_prob: Vec<f32>,
+    pub occ: Vec<u8>,
+    pub start: (i64, i64),
+}
+
+impl BenchGrid {
+    pub fn grid(&self) -> Grid<'_> {
+        Grid {
+            width: self.n,
+            height: self.n,
+            path_prob: &self.path_prob,
+            goal_prob: &self.goal_prob,
+            occ: &self.occ,
+        }
+    }
+
+    /// An `n`×`n` building: 6×6 rooms, walls n/128 thick, one door per wall.
+    pub fn building(n: usize, seed: u64) -> BenchGrid {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut occ = vec![255u8; n * n];
+        let room = n / 6;
+        let t = (n / 128).max(1);
+        let door = (n / 24).max(3);
+        for k in 0..=6 {
+            let line = (k * room).min(n - t);
+            for a in 0..n {
+                for d in 0..t {
+                    occ[(line + d) * n + a] = 0;
+                    occ[a * n + line + d] = 0;
+                }
+            }
+        }
+        for k in 1..6 {
+            for j in 0..6 {
+                let line = k * room;
+                let at = j * room + t + rng.random_range(0..room - 2 * t - door);
+                for a in at..at + door {
+                    for d in 0..t {
+                        occ[(line + d) * n + a] = 0xff;
+                        occ[a * n + line + d] = 0xff;
+                    }
+                }
+            }
+        }
+        let start = ((room / 2) as i64, (room / 2) as i64);
+        let goal = (n - room / 2, n - room / 2);
+        let mut goal_prob = vec![0f32; n * n];
+        goal_prob[goal.0 * n + goal.1] = 1.0;
+        // The route: the shortest path with no path belief; the predicted map: a tube of
+        // probability 0.9 around it, noise up to 0.05 elsewhere.
+        let blank = vec![0f32; n * n];
+        let g = Grid {
+            width: n,
+            height: n,
+            path_prob: &blank,
+            goal_prob: &goal_prob,
+            occ: &occ,
+        };
+        let route = Extractor::new()
+            .extract(&g, start, CostModel::Geometric)
+            .expect("the bench building is connected");
+        let mut path_prob: Vec<f32> = (0..n * n).map(|_| rng.random_range(0.0..0.05)).collect();
+        let r = (n / 128).max(1) as i64 * 2;
+        for &(pr, pc) in &route.path {
+            for dr in -r..=r {
+                for dc in -r..=r {
+                    let (y, x) = (pr as i64 + dr, pc as i64 + dc);
+                    if y >= 0 && x >= 0 && (y as usize) < n && (x as usize) < n {
+                        path_prob[y as usize * n + x as usize] = 0.9;
+                    }
+                }
+            }
+        }
+        BenchGrid {
+            n,
+            path_prob,
+            goal_prob,
+            occ,
+            start,
+        }
+    }
+}
+
+/// The same search written against `pathfinding::directed::astar`, on the same cost map and
+/// heuristics. Returns the path cost.
+pub fn pathfinding_astar(
+    g: &Grid,
+    start: (i64, i64),
+    goal: (usize, usize),
+    model: CostModel,
+) -> Option<f64> {
+    let (w, h) = (g.width, g.height);
+    // Costs as the extractor computes them: on the fly, with the smallest cell cost from one
+    // pass over the path map.
+    let cost = |i: usize| {
+        if g.occ[i] == 0 {
+            crate::extract::C_OBS
+        } else {
+            1.0 / (g.path_prob[i] + EPSILON)
+        }
+    };
+    let p_max = g.path_prob.iter().copied().fold(0.0f32, f32::max);
+    let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
+    let (gr, gc) = (goal.0 as f64, goal.1 as f64);
+    let s = start.0 as usize * w + start.1 as usize;
+    let t = goal.0 * w + goal.1;
+    let result = pathfinding::directed::astar::astar(
+        &s,
+        |&u| {
+            let (r, c) = ((u / w) as i64, (u % w) as i64);
+            let cost = &cost;
+            [
+                (-1i64, 0i64),
+                (1, 0),
+                (0, -1),
+                (0, 1),
+                (-1, -1),
+                (-1, 1),
+                (1, -1),
+                (1, 1),
+            ]
+            .into_iter()
+            .filter_map(move |(dr, dc)| {
+                let (nr, nc) = (r + dr, c + dc);
+                if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
+                    return None;
+                }
+                let v = nr as usize * w + nc as usize;
+                let step = match model {
+                    CostModel::Geometric if dr != 0 && dc != 0 => {
+                        cost(v) as f64 * std::f64::consts::SQRT_2
+                    }
+                    _ => cost(v) as f64,
+                };
+                Some((v, OrderedFloat(step)))
+            })
+        },
+        |&u| {
+            let (dr, dc) = (((u / w) as f64 - gr).abs(), ((u % w) as f64 - gc).abs());
+            OrderedFloat(match model {
+                CostModel::Paper => dr.hypot(dc),
+                CostModel::Geometric => {
+                    (dr.max(dc) + (std::f64::consts::SQRT_2 - 1.0) * dr.min(dc)) * c_min
+                }
+            })
+        },
+        |&u| u == t,
+    );
+    result.map(|(_, c)| c.0)
+}
+
+/// Runs the comparison and returns the printed table; `Err` names a size whose costs
+/// disagree.
+pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<6} {:<10} {:>12} {:>12} {:>12} {:>8} {:>10} {:>10} {:>10} {:>12}",
+        "grid",
+        "cost",
+        "ours med ms",
+        "ours p99",
+        "pathfd med",
+        "ratio",
+        "scan ms",
+        "expanded",
+        "ns/expand",
+        "cost equal"
+    );
+    for &n in sizes {
+        let b = BenchGrid::building(n, 7);
+        let g = b.grid();
+        let mut ex = Extractor::new();
+        for model in [CostModel::Geometric, CostModel::Paper] {
+            let mut ours = Vec::with_capacity(reps);
+            let mut theirs = Vec::with_capacity(reps);
+            let mut out = crate::extract::Extraction::default();
+            // Each implementation runs its repetitions in a block, after one warm-up, so that
+            // each is measured in its steady state rather than in the other's cache wake.
+            ex.extract_into(&g, b.start, model, &mut out)
+                .map_err(|e| e.to_string())?;
+            for _ in 0..reps {
+                let t0 = Instant::now();
+                ex.extract_into(&g, b.start, model, &mut out)
+                    .map_err(|e| e.to_string())?;
+                ours.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            let goal = (out.goal.0 as usize, out.goal.1 as usize);
+            let mut their_cost = pathfinding_astar(&g, b.start, goal, model);
+            for _ in 0..reps {
+                let t0 = Instant::now();
+                their_cost = pathfinding_astar(&g, b.start, goal, model);
+                theirs.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            let theirs_cost = their_cost.ok_or("pathfinding found no path")?;
+            let equal = (out.total_cost - theirs_cost).abs() <= 1e-9 * theirs_cost.max(1.0);
+            let (om, tm) = (quantile(&ours, 0.5), quantile(&theirs, 0.5));
+            // The part of a plan that any extractor pays: reading both probability maps once
+            // (validation, maximum, argmax). The rest is the search.
+            let mut scans = Vec::with_capacity(reps);
+            for _ in 0..reps {
+                let t0 = Instant::now();
+                std::hint::black_box((
+                    crate::extract::scan(g.path_prob),
+                    crate::extract::scan(g.goal_prob),
+                ));
+                scans.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            let scan_ms = quantile(&scans, 0.5);
+            let _ = writeln!(
+                s,
+                "{:<6} {:<10} {:>12.3} {:>12.3} {:>12.3} {:>7.2}x {:>10.3} {:>10} {:>10.1} {:>12}",
+                n,
+                model.name(),
+                om,
+                quantile(&ours, 0.99),
+                tm,
+                tm / om,
+                scan_ms,
+                out.expanded,
+                (om - scan_ms).max(0.0) * 1e6 / out.expanded.max(1) as f64,
+                if equal {
+                    "yes".to_string()
+                } else {
+                    format!("no ({:.3} vs {:.3})", out.total_cost, theirs_cost)
+                }
+            );
+            if model == CostModel::Geometric && !equal {
+                return Err(format!(
+                    "{n}×{n}: geometric costs differ: ours {} vs pathfinding {theirs_cost}\n{s}",
+                    out.total_cost
+                ));
+            }
+        }
+    }
+    Ok(s)
+}

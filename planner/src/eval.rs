@@ -1,0 +1,222 @@
+//! The evaluation harness: runs a planner on every episode of a split and scores the planned
+//! path with the paper's metrics (§5.1), with planning time per episode. The report is JSON
+//! that scripts can compare episode by episode.
+
+use crate::extract::CostModel;
+use crate::planner::{PlanError, PlanRequest, Planner};
+use indicatif::{ProgressBar, ProgressStyle};
+use navone_runtime::{
+    DatasetLayout, EpisodeError, EpisodeFile, EpisodeMetrics, MetricsSummary, SceneError,
+    TopDownMap,
+};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::fmt::Write;
+use std::time::Instant;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Episodes(#[from] EpisodeError),
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("episode {episode}: {source}")]
+    Plan { episode: String, source: PlanError },
+    #[error("episode {0}: start pose is not valid")]
+    BadStart(String),
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    pub episode_id: String,
+    pub scene_id: String,
+    /// The planned path in world coordinates, start first.
+    pub path: Vec<[f64; 3]>,
+    pub final_point: [f64; 3],
+    pub ne: f64,
+    pub success: bool,
+    pub spl: f64,
+    pub tl: f64,
+    pub plan_ms: f64,
+    pub goal_snapped: bool,
+    pub start_snapped: bool,
+    pub obstacle_cells_crossed: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub planner: String,
+    pub split: String,
+    pub cost: CostModel,
+    pub episodes: usize,
+    pub sr: f64,
+    pub spl: f64,
+    pub tl: f64,
+    pub ne: f64,
+    pub plan_ms_median: f64,
+    pub plan_ms_p90: f64,
+}
+
+/// One planner × cost model over one split.
+#[derive(Debug, Clone, Serialize)]
+pub struct Run {
+    pub summary: Summary,
+    pub episodes: Vec<EpisodeResult>,
+}
+
+/// The JSON report: the first run at top level, the others (other cost models) beside it.
+#[derive(Debug, Serialize)]
+pub struct Report<'a> {
+    pub summary: &'a Summary,
+    pub episodes: &'a [EpisodeResult],
+    pub other_runs: &'a [Run],
+}
+
+/// The `q`-quantile (0..=1) of `values` by nearest rank.
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[rank - 1]
+}
+
+/// Runs `planner` on the first `limit` episodes (all by default) of `split`.
+pub fn evaluate(
+    planner: &mut dyn Planner,
+    data: &DatasetLayout,
+    split: &str,
+    cost: CostModel,
+    limit: Option<usize>,
+    progress: bool,
+) -> Result<Run, EvalError> {
+    let file = EpisodeFile::read(&data.episodes_file(split))?;
+    let episodes: Vec<_> = file
+        .episodes
+        .iter()
+        .take(limit.unwrap_or(usize::MAX))
+        .collect();
+    let bar = if progress {
+        ProgressBar::new(episodes.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} episodes, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("{} ({}) on {split}", planner.name(), cost.name()));
+    let mut maps: HashMap<String, TopDownMap> = HashMap::new();
+    let mut results = Vec::with_capacity(episodes.len());
+    let mut metrics = Vec::with_capacity(episodes.len());
+    for ep in episodes {
+        let id = ep.episode_id.to_string();
+        if !maps.contains_key(&ep.scene_id) {
+            maps.insert(
+                ep.scene_id.clone(),
+                TopDownMap::load(&data.scene_dir(&ep.scene_id))?,
+            );
+        }
+        let map = &maps[&ep.scene_id];
+        let start = ep
+            .start_pose()
+            .ok_or_else(|| EvalError::BadStart(id.clone()))?;
+        let req = PlanRequest {
+            map,
+            start,
+            instruction: &ep.instruction.instruction_text,
+            episode: Some(ep),
+        };
+        let t0 = Instant::now();
+        let plan = planner.plan(&req, cost).map_err(|source| EvalError::Plan {
+            episode: id.clone(),
+            source,
+        })?;
+        let plan_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let m = EpisodeMetrics::score(
+            &plan.waypoints,
+            ep.goal_position(),
+            ep.info.geodesic_distance,
+        );
+        metrics.push(m);
+        results.push(EpisodeResult {
+            episode_id: id,
+            scene_id: ep.scene_id.clone(),
+            final_point: *plan.waypoints.last().expect("a plan has its start"),
+            path: plan.waypoints,
+            ne: m.navigation_error,
+            success: m.success,
+            spl: m.spl,
+            tl: m.trajectory_length,
+            plan_ms,
+            goal_snapped: plan.extraction.goal_snapped,
+            start_snapped: plan.extraction.start_snapped,
+            obstacle_cells_crossed: plan.extraction.obstacle_cells_crossed,
+        });
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let agg = MetricsSummary::aggregate(&metrics);
+    let times: Vec<f64> = results.iter().map(|r| r.plan_ms).collect();
+    Ok(Run {
+        summary: Summary {
+            planner: planner.name().to_owned(),
+            split: split.to_owned(),
+            cost,
+            episodes: agg.episodes,
+            sr: agg.sr,
+            spl: agg.spl,
+            tl: agg.tl,
+            ne: agg.ne,
+            plan_ms_median: quantile(&times, 0.5),
+            plan_ms_p90: quantile(&times, 0.9),
+        },
+        episodes: results,
+    })
+}
+
+/// The results table in the layout of the paper's tables (TL and NE in metres, SR and SPL in
+/// percent), with planning time.
+pub fn table(summaries: &[&Summary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<10} {:<11} {:<10} {:>8} {:>7} {:>7} {:>7} {:>7} {:>13} {:>10}",
+        "Planner", "Split", "Cost", "Episodes", "TL", "NE", "SR", "SPL", "plan ms (med)", "(p90)"
+    );
+    for m in summaries {
+        let _ = writeln!(
+            s,
+            "{:<10} {:<11} {:<10} {:>8} {:>7.2} {:>7.2} {:>7.1} {:>7.1} {:>13.2} {:>10.2}",
+            m.planner,
+            m.split,
+            m.cost.name(),
+            m.episodes,
+            m.tl,
+            m.ne,
+            100.0 * m.sr,
+            100.0 * m.spl,
+            m.plan_ms_median,
+            m.plan_ms_p90
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_by_nearest_rank() {
+        let v = [5.0, 1.0, 4.0, 2.0, 3.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.9), 5.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
+}

@@ -1,0 +1,763 @@
+//! The Path Extractor (paper §4.4, Appendix C.1): goal = argmax of the goal map, a cost map
+//! from the path map and occupancy, A* over 8-connected cells, snapping of unreachable goals
+//! and blocked starts, and line-of-sight thinning into waypoints.
+//!
+//! Two cost models: `paper` (`g(n') = g(n) + C(n')`, Euclidean heuristic — as published) and
+//! `geometric` (`C(n')` times the step length, octile heuristic scaled by the smallest cell
+//! cost: admissible and consistent, so its paths are optimal). The search runs on a reusable
+//! [`Extractor`] workspace: repeated plans on one map size allocate nothing.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Cost of an obstacle cell.
+pub const C_OBS: f32 = 1000.0;
+/// ε of `1 / (P_path + ε)`.
+pub const EPSILON: f32 = 0.01;
+const SQRT2: f64 = std::f64::consts::SQRT_2;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CostModel {
+    #[default]
+    Paper,
+    Geometric,
+}
+
+impl CostModel {
+    pub fn name(self) -> &'static str {
+        match self {
+            CostModel::Paper => "paper",
+            CostModel::Geometric => "geometric",
+        }
+    }
+}
+
+impl std::str::FromStr for CostModel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "paper" => Ok(CostModel::Paper),
+            "geometric" => Ok(CostModel::Geometric),
+            _ => Err(format!("cost model {s:?}: expected paper or geometric")),
+        }
+    }
+}
+
+/// The inputs of one extraction, row-major, all `width × height`.
+#[derive(Debug, Clone, Copy)]
+pub struct Grid<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// P_path in [0, 1].
+    pub path_prob: &'a [f32],
+    /// P_goal in [0, 1].
+    pub goal_prob: &'a [f32],
+    /// Occupancy: 0 obstacle, anything else free (the map layer uses 255).
+    pub occ: &'a [u8],
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum ExtractError {
+    #[error("{what} has {found} cells; expected {width}×{height} = {}", width * height)]
+    Size {
+        what: &'static str,
+        found: usize,
+        width: usize,
+        height: usize,
+    },
+    #[error("the grid is {0}×{1}; expected at least 1×1")]
+    Empty(usize, usize),
+    #[error("{what} is {value} at row {row}, column {col}; expected a probability in [0, 1]")]
+    BadProbability {
+        what: &'static str,
+        row: usize,
+        col: usize,
+        value: f32,
+    },
+    #[error("start (row {0}, column {1}) is outside the {2}×{3} grid")]
+    StartOutside(i64, i64, usize, usize),
+    #[error("the occupancy map has no free cell")]
+    NoFreeCell,
+}
+
+/// A cell as `(row, col)`.
+pub type Cell = (u32, u32);
+
+/// What an extraction found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Extraction {
+    pub cost_model: CostModel,
+    /// Cells from start to goal, both included.
+    pub path: Vec<Cell>,
+    /// Line-of-sight waypoints on the occupancy map (start and goal included).
+    pub waypoints: Vec<Cell>,
+    pub total_cost: f64,
+    /// Argmax of the goal map.
+    pub predicted_goal: Cell,
+    /// The goal planned to (differs from `predicted_goal` when snapped).
+    pub goal: Cell,
+    pub goal_snapped: bool,
+    pub requested_start: Cell,
+    pub start: Cell,
+    pub start_snapped: bool,
+    /// Obstacle cells on the path (`C_obs` is finite, so a path may cross some).
+    pub obstacle_cells_crossed: usize,
+    /// Cells taken off the open list.
+    pub expanded: usize,
+}
+
+/// Open-list entry: the f-score's bits (non-negative floats order like their bits) and the
+/// cell, in a min-heap with lazy deletion (stale entries are skipped when popped).
+type OpenEntry = std::cmp::Reverse<(u64, u32)>;
+
+const NEIGHBOURS: [(i64, i64); 8] = [
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (-1, 1),
+    (1, -1),
+    (1, 1),
+];
+
+/// The reusable search workspace. It keeps the free-space components of the last occupancy
+/// map it saw, so that replanning on an unchanged map costs one comparison of the map, two
+/// passes over the probability maps and the search itself.
+#[derive(Default)]
+pub struct Extractor {
+    width: usize,
+    height: usize,
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    /// `2·generation` once a cell is reached in the current search, `2·generation + 1` once
+    /// it is closed; anything else means untouched.
+    mark: Vec<u32>,
+    /// The occupancy map the labels were computed for.
+    occ: Vec<u8>,
+    /// 8-connected free-space component of every cell (0 for obstacles).
+    label: Vec<u32>,
+    queue: Vec<u32>,
+    generation: u32,
+    open: std::collections::BinaryHeap<OpenEntry>,
+}
+
+fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError {
+    let i = p.iter().position(|v| !(0.0..=1.0).contains(v)).unwrap_or(0);
+    ExtractError::BadProbability {
+        what,
+        row: i / width,
+        col: i % width,
+        value: p[i],
+    }
+}
+
+/// One pass over a probability map: whether every value is in [0, 1], the maximum and the
+/// index of its first occurrence. Blocks of 64 values are reduced in eight branch-free lanes
+/// (SIMD); only a block that raises the maximum is looked at again, so the pass runs at
+/// memory bandwidth.
+pub(crate) fn scan(p: &[f32]) -> (bool, f32, usize) {
+    const BLOCK: usize = 64;
+    let in_range = |v: f32| (0.0..=1.0).contains(&v);
+    let (mut best, mut best_block, mut ok) = (f32::NEG_INFINITY, 0usize, true);
+    let blocks = p.chunks_exact(BLOCK);
+    let tail = blocks.remainder();
+    for (j, block) in blocks.enumerate() {
+        let mut max = [f32::NEG_INFINITY; 8];
+        let mut good = [true; 8];
+        for lane in block.chunks_exact(8) {
+            for k in 0..8 {
+                let v = lane[k];
+                good[k] &= in_range(v);
+                max[k] = if v > max[k] { v } else { max[k] };
+            }
+        }
+        ok &= good.iter().all(|&g| g);
+        let m = max
+            .iter()
+            .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+        if m > best {
+            best = m;
+            best_block = j;
+        }
+    }
+    let base = p.len() - tail.len();
+    let mut at = if best > f32::NEG_INFINITY {
+        let start = best_block * BLOCK;
+        start
+            + p[start..start + BLOCK]
+                .iter()
+                .position(|&v| v == best)
+                .unwrap_or(0)
+    } else {
+        0
+    };
+    for (k, &v) in tail.iter().enumerate() {
+        ok &= in_range(v);
+        if v > best {
+            best = v;
+            at = base + k;
+        }
+    }
+    (ok, best, at)
+}
+
+impl Extractor {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn prepare(&mut self, w: usize, h: usize) {
+        let n = w * h;
+        if self.width != w || self.height != h || self.g.len() != n {
+            self.width = w;
+            self.height = h;
+            self.g = vec![0.0; n];
+            self.parent = vec![0; n];
+            self.mark = vec![0; n];
+            self.open = std::collections::BinaryHeap::with_capacity(n);
+            self.occ.clear();
+            self.label = vec![0; n];
+            self.queue = Vec::with_capacity(n);
+            self.generation = 0;
+        }
+        self.generation += 1;
+        if self.generation >= u32::MAX / 2 {
+            self.mark.fill(0);
+            self.generation = 1;
+        }
+        self.open.clear();
+    }
+
+    /// Labels the 8-connected free components of `occ`, unless it is the map labelled last.
+    fn label_components(&mut self, occ: &[u8]) {
+        if self.occ.as_slice() == occ {
+            return;
+        }
+        self.occ.clear();
+        self.occ.extend_from_slice(occ);
+        let (w, h) = (self.width, self.height);
+        self.label.fill(0);
+        let mut next = 0u32;
+        for seed in 0..w * h {
+            if occ[seed] == 0 || self.label[seed] != 0 {
+                continue;
+            }
+            next += 1;
+            self.label[seed] = next;
+            self.queue.clear();
+            self.queue.push(seed as u32);
+            let mut head = 0;
+            while head < self.queue.len() {
+                let i = self.queue[head] as usize;
+                head += 1;
+                let (r, c) = ((i / w) as i64, (i % w) as i64);
+                for (dr, dc) in NEIGHBOURS {
+                    let (nr, nc) = (r + dr, c + dc);
+                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
+                        continue;
+                    }
+                    let j = nr as usize * w + nc as usize;
+                    if occ[j] != 0 && self.label[j] == 0 {
+                        self.label[j] = next;
+                        self.queue.push(j as u32);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Plans from `start` and returns a new [`Extraction`].
+    pub fn extract(
+        &mut self,
+        grid: &Grid,
+        start: (i64, i64),
+        model: CostModel,
+    ) -> Result<Extraction, ExtractError> {
+        let mut out = Extraction::default();
+        self.extract_into(grid, start, model, &mut out)?;
+        Ok(out)
+    }
+
+    /// Plans from `start` (row, col) into `out`, reusing its buffers: once the workspace and
+    /// `out` have seen a map of this size, planning allocates nothing.
+    pub fn extract_into(
+        &mut self,
+        grid: &Grid,
+        start: (i64, i64),
+        model: CostModel,
+        out: &mut Extraction,
+    ) -> Result<(), ExtractError> {
+        let (w, h) = (grid.width, grid.height);
+        if w == 0 || h == 0 {
+            return Err(ExtractError::Empty(w, h));
+        }
+        for (what, len) in [
+            ("path map", grid.path_prob.len()),
+            ("goal map", grid.goal_prob.len()),
+            ("occupancy map", grid.occ.len()),
+        ] {
+            if len != w * h {
+                return Err(ExtractError::Size {
+                    what,
+                    found: len,
+                    width: w,
+                    height: h,
+                });
+            }
+        }
+        let (path_ok, p_max, _) = scan(grid.path_prob);
+        if !path_ok {
+            return Err(bad_probability("path probability", grid.path_prob, w));
+        }
+        // The argmax of the goal map (its first maximal cell) is the predicted goal.
+        let (goal_ok, _, predicted) = scan(grid.goal_prob);
+        if !goal_ok {
+            return Err(bad_probability("goal probability", grid.goal_prob, w));
+        }
+        if start.0 < 0 || start.1 < 0 || start.0 >= h as i64 || start.1 >= w as i64 {
+            return Err(ExtractError::StartOutside(start.0, start.1, w, h));
+        }
+        self.prepare(w, h);
+        self.label_components(grid.occ);
+        let gen = self.generation;
+        let occ = grid.occ;
+        let cell = |i: usize| ((i / w) as u32, (i % w) as u32);
+        let nearest = |ok: &dyn Fn(usize) -> bool, from: usize| -> Option<usize> {
+            let (fr, fc) = ((from / w) as i64, (from % w) as i64);
+            (0..w * h).filter(|&i| ok(i)).min_by_key(|&i| {
+                let (r, c) = ((i / w) as i64, (i % w) as i64);
+                (r - fr).pow(2) + (c - fc).pow(2)
+            })
+        };
+        let requested_start = start.0 as usize * w + start.1 as usize;
+        let s = if occ[requested_start] != 0 {
+            requested_start
+        } else {
+            nearest(&|i| occ[i] != 0, requested_start).ok_or(ExtractError::NoFreeCell)?
+        };
+        let label = &self.label;
+        let goal = if label[predicted] == label[s] {
+            predicted
+        } else {
+            nearest(&|i| label[i] == label[s], predicted)
+                .expect("the start's component holds the start")
+        };
+
+        // A*. Cell costs are computed as cells are reached; the smallest possible cell cost
+        // 1 / (max P + ε) scales the geometric heuristic.
+        let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
+        let (gr, gc) = ((goal / w) as f64, (goal % w) as f64);
+        let heuristic = |i: usize| -> f64 {
+            let (dr, dc) = (((i / w) as f64 - gr).abs(), ((i % w) as f64 - gc).abs());
+            match model {
+                CostModel::Paper => (dr * dr + dc * dc).sqrt(),
+                CostModel::Geometric => (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min,
+            }
+        };
+        let cost = |v: usize| -> f64 {
+            if occ[v] == 0 {
+                C_OBS as f64
+            } else {
+                (1.0 / (grid.path_prob[v] + EPSILON)) as f64
+            }
+        };
+        let (reached, closed) = (2 * gen, 2 * gen + 1);
+        self.g[s] = 0.0;
+        self.mark[s] = reached;
+        self.open
+            .push(std::cmp::Reverse((heuristic(s).to_bits(), s as u32)));
+        let mut expanded = 0;
+        while let Some(std::cmp::Reverse((_, u))) = self.open.pop() {
+            let u = u as usize;
+            if self.mark[u] == closed {
+                continue; // a stale entry of a cell closed through a cheaper one
+            }
+            self.mark[u] = closed;
+            expanded += 1;
+            if u == goal {
+                break;
+            }
+            let (r, c) = ((u / w) as i64, (u % w) as i64);
+            let interior = r > 0 && c > 0 && r < h as i64 - 1 && c < w as i64 - 1;
+            let gu = self.g[u];
+            for (dr, dc) in NEIGHBOURS {
+                let v = if interior {
+                    (u as i64 + dr * w as i64 + dc) as usize
+                } else {
+                    let (nr, nc) = (r + dr, c + dc);
+                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
+                        continue;
+                    }
+                    nr as usize * w + nc as usize
+                };
+                let m = self.mark[v];
+                if m == closed {
+                    continue;
+                }
+                let seen = m == reached;
+                let step = match model {
+                    CostModel::Geometric if dr != 0 && dc != 0 => cost(v) * SQRT2,
+                    _ => cost(v),
+                };
+                let ng = gu + step;
+                if !seen || ng < self.g[v] {
+                    self.g[v] = ng;
+                    self.parent[v] = u as u32;
+                    self.mark[v] = reached;
+                    self.open
+                        .push(std::cmp::Reverse(((ng + heuristic(v)).to_bits(), v as u32)));
+                }
+            }
+        }
+
+        // Every cell is reachable (C_obs is finite), so the goal was closed.
+        out.path.clear();
+        let mut i = goal;
+        out.path.push(cell(i));
+        while i != s {
+            i = self.parent[i] as usize;
+            out.path.push(cell(i));
+        }
+        out.path.reverse();
+        out.cost_model = model;
+        out.total_cost = self.g[goal];
+        out.predicted_goal = cell(predicted);
+        out.goal = cell(goal);
+        out.goal_snapped = goal != predicted;
+        out.requested_start = cell(requested_start);
+        out.start = cell(s);
+        out.start_snapped = s != requested_start;
+        out.obstacle_cells_crossed = out
+            .path
+            .iter()
+            .filter(|&&(r, c)| occ[r as usize * w + c as usize] == 0)
+            .count();
+        out.expanded = expanded;
+        simplify_into(&out.path, grid.occ, w, &mut out.waypoints);
+        Ok(())
+    }
+}
+
+/// Whether the straight segment between two cells runs over free cells only (Bresenham).
+pub fn line_of_sight(a: Cell, b: Cell, occ: &[u8], width: usize) -> bool {
+    let (mut r, mut c) = (a.0 as i64, a.1 as i64);
+    let (r1, c1) = (b.0 as i64, b.1 as i64);
+    let (dr, dc) = ((r1 - r).abs(), -(c1 - c).abs());
+    let (sr, sc) = (if r < r1 { 1 } else { -1 }, if c < c1 { 1 } else { -1 });
+    let mut err = dr + dc;
+    loop {
+        if occ[r as usize * width + c as usize] == 0 {
+            return false;
+        }
+        if r == r1 && c == c1 {
+            return true;
+        }
+        let e2 = 2 * err;
+        if e2 >= dc {
+            err += dc;
+            r += sr;
+        }
+        if e2 <= dr {
+            err += dr;
+            c += sc;
+        }
+    }
+}
+
+/// Thins a cell path into waypoints: from each kept cell, the farthest later cell that is
+/// still in line of sight over free cells. Segments through obstacle cells keep every cell.
+pub fn simplify_into(path: &[Cell], occ: &[u8], width: usize, out: &mut Vec<Cell>) {
+    out.clear();
+    let Some(&first) = path.first() else { return };
+    out.push(first);
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let mut j = i + 1;
+        while j + 1 < path.len() && line_of_sight(path[i], path[j + 1], occ, width) {
+            j += 1;
+        }
+        out.push(path[j]);
+        i = j;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Case {
+        w: usize,
+        h: usize,
+        path: Vec<f32>,
+        goal: Vec<f32>,
+        occ: Vec<u8>,
+    }
+
+    impl Case {
+        fn open(w: usize, h: usize) -> Self {
+            Case {
+                w,
+                h,
+                path: vec![0.0; w * h],
+                goal: vec![0.0; w * h],
+                occ: vec![255; w * h],
+            }
+        }
+        fn goal_at(mut self, r: usize, c: usize) -> Self {
+            self.goal[r * self.w + c] = 1.0;
+            self
+        }
+        fn wall(mut self, cells: impl IntoIterator<Item = (usize, usize)>) -> Self {
+            for (r, c) in cells {
+                self.occ[r * self.w + c] = 0;
+            }
+            self
+        }
+        fn grid(&self) -> Grid<'_> {
+            Grid {
+                width: self.w,
+                height: self.h,
+                path_prob: &self.path,
+                goal_prob: &self.goal,
+                occ: &self.occ,
+            }
+        }
+    }
+
+    /// Reference: plain Dijkstra with the geometric step costs.
+    fn dijkstra(case: &Case, s: usize, t: usize) -> f64 {
+        let g = case.grid();
+        let n = g.width * g.height;
+        let cost: Vec<f64> = (0..n)
+            .map(|i| {
+                if g.occ[i] == 0 {
+                    C_OBS as f64
+                } else {
+                    (1.0 / (g.path_prob[i] + EPSILON)) as f64
+                }
+            })
+            .collect();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut done = vec![false; n];
+        dist[s] = 0.0;
+        for _ in 0..n {
+            let u = (0..n)
+                .filter(|&i| !done[i])
+                .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+                .unwrap();
+            done[u] = true;
+            let (r, c) = ((u / g.width) as i64, (u % g.width) as i64);
+            for dr in -1..=1i64 {
+                for dc in -1..=1i64 {
+                    let (nr, nc) = (r + dr, c + dc);
+                    if (dr, dc) == (0, 0)
+                        || nr < 0
+                        || nc < 0
+                        || nr >= g.height as i64
+                        || nc >= g.width as i64
+                    {
+                        continue;
+                    }
+                    let v = nr as usize * g.width + nc as usize;
+                    let step = if dr != 0 && dc != 0 {
+                        cost[v] * SQRT2
+                    } else {
+                        cost[v]
+                    };
+                    dist[v] = dist[v].min(dist[u] + step);
+                }
+            }
+        }
+        dist[t]
+    }
+
+    fn lcg(seed: &mut u64) -> f32 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 40) as f32) / (1u64 << 24) as f32
+    }
+
+    #[test]
+    fn geometric_cost_equals_brute_force_dijkstra() {
+        let mut seed = 17u64;
+        let mut ex = Extractor::new();
+        for trial in 0..25 {
+            let (w, h) = (5 + trial % 7, 4 + trial % 5);
+            let mut case = Case::open(w, h);
+            for i in 0..w * h {
+                case.path[i] = lcg(&mut seed);
+                if lcg(&mut seed) < 0.2 {
+                    case.occ[i] = 0;
+                }
+            }
+            let (s, t) = (0usize, w * h - 1);
+            case.occ[s] = 255;
+            case.occ[t] = 255;
+            case.goal[t] = 1.0;
+            let e = ex
+                .extract(&case.grid(), (0, 0), CostModel::Geometric)
+                .unwrap();
+            if e.goal_snapped {
+                continue;
+            }
+            let want = dijkstra(&case, s, t);
+            assert!(
+                (e.total_cost - want).abs() < 1e-6 * want.max(1.0),
+                "trial {trial}: {} vs {want}",
+                e.total_cost
+            );
+        }
+    }
+
+    fn assert_connected(path: &[Cell]) {
+        for p in path.windows(2) {
+            let (dr, dc) = (
+                (p[1].0 as i64 - p[0].0 as i64).abs(),
+                (p[1].1 as i64 - p[0].1 as i64).abs(),
+            );
+            assert!(dr <= 1 && dc <= 1 && (dr, dc) != (0, 0), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn paper_path_is_connected_and_ends_at_the_goal() {
+        let case = Case::open(30, 20)
+            .goal_at(15, 25)
+            .wall((0..15).map(|r| (r, 12)));
+        let e = Extractor::new()
+            .extract(&case.grid(), (2, 2), CostModel::Paper)
+            .unwrap();
+        assert_eq!(e.path[0], (2, 2));
+        assert_eq!(*e.path.last().unwrap(), (15, 25));
+        assert_connected(&e.path);
+        assert_eq!(
+            e.obstacle_cells_crossed, 0,
+            "going round the wall is cheaper than through"
+        );
+        assert!(!e.goal_snapped && !e.start_snapped);
+        // Every waypoint segment is in line of sight.
+        for s in e.waypoints.windows(2) {
+            assert!(line_of_sight(s[0], s[1], &case.occ, 30));
+        }
+        assert!(e.waypoints.len() >= 3 && e.waypoints.len() < e.path.len());
+    }
+
+    #[test]
+    fn unreachable_or_blocked_goal_is_snapped() {
+        // Goal inside a closed box: snapped to the nearest cell outside it.
+        let mut walls = Vec::new();
+        for k in 8..=12 {
+            walls.extend([(8, k), (12, k), (k, 8), (k, 12)]);
+        }
+        let case = Case::open(20, 20).goal_at(10, 10).wall(walls);
+        let e = Extractor::new()
+            .extract(&case.grid(), (0, 0), CostModel::Geometric)
+            .unwrap();
+        assert!(e.goal_snapped);
+        assert_eq!(e.predicted_goal, (10, 10));
+        let (r, c) = e.goal;
+        assert!(!(8..=12).contains(&r) || !(8..=12).contains(&c));
+        assert!(
+            (r as i64 - 10).abs().max((c as i64 - 10).abs()) == 3,
+            "nearest outside: {:?}",
+            e.goal
+        );
+        // Goal on an obstacle.
+        let case = Case::open(10, 10).goal_at(5, 5).wall([(5, 5)]);
+        let e = Extractor::new()
+            .extract(&case.grid(), (0, 0), CostModel::Paper)
+            .unwrap();
+        assert!(e.goal_snapped && e.goal != (5, 5));
+        assert_eq!(e.obstacle_cells_crossed, 0);
+    }
+
+    #[test]
+    fn start_on_an_obstacle_is_snapped() {
+        let case = Case::open(10, 10)
+            .goal_at(9, 9)
+            .wall([(0, 0), (0, 1), (1, 0)]);
+        let e = Extractor::new()
+            .extract(&case.grid(), (0, 0), CostModel::Paper)
+            .unwrap();
+        assert!(e.start_snapped);
+        assert_eq!(e.requested_start, (0, 0));
+        assert_eq!(e.start, (1, 1));
+        assert_eq!(e.path[0], (1, 1));
+    }
+
+    #[test]
+    fn start_equal_to_goal() {
+        let case = Case::open(6, 6).goal_at(3, 3);
+        let e = Extractor::new()
+            .extract(&case.grid(), (3, 3), CostModel::Geometric)
+            .unwrap();
+        assert_eq!(e.path, vec![(3, 3)]);
+        assert_eq!(e.total_cost, 0.0);
+        assert_eq!(e.waypoints, vec![(3, 3)]);
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let mut ex = Extractor::new();
+        let all_blocked = Case::open(4, 4)
+            .goal_at(1, 1)
+            .wall((0..4).flat_map(|r| (0..4).map(move |c| (r, c))));
+        assert_eq!(
+            ex.extract(&all_blocked.grid(), (0, 0), CostModel::Paper),
+            Err(ExtractError::NoFreeCell)
+        );
+        let mut nan = Case::open(4, 4).goal_at(1, 1);
+        nan.path[6] = f32::NAN;
+        let err = ex
+            .extract(&nan.grid(), (0, 0), CostModel::Paper)
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("path probability is NaN at row 1, column 2"),
+            "{err}"
+        );
+        let mut big = Case::open(4, 4).goal_at(1, 1);
+        big.goal[3] = 1.5;
+        let err = ex
+            .extract(&big.grid(), (0, 0), CostModel::Paper)
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("goal probability is 1.5 at row 0, column 3"),
+            "{err}"
+        );
+        let ok = Case::open(4, 4).goal_at(1, 1);
+        assert!(matches!(
+            ex.extract(&ok.grid(), (4, 0), CostModel::Paper),
+            Err(ExtractError::StartOutside(4, 0, 4, 4))
+        ));
+        let short = Grid {
+            occ: &ok.occ[..10],
+            ..ok.grid()
+        };
+        assert!(matches!(
+            ex.extract(&short, (0, 0), CostModel::Paper),
+            Err(ExtractError::Size {
+                what: "occupancy map",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn path_prefers_high_probability_cells() {
+        // A cheap corridor along row 5 with a detour: the path follows it.
+        let mut case = Case::open(20, 11).goal_at(5, 19);
+        for c in 0..20 {
+            case.path[5 * 20 + c] = 1.0;
+        }
+        let e = Extractor::new()
+            .extract(&case.grid(), (5, 0), CostModel::Geometric)
+            .unwrap();
+        assert!(e.path.iter().all(|&(r, _)| r == 5));
+        assert!((e.total_cost - 19.0 / 1.01).abs() < 1e-4);
+    }
+}

@@ -1,0 +1,245 @@
+//! `navone-planner`: extract a path from probability maps, evaluate planners on a dataset,
+//! benchmark the extractor.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use navone_planner::baselines::{Blind, Oracle};
+use navone_planner::eval::{evaluate, table, Report};
+use navone_planner::prob_map::ProbMap;
+use navone_planner::{CostModel, Extractor, Grid, Planner};
+use navone_runtime::DatasetLayout;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(
+    name = "navone-planner",
+    version,
+    about = "NavOne planning: path extraction, evaluation, benchmarks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CostArg {
+    Paper,
+    Geometric,
+    Both,
+}
+
+impl CostArg {
+    fn models(self) -> Vec<CostModel> {
+        match self {
+            CostArg::Paper => vec![CostModel::Paper],
+            CostArg::Geometric => vec![CostModel::Geometric],
+            CostArg::Both => vec![CostModel::Paper, CostModel::Geometric],
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PlannerArg {
+    Oracle,
+    Blind,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Extract a path from a path and a goal probability map (16-bit PNGs) on an occupancy map.
+    Extract {
+        #[arg(long)]
+        path_prob: PathBuf,
+        #[arg(long)]
+        goal_prob: PathBuf,
+        /// 8-bit occupancy PNG: 255 free, 0 obstacle.
+        #[arg(long)]
+        occ: PathBuf,
+        /// Start cell as ROW,COL.
+        #[arg(long)]
+        start: String,
+        #[arg(long, value_enum, default_value_t = CostArg::Paper)]
+        cost: CostArg,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run a planner on every episode of a split and print SR / SPL / TL / NE.
+    Eval {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long, default_value = "val_unseen")]
+        split: String,
+        #[arg(long, value_enum)]
+        planner: PlannerArg,
+        /// Cost model of the extractor; `both` runs each and reports both.
+        #[arg(long, value_enum, default_value_t = CostArg::Both)]
+        cost: CostArg,
+        /// Only the first N episodes.
+        #[arg(long)]
+        limit: Option<usize>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        what: BenchWhat,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchWhat {
+    /// This project's A* against the pathfinding crate's, on 256² and 1024² grids.
+    Extract {
+        #[arg(long, default_value_t = 31)]
+        reps: usize,
+    },
+}
+
+fn parse_start(s: &str) -> Result<(i64, i64)> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [r, c] = parts.as_slice() else {
+        bail!("--start {s:?}: expected ROW,COL");
+    };
+    Ok((
+        r.parse()
+            .with_context(|| format!("--start {s:?}: row is not an integer"))?,
+        c.parse()
+            .with_context(|| format!("--start {s:?}: column is not an integer"))?,
+    ))
+}
+
+fn read_occ(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
+    let img = image::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let image::DynamicImage::ImageLuma8(img) = img else {
+        bail!(
+            "{} is {:?}; expected an 8-bit greyscale PNG (255 free, 0 obstacle)",
+            path.display(),
+            img.color()
+        );
+    };
+    if let Some((x, y, p)) = img
+        .enumerate_pixels()
+        .find(|(_, _, p)| p.0[0] != 0 && p.0[0] != 255)
+    {
+        bail!(
+            "{}: value {} at row {y}, column {x}; expected 0 (obstacle) or 255 (free)",
+            path.display(),
+            p.0[0]
+        );
+    }
+    Ok((img.width() as usize, img.height() as usize, img.into_raw()))
+}
+
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let text = serde_json::to_vec_pretty(value)?;
+    navone_runtime::atomic_file::write_atomic(path, &text)
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().command {
+        Command::Extract {
+            path_prob,
+            goal_prob,
+            occ,
+            start,
+            cost,
+            out,
+        } => {
+            let start = parse_start(&start)?;
+            let p = ProbMap::read_png(&path_prob)?;
+            let g = ProbMap::read_png(&goal_prob)?;
+            let (w, h, occ_data) = read_occ(&occ)?;
+            for (name, m) in [(&path_prob, &p), (&goal_prob, &g)] {
+                if (m.width, m.height) != (w, h) {
+                    bail!(
+                        "{} is {}×{} but {} is {w}×{h}",
+                        name.display(),
+                        m.width,
+                        m.height,
+                        occ.display()
+                    );
+                }
+            }
+            let model = match cost {
+                CostArg::Both => bail!("--cost both is for eval; extract takes paper or geometric"),
+                c => c.models()[0],
+            };
+            let grid = Grid {
+                width: w,
+                height: h,
+                path_prob: &p.data,
+                goal_prob: &g.data,
+                occ: &occ_data,
+            };
+            let e = Extractor::new().extract(&grid, start, model)?;
+            write_json(&out, &e)?;
+            println!(
+                "{} cells, {} waypoints, cost {:.3}, goal {:?}{}, {} obstacle cells crossed -> {}",
+                e.path.len(),
+                e.waypoints.len(),
+                e.total_cost,
+                e.goal,
+                if e.goal_snapped { " (snapped)" } else { "" },
+                e.obstacle_cells_crossed,
+                out.display()
+            );
+        }
+        Command::Eval {
+            data,
+            split,
+            planner,
+            cost,
+            limit,
+            seed,
+            out,
+        } => {
+            let layout = DatasetLayout::new(&data);
+            let mut planner: Box<dyn Planner> = match planner {
+                PlannerArg::Oracle => Box::new(Oracle::default()),
+                PlannerArg::Blind => Box::new(Blind::from_dataset(&layout, seed)?),
+            };
+            let mut runs = Vec::new();
+            for model in cost.models() {
+                runs.push(evaluate(
+                    planner.as_mut(),
+                    &layout,
+                    &split,
+                    model,
+                    limit,
+                    true,
+                )?);
+            }
+            print!(
+                "{}",
+                table(&runs.iter().map(|r| &r.summary).collect::<Vec<_>>())
+            );
+            if let Some(out) = out {
+                let report = Report {
+                    summary: &runs[0].summary,
+                    episodes: &runs[0].episodes,
+                    other_runs: &runs[1..],
+                };
+                write_json(&out, &report)?;
+                println!("report written to {}", out.display());
+            }
+        }
+        Command::Bench {
+            what: BenchWhat::Extract { reps },
+        } => {
+            let table = navone_planner::bench::run(&[256, 1024], reps.max(1))
+                .map_err(anyhow::Error::msg)?;
+            print!("{table}");
+        }
+    }
+    Ok(())
+}

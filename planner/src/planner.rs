@@ -1,0 +1,94 @@
+//! What every planner shares: a request (map, start pose, instruction), the plan it returns
+//! (the dense maps it predicted, the extraction on them and world waypoints), and the trait
+//! that the evaluation harness and the runtime's planner node call.
+
+use crate::extract::{CostModel, ExtractError, Extraction, Extractor, Grid};
+use navone_runtime::{Episode, GridTransform, Pixel, Pose, TopDownMap};
+use serde::Serialize;
+use thiserror::Error;
+
+/// One planning request.
+pub struct PlanRequest<'a> {
+    pub map: &'a TopDownMap,
+    pub start: Pose,
+    pub instruction: &'a str,
+    /// The episode, when planning one from a dataset (the oracle needs its reference path).
+    pub episode: Option<&'a Episode>,
+}
+
+#[derive(Debug, Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Extract(#[from] ExtractError),
+    #[error("planner {planner}: {problem}")]
+    Planner { planner: String, problem: String },
+}
+
+/// A plan in the world frame.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    /// The grid the dense maps live on.
+    #[serde(skip)]
+    pub grid: GridTransform,
+    pub width: usize,
+    pub height: usize,
+    #[serde(skip)]
+    pub path_prob: Vec<f32>,
+    #[serde(skip)]
+    pub goal_prob: Vec<f32>,
+    pub extraction: Extraction,
+    /// World waypoints `[x, y, z]`, from the robot's start position to the goal.
+    pub waypoints: Vec<[f64; 3]>,
+    /// World position of the (possibly snapped) goal.
+    pub goal: [f64; 3],
+}
+
+impl Plan {
+    /// Extracts a path on dense maps that live on `map`'s grid and expresses it in the world.
+    pub fn extract(
+        extractor: &mut Extractor,
+        map: &TopDownMap,
+        path_prob: Vec<f32>,
+        goal_prob: Vec<f32>,
+        start: &Pose,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let t = map.transform();
+        let s = t.world_to_pixel(start.position.x, start.position.z);
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let grid = Grid {
+            width: w,
+            height: h,
+            path_prob: &path_prob,
+            goal_prob: &goal_prob,
+            occ: map.occ.as_raw(),
+        };
+        // A start off the map is planned from the nearest map cell.
+        let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1);
+        let extraction = extractor.extract(&grid, (clamp(s.row, h), clamp(s.col, w)), cost)?;
+        let y = map.meta.floor_y;
+        let world = |(r, c): (u32, u32)| {
+            let p = t.pixel_center_to_world(Pixel::new(r as i64, c as i64));
+            [p.x, y, p.y]
+        };
+        let mut waypoints = vec![[start.position.x, y, start.position.z]];
+        waypoints.extend(extraction.waypoints.iter().skip(1).map(|&c| world(c)));
+        let goal = world(extraction.goal);
+        Ok(Plan {
+            grid: t,
+            width: w,
+            height: h,
+            path_prob,
+            goal_prob,
+            extraction,
+            waypoints,
+            goal,
+        })
+    }
+}
+
+/// A planner: the oracle, the blind baseline, NavOne.
+pub trait Planner {
+    fn name(&self) -> &str;
+    fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError>;
+}
