@@ -11,6 +11,7 @@ pub mod map;
 pub mod metrics;
 pub mod ron_file;
 pub mod scene;
+pub mod unicycle;
 
 pub use categories::{Category, CATEGORIES, FLOOR, NUM_CATEGORIES, VOID, WALL};
 pub use dataset::{DatasetLayout, SPLITS};

@@ -1,6 +1,6 @@
 //! Episode sampling in one house: goals on free floor beside a landmark that the
 //! instruction can single out, starts on free floor with a random yaw, shortest paths that
-//! keep 0.2 m from obstacles with lengths drawn around R2R-TopDown's, and sparse waypoints.
+//! keep 0.275 m from obstacles with lengths drawn around R2R-TopDown's, and sparse waypoints.
 
 use crate::furnish::Object;
 use crate::grid::{polyline_cells_length, waypoints, Cell, Clearance, Tree, STEP};
@@ -11,10 +11,11 @@ use rand::seq::SliceRandom;
 use rand::Rng;
 use rand_distr::{Distribution, LogNormal};
 
-/// Paths keep this clearance from obstacles (0.2 m).
-pub const PATH_CLEARANCE: f32 = 4.0;
-/// Starts stand at least this far from obstacles (0.25 m).
-const START_CLEARANCE: f32 = 5.0;
+/// Paths keep this centre-to-centre distance in cells from obstacle cells (0.3 m): at least
+/// 0.275 m from an obstacle's edge, so a robot of radius 0.18 m passes with 9 cm to spare.
+pub const PATH_CLEARANCE: f32 = 6.0;
+/// Starts stand at least this far from obstacle cells (0.35 m).
+const START_CLEARANCE: f32 = 7.0;
 /// Path length bounds, metres.
 pub const MIN_LEN_M: f64 = 3.0;
 pub const MAX_LEN_M: f64 = 25.0;
@@ -157,7 +158,8 @@ pub fn sample(
             let Some(dense) = tree.path(start) else {
                 continue;
             };
-            let wps = waypoints(&dense, clear, 10.0, 20.0, 2.0);
+            // Segments between waypoints keep the path's clearance too.
+            let wps = waypoints(&dense, clear, 10.0, 20.0, PATH_CLEARANCE);
             let traj = Trajectory {
                 start,
                 yaw: rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),

@@ -236,8 +236,8 @@ fn rules(kind: RoomKind) -> &'static [Rule] {
     }
 }
 
-/// Clearance the robot needs to pass between objects (0.25 m), in cells.
-const WALK_CLEARANCE: u8 = 5;
+/// Clearance the robot needs to pass between objects (0.3 m), in cells.
+const WALK_CLEARANCE: u8 = 6;
 
 /// Whether the room stays walkable: with the candidate objects in place, every door of the
 /// room is reachable from every other through cells at least [`WALK_CLEARANCE`] from any

@@ -1,0 +1,141 @@
+//! The plan as the controller follows it: a ground-plane polyline with cumulative arc
+//! lengths, projection of the robot onto it (searched only just ahead of the progress made,
+//! so that a plan that passes a place twice is not short-cut) and the look-ahead point.
+
+/// A polyline of `(x, z)` points.
+#[derive(Debug, Clone, Default)]
+pub struct PlanPath {
+    pub points: Vec<[f64; 2]>,
+    /// Arc length at each point.
+    pub arc: Vec<f64>,
+}
+
+fn project(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2]) {
+    let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dz * dz;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (t, [a[0] + t * dx, a[1] + t * dz])
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+impl PlanPath {
+    /// Replaces the points (`[x, y, z]` world waypoints), reusing the buffers.
+    pub fn set(&mut self, waypoints: &[[f64; 3]]) {
+        self.points.clear();
+        self.arc.clear();
+        for w in waypoints {
+            let p = [w[0], w[2]];
+            if let Some(&last) = self.points.last() {
+                if dist(last, p) < 1e-9 {
+                    continue;
+                }
+                self.arc
+                    .push(self.arc.last().copied().unwrap_or(0.0) + dist(last, p));
+            } else {
+                self.arc.push(0.0);
+            }
+            self.points.push(p);
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    pub fn length(&self) -> f64 {
+        self.arc.last().copied().unwrap_or(0.0)
+    }
+
+    pub fn goal(&self) -> [f64; 2] {
+        self.points.last().copied().unwrap_or([0.0; 2])
+    }
+
+    /// Index of the segment that contains arc length `s`.
+    fn segment_at(&self, s: f64) -> usize {
+        let n = self.points.len();
+        if n < 2 {
+            return 0;
+        }
+        self.arc
+            .partition_point(|&a| a <= s)
+            .saturating_sub(1)
+            .min(n - 2)
+    }
+
+    /// Projects `p` onto the plan between arc lengths `from` and `from + window`: the arc
+    /// length of the projection and the distance to it.
+    pub fn locate(&self, p: [f64; 2], from: f64, window: f64) -> (f64, f64) {
+        match self.points.len() {
+            0 => return (0.0, f64::INFINITY),
+            1 => return (0.0, dist(p, self.points[0])),
+            _ => {}
+        }
+        let (i0, i1) = (self.segment_at(from), self.segment_at(from + window));
+        let mut best = (from, f64::INFINITY);
+        for i in i0..=i1 {
+            let (t, q) = project(p, self.points[i], self.points[i + 1]);
+            let d = dist(p, q);
+            if d < best.1 {
+                best = (self.arc[i] + t * (self.arc[i + 1] - self.arc[i]), d);
+            }
+        }
+        best
+    }
+
+    /// Distance from `p` to the plan between arc lengths `from` and `from + window`.
+    pub fn distance(&self, p: [f64; 2], from: f64, window: f64) -> f64 {
+        self.locate(p, from, window).1
+    }
+
+    /// The point at arc length `s` (clamped to the plan).
+    pub fn point_at(&self, s: f64) -> [f64; 2] {
+        match self.points.len() {
+            0 => [0.0; 2],
+            1 => self.points[0],
+            _ => {
+                let i = self.segment_at(s.clamp(0.0, self.length()));
+                let (a, b) = (self.points[i], self.points[i + 1]);
+                let seg = self.arc[i + 1] - self.arc[i];
+                let t = if seg > 0.0 {
+                    ((s - self.arc[i]) / seg).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_and_lookahead() {
+        let mut p = PlanPath::default();
+        p.set(&[
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.0, 0.0, 3.0],
+        ]);
+        assert_eq!(p.points.len(), 3, "duplicate dropped");
+        assert!((p.length() - 5.0).abs() < 1e-12);
+        let (s, d) = p.locate([1.0, 0.5], 0.0, 10.0);
+        assert!((s - 1.0).abs() < 1e-12 && (d - 0.5).abs() < 1e-12);
+        let q = p.point_at(3.0);
+        assert!((q[0] - 2.0).abs() < 1e-12 && (q[1] - 1.0).abs() < 1e-12);
+        assert_eq!(p.point_at(99.0), [2.0, 3.0]);
+        // A window that starts past the first leg does not see it.
+        let (s, _) = p.locate([1.0, 0.1], 2.5, 1.0);
+        assert!(s >= 2.0);
+    }
+}

@@ -1,0 +1,184 @@
+//! The DWA controller on hand-made maps: what a robot relies on it for.
+
+use image::{GrayImage, Luma, Rgb, RgbImage};
+use navone_controller::follow::{drive, footprint_collides};
+use navone_controller::{ControllerConfig, Dwa, Status, StopReason};
+use navone_runtime::unicycle::UnicycleState;
+use navone_runtime::{MapMeta, Pose, TopDownMap};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// A map of `w`×`h` cells of 0.05 m whose cell (row, col) is free when `free(r, c)`.
+fn map(w: u32, h: u32, free: impl Fn(u32, u32) -> bool) -> TopDownMap {
+    let sem = GrayImage::from_fn(w, h, |x, y| Luma([if free(y, x) { 2 } else { 1 }]));
+    let occ = TopDownMap::occupancy_from_semantics(&sem);
+    let rgb = RgbImage::from_pixel(w, h, Rgb([128, 128, 128]));
+    let meta = MapMeta {
+        meters_per_pixel: 0.05,
+        origin_x: 0.0,
+        origin_z: 0.0,
+        width: w,
+        height: h,
+        floor_y: 0.0,
+    };
+    TopDownMap::new(meta, rgb, sem, occ).unwrap()
+}
+
+fn cfg() -> ControllerConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller.ron");
+    ControllerConfig::load(&path).unwrap()
+}
+
+fn facing(x: f64, z: f64, yaw: f64) -> Pose {
+    Pose::from_yaw(x, 0.0, z, yaw)
+}
+
+#[test]
+fn straight_corridor() {
+    // A corridor 1 m wide (rows 10..30) and 10 m long, driven along +X (yaw −90°).
+    let m = map(200, 40, |r, c| {
+        (10..30).contains(&r) && (2..198).contains(&c)
+    });
+    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
+    let d = drive(
+        &mut Dwa::new(cfg()),
+        &m,
+        &plan,
+        &facing(0.5, 1.0, -FRAC_PI_2),
+    );
+    assert!(d.reached, "{:?}", d.status);
+    assert_eq!(d.collision_steps, 0);
+    assert!(d.time_ratio < 1.3, "time ratio {}", d.time_ratio);
+    assert!(d.final_goal_distance < cfg().goal_tolerance);
+}
+
+/// Two rooms split by a wall along row 60 with a 0.8 m door at columns 40..56.
+fn two_rooms() -> TopDownMap {
+    map(120, 120, |r, c| {
+        let border = r < 2 || c < 2 || r >= 118 || c >= 118;
+        let wall = (58..62).contains(&r) && !(40..56).contains(&c);
+        !border && !wall
+    })
+}
+
+#[test]
+fn ninety_degree_turn_through_a_door() {
+    let m = two_rooms();
+    // From the left of the upper room along +X, turn 90° down through the door, on down.
+    let plan = [
+        [0.5, 0.0, 1.5],
+        [2.4, 0.0, 1.5],
+        [2.4, 0.0, 3.0],
+        [2.4, 0.0, 5.0],
+    ];
+    let d = drive(
+        &mut Dwa::new(cfg()),
+        &m,
+        &plan,
+        &facing(0.5, 1.5, -FRAC_PI_2),
+    );
+    assert!(
+        d.reached,
+        "{:?} {:.2} m from the goal",
+        d.status, d.final_goal_distance
+    );
+    assert_eq!(d.collision_steps, 0);
+    assert!(d
+        .trajectory
+        .iter()
+        .all(|p| !footprint_collides(&m, p[0], p[1], 0.18)));
+}
+
+#[test]
+fn dead_end_ends_blocked_without_touching_the_wall() {
+    let m = two_rooms();
+    // Straight down into the wall, away from the door.
+    let plan = [[4.5, 0.0, 1.0], [4.5, 0.0, 5.0]];
+    let d = drive(&mut Dwa::new(cfg()), &m, &plan, &facing(4.5, 1.0, PI));
+    assert!(matches!(d.status, Status::Blocked(_)), "{:?}", d.status);
+    assert_eq!(d.collision_steps, 0);
+    let last = d.trajectory.last().unwrap();
+    assert!(last[1] < 2.9 - 0.18 + 0.01, "stopped at z = {}", last[1]);
+}
+
+#[test]
+fn starting_backwards_turns_in_place_first() {
+    let m = map(200, 40, |r, c| {
+        (4..36).contains(&r) && (2..198).contains(&c)
+    });
+    let plan = [[2.0, 0.0, 1.0], [8.0, 0.0, 1.0]];
+    let mut dwa = Dwa::new(cfg());
+    // Facing −X while the plan runs along +X.
+    let start = facing(2.0, 1.0, FRAC_PI_2);
+    dwa.set_map(&m);
+    dwa.set_plan(&plan, 0.0);
+    dwa.update_pose(UnicycleState::from_pose(&start), 0.0);
+    let first = dwa.step(0.0);
+    assert_eq!(first.status, Status::Rotating);
+    assert_eq!(first.cmd.v, 0.0);
+    let d = drive(&mut Dwa::new(cfg()), &m, &plan, &start);
+    assert!(d.reached && d.collision_steps == 0, "{:?}", d.status);
+    // It turned on the spot: the first metre of driving stays near the start.
+    assert!(d
+        .trajectory
+        .iter()
+        .take(20)
+        .all(|p| (p[0] - 2.0).hypot(p[1] - 1.0) < 0.1));
+}
+
+#[test]
+fn stale_inputs_and_missing_map_stop_the_robot() {
+    let m = two_rooms();
+    let plan = [[1.0, 0.0, 1.0], [4.0, 0.0, 1.0]];
+    let pose = UnicycleState {
+        x: 1.0,
+        z: 1.0,
+        yaw: -FRAC_PI_2,
+    };
+    let mut dwa = Dwa::new(cfg());
+    dwa.set_plan(&plan, 0.0);
+    dwa.update_pose(pose, 0.0);
+    let out = dwa.step(0.0);
+    assert_eq!(out.status, Status::Stopped(StopReason::NoMap));
+    dwa.set_map(&m);
+    let moving = dwa.step(0.1);
+    assert_eq!(moving.status, Status::Following);
+    // The pose stops coming: 0.6 s later the robot is commanded to stand still.
+    let out = dwa.step(0.6);
+    assert_eq!(out.status, Status::Stopped(StopReason::StalePose));
+    assert_eq!((out.cmd.v, out.cmd.w), (0.0, 0.0));
+    // Poses come again but the plan does not.
+    dwa.update_pose(pose, 0.7);
+    let out = dwa.step(0.7);
+    assert_eq!(out.status, Status::Stopped(StopReason::StalePlan));
+    assert_eq!((out.cmd.v, out.cmd.w), (0.0, 0.0));
+    dwa.touch_plan(0.7);
+    assert_eq!(dwa.step(0.7).status, Status::Following);
+    let mut fresh = Dwa::new(cfg());
+    fresh.set_map(&m);
+    fresh.update_pose(pose, 0.0);
+    assert_eq!(fresh.step(0.0).status, Status::Stopped(StopReason::NoPlan));
+}
+
+#[test]
+fn bad_config_is_refused_with_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller.ron"),
+    )
+    .unwrap();
+    let p = dir.path().join("c.ron");
+    std::fs::write(
+        &p,
+        good.replace("    lookahead: 0.6,", "    look_ahead: 0.6,"),
+    )
+    .unwrap();
+    let e = ControllerConfig::load(&p).unwrap_err().to_string();
+    let line = good.lines().position(|l| l.contains("lookahead")).unwrap() + 1;
+    assert!(
+        e.contains(&format!("c.ron:{line}:")) && e.contains("look_ahead"),
+        "{e}"
+    );
+    std::fs::write(&p, good.replace("v_max: 0.5", "v_max: -0.5")).unwrap();
+    let e = ControllerConfig::load(&p).unwrap_err().to_string();
+    assert!(e.contains("c.ron") && e.contains("v_max is -0.5"), "{e}");
+}
