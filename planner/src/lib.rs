@@ -6,9 +6,13 @@ pub mod baselines;
 pub mod bench;
 pub mod eval;
 pub mod extract;
+pub mod infer;
+pub mod inputs;
+pub mod model;
 pub mod planner;
 pub mod prob_map;
 pub mod targets;
+pub mod text;
 
 pub use extract::{CostModel, Extraction, Extractor, Grid};
 pub use planner::{Plan, PlanError, PlanRequest, Planner};

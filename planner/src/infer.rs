@@ -1,0 +1,152 @@
+//! NavOne inference: `plan(map, start pose, instruction)` resamples the map to the model grid,
+//! runs tokenizer → text encoder → network → Path Extractor and returns the probability maps,
+//! the path in pixels and world coordinates, and the time of each stage. It is the `navone`
+//! planner of the evaluation harness and what the runtime's planner node calls.
+
+use crate::extract::{CostModel, Extractor};
+use crate::inputs::{batch, pose_features, MapTensors};
+use crate::model::checkpoint::{self, CheckpointError};
+use crate::model::NavOne;
+use crate::planner::{Plan, PlanError, PlanRequest, Planner};
+use crate::text::{TextEncoder, TextError};
+use candle_core::Device;
+use navone_runtime::{Pose, TopDownMap};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum InferError {
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Text(#[from] TextError),
+    #[error(transparent)]
+    Map(#[from] navone_runtime::MapError),
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+    #[error(
+        "the text encoder's hidden size is {encoder} but the checkpoint expects text_dim {model}"
+    )]
+    TextDim { encoder: usize, model: usize },
+}
+
+/// Milliseconds spent in each stage of one plan.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StageTimes {
+    pub resample_ms: f64,
+    pub tokenize_ms: f64,
+    pub text_encoder_ms: f64,
+    pub network_ms: f64,
+    pub extract_ms: f64,
+}
+
+impl StageTimes {
+    pub fn total_ms(&self) -> f64 {
+        self.resample_ms
+            + self.tokenize_ms
+            + self.text_encoder_ms
+            + self.network_ms
+            + self.extract_ms
+    }
+}
+
+pub struct NavOnePlanner {
+    pub model: NavOne,
+    pub text: TextEncoder,
+    extractor: Extractor,
+    device: Device,
+    pub last_times: StageTimes,
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl NavOnePlanner {
+    pub fn new(model: NavOne, text: TextEncoder, device: Device) -> Result<Self, InferError> {
+        if text.hidden != model.config.text_dim {
+            return Err(InferError::TextDim {
+                encoder: text.hidden,
+                model: model.config.text_dim,
+            });
+        }
+        Ok(Self {
+            model,
+            text,
+            extractor: Extractor::new(),
+            device,
+            last_times: StageTimes::default(),
+        })
+    }
+
+    pub fn load(
+        checkpoint_path: &Path,
+        text_dir: &Path,
+        device: &Device,
+    ) -> Result<Self, InferError> {
+        let loaded = checkpoint::load(checkpoint_path, device)?;
+        let text = TextEncoder::load(text_dir, loaded.model.config.max_text_tokens, device)?;
+        Self::new(loaded.model, text, device.clone())
+    }
+
+    /// Plans on `map` from `start` for `instruction`.
+    pub fn plan_map(
+        &mut self,
+        map: &TopDownMap,
+        start: &Pose,
+        instruction: &str,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let wrap = |e: &dyn std::fmt::Display| PlanError::Planner {
+            planner: "navone".into(),
+            problem: e.to_string(),
+        };
+        let mut times = StageTimes::default();
+        let t = Instant::now();
+        let grid = map
+            .resample_square(self.model.config.grid as u32)
+            .map_err(|e| wrap(&e))?;
+        let maps = MapTensors::from_map(&grid, &self.device).map_err(|e| wrap(&e))?;
+        times.resample_ms = ms(t);
+        let t = Instant::now();
+        let ids = self.text.token_ids(instruction).map_err(|e| wrap(&e))?;
+        times.tokenize_ms = ms(t);
+        let t = Instant::now();
+        let text = self.text.encode_ids(&[ids]).map_err(|e| wrap(&e))?;
+        times.text_encoder_ms = ms(t);
+        let t = Instant::now();
+        let input = batch(
+            &[&maps],
+            &[pose_features(&grid, start)],
+            &text,
+            &self.device,
+        )
+        .map_err(|e| wrap(&e))?;
+        let probs = (|| -> candle_core::Result<(Vec<f32>, Vec<f32>)> {
+            let p = candle_nn::ops::sigmoid(&self.model.forward(&input, false)?)?.squeeze(0)?;
+            Ok((
+                p.get(0)?.flatten_all()?.to_vec1()?,
+                p.get(1)?.flatten_all()?.to_vec1()?,
+            ))
+        })()
+        .map_err(|e| wrap(&e))?;
+        times.network_ms = ms(t);
+        let t = Instant::now();
+        let plan = Plan::extract(&mut self.extractor, &grid, probs.0, probs.1, start, cost)?;
+        times.extract_ms = ms(t);
+        self.last_times = times;
+        Ok(plan)
+    }
+}
+
+impl Planner for NavOnePlanner {
+    fn name(&self) -> &str {
+        "navone"
+    }
+
+    fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
+        self.plan_map(req.map, &req.start, req.instruction, cost)
+    }
+}

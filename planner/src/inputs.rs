@@ -1,0 +1,79 @@
+//! Network inputs from the project's types: a map on the model grid becomes the RGB,
+//! occupancy and semantic tensors, a start pose the normalised grid position and the
+//! quaternion.
+
+use crate::model::ModelInput;
+use crate::text::TextFeatures;
+use candle_core::{Device, Result, Tensor};
+use navone_runtime::map::OCC_FREE;
+use navone_runtime::{Pose, TopDownMap};
+
+/// Map layers of one sample: `rgb [3, H, W]` in [0, 1], `occ [1, H, W]`, `sem [H, W]` u32.
+pub struct MapTensors {
+    pub rgb: Tensor,
+    pub occ: Tensor,
+    pub sem: Tensor,
+}
+
+impl MapTensors {
+    pub fn from_map(map: &TopDownMap, device: &Device) -> Result<Self> {
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let mut rgb = vec![0f32; 3 * w * h];
+        for (i, p) in map.rgb.pixels().enumerate() {
+            for k in 0..3 {
+                rgb[k * w * h + i] = p.0[k] as f32 / 255.0;
+            }
+        }
+        let occ: Vec<f32> = map
+            .occ
+            .as_raw()
+            .iter()
+            .map(|&v| f32::from(v == OCC_FREE))
+            .collect();
+        let sem: Vec<u32> = map.sem.as_raw().iter().map(|&v| v as u32).collect();
+        Ok(Self {
+            rgb: Tensor::from_vec(rgb, (3, h, w), device)?,
+            occ: Tensor::from_vec(occ, (1, h, w), device)?,
+            sem: Tensor::from_vec(sem, (h, w), device)?,
+        })
+    }
+}
+
+/// The start pose as the network sees it: `(column + 0.5, row + 0.5) / grid` of the start
+/// cell on `map`'s grid, and the quaternion `[x, y, z, w]`.
+pub fn pose_features(map: &TopDownMap, start: &Pose) -> ([f32; 2], [f32; 4]) {
+    let (r, c) = map
+        .transform()
+        .world_to_continuous(start.position.x, start.position.z);
+    let q = start.rotation_xyzw();
+    (
+        [
+            (c / map.width() as f64) as f32,
+            (r / map.height() as f64) as f32,
+        ],
+        [q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32],
+    )
+}
+
+/// Stacks samples into a batch.
+pub fn batch(
+    maps: &[&MapTensors],
+    poses: &[([f32; 2], [f32; 4])],
+    text: &TextFeatures,
+    device: &Device,
+) -> Result<ModelInput> {
+    let stack = |f: &dyn Fn(&MapTensors) -> &Tensor| {
+        Tensor::stack(&maps.iter().map(|m| f(m)).collect::<Vec<_>>(), 0)
+    };
+    let position: Vec<f32> = poses.iter().flat_map(|p| p.0).collect();
+    let rotation: Vec<f32> = poses.iter().flat_map(|p| p.1).collect();
+    Ok(ModelInput {
+        rgb: stack(&|m| &m.rgb)?,
+        occ: stack(&|m| &m.occ)?,
+        sem: stack(&|m| &m.sem)?,
+        position: Tensor::from_vec(position, (poses.len(), 2), device)?,
+        rotation: Tensor::from_vec(rotation, (poses.len(), 4), device)?,
+        text: text.tokens.clone(),
+        text_mask: text.mask.clone(),
+    })
+}

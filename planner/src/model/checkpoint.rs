@@ -1,0 +1,183 @@
+//! Checkpoints: one safetensors file with every variable (BatchNorm running statistics
+//! included) and the model config in its metadata, so that a checkpoint describes itself.
+//! Loading refuses a file whose tensors do not match the config, naming the tensor and both
+//! shapes. Written atomically.
+
+use super::config::{ConfigError, ModelConfig};
+use super::navone::NavOne;
+use candle_core::{DType, Device, Tensor};
+use candle_nn::{VarBuilder, VarMap};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Metadata key holding the model config (RON).
+pub const CONFIG_KEY: &str = "navone.model_config";
+
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a safetensors file: {message}")]
+    Format { path: PathBuf, message: String },
+    #[error("{path} has no model config (metadata key {CONFIG_KEY})")]
+    NoConfig { path: PathBuf },
+    #[error("{path}: {source}")]
+    Config { path: PathBuf, source: ConfigError },
+    #[error("{path}: tensor {name} has shape {found:?}; the config expects {expected:?}")]
+    Shape {
+        path: PathBuf,
+        name: String,
+        found: Vec<usize>,
+        expected: Vec<usize>,
+    },
+    #[error("{path}: tensor {name} is missing")]
+    Missing { path: PathBuf, name: String },
+    #[error("{path}: tensor {name} is not part of this model")]
+    Unexpected { path: PathBuf, name: String },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+}
+
+/// A model with the variables behind it.
+pub struct Loaded {
+    pub model: NavOne,
+    pub vars: VarMap,
+}
+
+/// Builds a freshly initialised model.
+pub fn init(config: &ModelConfig, device: &Device) -> Result<Loaded, CheckpointError> {
+    let vars = VarMap::new();
+    let vb = VarBuilder::from_varmap(&vars, DType::F32, device);
+    let model = NavOne::new(config, vb)?;
+    Ok(Loaded { model, vars })
+}
+
+/// Every variable by name, sorted.
+pub fn named_tensors(vars: &VarMap) -> Vec<(String, Tensor)> {
+    let data = vars.data().lock().expect("var map lock");
+    let mut out: Vec<(String, Tensor)> = data
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// Serialises variables and config into safetensors bytes, with extra metadata.
+pub fn to_bytes(
+    vars: &VarMap,
+    config: &ModelConfig,
+    extra: &[(&str, String)],
+) -> Result<Vec<u8>, CheckpointError> {
+    let tensors = named_tensors(vars);
+    let mut meta = HashMap::from([(CONFIG_KEY.to_owned(), config.to_ron())]);
+    for (k, v) in extra {
+        meta.insert((*k).to_owned(), v.clone());
+    }
+    safetensors::serialize(tensors.iter().map(|(k, t)| (k.as_str(), t)), Some(meta)).map_err(|e| {
+        CheckpointError::Format {
+            path: PathBuf::new(),
+            message: e.to_string(),
+        }
+    })
+}
+
+pub fn save(vars: &VarMap, config: &ModelConfig, path: &Path) -> Result<(), CheckpointError> {
+    let bytes = to_bytes(vars, config, &[])?;
+    navone_runtime::atomic_file::write_atomic(path, &bytes).map_err(|source| {
+        CheckpointError::Write {
+            path: path.to_owned(),
+            source,
+        }
+    })
+}
+
+/// Reads the config and tensors of a checkpoint.
+pub fn read(
+    path: &Path,
+) -> Result<
+    (
+        ModelConfig,
+        HashMap<String, Tensor>,
+        HashMap<String, String>,
+    ),
+    CheckpointError,
+> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    let format = |e: &dyn std::fmt::Display| CheckpointError::Format {
+        path: path.to_owned(),
+        message: e.to_string(),
+    };
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| format(&e))?;
+    let meta = meta.metadata().clone().unwrap_or_default();
+    let text = meta
+        .get(CONFIG_KEY)
+        .ok_or_else(|| CheckpointError::NoConfig {
+            path: path.to_owned(),
+        })?;
+    let config = ModelConfig::parse(text, &format!("{} (stored config)", path.display())).map_err(
+        |source| CheckpointError::Config {
+            path: path.to_owned(),
+            source,
+        },
+    )?;
+    let tensors =
+        candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).map_err(|e| format(&e))?;
+    Ok((config, tensors, meta))
+}
+
+/// Copies checkpoint tensors into `vars`, checking names and shapes both ways.
+pub fn assign(
+    vars: &VarMap,
+    tensors: &HashMap<String, Tensor>,
+    path: &Path,
+) -> Result<(), CheckpointError> {
+    let data = vars.data().lock().expect("var map lock");
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    for name in names {
+        let var = &data[name];
+        let t = tensors.get(name).ok_or_else(|| CheckpointError::Missing {
+            path: path.to_owned(),
+            name: name.clone(),
+        })?;
+        if t.dims() != var.dims() {
+            return Err(CheckpointError::Shape {
+                path: path.to_owned(),
+                name: name.clone(),
+                found: t.dims().to_vec(),
+                expected: var.dims().to_vec(),
+            });
+        }
+        var.set(&t.to_device(var.device())?.to_dtype(var.dtype())?)?;
+    }
+    let mut extra: Vec<&String> = tensors.keys().filter(|k| !data.contains_key(*k)).collect();
+    extra.sort();
+    if let Some(name) = extra.first() {
+        return Err(CheckpointError::Unexpected {
+            path: path.to_owned(),
+            name: (*name).clone(),
+        });
+    }
+    Ok(())
+}
+
+/// Loads a checkpoint: the model its config describes, with its weights.
+pub fn load(path: &Path, device: &Device) -> Result<Loaded, CheckpointError> {
+    let contents = read(path)?;
+    let loaded = init(&contents.config, device)?;
+    assign(&loaded.vars, &contents.tensors, path)?;
+    Ok(loaded)
+}

@@ -1,0 +1,203 @@
+//! The ViT encoder with the paper's three layer connections.
+//!
+//! Sources are `v_0` (the encoder's input) and `v_i` (the output of layer i, a full Pre-LN
+//! block with its own internal residuals).
+//! - `Standard`: `v_l = layer_l(v_{l−1})`, a plain residual chain.
+//! - `ArFull` (Full Attention Residuals): the input of layer l is
+//!   `h_l = Σ_{i<l} softmax_i(q_l · RMSNorm(v_i)) · v_i`, per token, with the values
+//!   un-normalised and no 1/√d; `q_l = w_l` is a learned vector per layer, zero-initialised so
+//!   that mixing starts as the uniform mean of the sources.
+//! - `ArFullSq`: `q_l^(n) = w_l + f_θ(e_n)` with `f_θ` a zero-initialised linear map of token
+//!   n's patch positional embedding (paper eq. 3), shared by all layers.
+//!
+//! Output: `Standard` returns `LN(v_L)`. The AR variants mix once more with their own query
+//! `q_{L+1}` over all sources `v_0 … v_L` (so the last layer's output is not privileged over
+//! earlier depths) and return `LN` of that mix.
+
+use super::config::{Attention, ModelConfig};
+use super::layers::{rms_normalise, EncoderLayer, LayerNorm};
+use candle_core::{Result, Tensor, D};
+use candle_nn::{Linear, Module, VarBuilder};
+
+pub struct Encoder {
+    layers: Vec<EncoderLayer>,
+    /// `w_2 … w_{L+1}` (AR variants; layer 1 has a single source, `v_0`, so no query).
+    queries: Vec<Tensor>,
+    /// `f_θ` (ArFullSq).
+    spatial: Option<Linear>,
+    norm: LayerNorm,
+    attention: Attention,
+}
+
+impl Encoder {
+    pub fn new(c: &ModelConfig, vb: VarBuilder) -> Result<Self> {
+        let layers = (0..c.encoder_layers)
+            .map(|i| {
+                EncoderLayer::new(
+                    c.dim,
+                    c.heads,
+                    c.mlp_ratio,
+                    c.attn_dropout,
+                    vb.pp(format!("layers.{i}")),
+                )
+            })
+            .collect::<Result<_>>()?;
+        let queries = if c.attention == Attention::Standard {
+            Vec::new()
+        } else {
+            (1..=c.encoder_layers)
+                .map(|i| {
+                    vb.get_with_hints(
+                        c.dim,
+                        &format!("depth_query.{i}"),
+                        candle_nn::Init::Const(0.0),
+                    )
+                })
+                .collect::<Result<_>>()?
+        };
+        let spatial = if c.attention == Attention::ArFullSq {
+            let vb = vb.pp("spatial_query");
+            let w = vb.get_with_hints((c.dim, c.dim), "weight", candle_nn::Init::Const(0.0))?;
+            let b = vb.get_with_hints(c.dim, "bias", candle_nn::Init::Const(0.0))?;
+            Some(Linear::new(w, Some(b)))
+        } else {
+            None
+        };
+        Ok(Self {
+            layers,
+            queries,
+            spatial,
+            norm: LayerNorm::new(c.dim, vb.pp("norm"))?,
+            attention: c.attention,
+        })
+    }
+
+    /// Depth-wise softmax mix of `sources` (each `[B, N, D]`) with query `q` (`[D]` or
+    /// `[N, D]`).
+    pub fn mix(sources: &[Tensor], q: &Tensor) -> Result<Tensor> {
+        let logits = sources
+            .iter()
+            .map(|v| rms_normalise(v)?.broadcast_mul(q)?.sum_keepdim(D::Minus1))
+            .collect::<Result<Vec<_>>>()?;
+        let weights = candle_nn::ops::softmax(&Tensor::stack(&logits, 0)?, 0)?;
+        Tensor::stack(sources, 0)?.broadcast_mul(&weights)?.sum(0)
+    }
+
+    /// `x` `[B, N, D]`, `pos` the patch positional embeddings `[N, D]`.
+    pub fn forward(&self, x: &Tensor, pos: &Tensor, train: bool) -> Result<Tensor> {
+        if self.attention == Attention::Standard {
+            let mut h = x.clone();
+            for layer in &self.layers {
+                h = layer.forward(&h, train)?;
+            }
+            return self.norm.forward(&h);
+        }
+        let bias = match &self.spatial {
+            Some(f) => Some(f.forward(pos)?),
+            None => None,
+        };
+        // queries[k] serves the mix with k + 2 sources (the input of layer k + 2, or the
+        // output after the last layer).
+        let query = |k: usize| match &bias {
+            Some(b) => b.broadcast_add(&self.queries[k]),
+            None => Ok(self.queries[k].clone()),
+        };
+        let mut sources = vec![x.clone()];
+        for (l, layer) in self.layers.iter().enumerate() {
+            let h = if l == 0 {
+                x.clone()
+            } else {
+                Self::mix(&sources, &query(l - 1)?)?
+            };
+            sources.push(layer.forward(&h, train)?);
+        }
+        let out = Self::mix(&sources, &query(self.layers.len() - 1)?)?;
+        self.norm.forward(&out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    fn config(attention: Attention) -> ModelConfig {
+        let mut c = ModelConfig::parse(include_str!("../../../configs/model/tiny.ron"), "tiny.ron")
+            .unwrap();
+        c.attention = attention;
+        c.attn_dropout = 0.0;
+        c
+    }
+
+    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar()
+            .unwrap()
+    }
+
+    #[test]
+    fn zero_query_mix_is_the_uniform_mean() {
+        let dev = Device::Cpu;
+        let sources: Vec<Tensor> = (0..4)
+            .map(|i| Tensor::randn(i as f32, 1.0, (2, 5, 8), &dev).unwrap())
+            .collect();
+        let mixed = Encoder::mix(&sources, &Tensor::zeros(8, DType::F32, &dev).unwrap()).unwrap();
+        let mean = (Tensor::stack(&sources, 0).unwrap().sum(0).unwrap() / 4.0).unwrap();
+        assert!(max_diff(&mixed, &mean) < 1e-6);
+    }
+
+    #[test]
+    fn standard_is_a_plain_residual_chain_and_ar_starts_uniform() {
+        let dev = Device::Cpu;
+        let c = config(Attention::Standard);
+        let x = Tensor::randn(0f32, 1.0, (2, c.tokens(), c.dim), &dev).unwrap();
+        let pos = Tensor::randn(0f32, 0.02, (c.tokens(), c.dim), &dev).unwrap();
+        let vars = VarMap::new();
+        let enc = Encoder::new(&c, VarBuilder::from_varmap(&vars, DType::F32, &dev)).unwrap();
+        let mut h = x.clone();
+        for l in &enc.layers {
+            h = l.forward(&h, false).unwrap();
+        }
+        let chain = enc.norm.forward(&h).unwrap();
+        assert_eq!(
+            max_diff(&enc.forward(&x, &pos, false).unwrap(), &chain),
+            0.0
+        );
+
+        // The same layers connected by Full Attention Residuals at initialisation: every layer
+        // reads the mean of all earlier sources, and the output is LN of the mean of all.
+        for attention in [Attention::ArFull, Attention::ArFullSq] {
+            let c = config(attention);
+            let vars_ar = VarMap::new();
+            let ar = Encoder::new(&c, VarBuilder::from_varmap(&vars_ar, DType::F32, &dev)).unwrap();
+            // Copy the layer weights so that only the connection differs.
+            for (name, var) in vars_ar.data().lock().unwrap().iter() {
+                if let Some(v) = vars.data().lock().unwrap().get(name) {
+                    var.set(v.as_tensor()).unwrap();
+                }
+            }
+            let mut sources = vec![x.clone()];
+            for l in &ar.layers {
+                let mean = (Tensor::stack(&sources, 0).unwrap().sum(0).unwrap()
+                    / sources.len() as f64)
+                    .unwrap();
+                sources.push(l.forward(&mean, false).unwrap());
+            }
+            let mean = (Tensor::stack(&sources, 0).unwrap().sum(0).unwrap() / sources.len() as f64)
+                .unwrap();
+            let want = ar.norm.forward(&mean).unwrap();
+            assert!(
+                max_diff(&ar.forward(&x, &pos, false).unwrap(), &want) < 1e-5,
+                "{attention:?}"
+            );
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! Transformer building blocks written with differentiable candle ops only (candle's fused
+//! layer norm and softmax record no backward): layer norm, multi-head attention with a key
+//! mask and attention dropout, the feed-forward block, and the Pre-LN cross-attention and
+//! self-attention layers.
+
+use candle_core::{DType, Module, Result, Tensor, D};
+use candle_nn::{linear, Dropout, Linear, VarBuilder};
+
+/// Layer normalisation over the last dimension.
+pub struct LayerNorm {
+    weight: Tensor,
+    bias: Tensor,
+}
+
+impl LayerNorm {
+    pub fn new(dim: usize, vb: VarBuilder) -> Result<Self> {
+        Ok(Self {
+            weight: vb.get_with_hints(dim, "weight", candle_nn::Init::Const(1.0))?,
+            bias: vb.get_with_hints(dim, "bias", candle_nn::Init::Const(0.0))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-6)
+    }
+}
+
+/// Parameter-free RMS normalisation over the last dimension.
+pub fn rms_normalise(x: &Tensor) -> Result<Tensor> {
+    let ms = x.sqr()?.mean_keepdim(D::Minus1)?;
+    x.broadcast_div(&(ms + 1e-6)?.sqrt()?)
+}
+
+/// Multi-head attention: queries from one sequence, keys and values from another.
+pub struct MultiHeadAttention {
+    q: Linear,
+    k: Linear,
+    v: Linear,
+    out: Linear,
+    heads: usize,
+    dropout: Dropout,
+}
+
+impl MultiHeadAttention {
+    pub fn new(
+        dim: usize,
+        kv_dim: usize,
+        heads: usize,
+        dropout: f64,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        Ok(Self {
+            q: linear(dim, dim, vb.pp("q"))?,
+            k: linear(kv_dim, dim, vb.pp("k"))?,
+            v: linear(kv_dim, dim, vb.pp("v"))?,
+            out: linear(dim, dim, vb.pp("out"))?,
+            heads,
+            dropout: Dropout::new(dropout as f32),
+        })
+    }
+
+    fn split(&self, x: &Tensor) -> Result<Tensor> {
+        let (b, n, d) = x.dims3()?;
+        x.reshape((b, n, self.heads, d / self.heads))?
+            .transpose(1, 2)?
+            .contiguous()
+    }
+
+    /// `x` `[B, Nq, D]` attends to `kv` `[B, Nk, Dkv]`; `mask` is additive, broadcastable to
+    /// `[B, heads, Nq, Nk]` (0 keep, large negative drop).
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        kv: &Tensor,
+        mask: Option<&Tensor>,
+        train: bool,
+    ) -> Result<Tensor> {
+        let (b, n, d) = x.dims3()?;
+        let q = self.split(&self.q.forward(x)?)?;
+        let k = self.split(&self.k.forward(kv)?)?;
+        let v = self.split(&self.v.forward(kv)?)?;
+        let scale = 1.0 / ((d / self.heads) as f64).sqrt();
+        let mut att = (q.matmul(&k.t()?)? * scale)?;
+        if let Some(m) = mask {
+            att = att.broadcast_add(m)?;
+        }
+        let att = candle_nn::ops::softmax(&att, D::Minus1)?;
+        let att = self.dropout.forward(&att, train)?;
+        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, d))?;
+        self.out.forward(&y)
+    }
+}
+
+/// The feed-forward block: Linear → GELU → Linear.
+pub struct Mlp {
+    fc1: Linear,
+    fc2: Linear,
+}
+
+impl Mlp {
+    pub fn new(dim: usize, hidden: usize, vb: VarBuilder) -> Result<Self> {
+        Ok(Self {
+            fc1: linear(dim, hidden, vb.pp("fc1"))?,
+            fc2: linear(hidden, dim, vb.pp("fc2"))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)
+    }
+}
+
+/// A Pre-LN cross-attention layer: visual tokens query the text tokens.
+/// `x ← x + CrossAttn(LN(x), LN_t(text)); x ← x + MLP(LN(x))`.
+pub struct CrossLayer {
+    norm_q: LayerNorm,
+    norm_kv: LayerNorm,
+    attn: MultiHeadAttention,
+    norm_mlp: LayerNorm,
+    mlp: Mlp,
+}
+
+impl CrossLayer {
+    pub fn new(
+        dim: usize,
+        heads: usize,
+        mlp_ratio: usize,
+        dropout: f64,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        Ok(Self {
+            norm_q: LayerNorm::new(dim, vb.pp("norm_q"))?,
+            norm_kv: LayerNorm::new(dim, vb.pp("norm_kv"))?,
+            attn: MultiHeadAttention::new(dim, dim, heads, dropout, vb.pp("attn"))?,
+            norm_mlp: LayerNorm::new(dim, vb.pp("norm_mlp"))?,
+            mlp: Mlp::new(dim, dim * mlp_ratio, vb.pp("mlp"))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor, text: &Tensor, mask: &Tensor, train: bool) -> Result<Tensor> {
+        let kv = self.norm_kv.forward(text)?;
+        let x = (x + self
+            .attn
+            .forward(&self.norm_q.forward(x)?, &kv, Some(mask), train)?)?;
+        &x + self.mlp.forward(&self.norm_mlp.forward(&x)?)?
+    }
+}
+
+/// A Pre-LN ViT layer: `x ← x + SelfAttn(LN(x)); x ← x + MLP(LN(x))`.
+pub struct EncoderLayer {
+    norm_attn: LayerNorm,
+    attn: MultiHeadAttention,
+    norm_mlp: LayerNorm,
+    mlp: Mlp,
+}
+
+impl EncoderLayer {
+    pub fn new(
+        dim: usize,
+        heads: usize,
+        mlp_ratio: usize,
+        dropout: f64,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        Ok(Self {
+            norm_attn: LayerNorm::new(dim, vb.pp("norm_attn"))?,
+            attn: MultiHeadAttention::new(dim, dim, heads, dropout, vb.pp("attn"))?,
+            norm_mlp: LayerNorm::new(dim, vb.pp("norm_mlp"))?,
+            mlp: Mlp::new(dim, dim * mlp_ratio, vb.pp("mlp"))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let h = self.norm_attn.forward(x)?;
+        let x = (x + self.attn.forward(&h, &h, None, train)?)?;
+        &x + self.mlp.forward(&self.norm_mlp.forward(&x)?)?
+    }
+}
+
+/// Additive attention mask `[B, 1, 1, T]` from a `[B, T]` mask of 1 (token) / 0 (padding).
+pub fn key_mask(mask: &Tensor) -> Result<Tensor> {
+    let (b, t) = mask.dims2()?;
+    let m = mask.to_dtype(DType::F32)?;
+    ((m.ones_like()? - m)? * -1e9)?.reshape((b, 1, 1, t))
+}
