@@ -101,17 +101,15 @@ pub fn save(vars: &VarMap, config: &ModelConfig, path: &Path) -> Result<(), Chec
     })
 }
 
+/// A checkpoint's contents: config, tensors by name, all metadata.
+pub struct Contents {
+    pub config: ModelConfig,
+    pub tensors: HashMap<String, Tensor>,
+    pub metadata: HashMap<String, String>,
+}
+
 /// Reads the config and tensors of a checkpoint.
-pub fn read(
-    path: &Path,
-) -> Result<
-    (
-        ModelConfig,
-        HashMap<String, Tensor>,
-        HashMap<String, String>,
-    ),
-    CheckpointError,
-> {
+pub fn read(path: &Path) -> Result<Contents, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
         path: path.to_owned(),
         source,
@@ -135,7 +133,11 @@ pub fn read(
     )?;
     let tensors =
         candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).map_err(|e| format(&e))?;
-    Ok((config, tensors, meta))
+    Ok(Contents {
+        config,
+        tensors,
+        metadata: meta,
+    })
 }
 
 /// Copies checkpoint tensors into `vars`, checking names and shapes both ways.
