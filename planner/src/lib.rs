@@ -6,6 +6,7 @@ pub mod baselines;
 pub mod bench;
 pub mod eval;
 pub mod extract;
+pub mod figure;
 pub mod infer;
 pub mod inputs;
 pub mod model;

@@ -1,13 +1,19 @@
 //! `navone-planner`: extract a path from probability maps, evaluate planners on a dataset,
 //! benchmark the extractor.
 
+mod model_bench;
+
 use anyhow::{bail, Context, Result};
+use candle_core::Device;
 use clap::{Parser, Subcommand, ValueEnum};
 use navone_planner::baselines::{Blind, Oracle};
 use navone_planner::eval::{evaluate, table, Report};
+use navone_planner::infer::NavOnePlanner;
+use navone_planner::model::{checkpoint, ModelConfig};
 use navone_planner::prob_map::ProbMap;
+use navone_planner::text::{default_dir, TextEncoder};
 use navone_planner::{CostModel, Extractor, Grid, Planner};
-use navone_runtime::DatasetLayout;
+use navone_runtime::{DatasetLayout, Pose, TopDownMap};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
@@ -42,6 +48,7 @@ impl CostArg {
 enum PlannerArg {
     Oracle,
     Blind,
+    Navone,
 }
 
 #[derive(Subcommand)]
@@ -79,8 +86,41 @@ enum Command {
         limit: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// NavOne checkpoint (for --planner navone).
+        #[arg(long, default_value = "models/navone-tiny.safetensors")]
+        checkpoint: PathBuf,
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Print the mean-pooled, L2-normalised sentence embedding of the text encoder (JSON).
+    Embed {
+        #[arg(long)]
+        text: String,
+    },
+    /// Write a freshly initialised (untrained) checkpoint for a model config.
+    Init {
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Plan with NavOne on a scene folder and draw the paper's Figure 5 panels.
+    Plan {
+        #[arg(long)]
+        scene: PathBuf,
+        #[arg(long)]
+        instruction: String,
+        /// Start as X,Z,YAW (metres, metres, radians about +Y).
+        #[arg(long, allow_hyphen_values = true)]
+        start: String,
+        #[arg(long, default_value = "models/navone-tiny.safetensors")]
+        checkpoint: PathBuf,
+        #[arg(long, value_enum, default_value_t = CostArg::Paper)]
+        cost: CostArg,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        png: Option<PathBuf>,
     },
     /// Benchmarks.
     Bench {
@@ -95,6 +135,23 @@ enum BenchWhat {
     Extract {
         #[arg(long, default_value_t = 31)]
         reps: usize,
+    },
+    /// End-to-end planning by stage, FLOPs, memory, and the PyTorch forward (ratio).
+    Model {
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        #[arg(long, default_value_t = 20)]
+        reps: usize,
+        /// Skip the PyTorch comparison.
+        #[arg(long)]
+        no_torch: bool,
+    },
+    /// Largest logit difference between candle and the PyTorch rebuild on the same weights.
+    Parity {
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        #[arg(long, default_value = "target/parity")]
+        out: PathBuf,
     },
 }
 
@@ -201,12 +258,18 @@ fn main() -> Result<()> {
             cost,
             limit,
             seed,
+            checkpoint,
             out,
         } => {
             let layout = DatasetLayout::new(&data);
             let mut planner: Box<dyn Planner> = match planner {
                 PlannerArg::Oracle => Box::new(Oracle::default()),
                 PlannerArg::Blind => Box::new(Blind::from_dataset(&layout, seed)?),
+                PlannerArg::Navone => Box::new(NavOnePlanner::load(
+                    &checkpoint,
+                    &default_dir(),
+                    &Device::Cpu,
+                )?),
             };
             let mut runs = Vec::new();
             for model in cost.models() {
@@ -239,6 +302,86 @@ fn main() -> Result<()> {
             let table = navone_planner::bench::run(&[256, 1024], reps.max(1))
                 .map_err(anyhow::Error::msg)?;
             print!("{table}");
+        }
+        Command::Bench {
+            what:
+                BenchWhat::Model {
+                    model,
+                    reps,
+                    no_torch,
+                },
+        } => {
+            print!("{}", model_bench::model(&model, reps.max(1), !no_torch)?);
+        }
+        Command::Bench {
+            what: BenchWhat::Parity { model, out },
+        } => {
+            print!("{}", model_bench::parity(&model, &out)?);
+        }
+        Command::Embed { text } => {
+            let enc = TextEncoder::load(&default_dir(), 512, &Device::Cpu)?;
+            println!(
+                "{}",
+                serde_json::to_string(&enc.sentence_embedding(&text)?)?
+            );
+        }
+        Command::Init { model, out } => {
+            let config = ModelConfig::load(&model)?;
+            let m = checkpoint::init(&config, &Device::Cpu)?;
+            checkpoint::save(&m.vars, &config, &out)?;
+            println!(
+                "untrained {} checkpoint written to {}",
+                model.display(),
+                out.display()
+            );
+        }
+        Command::Plan {
+            scene,
+            instruction,
+            start,
+            checkpoint,
+            cost,
+            out,
+            png,
+        } => {
+            let parts: Vec<f64> = start
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--start {start:?}: expected X,Z,YAW numbers"))?;
+            let [x, z, yaw] = parts[..] else {
+                bail!("--start {start:?}: expected X,Z,YAW");
+            };
+            let map = TopDownMap::load(&scene)?;
+            let pose = Pose::from_yaw(x, map.meta.floor_y, z, yaw);
+            let model = match cost {
+                CostArg::Both => bail!("--cost both is for eval; plan takes paper or geometric"),
+                c => c.models()[0],
+            };
+            let mut planner = NavOnePlanner::load(&checkpoint, &default_dir(), &Device::Cpu)?;
+            let plan = planner.plan_map(&map, &pose, &instruction, model)?;
+            let report = serde_json::json!({
+                "instruction": instruction,
+                "start": [x, z, yaw],
+                "goal": plan.goal,
+                "waypoints": plan.waypoints,
+                "extraction": plan.extraction,
+                "times_ms": planner.last_times,
+            });
+            write_json(&out, &report)?;
+            println!(
+                "{} waypoints to goal ({:.2}, {:.2}) in {:.1} ms -> {}",
+                plan.waypoints.len(),
+                plan.goal[0],
+                plan.goal[2],
+                planner.last_times.total_ms(),
+                out.display()
+            );
+            if let Some(png) = png {
+                let img = navone_planner::figure::plan_figure(&map, &plan);
+                img.save(&png)
+                    .with_context(|| format!("cannot write {}", png.display()))?;
+            }
         }
     }
     Ok(())

@@ -106,3 +106,105 @@ fn extract_refuses_bad_input_by_name() {
         "nothing is written on error"
     );
 }
+
+#[test]
+fn embed_prints_a_unit_vector_and_plan_draws_figure_five() {
+    let out = planner()
+        .args(["embed", "--text", "Stop by the fridge."])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Vec<f64> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v.len(), 384);
+    assert!((v.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-4);
+
+    let d = tempfile::tempdir().unwrap();
+    let ckpt = d.path().join("tiny.safetensors");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron");
+    let st = planner()
+        .args(["init", "--model"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&ckpt)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    // A 6 m × 6 m room scene.
+    let scene = d.path().join("scene");
+    let sem = image::GrayImage::from_fn(120, 120, |x, y| {
+        image::Luma([if x < 2 || y < 2 || x > 117 || y > 117 {
+            1
+        } else {
+            2
+        }])
+    });
+    let occ = navone_runtime::TopDownMap::occupancy_from_semantics(&sem);
+    let rgb = image::RgbImage::from_pixel(120, 120, image::Rgb([90, 90, 90]));
+    let meta = navone_runtime::MapMeta {
+        meters_per_pixel: 0.05,
+        origin_x: -3.0,
+        origin_z: -3.0,
+        width: 120,
+        height: 120,
+        floor_y: 0.0,
+    };
+    navone_runtime::TopDownMap::new(meta, rgb, sem, occ)
+        .unwrap()
+        .save(&scene)
+        .unwrap();
+    let st = planner()
+        .current_dir(d.path())
+        .args([
+            "plan",
+            "--scene",
+            "scene",
+            "--instruction",
+            "Go to the far corner.",
+            "--start",
+            "-2,-2,0.5",
+            "--checkpoint",
+            "tiny.safetensors",
+            "--out",
+            "plan.json",
+            "--png",
+            "plan.png",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("plan.json")).unwrap()).unwrap();
+    assert_eq!(j["waypoints"][0], serde_json::json!([-2.0, 0.0, -2.0]));
+    assert!(j["times_ms"]["network_ms"].as_f64().unwrap() > 0.0);
+    assert!(image::open(d.path().join("plan.png")).unwrap().width() > 1000);
+    let bad = planner()
+        .current_dir(d.path())
+        .args([
+            "plan",
+            "--scene",
+            "scene",
+            "--instruction",
+            "x",
+            "--start",
+            "1,2",
+            "--checkpoint",
+            "tiny.safetensors",
+            "--out",
+            "p.json",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("X,Z,YAW"));
+}

@@ -188,8 +188,10 @@ impl TopDownMap {
     /// Resamples onto a `size`×`size` model grid with one uniform cell size. The map is first
     /// padded at the bottom and right to a square (void, obstacle, black), so the origin stays
     /// where it was and the new cell size is `side·s/size`: the pixel↔world transform of the
-    /// result is exact. RGB is bilinear (sampled at cell centres), semantics and occupancy
-    /// nearest-neighbour.
+    /// result is exact. RGB is bilinear (sampled at cell centres), semantics nearest-neighbour.
+    /// Occupancy is conservative: a cell is free only if every source cell it overlaps is
+    /// free, so that thin walls survive downsampling (nearest-neighbour would drop most of a
+    /// 0.1 m wall on a 0.2 m grid and let paths through it).
     pub fn resample_square(&self, size: u32) -> Result<TopDownMap, MapError> {
         if size == 0 {
             return Err(MapError::BadGrid(size));
@@ -208,7 +210,21 @@ impl TopDownMap {
             }
         };
         let sem = GrayImage::from_fn(size, size, |x, y| nearest(&self.sem, 0, x, y));
-        let occ = GrayImage::from_fn(size, size, |x, y| nearest(&self.occ, OCC_OBSTACLE, x, y));
+        let span = |i: u32, n: i64| {
+            let lo = (i as f64 * scale).floor() as i64;
+            let hi = (((i + 1) as f64 * scale).ceil() as i64).max(lo + 1);
+            (lo, hi, hi <= n)
+        };
+        let occ = GrayImage::from_fn(size, size, |x, y| {
+            let (c0, c1, inside_c) = span(x, w);
+            let (r0, r1, inside_r) = span(y, h);
+            let free = inside_c
+                && inside_r
+                && (r0..r1).all(|r| {
+                    (c0..c1).all(|c| self.occ.get_pixel(c as u32, r as u32).0[0] == OCC_FREE)
+                });
+            Luma([if free { OCC_FREE } else { OCC_OBSTACLE }])
+        });
         let rgb_at = |x: i64, y: i64| -> [f64; 3] {
             if x < w && y < h {
                 let p = self
@@ -322,7 +338,8 @@ pub(crate) mod tests {
         assert_eq!((r.width(), r.height()), (40, 40));
         assert!((r.meta.meters_per_pixel - 0.075).abs() < 1e-12);
         let (t_old, t_new) = (m.transform(), r.transform());
-        // Every target cell holds the class of the source cell under its centre.
+        // Every target cell holds the class of the source cell under its centre, and is free
+        // only if all source cells it overlaps are.
         for row in 0..40 {
             for col in 0..40 {
                 let p = Pixel::new(row, col);
@@ -330,9 +347,21 @@ pub(crate) mod tests {
                 let src = t_old.world_to_pixel(w.x, w.y);
                 let expect = m.class_at(src).unwrap_or(0);
                 assert_eq!(r.class_at(p), Some(expect), "cell {p:?}");
-                assert_eq!(r.is_free(p), m.is_free(src), "cell {p:?}");
+                // Target cell i covers source [1.5·i, 1.5·(i + 1)).
+                let cover = |i: i64| (3 * i) / 2..(3 * (i + 1) + 1) / 2;
+                let all_free =
+                    cover(row).all(|sr| cover(col).all(|sc| m.is_free(Pixel::new(sr, sc))));
+                assert_eq!(r.is_free(p), all_free, "cell {p:?}");
             }
         }
+        // A one-cell wall survives a 2× downsample.
+        let mut walled = sample_map(40, 40);
+        for y in 1..39 {
+            walled.sem.put_pixel(21, y, Luma([1]));
+            walled.occ.put_pixel(21, y, Luma([OCC_OBSTACLE]));
+        }
+        let half = walled.resample_square(20).unwrap();
+        assert!((1..19).all(|row| !half.is_free(Pixel::new(row, 10))));
         // Bilinear RGB on a linear ramp: target cell 5 centres at source 8.25, i.e. 7.75
         // between the centres of cells 7 and 8.
         let px = r.rgb.get_pixel(5, 5).0;

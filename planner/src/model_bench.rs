@@ -1,0 +1,248 @@
+//! `navone-planner bench model` and `bench parity`: end-to-end planning time split by stage
+//! (tokenise, text encoder, network, extractor) for a model config, the forward pass's FLOPs
+//! and achieved rate next to this machine's measured matmul rate, peak memory, and the same
+//! network in PyTorch (`bench/navone_torch.py`) on the same weights, input and thread count:
+//! its forward time (the ratio) and the largest logit difference (parity).
+
+use anyhow::{bail, Context, Result};
+use candle_core::{DType, Device, Tensor};
+use image::{GrayImage, Luma, RgbImage};
+use navone_planner::bench::BenchGrid;
+use navone_planner::eval::quantile;
+use navone_planner::extract::CostModel;
+use navone_planner::infer::{NavOnePlanner, StageTimes};
+use navone_planner::inputs::{batch, pose_features, MapTensors};
+use navone_planner::model::checkpoint;
+use navone_planner::model::ModelConfig;
+use navone_planner::text::{default_dir, TextEncoder};
+use navone_runtime::{MapMeta, Pose, TopDownMap};
+use std::fmt::Write;
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+/// Multiply-add FLOPs (×2) of one forward pass for `t` text tokens.
+pub fn forward_flops(c: &ModelConfig, t: usize) -> f64 {
+    let (n, d, r) = (c.tokens() as f64, c.dim as f64, c.mlp_ratio as f64);
+    let t = t as f64;
+    let patch = 2.0 * n * (c.in_channels() * c.patch * c.patch) as f64 * d;
+    let text = 2.0 * t * c.text_dim as f64 * d;
+    let cross = 2.0 * n * d * d * 2.0
+        + 2.0 * 2.0 * t * d * d
+        + 2.0 * 2.0 * n * t * d
+        + 2.0 * 2.0 * n * r * d * d;
+    let enc = 2.0 * 4.0 * n * d * d + 2.0 * 2.0 * n * n * d + 2.0 * 2.0 * n * r * d * d;
+    let mut dec = 0.0;
+    let (mut side, mut cin) = (c.side() as f64, d);
+    for &cout in &c.decoder_channels {
+        dec += 2.0 * side * side * cin * cout as f64 * 4.0;
+        side *= 2.0;
+        cin = cout as f64;
+    }
+    dec += 2.0 * side * side * cin * 2.0 * (c.final_kernel * c.final_kernel) as f64;
+    patch + text + c.cross_layers as f64 * cross + c.encoder_layers as f64 * enc + dec
+}
+
+/// GFLOP/s of a 1024×768 by 768×3072 f32 matmul on this machine (median of 10).
+pub fn matmul_rate() -> Result<f64> {
+    let a = Tensor::randn(0f32, 1.0, (1024, 768), &Device::Cpu)?;
+    let b = Tensor::randn(0f32, 1.0, (768, 3072), &Device::Cpu)?;
+    a.matmul(&b)?;
+    let mut times = Vec::new();
+    for _ in 0..10 {
+        let t = Instant::now();
+        std::hint::black_box(a.matmul(&b)?);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    Ok(2.0 * 1024.0 * 768.0 * 3072.0 / quantile(&times, 0.5) / 1e9)
+}
+
+/// Peak resident memory of this process (VmHWM), MiB.
+pub fn peak_rss_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    Some(line.split_whitespace().nth(1)?.parse::<f64>().ok()? / 1024.0)
+}
+
+/// A building-like map on the model grid, 0.05 m cells.
+fn bench_map(grid: usize) -> TopDownMap {
+    let b = BenchGrid::building(grid, 11);
+    let g = grid as u32;
+    let occ = GrayImage::from_fn(g, g, |x, y| Luma([b.occ[(y * g + x) as usize]]));
+    let sem = GrayImage::from_fn(g, g, |x, y| {
+        Luma([if occ.get_pixel(x, y).0[0] == 255 {
+            2
+        } else {
+            1
+        }])
+    });
+    let rgb = RgbImage::from_fn(g, g, |x, y| {
+        image::Rgb([(x * 7 % 255) as u8, (y * 5 % 255) as u8, 128])
+    });
+    let meta = MapMeta {
+        meters_per_pixel: 0.05,
+        origin_x: 0.0,
+        origin_z: 0.0,
+        width: g,
+        height: g,
+        floor_y: 0.0,
+    };
+    TopDownMap::new(meta, rgb, sem, occ).expect("valid bench map")
+}
+
+const INSTRUCTION: &str = "Leave the bedroom, turn left down the hall, walk past the sofa and stop next to the fridge in the kitchen.";
+
+/// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
+/// candle's logits) for `bench/navone_torch.py`; returns the model config and the input's
+/// text length.
+fn write_parity_files(config: &ModelConfig, text: &TextEncoder, dir: &Path) -> Result<usize> {
+    std::fs::create_dir_all(dir)?;
+    let dev = Device::Cpu;
+    let m = checkpoint::init(config, &dev)?;
+    // Parameters that start at zero or one (depth queries, spatial projection, BatchNorm
+    // statistics) get random values, so that the comparison covers what they do.
+    for (name, t) in checkpoint::named_tensors(&m.vars) {
+        let var = &m.vars.data().lock().expect("var map lock")[&name];
+        if name.contains("depth_query") || name.contains("spatial_query") {
+            var.set(&Tensor::randn(0f32, 0.5, t.dims(), &dev)?)?;
+        } else if name.contains("running_var") {
+            var.set(&Tensor::rand(0.5f32, 2.0, t.dims(), &dev)?)?;
+        } else if name.contains("running_mean") {
+            var.set(&Tensor::randn(0f32, 0.2, t.dims(), &dev)?)?;
+        }
+    }
+    let map = bench_map(config.grid);
+    let maps = MapTensors::from_map(&map, &dev)?;
+    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+    let feats = text.encode(&[INSTRUCTION])?;
+    let input = batch(&[&maps], &[pose_features(&map, &start)], &feats, &dev)?;
+    let logits = m.model.forward(&input, false)?;
+    checkpoint::save(&m.vars, config, &dir.join("model.safetensors"))?;
+    let io = [
+        ("rgb", input.rgb.clone()),
+        ("occ", input.occ.clone()),
+        ("sem", input.sem.to_dtype(DType::I64)?),
+        ("position", input.position.clone()),
+        ("rotation", input.rotation.clone()),
+        ("text", input.text.clone()),
+        ("text_mask", input.text_mask.clone()),
+        ("logits", logits),
+    ];
+    safetensors::serialize_to_file(
+        io.iter().map(|(k, t)| (*k, t)),
+        None,
+        &dir.join("io.safetensors"),
+    )?;
+    Ok(feats.tokens.dim(1)?)
+}
+
+fn torch(mode: &str, dir: &Path, threads: usize, reps: usize) -> Result<serde_json::Value> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(mode)
+        .arg(dir)
+        .args(["--threads", &threads.to_string(), "--reps", &reps.to_string()])
+        .output()
+        .context("cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)")?;
+    if !out.status.success() {
+        bail!(
+            "{} {mode} failed:\n{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(serde_json::from_slice(&out.stdout)?)
+}
+
+/// `bench parity`: the largest logit difference between candle and PyTorch.
+pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
+    let config = ModelConfig::load(config_path)?;
+    let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &Device::Cpu)?;
+    write_parity_files(&config, &text, dir)?;
+    let r = torch("parity", dir, 2, 1)?;
+    Ok(format!(
+        "{}: max |logit difference| candle vs PyTorch = {:.3e} (logits up to {:.3})\n",
+        config_path.display(),
+        r["max_abs_diff"].as_f64().unwrap_or(f64::NAN),
+        r["logit_scale"].as_f64().unwrap_or(f64::NAN)
+    ))
+}
+
+/// `bench model`: stage times of `reps` plans, FLOPs and rates, and the PyTorch forward.
+pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String> {
+    let config = ModelConfig::load(config_path)?;
+    let dev = Device::Cpu;
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
+    let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
+    let dir = tempfile_dir()?;
+    let tokens = write_parity_files(&config, &text, &dir)?;
+    let loaded = checkpoint::load(&dir.join("model.safetensors"), &dev)?;
+    let mut planner = NavOnePlanner::new(loaded.model, text, dev)?;
+    let map = bench_map(config.grid);
+    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+    planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
+    let mut runs: Vec<StageTimes> = Vec::new();
+    for _ in 0..reps {
+        planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
+        runs.push(planner.last_times);
+    }
+    let med =
+        |f: &dyn Fn(&StageTimes) -> f64| quantile(&runs.iter().map(f).collect::<Vec<_>>(), 0.5);
+    let network = med(&|t| t.network_ms);
+    let flops = forward_flops(&config, tokens);
+    let rate = matmul_rate()?;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} ({} threads, {reps} plans, medians)",
+        config_path.display(),
+        threads
+    );
+    let _ = writeln!(
+        s,
+        "  tokenise {:.2} ms | text encoder {:.2} ms | resample {:.2} ms | network {:.2} ms | extractor {:.2} ms | total {:.2} ms",
+        med(&|t| t.tokenize_ms),
+        med(&|t| t.text_encoder_ms),
+        med(&|t| t.resample_ms),
+        network,
+        med(&|t| t.extract_ms),
+        med(&|t| t.total_ms())
+    );
+    let _ = writeln!(
+        s,
+        "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",
+        flops / 1e9,
+        flops / (network / 1e3) / 1e9,
+        rate,
+        flops / (rate * 1e9) * 1e3
+    );
+    if let Some(mib) = peak_rss_mib() {
+        let _ = writeln!(s, "  peak resident memory {mib:.0} MiB");
+    }
+    if with_torch {
+        let r = torch("time", &dir, threads, reps)?;
+        let tm = r["median_ms"].as_f64().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "  PyTorch forward {tm:.2} ms ({} threads): candle / PyTorch = {:.2}",
+            r["threads"],
+            network / tm
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    Ok(s)
+}
+
+fn tempfile_dir() -> Result<std::path::PathBuf> {
+    let d = std::env::temp_dir().join(format!("navone-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&d)?;
+    Ok(d)
+}
