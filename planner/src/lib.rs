@@ -14,6 +14,7 @@ pub mod planner;
 pub mod prob_map;
 pub mod targets;
 pub mod text;
+pub mod train;
 
 pub use extract::{CostModel, Extraction, Extractor, Grid};
 pub use planner::{Plan, PlanError, PlanRequest, Planner};

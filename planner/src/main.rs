@@ -92,6 +92,18 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Train NavOne on a dataset (configs/train/*.ron).
+    Train {
+        #[arg(long, default_value = "configs/train/tiny.ron")]
+        config: PathBuf,
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Continue from OUT/last.safetensors and OUT/optimiser.safetensors.
+        #[arg(long)]
+        resume: bool,
+    },
     /// Print the mean-pooled, L2-normalised sentence embedding of the text encoder (JSON).
     Embed {
         #[arg(long)]
@@ -317,6 +329,24 @@ fn main() -> Result<()> {
             what: BenchWhat::Parity { model, out },
         } => {
             print!("{}", model_bench::parity(&model, &out)?);
+        }
+        Command::Train {
+            config,
+            data,
+            out,
+            resume,
+        } => {
+            let cfg = navone_planner::train::trainer::TrainConfig::load(&config)?;
+            let summary =
+                navone_planner::train::trainer::train(&cfg, &data, &out, resume, &default_dir())?;
+            println!(
+                "{} steps, last loss {:.4}, best val_seen SR {}, {:.1} samples/s; checkpoints in {}",
+                summary.steps,
+                summary.last_loss,
+                summary.best_val_sr.map_or("-".to_string(), |v| format!("{v:.3}")),
+                summary.samples_per_s,
+                out.display()
+            );
         }
         Command::Embed { text } => {
             let enc = TextEncoder::load(&default_dir(), 512, &Device::Cpu)?;

@@ -1,0 +1,132 @@
+//! Training samples from a dataset in the project's layout: each scene resampled once to the
+//! model grid, each episode's targets (path tube and goal blob, see `targets`), start target
+//! and pose features precomputed, and each distinct instruction encoded once by the frozen
+//! text encoder and cached. Missing scenes and broken episode files are refused before
+//! training starts, naming the file.
+
+use crate::inputs::{pose_features, MapTensors};
+use crate::targets::{goal_target, path_target};
+use crate::text::{TextEncoder, TextError};
+use crate::train::losses::start_target;
+use candle_core::{Device, Tensor};
+use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SceneError, TopDownMap};
+use std::collections::HashMap;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum DataError {
+    #[error(transparent)]
+    Episodes(#[from] EpisodeError),
+    #[error("{episode}: scene {scene}: {source}")]
+    Scene {
+        episode: String,
+        scene: String,
+        source: Box<SceneError>,
+    },
+    #[error("episode {0}: start pose is not valid")]
+    BadStart(String),
+    #[error(transparent)]
+    Text(#[from] TextError),
+    #[error(transparent)]
+    Map(#[from] navone_runtime::MapError),
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+}
+
+pub struct Sample {
+    pub scene: usize,
+    pub text: usize,
+    pub pose: ([f32; 2], [f32; 4]),
+    /// `[1, H, W]` each.
+    pub path: Tensor,
+    pub goal: Tensor,
+    pub start_target: Tensor,
+    pub start_mask: Tensor,
+}
+
+pub struct TrainData {
+    pub scenes: Vec<MapTensors>,
+    /// Per instruction: `[T, hidden]` token features.
+    pub texts: Vec<Tensor>,
+    pub samples: Vec<Sample>,
+}
+
+impl TrainData {
+    pub fn load(
+        layout: &DatasetLayout,
+        split: &str,
+        grid: usize,
+        path_sigma: f64,
+        goal_sigma: f64,
+        text: &TextEncoder,
+        device: &Device,
+    ) -> Result<Self, DataError> {
+        let file = EpisodeFile::read(&layout.episodes_file(split))?;
+        let mut scene_index: HashMap<String, usize> = HashMap::new();
+        let mut grids: Vec<TopDownMap> = Vec::new();
+        // Every scene first, so that a missing one stops us before any work.
+        for e in &file.episodes {
+            if !scene_index.contains_key(&e.scene_id) {
+                let map = TopDownMap::load(&layout.scene_dir(&e.scene_id)).map_err(|source| {
+                    DataError::Scene {
+                        episode: format!(
+                            "{} episode {}",
+                            layout.episodes_file(split).display(),
+                            e.episode_id
+                        ),
+                        scene: e.scene_id.clone(),
+                        source: Box::new(source),
+                    }
+                })?;
+                scene_index.insert(e.scene_id.clone(), grids.len());
+                grids.push(map.resample_square(grid as u32)?);
+            }
+        }
+        let scenes = grids
+            .iter()
+            .map(|g| MapTensors::from_map(g, device))
+            .collect::<Result<_, _>>()?;
+        let mut text_index: HashMap<&str, usize> = HashMap::new();
+        let mut texts = Vec::new();
+        let mut samples = Vec::with_capacity(file.episodes.len());
+        for e in &file.episodes {
+            let s = scene_index[&e.scene_id];
+            let g = &grids[s];
+            let t = g.transform();
+            let start = e
+                .start_pose()
+                .ok_or_else(|| DataError::BadStart(e.episode_id.to_string()))?;
+            let instruction = e.instruction.instruction_text.as_str();
+            let ti = match text_index.get(instruction) {
+                Some(&i) => i,
+                None => {
+                    let f = text.encode(&[instruction])?;
+                    texts.push(f.tokens.squeeze(0)?);
+                    text_index.insert(instruction, texts.len() - 1);
+                    texts.len() - 1
+                }
+            };
+            let mut reference = e.reference_path.clone();
+            reference.insert(0, e.start_position);
+            let path = path_target(grid, grid, &t, &reference, path_sigma);
+            let goal = goal_target(grid, grid, &t, e.goal_position(), goal_sigma);
+            let (sr, sc) = t.world_to_continuous(start.position.x, start.position.z);
+            let (st, sm) = start_target(grid, grid, sr, sc);
+            let tensor = |v: Vec<f32>| Tensor::from_vec(v, (1, grid, grid), device);
+            samples.push(Sample {
+                scene: s,
+                text: ti,
+                pose: pose_features(g, &start),
+                path: tensor(path)?,
+                goal: tensor(goal)?,
+                start_target: tensor(st)?,
+                start_mask: tensor(sm)?,
+            });
+        }
+        Ok(Self {
+            scenes,
+            texts,
+            samples,
+        })
+    }
+}

@@ -1,0 +1,6 @@
+//! Training NavOne: the objective, the optimiser and schedule, the data, the loop.
+
+pub mod data;
+pub mod losses;
+pub mod optim;
+pub mod trainer;
