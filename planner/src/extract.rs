@@ -107,6 +107,15 @@ pub struct Extraction {
     pub expanded: usize,
 }
 
+/// Search state of one cell: path cost, parent, and `mark` — `2·generation` once reached in
+/// the current search, `2·generation + 1` once closed, anything else untouched.
+#[derive(Debug, Clone, Copy, Default)]
+struct Node {
+    g: f64,
+    parent: u32,
+    mark: u32,
+}
+
 /// Open-list entry: the f-score's bits (non-negative floats order like their bits) and the
 /// cell, in a min-heap with lazy deletion (stale entries are skipped when popped).
 type OpenEntry = std::cmp::Reverse<(u64, u32)>;
@@ -129,11 +138,9 @@ const NEIGHBOURS: [(i64, i64); 8] = [
 pub struct Extractor {
     width: usize,
     height: usize,
-    g: Vec<f64>,
-    parent: Vec<u32>,
-    /// `2·generation` once a cell is reached in the current search, `2·generation + 1` once
-    /// it is closed; anything else means untouched.
-    mark: Vec<u32>,
+    /// Per-cell search state in one array, so that relaxing a neighbour touches one cache
+    /// line rather than three.
+    nodes: Vec<Node>,
     /// The occupancy map the labels were computed for.
     occ: Vec<u8>,
     /// 8-connected free-space component of every cell (0 for obstacles).
@@ -210,12 +217,10 @@ impl Extractor {
 
     fn prepare(&mut self, w: usize, h: usize) {
         let n = w * h;
-        if self.width != w || self.height != h || self.g.len() != n {
+        if self.width != w || self.height != h || self.nodes.len() != n {
             self.width = w;
             self.height = h;
-            self.g = vec![0.0; n];
-            self.parent = vec![0; n];
-            self.mark = vec![0; n];
+            self.nodes = vec![Node::default(); n];
             self.open = std::collections::BinaryHeap::with_capacity(n);
             self.occ.clear();
             self.label = vec![0; n];
@@ -224,7 +229,7 @@ impl Extractor {
         }
         self.generation += 1;
         if self.generation >= u32::MAX / 2 {
-            self.mark.fill(0);
+            self.nodes.fill(Node::default());
             self.generation = 1;
         }
         self.open.clear();
@@ -364,24 +369,27 @@ impl Extractor {
             }
         };
         let (reached, closed) = (2 * gen, 2 * gen + 1);
-        self.g[s] = 0.0;
-        self.mark[s] = reached;
+        self.nodes[s] = Node {
+            g: 0.0,
+            parent: s as u32,
+            mark: reached,
+        };
         self.open
             .push(std::cmp::Reverse((heuristic(s).to_bits(), s as u32)));
         let mut expanded = 0;
         while let Some(std::cmp::Reverse((_, u))) = self.open.pop() {
             let u = u as usize;
-            if self.mark[u] == closed {
+            if self.nodes[u].mark == closed {
                 continue; // a stale entry of a cell closed through a cheaper one
             }
-            self.mark[u] = closed;
+            self.nodes[u].mark = closed;
             expanded += 1;
             if u == goal {
                 break;
             }
             let (r, c) = ((u / w) as i64, (u % w) as i64);
             let interior = r > 0 && c > 0 && r < h as i64 - 1 && c < w as i64 - 1;
-            let gu = self.g[u];
+            let gu = self.nodes[u].g;
             for (dr, dc) in NEIGHBOURS {
                 let v = if interior {
                     (u as i64 + dr * w as i64 + dc) as usize
@@ -392,7 +400,8 @@ impl Extractor {
                     }
                     nr as usize * w + nc as usize
                 };
-                let m = self.mark[v];
+                let node = self.nodes[v];
+                let m = node.mark;
                 if m == closed {
                     continue;
                 }
@@ -402,10 +411,12 @@ impl Extractor {
                     _ => cost(v),
                 };
                 let ng = gu + step;
-                if !seen || ng < self.g[v] {
-                    self.g[v] = ng;
-                    self.parent[v] = u as u32;
-                    self.mark[v] = reached;
+                if !seen || ng < node.g {
+                    self.nodes[v] = Node {
+                        g: ng,
+                        parent: u as u32,
+                        mark: reached,
+                    };
                     self.open
                         .push(std::cmp::Reverse(((ng + heuristic(v)).to_bits(), v as u32)));
                 }
@@ -417,12 +428,12 @@ impl Extractor {
         let mut i = goal;
         out.path.push(cell(i));
         while i != s {
-            i = self.parent[i] as usize;
+            i = self.nodes[i].parent as usize;
             out.path.push(cell(i));
         }
         out.path.reverse();
         out.cost_model = model;
-        out.total_cost = self.g[goal];
+        out.total_cost = self.nodes[goal].g;
         out.predicted_goal = cell(predicted);
         out.goal = cell(goal);
         out.goal_snapped = goal != predicted;
