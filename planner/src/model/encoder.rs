@@ -90,7 +90,7 @@ impl Encoder {
             for layer in &self.layers {
                 h = layer.forward(&h, train)?;
             }
-            return self.norm.forward(&h);
+            return self.norm.forward(&h, train);
         }
         let bias = match &self.spatial {
             Some(f) => Some(f.forward(pos)?),
@@ -112,7 +112,7 @@ impl Encoder {
             sources.push(layer.forward(&h, train)?);
         }
         let out = Self::mix(&sources, &query(self.layers.len() - 1)?)?;
-        self.norm.forward(&out)
+        self.norm.forward(&out, train)
     }
 }
 
@@ -166,7 +166,7 @@ mod tests {
         for l in &enc.layers {
             h = l.forward(&h, false).unwrap();
         }
-        let chain = enc.norm.forward(&h).unwrap();
+        let chain = enc.norm.forward(&h, false).unwrap();
         assert_eq!(
             max_diff(&enc.forward(&x, &pos, false).unwrap(), &chain),
             0.0
@@ -193,7 +193,7 @@ mod tests {
             }
             let mean = (Tensor::stack(&sources, 0).unwrap().sum(0).unwrap() / sources.len() as f64)
                 .unwrap();
-            let want = ar.norm.forward(&mean).unwrap();
+            let want = ar.norm.forward(&mean, false).unwrap();
             assert!(
                 max_diff(&ar.forward(&x, &pos, false).unwrap(), &want) < 1e-5,
                 "{attention:?}"

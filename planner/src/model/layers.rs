@@ -1,7 +1,8 @@
-//! Transformer building blocks written with differentiable candle ops only (candle's fused
-//! layer norm and softmax record no backward): layer norm, multi-head attention with a key
-//! mask and attention dropout, the feed-forward block, and the Pre-LN cross-attention and
-//! self-attention layers.
+//! Transformer building blocks. In training they use differentiable candle ops only (candle's
+//! fused layer norm and softmax record no backward); at inference (`train == false`) the
+//! fused kernels, which compute the same function faster. Layer norm, multi-head attention
+//! with a key mask and attention dropout, the feed-forward block, and the Pre-LN
+//! cross-attention and self-attention layers.
 
 use candle_core::{DType, Module, Result, Tensor, D};
 use candle_nn::{linear, Dropout, Linear, VarBuilder};
@@ -20,8 +21,12 @@ impl LayerNorm {
         })
     }
 
-    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-6)
+    pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        if train {
+            candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-6)
+        } else {
+            candle_nn::ops::layer_norm(&x.contiguous()?, &self.weight, &self.bias, 1e-6)
+        }
     }
 }
 
@@ -84,7 +89,11 @@ impl MultiHeadAttention {
         if let Some(m) = mask {
             att = att.broadcast_add(m)?;
         }
-        let att = candle_nn::ops::softmax(&att, D::Minus1)?;
+        let att = if train {
+            candle_nn::ops::softmax(&att, D::Minus1)?
+        } else {
+            candle_nn::ops::softmax_last_dim(&att)?
+        };
         let att = self.dropout.forward(&att, train)?;
         let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, d))?;
         self.out.forward(&y)
@@ -138,11 +147,12 @@ impl CrossLayer {
     }
 
     pub fn forward(&self, x: &Tensor, text: &Tensor, mask: &Tensor, train: bool) -> Result<Tensor> {
-        let kv = self.norm_kv.forward(text)?;
-        let x = (x + self
-            .attn
-            .forward(&self.norm_q.forward(x)?, &kv, Some(mask), train)?)?;
-        &x + self.mlp.forward(&self.norm_mlp.forward(&x)?)?
+        let kv = self.norm_kv.forward(text, train)?;
+        let x =
+            (x + self
+                .attn
+                .forward(&self.norm_q.forward(x, train)?, &kv, Some(mask), train)?)?;
+        &x + self.mlp.forward(&self.norm_mlp.forward(&x, train)?)?
     }
 }
 
@@ -171,9 +181,9 @@ impl EncoderLayer {
     }
 
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        let h = self.norm_attn.forward(x)?;
+        let h = self.norm_attn.forward(x, train)?;
         let x = (x + self.attn.forward(&h, &h, None, train)?)?;
-        &x + self.mlp.forward(&self.norm_mlp.forward(&x)?)?
+        &x + self.mlp.forward(&self.norm_mlp.forward(&x, train)?)?
     }
 }
 
@@ -182,4 +192,33 @@ pub fn key_mask(mask: &Tensor) -> Result<Tensor> {
     let (b, t) = mask.dims2()?;
     let m = mask.to_dtype(DType::F32)?;
     ((m.ones_like()? - m)? * -1e9)?.reshape((b, 1, 1, t))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn fused_inference_ops_compute_the_training_function() {
+        let dev = Device::Cpu;
+        let vars = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vars, DType::F32, &dev);
+        let layer = EncoderLayer::new(32, 4, 2, 0.0, vb.pp("l")).unwrap();
+        let x = Tensor::randn(0f32, 1.0, (2, 9, 32), &dev).unwrap();
+        let a = layer.forward(&x, true).unwrap();
+        let b = layer.forward(&x, false).unwrap();
+        let d: f32 = (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar()
+            .unwrap();
+        assert!(d < 1e-5, "{d}");
+    }
 }
