@@ -4,11 +4,11 @@
 //! text encoder and cached. Missing scenes and broken episode files are refused before
 //! training starts, naming the file.
 
-use crate::inputs::{pose_features, MapTensors};
 use crate::targets::{goal_target, path_target};
 use crate::text::{TextEncoder, TextError};
-use crate::train::losses::start_target;
-use candle_core::{Device, Tensor};
+use crate::train::augment::GridSample;
+use candle_core::Tensor;
+use navone_runtime::map::OCC_FREE;
 use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SceneError, TopDownMap};
 use std::collections::HashMap;
 use thiserror::Error;
@@ -36,16 +36,24 @@ pub enum DataError {
 pub struct Sample {
     pub scene: usize,
     pub text: usize,
-    pub pose: ([f32; 2], [f32; 4]),
-    /// `[1, H, W]` each.
-    pub path: Tensor,
-    pub goal: Tensor,
-    pub start_target: Tensor,
-    pub start_mask: Tensor,
+    /// Path and goal targets on the grid, row-major.
+    pub path: Vec<f32>,
+    pub goal: Vec<f32>,
+    /// Start as continuous (row, col) on the grid, and its yaw.
+    pub start: (f64, f64),
+    pub yaw: f64,
+}
+
+/// One scene's layers on the model grid: RGB channel-first in [0, 1], occupancy 1/0, ids.
+pub struct SceneGrid {
+    pub rgb: Vec<f32>,
+    pub occ: Vec<f32>,
+    pub sem: Vec<u32>,
 }
 
 pub struct TrainData {
-    pub scenes: Vec<MapTensors>,
+    pub grid: usize,
+    pub scenes: Vec<SceneGrid>,
     /// Per instruction: `[T, hidden]` token features.
     pub texts: Vec<Tensor>,
     pub samples: Vec<Sample>,
@@ -59,7 +67,6 @@ impl TrainData {
         path_sigma: f64,
         goal_sigma: f64,
         text: &TextEncoder,
-        device: &Device,
     ) -> Result<Self, DataError> {
         let file = EpisodeFile::read(&layout.episodes_file(split))?;
         let mut scene_index: HashMap<String, usize> = HashMap::new();
@@ -82,10 +89,28 @@ impl TrainData {
                 grids.push(map.resample_square(grid as u32)?);
             }
         }
+        let n2 = grid * grid;
         let scenes = grids
             .iter()
-            .map(|g| MapTensors::from_map(g, device))
-            .collect::<Result<_, _>>()?;
+            .map(|g| {
+                let mut rgb = vec![0f32; 3 * n2];
+                for (i, p) in g.rgb.pixels().enumerate() {
+                    for k in 0..3 {
+                        rgb[k * n2 + i] = p.0[k] as f32 / 255.0;
+                    }
+                }
+                SceneGrid {
+                    rgb,
+                    occ: g
+                        .occ
+                        .as_raw()
+                        .iter()
+                        .map(|&v| f32::from(v == OCC_FREE))
+                        .collect(),
+                    sem: g.sem.as_raw().iter().map(|&v| v as u32).collect(),
+                }
+            })
+            .collect();
         let mut text_index: HashMap<&str, usize> = HashMap::new();
         let mut texts = Vec::new();
         let mut samples = Vec::with_capacity(file.episodes.len());
@@ -110,23 +135,36 @@ impl TrainData {
             reference.insert(0, e.start_position);
             let path = path_target(grid, grid, &t, &reference, path_sigma);
             let goal = goal_target(grid, grid, &t, e.goal_position(), goal_sigma);
-            let (sr, sc) = t.world_to_continuous(start.position.x, start.position.z);
-            let (st, sm) = start_target(grid, grid, sr, sc);
-            let tensor = |v: Vec<f32>| Tensor::from_vec(v, (1, grid, grid), device);
             samples.push(Sample {
                 scene: s,
                 text: ti,
-                pose: pose_features(g, &start),
-                path: tensor(path)?,
-                goal: tensor(goal)?,
-                start_target: tensor(st)?,
-                start_mask: tensor(sm)?,
+                path,
+                goal,
+                start: t.world_to_continuous(start.position.x, start.position.z),
+                yaw: start.yaw(),
             });
         }
         Ok(Self {
+            grid,
             scenes,
             texts,
             samples,
         })
+    }
+
+    /// The sample as a grid sample (layers copied from its scene).
+    pub fn grid_sample(&self, i: usize) -> GridSample {
+        let s = &self.samples[i];
+        let scene = &self.scenes[s.scene];
+        GridSample {
+            n: self.grid,
+            rgb: scene.rgb.clone(),
+            occ: scene.occ.clone(),
+            sem: scene.sem.clone(),
+            path: s.path.clone(),
+            goal: s.goal.clone(),
+            start: s.start,
+            yaw: s.yaw,
+        }
     }
 }

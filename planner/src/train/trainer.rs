@@ -10,6 +10,7 @@ use crate::infer::NavOnePlanner;
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::{ModelConfig, ModelInput};
 use crate::text::TextEncoder;
+use crate::train::augment::{GridSample, Warp};
 use crate::train::data::{DataError, TrainData};
 use crate::train::losses::objective;
 use crate::train::optim::{learning_rate, AdamW};
@@ -44,6 +45,15 @@ pub struct TrainConfig {
     pub val_episodes: usize,
     pub max_minutes: f64,
     pub seed: u64,
+    /// Random rotation, translation and colour jitter of every training sample.
+    pub augment: bool,
+    /// Stop (with a checkpoint) after this many steps in total; 0 runs to the end.
+    #[serde(default)]
+    pub stop_after_steps: usize,
+    /// Weights to start from instead of a fresh initialisation (a checkpoint of the same
+    /// model config).
+    #[serde(default)]
+    pub init: Option<PathBuf>,
 }
 
 #[derive(Debug, Error)]
@@ -85,62 +95,79 @@ const LAST: &str = "last.safetensors";
 const BEST: &str = "best.safetensors";
 const OPTIMISER: &str = "optimiser.safetensors";
 
+/// Builds a batch; with `rng`, each sample is augmented (warp and colour jitter).
 fn batch_input(
     data: &TrainData,
     idx: &[usize],
+    rng: Option<&mut ChaCha8Rng>,
     device: &Device,
 ) -> candle_core::Result<(ModelInput, [Tensor; 4])> {
-    let samples: Vec<_> = idx.iter().map(|&i| &data.samples[i]).collect();
-    let stack = |f: &dyn Fn(usize) -> Tensor| {
-        Tensor::stack(
-            &samples
-                .iter()
-                .enumerate()
-                .map(|(k, _)| f(k))
-                .collect::<Vec<_>>(),
-            0,
-        )
-    };
-    let t_max = samples
+    let n = data.grid;
+    let mut grids: Vec<GridSample> = idx.iter().map(|&i| data.grid_sample(i)).collect();
+    if let Some(rng) = rng {
+        for g in grids.iter_mut() {
+            let w = Warp::random(rng, n);
+            *g = g.warped(&w);
+            g.jitter_colour(rng);
+        }
+    }
+    let b = grids.len();
+    let cat = |f: &dyn Fn(&GridSample) -> Vec<f32>| grids.iter().flat_map(f).collect::<Vec<f32>>();
+    let t_max = idx
         .iter()
-        .map(|s| data.texts[s.text].dim(0).unwrap_or(1))
+        .map(|&i| data.texts[data.samples[i].text].dim(0).unwrap_or(1))
         .max()
         .unwrap_or(1);
     let mut texts = Vec::new();
     let mut mask = Vec::new();
-    for s in &samples {
-        let t = &data.texts[s.text];
-        let n = t.dim(0)?;
-        texts.push(if n < t_max {
+    for &i in idx {
+        let t = &data.texts[data.samples[i].text];
+        let k = t.dim(0)?;
+        texts.push(if k < t_max {
             Tensor::cat(
                 &[
                     t,
-                    &Tensor::zeros((t_max - n, t.dim(1)?), DType::F32, device)?,
+                    &Tensor::zeros((t_max - k, t.dim(1)?), DType::F32, device)?,
                 ],
                 0,
             )?
         } else {
             t.clone()
         });
-        mask.extend((0..t_max).map(|k| f32::from(k < n)));
+        mask.extend((0..t_max).map(|j| f32::from(j < k)));
     }
-    let position: Vec<f32> = samples.iter().flat_map(|s| s.pose.0).collect();
-    let rotation: Vec<f32> = samples.iter().flat_map(|s| s.pose.1).collect();
-    let b = samples.len();
+    let poses: Vec<_> = grids.iter().map(|g| g.pose_features()).collect();
+    let starts: Vec<_> = grids.iter().map(|g| g.start_target()).collect();
     let input = ModelInput {
-        rgb: stack(&|k| data.scenes[samples[k].scene].rgb.clone())?,
-        occ: stack(&|k| data.scenes[samples[k].scene].occ.clone())?,
-        sem: stack(&|k| data.scenes[samples[k].scene].sem.clone())?,
-        position: Tensor::from_vec(position, (b, 2), device)?,
-        rotation: Tensor::from_vec(rotation, (b, 4), device)?,
+        rgb: Tensor::from_vec(cat(&|g| g.rgb.clone()), (b, 3, n, n), device)?,
+        occ: Tensor::from_vec(cat(&|g| g.occ.clone()), (b, 1, n, n), device)?,
+        sem: Tensor::from_vec(
+            grids
+                .iter()
+                .flat_map(|g| g.sem.clone())
+                .collect::<Vec<u32>>(),
+            (b, n, n),
+            device,
+        )?,
+        position: Tensor::from_vec(
+            poses.iter().flat_map(|p| p.0).collect::<Vec<f32>>(),
+            (b, 2),
+            device,
+        )?,
+        rotation: Tensor::from_vec(
+            poses.iter().flat_map(|p| p.1).collect::<Vec<f32>>(),
+            (b, 4),
+            device,
+        )?,
         text: Tensor::stack(&texts, 0)?,
         text_mask: Tensor::from_vec(mask, (b, t_max), device)?,
     };
+    let four = |v: Vec<f32>| Tensor::from_vec(v, (b, 1, n, n), device);
     let targets = [
-        stack(&|k| samples[k].path.clone())?,
-        stack(&|k| samples[k].goal.clone())?,
-        stack(&|k| samples[k].start_target.clone())?,
-        stack(&|k| samples[k].start_mask.clone())?,
+        four(cat(&|g| g.path.clone()))?,
+        four(cat(&|g| g.goal.clone()))?,
+        four(starts.iter().flat_map(|s| s.0.clone()).collect())?,
+        four(starts.iter().flat_map(|s| s.1.clone()).collect())?,
     ];
     Ok((input, targets))
 }
@@ -167,7 +194,6 @@ pub fn train(
         cfg.path_sigma,
         cfg.goal_sigma,
         &text,
-        &device,
     )?;
     std::fs::create_dir_all(out).map_err(|source| TrainError::Write {
         path: out.to_owned(),
@@ -176,6 +202,16 @@ pub fn train(
 
     let loaded = if resume {
         checkpoint::load(&out.join(LAST), &device)?
+    } else if let Some(init) = &cfg.init {
+        let l = checkpoint::load(init, &device)?;
+        if l.model.config != model_cfg {
+            return Err(TrainError::Resume(format!(
+                "{} was made for another model config than {}",
+                init.display(),
+                cfg.model.display()
+            )));
+        }
+        l
     } else {
         checkpoint::init(&model_cfg, &device)?
     };
@@ -237,6 +273,11 @@ pub fn train(
     };
     let started = Instant::now();
     let first_step = opt.step;
+    // The time budget and the step limit end a run early, with a checkpoint.
+    let stop = |opt: &AdamW| {
+        (cfg.max_minutes > 0.0 && started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0)
+            || (cfg.stop_after_steps > 0 && opt.step >= cfg.stop_after_steps)
+    };
     let mut losses = Vec::new();
     let mut best: Option<f64> = None;
     while opt.step < total {
@@ -250,7 +291,13 @@ pub fn train(
         let within = opt.step % per_epoch;
         for b in within..per_epoch {
             let idx = &order[b * cfg.batch_size..((b + 1) * cfg.batch_size).min(n)];
-            let (input, [path, goal, start_t, start_m]) = batch_input(&data, idx, &device)?;
+            // Augmentation draws from a generator seeded by the step, so a resumed run
+            // augments as the uninterrupted one would.
+            let mut aug = ChaCha8Rng::seed_from_u64(
+                cfg.seed ^ (opt.step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
+            let rng = cfg.augment.then_some(&mut aug);
+            let (input, [path, goal, start_t, start_m]) = batch_input(&data, idx, rng, &device)?;
             let logits = loaded.model.forward(&input, true)?;
             let terms = objective(&logits, &path, &goal, &start_t, &start_m)?;
             let mut grads = terms.total.backward()?;
@@ -274,9 +321,7 @@ pub fn train(
             if opt.step % cfg.checkpoint_every.max(1) == 0 {
                 save(&opt, LAST)?;
             }
-            let out_of_time =
-                cfg.max_minutes > 0.0 && started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0;
-            if out_of_time || opt.step >= total {
+            if stop(&opt) || opt.step >= total {
                 break;
             }
         }
@@ -312,20 +357,26 @@ pub fn train(
                 })?;
             }
         }
-        if cfg.max_minutes > 0.0 && started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0 {
+        if stop(&opt) {
             break;
         }
     }
     save(&opt, LAST)?;
     bar.finish();
-    Ok(TrainSummary {
+    let summary = TrainSummary {
         steps: opt.step,
         last_loss: losses.last().copied().unwrap_or(f64::NAN),
         best_val_sr: best,
         samples_per_s: (opt.step - first_step) as f64 * cfg.batch_size as f64
             / started.elapsed().as_secs_f64(),
         losses,
-    })
+    };
+    let path = out.join("summary.json");
+    let text =
+        serde_json::to_vec_pretty(&summary).map_err(|e| TrainError::Resume(e.to_string()))?;
+    navone_runtime::atomic_file::write_atomic(&path, &text)
+        .map_err(|source| TrainError::Write { path, source })?;
+    Ok(summary)
 }
 
 impl TrainConfig {
