@@ -2,29 +2,10 @@
 
 use navone_controller::follow::test_room;
 use navone_controller::{ControllerConfig, Dwa};
+use navone_runtime::alloc_count::{allocations, CountingAllocator};
 use navone_runtime::unicycle::UnicycleState;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn control_step_allocates_nothing() {
@@ -36,7 +17,7 @@ fn control_step_allocates_nothing() {
         z: 6.5,
         yaw: 0.3,
     };
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = allocations();
     let mut searched = 0;
     for k in 0..200 {
         let t = k as f64 * 0.05;
@@ -46,6 +27,6 @@ fn control_step_allocates_nothing() {
         searched += usize::from(out.arcs > 0);
         s = s.step(out.cmd.v, out.cmd.w, 0.05);
     }
-    assert_eq!(ALLOCS.load(Ordering::Relaxed) - before, 0);
+    assert_eq!(allocations() - before, 0);
     assert!(searched > 50);
 }

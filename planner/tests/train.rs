@@ -5,7 +5,7 @@ use candle_core::{DType, Device, Tensor};
 use navone_planner::model::checkpoint;
 use navone_planner::model::{ModelConfig, ModelInput};
 use navone_planner::train::losses::{objective, start_target};
-use navone_planner::train::optim::AdamW;
+use navone_planner::train::optim::{trainable_vars, AdamW};
 
 #[test]
 fn one_batch_is_overfitted() {
@@ -47,17 +47,7 @@ fn one_batch_is_overfitted() {
     };
     let (path, goal) = (t4(path), t4(goal));
     let (st, sm) = (t4([st.clone(), st].concat()), t4([sm.clone(), sm].concat()));
-    let vars: Vec<_> = {
-        let map = m.vars.data().lock().unwrap();
-        let mut v: Vec<_> = map
-            .iter()
-            .filter(|(k, _)| !k.contains("running_"))
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
-    };
-    let mut opt = AdamW::new(vars, 0.0).unwrap();
+    let mut opt = AdamW::new(trainable_vars(&m.vars), 0.0).unwrap();
     let mut first = None;
     let mut last = f32::NAN;
     for _ in 0..100 {

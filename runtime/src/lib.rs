@@ -2,11 +2,13 @@
 //! map and its scene folder, R2R-CE episode files, the MP3D-41 category table and the
 //! navigation metrics of the paper (§5.1).
 
+pub mod alloc_count;
 pub mod atomic_file;
 pub mod categories;
 pub mod dataset;
 pub mod episode;
 pub mod geometry;
+pub mod logging;
 pub mod map;
 pub mod metrics;
 pub mod ron_file;

@@ -51,12 +51,7 @@ enum Command {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    navone_runtime::logging::init();
     match Cli::parse().command {
         Command::Generate { out, seed, scale } => {
             let started = std::time::Instant::now();

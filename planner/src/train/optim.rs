@@ -123,6 +123,18 @@ impl AdamW {
     }
 }
 
+/// The variables training updates, sorted by name: all but the BatchNorm statistics.
+pub fn trainable_vars(vars: &candle_nn::VarMap) -> Vec<(String, Var)> {
+    let map = vars.data().lock().expect("var map lock");
+    let mut v: Vec<_> = map
+        .iter()
+        .filter(|(k, _)| !k.contains("running_"))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
 /// Linear warm-up from 0 to `lr` over `warmup` steps, then cosine decay to `min_lr` at
 /// `total` steps.
 pub fn learning_rate(step: usize, total: usize, warmup: usize, lr: f64, min_lr: f64) -> f64 {

@@ -13,7 +13,7 @@ use crate::text::TextEncoder;
 use crate::train::augment::{GridSample, Warp};
 use crate::train::data::{DataError, TrainData};
 use crate::train::losses::objective;
-use crate::train::optim::{learning_rate, AdamW};
+use crate::train::optim::{learning_rate, trainable_vars, AdamW};
 use candle_core::{DType, Device, Tensor};
 use indicatif::{ProgressBar, ProgressStyle};
 use navone_runtime::ron_file::{read_ron, RonFileError};
@@ -215,17 +215,7 @@ pub fn train(
     } else {
         checkpoint::init(&model_cfg, &device)?
     };
-    let trainable: Vec<_> = {
-        let map = loaded.vars.data().lock().expect("var map lock");
-        let mut v: Vec<_> = map
-            .iter()
-            .filter(|(k, _)| !k.contains("running_"))
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
-    };
-    let mut opt = AdamW::new(trainable, cfg.weight_decay)?;
+    let mut opt = AdamW::new(trainable_vars(&loaded.vars), cfg.weight_decay)?;
     if resume {
         let path = out.join(OPTIMISER);
         let bytes = std::fs::read(&path)
