@@ -4,9 +4,10 @@
 //! planner of the evaluation harness and what the runtime's planner node calls.
 
 use crate::extract::{CostModel, Extractor};
-use crate::inputs::{batch, pose_features, MapTensors};
+use crate::inputs::{batch, pose_features, MapLayers, MapTensors};
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::NavOne;
+use crate::noise::corrupt;
 use crate::planner::{Plan, PlanError, PlanRequest, Planner};
 use crate::text::{TextEncoder, TextError};
 use candle_core::Device;
@@ -58,6 +59,10 @@ pub struct NavOnePlanner {
     extractor: Extractor,
     device: Device,
     pub last_times: StageTimes,
+    /// Combined map noise (Appendix F) applied to the network's input map, for robustness
+    /// evaluation; 0 for none. The extractor still plans on the clean occupancy.
+    pub noise: f64,
+    noise_rng: rand_chacha::ChaCha8Rng,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -78,6 +83,8 @@ impl NavOnePlanner {
             extractor: Extractor::new(),
             device,
             last_times: StageTimes::default(),
+            noise: 0.0,
+            noise_rng: rand::SeedableRng::seed_from_u64(0),
         })
     }
 
@@ -108,7 +115,15 @@ impl NavOnePlanner {
         let grid = map
             .resample_square(self.model.config.grid as u32)
             .map_err(|e| wrap(&e))?;
-        let maps = MapTensors::from_map(&grid, &self.device).map_err(|e| wrap(&e))?;
+        let mut layers = MapLayers::from_map(&grid);
+        corrupt(
+            self.noise,
+            &mut layers.sem,
+            &mut layers.occ,
+            &mut layers.rgb,
+            &mut self.noise_rng,
+        );
+        let maps = MapTensors::from_layers(layers, &self.device).map_err(|e| wrap(&e))?;
         times.resample_ms = ms(t);
         let t = Instant::now();
         let ids = self.text.token_ids(instruction).map_err(|e| wrap(&e))?;

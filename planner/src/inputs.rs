@@ -15,8 +15,19 @@ pub struct MapTensors {
     pub sem: Tensor,
 }
 
-impl MapTensors {
-    pub fn from_map(map: &TopDownMap, device: &Device) -> Result<Self> {
+/// Map layers as plain vectors: RGB channel-first in [0, 1], occupancy 1 free / 0
+/// obstacle, semantic ids; row-major.
+#[derive(Debug, Clone)]
+pub struct MapLayers {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<f32>,
+    pub occ: Vec<f32>,
+    pub sem: Vec<u32>,
+}
+
+impl MapLayers {
+    pub fn from_map(map: &TopDownMap) -> Self {
         let (w, h) = (map.width() as usize, map.height() as usize);
         let mut rgb = vec![0f32; 3 * w * h];
         for (i, p) in map.rgb.pixels().enumerate() {
@@ -24,18 +35,33 @@ impl MapTensors {
                 rgb[k * w * h + i] = p.0[k] as f32 / 255.0;
             }
         }
-        let occ: Vec<f32> = map
-            .occ
-            .as_raw()
-            .iter()
-            .map(|&v| f32::from(v == OCC_FREE))
-            .collect();
-        let sem: Vec<u32> = map.sem.as_raw().iter().map(|&v| v as u32).collect();
+        Self {
+            width: w,
+            height: h,
+            rgb,
+            occ: map
+                .occ
+                .as_raw()
+                .iter()
+                .map(|&v| f32::from(v == OCC_FREE))
+                .collect(),
+            sem: map.sem.as_raw().iter().map(|&v| v as u32).collect(),
+        }
+    }
+}
+
+impl MapTensors {
+    pub fn from_layers(l: MapLayers, device: &Device) -> Result<Self> {
+        let (w, h) = (l.width, l.height);
         Ok(Self {
-            rgb: Tensor::from_vec(rgb, (3, h, w), device)?,
-            occ: Tensor::from_vec(occ, (1, h, w), device)?,
-            sem: Tensor::from_vec(sem, (h, w), device)?,
+            rgb: Tensor::from_vec(l.rgb, (3, h, w), device)?,
+            occ: Tensor::from_vec(l.occ, (1, h, w), device)?,
+            sem: Tensor::from_vec(l.sem, (h, w), device)?,
         })
+    }
+
+    pub fn from_map(map: &TopDownMap, device: &Device) -> Result<Self> {
+        Self::from_layers(MapLayers::from_map(map), device)
     }
 }
 

@@ -10,6 +10,7 @@ pub mod figure;
 pub mod infer;
 pub mod inputs;
 pub mod model;
+pub mod noise;
 pub mod planner;
 pub mod prob_map;
 pub mod targets;

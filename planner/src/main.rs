@@ -86,6 +86,9 @@ enum Command {
         limit: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Combined noise levels for extra navone rows (paper Table 5), e.g. 0.05,0.1,0.2,0.3.
+        #[arg(long)]
+        noise: Option<String>,
         /// NavOne checkpoint (for --planner navone).
         #[arg(long, default_value = "models/navone-tiny.safetensors")]
         checkpoint: PathBuf,
@@ -266,9 +269,28 @@ fn main() -> Result<()> {
             limit,
             seed,
             checkpoint,
+            noise,
             out,
         } => {
             let layout = DatasetLayout::new(&data);
+            let levels: Vec<f64> = match &noise {
+                None => Vec::new(),
+                Some(list) => list
+                    .split(',')
+                    .map(|v| {
+                        v.trim()
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|p| (0.0..=1.0).contains(p))
+                    })
+                    .collect::<Option<_>>()
+                    .with_context(|| {
+                        format!("--noise {list:?}: expected levels in [0, 1] separated by commas")
+                    })?,
+            };
+            if !levels.is_empty() && !matches!(planner, PlannerArg::Navone) {
+                bail!("--noise applies to --planner navone (it corrupts the network's input map)");
+            }
             let mut planner: Box<dyn Planner> = match planner {
                 PlannerArg::Oracle => Box::new(Oracle::default()),
                 PlannerArg::Blind => Box::new(Blind::from_dataset(&layout, seed)?),
@@ -288,6 +310,17 @@ fn main() -> Result<()> {
                     limit,
                     true,
                 )?);
+            }
+            // Table 5 rows: the same network with combined noise on its input map.
+            if !levels.is_empty() {
+                let mut noisy = NavOnePlanner::load(&checkpoint, &default_dir(), &Device::Cpu)?;
+                for &p in &levels {
+                    noisy.noise = p;
+                    let mut run =
+                        evaluate(&mut noisy, &layout, &split, cost.models()[0], limit, true)?;
+                    run.summary.planner = format!("navone+{p}");
+                    runs.push(run);
+                }
             }
             print!(
                 "{}",

@@ -4,11 +4,11 @@
 //! text encoder and cached. Missing scenes and broken episode files are refused before
 //! training starts, naming the file.
 
+use crate::inputs::MapLayers;
 use crate::targets::{goal_target, path_target};
 use crate::text::{TextEncoder, TextError};
 use crate::train::augment::GridSample;
 use candle_core::Tensor;
-use navone_runtime::map::OCC_FREE;
 use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SceneError, TopDownMap};
 use std::collections::HashMap;
 use thiserror::Error;
@@ -44,16 +44,10 @@ pub struct Sample {
     pub yaw: f64,
 }
 
-/// One scene's layers on the model grid: RGB channel-first in [0, 1], occupancy 1/0, ids.
-pub struct SceneGrid {
-    pub rgb: Vec<f32>,
-    pub occ: Vec<f32>,
-    pub sem: Vec<u32>,
-}
-
 pub struct TrainData {
     pub grid: usize,
-    pub scenes: Vec<SceneGrid>,
+    /// Each scene's layers on the model grid.
+    pub scenes: Vec<MapLayers>,
     /// Per instruction: `[T, hidden]` token features.
     pub texts: Vec<Tensor>,
     pub samples: Vec<Sample>,
@@ -89,28 +83,7 @@ impl TrainData {
                 grids.push(map.resample_square(grid as u32)?);
             }
         }
-        let n2 = grid * grid;
-        let scenes = grids
-            .iter()
-            .map(|g| {
-                let mut rgb = vec![0f32; 3 * n2];
-                for (i, p) in g.rgb.pixels().enumerate() {
-                    for k in 0..3 {
-                        rgb[k * n2 + i] = p.0[k] as f32 / 255.0;
-                    }
-                }
-                SceneGrid {
-                    rgb,
-                    occ: g
-                        .occ
-                        .as_raw()
-                        .iter()
-                        .map(|&v| f32::from(v == OCC_FREE))
-                        .collect(),
-                    sem: g.sem.as_raw().iter().map(|&v| v as u32).collect(),
-                }
-            })
-            .collect();
+        let scenes = grids.iter().map(MapLayers::from_map).collect();
         let mut text_index: HashMap<&str, usize> = HashMap::new();
         let mut texts = Vec::new();
         let mut samples = Vec::with_capacity(file.episodes.len());

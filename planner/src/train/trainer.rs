@@ -9,6 +9,7 @@ use crate::extract::CostModel;
 use crate::infer::NavOnePlanner;
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::{ModelConfig, ModelInput};
+use crate::noise::corrupt;
 use crate::text::TextEncoder;
 use crate::train::augment::{GridSample, Warp};
 use crate::train::data::{DataError, TrainData};
@@ -47,6 +48,9 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Random rotation, translation and colour jitter of every training sample.
     pub augment: bool,
+    /// Combined map noise (Appendix F) applied to training samples at this level; 0 for none.
+    #[serde(default)]
+    pub noise: f64,
     /// Stop (with a checkpoint) after this many steps in total; 0 runs to the end.
     #[serde(default)]
     pub stop_after_steps: usize,
@@ -95,20 +99,26 @@ const LAST: &str = "last.safetensors";
 const BEST: &str = "best.safetensors";
 const OPTIMISER: &str = "optimiser.safetensors";
 
-/// Builds a batch; with `rng`, each sample is augmented (warp and colour jitter).
+/// Builds a batch; with `rng`, each sample is augmented (warp and colour jitter when
+/// `augment`, combined noise at level `noise`).
 fn batch_input(
     data: &TrainData,
     idx: &[usize],
     rng: Option<&mut ChaCha8Rng>,
+    augment: bool,
+    noise: f64,
     device: &Device,
 ) -> candle_core::Result<(ModelInput, [Tensor; 4])> {
     let n = data.grid;
     let mut grids: Vec<GridSample> = idx.iter().map(|&i| data.grid_sample(i)).collect();
     if let Some(rng) = rng {
         for g in grids.iter_mut() {
-            let w = Warp::random(rng, n);
-            *g = g.warped(&w);
-            g.jitter_colour(rng);
+            if augment {
+                let w = Warp::random(rng, n);
+                *g = g.warped(&w);
+                g.jitter_colour(rng);
+            }
+            corrupt(noise, &mut g.sem, &mut g.occ, &mut g.rgb, rng);
         }
     }
     let b = grids.len();
@@ -286,8 +296,9 @@ pub fn train(
             let mut aug = ChaCha8Rng::seed_from_u64(
                 cfg.seed ^ (opt.step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             );
-            let rng = cfg.augment.then_some(&mut aug);
-            let (input, [path, goal, start_t, start_m]) = batch_input(&data, idx, rng, &device)?;
+            let rng = (cfg.augment || cfg.noise > 0.0).then_some(&mut aug);
+            let (input, [path, goal, start_t, start_m]) =
+                batch_input(&data, idx, rng, cfg.augment, cfg.noise, &device)?;
             let logits = loaded.model.forward(&input, true)?;
             let terms = objective(&logits, &path, &goal, &start_t, &start_m)?;
             let mut grads = terms.total.backward()?;
