@@ -76,9 +76,13 @@ def mix(sources, q):
 def forward(c, w, inp):
     b = inp["rgb"].shape[0]
     g, p, d, s = c["grid"], c["patch"], c["dim"], c["grid"] // c["patch"]
-    cin = 4 + c["sem_dim"]
-    sem = F.embedding(inp["sem"].long(), w["sem_embed.weight"]).permute(0, 3, 1, 2)
-    fused = torch.cat([inp["rgb"], inp["occ"], sem], 1)
+    modalities = c.get("modalities", "All")
+    if modalities == "Rgb":
+        fused = inp["rgb"]
+    else:
+        sem = F.embedding(inp["sem"].long(), w["sem_embed.weight"]).permute(0, 3, 1, 2)
+        fused = sem if modalities == "Sem" else torch.cat([inp["rgb"], inp["occ"], sem], 1)
+    cin = fused.shape[1]
     patches = fused.reshape(b, cin, s, p, s, p).permute(0, 2, 4, 1, 3, 5).reshape(b, s * s, cin * p * p)
     pos = w["pos_embed"]
     h = linear(patches, w, "patch_embed") + pos

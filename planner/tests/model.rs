@@ -3,6 +3,7 @@
 
 use candle_core::{DType, Device, Tensor};
 use navone_planner::model::checkpoint::{self, CheckpointError};
+use navone_planner::model::config::Modalities;
 use navone_planner::model::{Attention, ModelConfig, ModelInput};
 use navone_planner::text::{default_dir, TextEncoder};
 use std::path::Path;
@@ -52,9 +53,17 @@ fn output_shapes_for_both_configs() {
 
 #[test]
 fn every_trainable_tensor_receives_a_gradient() {
-    for attention in [Attention::Standard, Attention::ArFull, Attention::ArFullSq] {
+    let variants = [
+        (Attention::Standard, Modalities::All),
+        (Attention::ArFull, Modalities::All),
+        (Attention::ArFullSq, Modalities::All),
+        (Attention::ArFullSq, Modalities::Rgb),
+        (Attention::ArFullSq, Modalities::Sem),
+    ];
+    for (attention, modalities) in variants {
         let mut c = config("tiny.ron");
         c.attention = attention;
+        c.modalities = modalities;
         let m = checkpoint::init(&c, &Device::Cpu).unwrap();
         let y = m.model.forward(&random_input(&c, 2, 6, 2), true).unwrap();
         let target = Tensor::rand(0f32, 1.0, y.dims(), &Device::Cpu).unwrap();
@@ -72,11 +81,11 @@ fn every_trainable_tensor_receives_a_gradient() {
             }
             let g = grads
                 .get(&t)
-                .unwrap_or_else(|| panic!("{attention:?}: {name} has no gradient"));
+                .unwrap_or_else(|| panic!("{attention:?} {modalities:?}: {name} has no gradient"));
             let s: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
             assert!(
                 s > 0.0 && s.is_finite(),
-                "{attention:?}: {name} gradient is {s}"
+                "{attention:?} {modalities:?}: {name} gradient is {s}"
             );
             checked += 1;
         }

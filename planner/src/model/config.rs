@@ -17,6 +17,18 @@ pub enum Attention {
     ArFullSq,
 }
 
+/// Which map layers the network reads (the paper's Table 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Modalities {
+    /// RGB, occupancy and the semantic embedding.
+    #[default]
+    All,
+    /// RGB only.
+    Rgb,
+    /// The semantic embedding only.
+    Sem,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
@@ -40,6 +52,8 @@ pub struct ModelConfig {
     /// Hidden size of the text encoder.
     pub text_dim: usize,
     pub max_text_tokens: usize,
+    #[serde(default)]
+    pub modalities: Modalities,
 }
 
 #[derive(Debug, Error)]
@@ -77,9 +91,13 @@ impl ModelConfig {
         self.side() * self.side()
     }
 
-    /// Input channels: RGB 3 + occupancy 1 + semantic embedding.
+    /// Input channels: RGB 3 + occupancy 1 + semantic embedding, or the selected ones.
     pub fn in_channels(&self) -> usize {
-        4 + self.sem_dim
+        match self.modalities {
+            Modalities::All => 4 + self.sem_dim,
+            Modalities::Rgb => 3,
+            Modalities::Sem => self.sem_dim,
+        }
     }
 
     fn check(&self, source: &str) -> Result<(), ConfigError> {

@@ -4,7 +4,7 @@
 //! projected text tokens, the ViT encoder with (optionally) Attention Residuals, and the
 //! upsampling decoder to path and goal logits.
 
-use super::config::ModelConfig;
+use super::config::{Modalities, ModelConfig};
 use super::decoder::Decoder;
 use super::encoder::Encoder;
 use super::layers::{key_mask, CrossLayer};
@@ -32,7 +32,8 @@ pub struct ModelInput {
 
 pub struct NavOne {
     pub config: ModelConfig,
-    sem_embed: Embedding,
+    /// The 41×D_sem semantic embedding (absent when the semantic layer is not read).
+    sem_embed: Option<Embedding>,
     patch_embed: Linear,
     pos_embed: Tensor,
     pose_position: Linear,
@@ -60,7 +61,10 @@ impl NavOne {
             .collect::<Result<_>>()?;
         Ok(Self {
             config: c.clone(),
-            sem_embed: embedding(NUM_CATEGORIES, c.sem_dim, vb.pp("sem_embed"))?,
+            sem_embed: match c.modalities {
+                Modalities::Rgb => None,
+                _ => Some(embedding(NUM_CATEGORIES, c.sem_dim, vb.pp("sem_embed"))?),
+            },
             patch_embed: linear(patch_in, c.dim, vb.pp("patch_embed"))?,
             pos_embed: vb.get_with_hints(
                 (c.tokens(), c.dim),
@@ -83,8 +87,15 @@ impl NavOne {
     fn visual_tokens(&self, x: &ModelInput) -> Result<Tensor> {
         let c = &self.config;
         let (b, _, h, w) = x.rgb.dims4()?;
-        let sem = self.sem_embed.forward(&x.sem)?.permute((0, 3, 1, 2))?;
-        let fused = Tensor::cat(&[&x.rgb, &x.occ, &sem], 1)?;
+        let sem = match &self.sem_embed {
+            Some(e) => Some(e.forward(&x.sem)?.permute((0, 3, 1, 2))?),
+            None => None,
+        };
+        let fused = match (c.modalities, sem) {
+            (Modalities::All, Some(sem)) => Tensor::cat(&[&x.rgb, &x.occ, &sem], 1)?,
+            (Modalities::Sem, Some(sem)) => sem,
+            _ => x.rgb.clone(),
+        };
         let (p, s) = (c.patch, c.side());
         let patches = fused
             .reshape((b, c.in_channels(), s, p, s, p))?
