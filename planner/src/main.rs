@@ -364,6 +364,12 @@ fn main() -> Result<()> {
             out,
             resume,
         } => {
+            // Ctrl-C: finish the step, write the checkpoint, stop.
+            ctrlc::set_handler(|| {
+                navone_planner::train::trainer::INTERRUPTED
+                    .store(true, std::sync::atomic::Ordering::Relaxed)
+            })
+            .context("cannot install the Ctrl-C handler")?;
             let cfg = navone_planner::train::trainer::TrainConfig::load(&config)?;
             let summary =
                 navone_planner::train::trainer::train(&cfg, &data, &out, resume, &default_dir())?;

@@ -182,6 +182,9 @@ fn batch_input(
     Ok((input, targets))
 }
 
+/// Set by a Ctrl-C handler: the run writes its checkpoint after the current step and stops.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Trains; `data_dir` in the project's layout, checkpoints into `out`.
 pub fn train(
     cfg: &TrainConfig,
@@ -273,10 +276,11 @@ pub fn train(
     };
     let started = Instant::now();
     let first_step = opt.step;
-    // The time budget and the step limit end a run early, with a checkpoint.
+    // The time budget, the step limit and Ctrl-C end a run early, with a checkpoint.
     let stop = |opt: &AdamW| {
         (cfg.max_minutes > 0.0 && started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0)
             || (cfg.stop_after_steps > 0 && opt.step >= cfg.stop_after_steps)
+            || INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
     };
     let mut losses = Vec::new();
     let mut best: Option<f64> = None;
