@@ -1,6 +1,7 @@
 //! `navone-planner`: extract a path from probability maps, evaluate planners on a dataset,
 //! benchmark the extractor.
 
+mod analyze;
 mod model_bench;
 
 use anyhow::{bail, Context, Result};
@@ -106,6 +107,18 @@ enum Command {
         /// Continue from OUT/last.safetensors and OUT/optimiser.safetensors.
         #[arg(long)]
         resume: bool,
+    },
+    /// Angles between the visual, instruction, rotation and position features (paper Table 8).
+    Analyze {
+        #[arg(long, default_value = "models/navone-tiny.safetensors")]
+        checkpoint: PathBuf,
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long, default_value = "val_seen")]
+        split: String,
+        /// Episodes to average over.
+        #[arg(long, default_value_t = 100)]
+        n: usize,
     },
     /// Print the mean-pooled, L2-normalised sentence embedding of the text encoder (JSON).
     Embed {
@@ -381,6 +394,16 @@ fn main() -> Result<()> {
                 summary.samples_per_s,
                 out.display()
             );
+        }
+        Command::Analyze {
+            checkpoint,
+            data,
+            split,
+            n,
+        } => {
+            let planner = NavOnePlanner::load(&checkpoint, &default_dir(), &Device::Cpu)?;
+            let m = analyze::angle_matrix(&planner, &DatasetLayout::new(&data), &split, n.max(1))?;
+            print!("{}", analyze::table(&m));
         }
         Command::Embed { text } => {
             let enc = TextEncoder::load(&default_dir(), 512, &Device::Cpu)?;

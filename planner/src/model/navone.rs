@@ -107,6 +107,26 @@ impl NavOne {
             .broadcast_add(&self.pos_embed)
     }
 
+    /// The four features the paper's Appendix E compares, each `[B, D]`: the visual tokens
+    /// (mean over patches, positional embedding included), the projected instruction (mean
+    /// over its tokens), `h_rot` and `h_pos`.
+    pub fn features(&self, x: &ModelInput) -> Result<[Tensor; 4]> {
+        let visual = self.visual_tokens(x)?.mean(1)?;
+        let m = x.text_mask.unsqueeze(2)?;
+        let text = self
+            .text_proj
+            .forward(&x.text)?
+            .broadcast_mul(&m)?
+            .sum(1)?
+            .broadcast_div(&m.sum(1)?)?;
+        Ok([
+            visual,
+            text,
+            self.pose_rotation.forward(&x.rotation)?,
+            self.pose_position.forward(&x.position)?,
+        ])
+    }
+
     /// Logits `[B, 2, H, W]` (channel 0 path, 1 goal).
     pub fn forward(&self, x: &ModelInput, train: bool) -> Result<Tensor> {
         let visual = self.visual_tokens(x)?;
