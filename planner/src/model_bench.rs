@@ -93,9 +93,13 @@ fn bench_map(grid: usize) -> TopDownMap {
 const INSTRUCTION: &str = "Leave the bedroom, turn left down the hall, walk past the sofa and stop next to the fridge in the kitchen.";
 
 /// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
-/// candle's logits) for `bench/navone_torch.py`; returns the model config and the input's
-/// text length.
-fn write_parity_files(config: &ModelConfig, text: &TextEncoder, dir: &Path) -> Result<usize> {
+/// candle's logits) for `bench/navone_torch.py`; returns the input's text length and the
+/// model itself, so that the caller times exactly what was written.
+fn write_parity_files(
+    config: &ModelConfig,
+    text: &TextEncoder,
+    dir: &Path,
+) -> Result<(usize, checkpoint::Loaded)> {
     std::fs::create_dir_all(dir)?;
     let dev = Device::Cpu;
     let m = checkpoint::init(config, &dev)?;
@@ -133,7 +137,7 @@ fn write_parity_files(config: &ModelConfig, text: &TextEncoder, dir: &Path) -> R
         None,
         &dir.join("io.safetensors"),
     )?;
-    Ok(feats.tokens.dim(1)?)
+    Ok((feats.tokens.dim(1)?, m))
 }
 
 fn torch(mode: &str, dir: &Path, threads: usize, reps: usize) -> Result<serde_json::Value> {
@@ -183,8 +187,8 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         });
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
     let dir = tempfile_dir()?;
-    let tokens = write_parity_files(&config, &text, &dir)?;
-    let loaded = checkpoint::load(&dir.join("model.safetensors"), &dev)?;
+    // The model the files were written from is the one timed: no second copy in memory.
+    let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
     let mut planner = NavOnePlanner::new(loaded.model, text, dev)?;
     let map = bench_map(config.grid);
     let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
