@@ -8,6 +8,7 @@ pub mod categories;
 pub mod dataset;
 pub mod episode;
 pub mod geometry;
+pub mod ipc;
 pub mod logging;
 pub mod map;
 pub mod metrics;

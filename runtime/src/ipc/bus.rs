@@ -1,0 +1,502 @@
+//! The one place that names every iceoryx2 service and sets its limits. Every channel lives
+//! under a namespace (`navone/<namespace>/…`), so two robots or two test runs on one machine
+//! never see each other's data. Each publish-subscribe service has an event service of the
+//! same name: a [`Sender`] notifies after every sample, so a [`Receiver`]'s listener can be
+//! attached to a `WaitSet` and a node wakes only when data arrives.
+
+use super::messages::{
+    ControllerStatusMsg, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
+    VelocityMsg,
+};
+use crate::map::TopDownMap;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::fmt::Debug;
+use std::marker::PhantomData;
+use thiserror::Error;
+
+/// Environment variable that carries the namespace from the supervisor to its nodes.
+pub const NAMESPACE_ENV: &str = "NAVONE_NAMESPACE";
+/// The namespace when none is given.
+pub const DEFAULT_NAMESPACE: &str = "default";
+
+/// Nodes (processes) one service admits: every node of a loop plus restarts not cleaned yet.
+const MAX_NODES: usize = 32;
+/// Publishers per service: one live, others dead and waiting for cleanup.
+const MAX_PUBLISHERS: usize = 4;
+const MAX_SUBSCRIBERS: usize = 16;
+
+#[derive(Debug, Error)]
+pub enum IpcError {
+    #[error("namespace {0:?}: expected 1–40 characters of [A-Za-z0-9_-]")]
+    BadNamespace(String),
+    #[error("iceoryx2 {what} for service {service:?}: {detail}")]
+    Service {
+        what: &'static str,
+        service: String,
+        detail: String,
+    },
+}
+
+fn err(what: &'static str, service: &str, e: impl Debug) -> IpcError {
+    IpcError::Service {
+        what,
+        service: service.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// A typed channel: the service's name and its queue settings.
+#[derive(Debug, Clone)]
+pub struct Channel<T> {
+    pub name: String,
+    /// Samples a late subscriber gets on connecting.
+    pub history: usize,
+    /// Samples a subscriber holds; older ones are overwritten (latest-value semantics at 1).
+    pub buffer: usize,
+    _t: PhantomData<T>,
+}
+
+impl<T> Channel<T> {
+    fn new(name: String, history: usize, buffer: usize) -> Self {
+        Self {
+            name,
+            history,
+            buffer,
+            _t: PhantomData,
+        }
+    }
+}
+
+/// Every service of one loop, under its namespace.
+#[derive(Debug, Clone)]
+pub struct Names {
+    namespace: String,
+}
+
+impl Names {
+    pub fn new(namespace: &str) -> Result<Self, IpcError> {
+        let ok = !namespace.is_empty()
+            && namespace.len() <= 40
+            && namespace
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok {
+            return Err(IpcError::BadNamespace(namespace.to_string()));
+        }
+        Ok(Self {
+            namespace: namespace.to_string(),
+        })
+    }
+
+    /// The namespace from `NAVONE_NAMESPACE`, else [`DEFAULT_NAMESPACE`].
+    pub fn from_env() -> Result<Self, IpcError> {
+        Self::new(&std::env::var(NAMESPACE_ENV).unwrap_or_else(|_| DEFAULT_NAMESPACE.into()))
+    }
+
+    pub fn namespace(&self) -> &str {
+        &self.namespace
+    }
+
+    fn name(&self, topic: &str) -> String {
+        format!("navone/{}/{}", self.namespace, topic)
+    }
+
+    /// The robot's pose (latest value).
+    pub fn pose(&self) -> Channel<PoseMsg> {
+        Channel::new(self.name("pose"), 1, 1)
+    }
+    /// Plans from the planner (the latest one is what counts; a late controller gets it).
+    pub fn plan(&self) -> Channel<PlanMsg> {
+        Channel::new(self.name("plan"), 1, 2)
+    }
+    pub fn velocity(&self) -> Channel<VelocityMsg> {
+        Channel::new(self.name("cmd_vel"), 1, 1)
+    }
+    pub fn controller_status(&self) -> Channel<ControllerStatusMsg> {
+        Channel::new(self.name("controller_status"), 1, 4)
+    }
+    pub fn instruction(&self) -> Channel<InstructionMsg> {
+        Channel::new(self.name("instruction"), 1, 4)
+    }
+    pub fn replan(&self) -> Channel<ReplanMsg> {
+        Channel::new(self.name("replan"), 0, 8)
+    }
+    /// A node's heartbeat, one service per node.
+    pub fn heartbeat(&self, node: &str) -> Channel<NodeStatusMsg> {
+        Channel::new(self.name(&format!("heartbeat/{node}")), 1, 1)
+    }
+    /// Top-down maps (latest value; a late subscriber gets the current map).
+    pub fn map(&self) -> Channel<MapHeader> {
+        Channel::new(self.name("map"), 1, 1)
+    }
+}
+
+/// A process's attachment to the bus: one iceoryx2 node.
+pub struct Bus {
+    node: Node<ipc::Service>,
+}
+
+impl Bus {
+    /// Creates the iceoryx2 node `name` (shown by `iox2 node list`).
+    pub fn new(name: &str) -> Result<Self, IpcError> {
+        let node_name = NodeName::new(name).map_err(|e| err("node name", name, e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| err("node", name, e))?;
+        Ok(Self { node })
+    }
+
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    fn event(&self, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+        let service_name: ServiceName = name.try_into().map_err(|e| err("service name", name, e))?;
+        self.node
+            .service_builder(&service_name)
+            .event()
+            .max_nodes(MAX_NODES)
+            .max_notifiers(MAX_SUBSCRIBERS)
+            .max_listeners(MAX_SUBSCRIBERS)
+            .open_or_create()
+            .map_err(|e| err("event service", name, e))
+    }
+
+    fn pubsub<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        ch: &Channel<T>,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
+    {
+        let service_name: ServiceName =
+            ch.name.as_str().try_into().map_err(|e| err("service name", &ch.name, e))?;
+        self.node
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .history_size(ch.history)
+            .subscriber_max_buffer_size(ch.buffer)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err("publish-subscribe service", &ch.name, e))
+    }
+
+    pub fn sender<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        ch: &Channel<T>,
+    ) -> Result<Sender<T>, IpcError> {
+        let publisher = self
+            .pubsub(ch)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| err("publisher", &ch.name, e))?;
+        let notifier = self
+            .event(&ch.name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err("notifier", &ch.name, e))?;
+        Ok(Sender {
+            publisher,
+            notifier,
+            name: ch.name.clone(),
+        })
+    }
+
+    pub fn receiver<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        ch: &Channel<T>,
+    ) -> Result<Receiver<T>, IpcError> {
+        let subscriber = self
+            .pubsub(ch)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| err("subscriber", &ch.name, e))?;
+        let listener = self
+            .event(&ch.name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err("listener", &ch.name, e))?;
+        Ok(Receiver {
+            subscriber,
+            listener,
+            name: ch.name.clone(),
+        })
+    }
+
+    fn map_service(
+        &self,
+        ch: &Channel<MapHeader>,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], MapHeader>,
+        IpcError,
+    > {
+        let service_name: ServiceName =
+            ch.name.as_str().try_into().map_err(|e| err("service name", &ch.name, e))?;
+        self.node
+            .service_builder(&service_name)
+            .publish_subscribe::<[u8]>()
+            .user_header::<MapHeader>()
+            .history_size(ch.history)
+            .subscriber_max_buffer_size(ch.buffer)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err("map service", &ch.name, e))
+    }
+
+    /// A map publisher whose samples start at `max_bytes` (the largest configured map) and
+    /// grow by powers of two if a larger map comes.
+    pub fn map_sender(
+        &self,
+        ch: &Channel<MapHeader>,
+        max_bytes: usize,
+    ) -> Result<MapSender, IpcError> {
+        let publisher = self
+            .map_service(ch)?
+            .publisher_builder()
+            .initial_max_slice_len(max_bytes)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| err("map publisher", &ch.name, e))?;
+        let notifier = self
+            .event(&ch.name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err("notifier", &ch.name, e))?;
+        Ok(MapSender {
+            publisher,
+            notifier,
+            name: ch.name.clone(),
+        })
+    }
+
+    pub fn map_receiver(&self, ch: &Channel<MapHeader>) -> Result<MapReceiver, IpcError> {
+        let subscriber = self
+            .map_service(ch)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| err("map subscriber", &ch.name, e))?;
+        let listener = self
+            .event(&ch.name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err("listener", &ch.name, e))?;
+        Ok(MapReceiver {
+            subscriber,
+            listener,
+            name: ch.name.clone(),
+        })
+    }
+}
+
+/// Publishes `T` and wakes the receivers.
+pub struct Sender<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    /// Writes `value` straight into shared memory and notifies.
+    pub fn send(&self, value: T) -> Result<(), IpcError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err("loan", &self.name, e))?;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err("send", &self.name, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err("notify", &self.name, e))?;
+        Ok(())
+    }
+
+    /// Delivers history to subscribers that connected since the last send.
+    pub fn update_connections(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        let _ = self.publisher.update_connections();
+    }
+}
+
+/// Receives `T`; attach [`Receiver::listener`] to a `WaitSet` to wake on data.
+pub struct Receiver<T: Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Consumes the pending wake-ups (so the `WaitSet` does not fire again) and calls `f` on
+    /// every sample received since the last call, oldest first.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<(), IpcError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| err("listener wait", &self.name, e))?;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| err("receive", &self.name, e))?
+        {
+            f(sample.payload());
+        }
+        Ok(())
+    }
+
+    /// The newest sample since the last call, if any.
+    pub fn latest(&self) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        self.drain(|v| last = Some(*v))?;
+        Ok(last)
+    }
+}
+
+/// Publishes maps as `[u8]` payloads with a [`MapHeader`].
+pub struct MapSender {
+    publisher: Publisher<ipc::Service, [u8], MapHeader>,
+    notifier: Notifier<ipc::Service>,
+    name: String,
+}
+
+impl MapSender {
+    /// Writes `map` into a loaned sample (no intermediate copy) and notifies.
+    pub fn send(&self, map: &TopDownMap, seq: u64) -> Result<(), IpcError> {
+        let header = MapHeader::new(&map.meta, seq);
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(header.payload_len())
+            .map_err(|e| err("loan", &self.name, e))?;
+        *sample.user_header_mut() = header;
+        let payload = sample.payload_mut();
+        // SAFETY: `u8` has no invalid bit patterns and every byte is written below.
+        let bytes: &mut [u8] =
+            unsafe { std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast(), payload.len()) };
+        super::messages::write_map_payload(map, bytes);
+        // SAFETY: all `payload_len` bytes were written by `write_map_payload`.
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(|e| err("send", &self.name, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err("notify", &self.name, e))?;
+        Ok(())
+    }
+
+    pub fn update_connections(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        let _ = self.publisher.update_connections();
+    }
+}
+
+/// Receives maps.
+pub struct MapReceiver {
+    subscriber: Subscriber<ipc::Service, [u8], MapHeader>,
+    listener: Listener<ipc::Service>,
+    name: String,
+}
+
+impl MapReceiver {
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// The newest map since the last call, decoded and validated, with its sequence number.
+    pub fn latest(&self) -> Result<Option<(TopDownMap, u64)>, MapReceiveError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| err("listener wait", &self.name, e))?;
+        let mut newest = None;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| err("receive", &self.name, e))?
+        {
+            newest = Some(sample);
+        }
+        match newest {
+            None => Ok(None),
+            Some(s) => {
+                let header = *s.user_header();
+                let map = super::messages::read_map_payload(&header, s.payload())?;
+                Ok(Some((map, header.seq)))
+            }
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum MapReceiveError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Message(#[from] super::messages::MessageError),
+}
+
+/// Removes the shared-memory resources of every dead iceoryx2 node on this machine (a process
+/// killed with SIGKILL leaves them behind); returns how many nodes were cleaned.
+pub fn remove_dead_nodes() -> usize {
+    let mut cleaned = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::<ipc::Service>::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn namespaces_are_checked_and_separate_the_names() {
+        assert!(Names::new("").is_err());
+        assert!(Names::new("a/b").is_err());
+        let a = Names::new("robot_a").unwrap();
+        let b = Names::new("robot_b").unwrap();
+        assert_ne!(a.pose().name, b.pose().name);
+        assert_eq!(a.pose().name, "navone/robot_a/pose");
+    }
+
+    #[test]
+    fn a_sample_reaches_the_receiver_and_wakes_its_listener() {
+        let names = Names::new(&format!("unit_{}", std::process::id())).unwrap();
+        let bus = Bus::new("unit_test").unwrap();
+        let ch = names.velocity();
+        let rx = bus.receiver(&ch).unwrap();
+        let tx = bus.sender(&ch).unwrap();
+        tx.send(VelocityMsg {
+            stamp_ns: 1,
+            seq: 1,
+            v: 0.5,
+            w: -0.1,
+        })
+        .unwrap();
+        let woke = rx
+            .listener()
+            .timed_wait(|_| {}, std::time::Duration::from_secs(1))
+            .unwrap();
+        assert!(woke > 0, "listener was not notified");
+        let got = rx.latest().unwrap().expect("sample");
+        assert_eq!((got.v, got.w), (0.5, -0.1));
+        assert!(rx.latest().unwrap().is_none(), "a sample is delivered once");
+    }
+}
