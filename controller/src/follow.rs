@@ -5,36 +5,11 @@
 use crate::config::ControllerConfig;
 use crate::dwa::{Dwa, Status};
 use image::{Rgb, RgbImage};
-use navone_runtime::map::OCC_FREE;
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{Episode, Pose, TopDownMap};
 use serde::Serialize;
 
-/// Whether a circular footprint at `(x, z)` overlaps an obstacle cell (or leaves the map).
-pub fn footprint_collides(map: &TopDownMap, x: f64, z: f64, radius: f64) -> bool {
-    let t = map.transform();
-    let s = t.meters_per_pixel;
-    let lo = t.world_to_pixel(x - radius, z - radius);
-    let hi = t.world_to_pixel(x + radius, z + radius);
-    for r in lo.row..=hi.row {
-        for c in lo.col..=hi.col {
-            let p = navone_runtime::Pixel::new(r, c);
-            let blocked =
-                !map.contains(p) || map.occ.get_pixel(c as u32, r as u32).0[0] != OCC_FREE;
-            if !blocked {
-                continue;
-            }
-            // Nearest point of the cell's square to the centre.
-            let corner = t.pixel_to_world(p);
-            let nx = x.clamp(corner.x, corner.x + s);
-            let nz = z.clamp(corner.y, corner.y + s);
-            if (nx - x).hypot(nz - z) < radius {
-                return true;
-            }
-        }
-    }
-    false
-}
+pub use navone_runtime::map::footprint_collides;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Drive {

@@ -11,6 +11,8 @@ use serde::Serialize;
 use std::collections::HashMap;
 use std::path::PathBuf;
 
+mod serve;
+
 #[derive(Parser)]
 #[command(
     name = "navone-controller",
@@ -40,6 +42,11 @@ enum Command {
         /// Draw the first episode's map, plan and driven trajectory.
         #[arg(long)]
         png: Option<PathBuf>,
+    },
+    /// Run as a node of the loop: pose, plan and map in; velocity commands and status out.
+    Serve {
+        #[arg(long, default_value = "configs/controller.ron")]
+        config: PathBuf,
     },
     /// Time the control step (median, p99) with the configured samples.
     Bench {
@@ -145,6 +152,7 @@ fn main() -> Result<()> {
                     .with_context(|| format!("cannot write {}", png.display()))?;
             }
         }
+        Command::Serve { config } => serve::serve(&config)?,
         Command::Bench { config, steps } => {
             let cfg = ControllerConfig::load(&config)?;
             print!("{}", navone_controller::follow::bench(cfg, steps));

@@ -3,6 +3,7 @@
 
 mod analyze;
 mod model_bench;
+mod serve;
 
 use anyhow::{bail, Context, Result};
 use candle_core::Device;
@@ -150,6 +151,8 @@ enum Command {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// Run as the planner node of the loop: instruction, pose and map in; plans out.
+    Serve(serve::ServeArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -349,6 +352,7 @@ fn main() -> Result<()> {
                 println!("report written to {}", out.display());
             }
         }
+        Command::Serve(args) => serve::serve(args)?,
         Command::Bench {
             what: BenchWhat::Extract { reps },
         } => {

@@ -1,7 +1,7 @@
 //! The on-disk layout of a dataset: `scenes/<name>/` scene folders and
 //! `episodes/<split>.json.gz` R2R-CE episode files.
 
-use crate::episode::scene_name;
+use crate::episode::{scene_name, Episode, EpisodeError, EpisodeFile};
 use std::path::{Path, PathBuf};
 
 /// The three splits of R2R(-CE) and R2R-TopDown.
@@ -29,6 +29,19 @@ impl DatasetLayout {
 
     pub fn episodes_file(&self, split: &str) -> PathBuf {
         self.root.join("episodes").join(format!("{split}.json.gz"))
+    }
+
+    /// The episode of `split` whose id is `id`.
+    pub fn episode(&self, split: &str, id: &str) -> Result<Episode, EpisodeError> {
+        let path = self.episodes_file(split);
+        EpisodeFile::read(&path)?
+            .episodes
+            .into_iter()
+            .find(|e| e.episode_id.to_string() == id)
+            .ok_or_else(|| EpisodeError::NotFound {
+                path,
+                episode: id.to_string(),
+            })
     }
 
     pub fn root(&self) -> &Path {

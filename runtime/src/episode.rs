@@ -88,6 +88,8 @@ pub enum EpisodeError {
     },
     #[error("cannot write {path}: {source}")]
     Write { path: PathBuf, source: io::Error },
+    #[error("{path}: no episode with id {episode}")]
+    NotFound { path: PathBuf, episode: String },
 }
 
 /// The scene folder name an episode refers to: `mp3d/X/X.glb` → `X`, `X` → `X`.

@@ -14,6 +14,7 @@ pub mod map;
 pub mod metrics;
 pub mod ron_file;
 pub mod scene;
+pub mod tum;
 pub mod unicycle;
 
 pub use categories::{Category, CATEGORIES, FLOOR, NUM_CATEGORIES, VOID, WALL};

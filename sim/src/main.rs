@@ -6,6 +6,8 @@ use clap::{Parser, Subcommand};
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap, SPLITS};
 use std::path::PathBuf;
 
+mod serve;
+
 #[derive(Parser)]
 #[command(
     name = "navone-sim",
@@ -43,6 +45,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Run the simulated robot (or a pose replay) as a node of the loop.
+    Serve(serve::ServeArgs),
     /// Print the paper's Table 1 for a dataset.
     Stats {
         #[arg(long)]
@@ -106,6 +110,7 @@ fn main() -> Result<()> {
             );
             println!("{}", ep.instruction.instruction_text);
         }
+        Command::Serve(args) => serve::serve(args)?,
         Command::Stats { data } => {
             let stats = navone_sim::stats::split_stats(&DatasetLayout::new(&data))?;
             print!("{}", navone_sim::stats::table(&stats));

@@ -5,5 +5,8 @@ pub mod bus;
 pub mod messages;
 pub mod node;
 
+/// The iceoryx2 crate, so that node binaries use the same version as the runtime.
+pub use iceoryx2;
+
 pub use bus::{Bus, Channel, IpcError, MapReceiver, MapSender, Names, Receiver, Sender};
 pub use node::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};

@@ -1,0 +1,168 @@
+//! The simulated robot: a kinematic unicycle (the controller's own model) that follows
+//! velocity commands with configurable actuation drift and noise, checks its circular
+//! footprint against the true map, and can be pushed off its path at set times (the kind of
+//! sudden error a localisation jump or a bump gives) to exercise replanning.
+
+use navone_runtime::map::footprint_collides;
+use navone_runtime::unicycle::UnicycleState;
+use navone_runtime::{Pose, TopDownMap};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+/// How the robot departs from its commands.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Drift {
+    /// Turn-rate bias, rad/s (a robot that pulls to one side).
+    pub yaw_rate: f64,
+    /// Relative error of the forward speed (0.05: 5 % faster than commanded).
+    pub speed_scale: f64,
+    /// Standard deviation of white noise on v (m/s) and ω (rad/s).
+    pub noise_v: f64,
+    pub noise_w: f64,
+}
+
+/// A sudden displacement at a set time since the first command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Push {
+    pub at_s: f64,
+    pub dx: f64,
+    pub dz: f64,
+}
+
+pub struct Robot {
+    pub state: UnicycleState,
+    pub floor_y: f64,
+    pub radius: f64,
+    drift: Drift,
+    pushes: Vec<Push>,
+    /// Time driven, s (from the first non-zero command).
+    pub time: f64,
+    pub driven_m: f64,
+    pub collision_steps: usize,
+    rng: ChaCha8Rng,
+    started: bool,
+}
+
+impl Robot {
+    pub fn new(start: &Pose, radius: f64, drift: Drift, pushes: Vec<Push>, seed: u64) -> Self {
+        Self {
+            state: UnicycleState::from_pose(start),
+            floor_y: start.position.y,
+            radius,
+            drift,
+            pushes,
+            time: 0.0,
+            driven_m: 0.0,
+            collision_steps: 0,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            started: false,
+        }
+    }
+
+    pub fn pose(&self) -> Pose {
+        self.state.to_pose(self.floor_y)
+    }
+
+    /// Moves for `dt` under command `(v, w)`; returns whether the footprint now collides.
+    pub fn step(&mut self, v: f64, w: f64, dt: f64, map: &TopDownMap) -> bool {
+        if !self.started && (v != 0.0 || w != 0.0) {
+            self.started = true;
+        }
+        if !self.started {
+            return false;
+        }
+        let d = self.drift;
+        let mut noise = |s: f64| {
+            if s > 0.0 {
+                Normal::new(0.0, s).map(|n| n.sample(&mut self.rng)).unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        };
+        let moving = v != 0.0 || w != 0.0;
+        let (va, wa) = if moving {
+            (
+                v * (1.0 + d.speed_scale) + noise(d.noise_v),
+                w + d.yaw_rate + noise(d.noise_w),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let next = self.state.step(va, wa, dt);
+        self.driven_m += (next.x - self.state.x).hypot(next.z - self.state.z);
+        self.state = next;
+        let t0 = self.time;
+        self.time += dt;
+        for p in &self.pushes {
+            if p.at_s > t0 && p.at_s <= self.time {
+                self.state.x += p.dx;
+                self.state.z += p.dz;
+                tracing::info!("sim: pushed by ({:.2}, {:.2}) m at {:.1} s", p.dx, p.dz, p.at_s);
+            }
+        }
+        let hit = footprint_collides(map, self.state.x, self.state.z, self.radius);
+        if hit {
+            self.collision_steps += 1;
+        }
+        hit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navone_runtime::map::MapMeta;
+
+    fn open_map() -> TopDownMap {
+        let meta = MapMeta {
+            meters_per_pixel: 0.05,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width: 100,
+            height: 100,
+            floor_y: 0.0,
+        };
+        let rgb = image::RgbImage::new(100, 100);
+        let sem = image::GrayImage::from_pixel(100, 100, image::Luma([2]));
+        let occ = image::GrayImage::from_pixel(100, 100, image::Luma([255]));
+        TopDownMap::new(meta, rgb, sem, occ).unwrap()
+    }
+
+    #[test]
+    fn follows_commands_drifts_with_bias_and_is_pushed_on_time() {
+        let map = open_map();
+        let start = Pose::from_yaw(2.5, 0.0, 4.0, 0.0);
+        let mut exact = Robot::new(&start, 0.18, Drift::default(), vec![], 0);
+        for _ in 0..20 {
+            exact.step(0.5, 0.0, 0.05, &map);
+        }
+        // 1 s at 0.5 m/s facing -Z.
+        assert!((exact.state.z - 3.5).abs() < 1e-9 && (exact.state.x - 2.5).abs() < 1e-9);
+        let drift = Drift {
+            yaw_rate: 0.2,
+            ..Default::default()
+        };
+        let push = Push {
+            at_s: 0.5,
+            dx: 0.4,
+            dz: 0.0,
+        };
+        let mut pulled = Robot::new(&start, 0.18, drift, vec![push], 0);
+        for _ in 0..20 {
+            pulled.step(0.5, 0.0, 0.05, &map);
+        }
+        assert!((pulled.state.yaw - 0.2).abs() < 1e-9, "yaw {}", pulled.state.yaw);
+        assert!(pulled.state.x > 2.5 + 0.3, "push not applied: x {}", pulled.state.x);
+        assert_eq!(pulled.collision_steps, 0);
+    }
+
+    #[test]
+    fn a_robot_driving_into_the_map_edge_collides() {
+        let map = open_map();
+        let mut r = Robot::new(&Pose::from_yaw(2.5, 0.0, 0.5, 0.0), 0.18, Drift::default(), vec![], 0);
+        let hits = (0..40).filter(|_| r.step(0.5, 0.0, 0.05, &map)).count();
+        assert!(hits > 0);
+    }
+}

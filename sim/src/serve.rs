@@ -1,0 +1,208 @@
+//! `navone-sim serve`: the simulated robot as a node. On its interval it integrates the
+//! newest velocity command (zero when commands stop coming), checks collisions against the
+//! true map and publishes the pose; in replay mode it publishes a recorded TUM trajectory with
+//! its original timing instead.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use navone_runtime::ipc::iceoryx2::prelude::*;
+use navone_runtime::ipc::messages::{node_state, now_ns, PoseMsg};
+use navone_runtime::ipc::{NodeHarness, HEARTBEAT_PERIOD};
+use navone_runtime::tum::read_trajectory;
+use navone_runtime::{DatasetLayout, Pose, TopDownMap};
+use navone_sim::robot::{Drift, Push, Robot};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Dataset whose episode gives the house and the start pose.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    #[arg(long, default_value = "val_unseen")]
+    split: String,
+    #[arg(long)]
+    episode: Option<String>,
+    /// A scene folder (instead of --data/--episode), with --start.
+    #[arg(long, conflicts_with = "data")]
+    scene: Option<PathBuf>,
+    /// Start pose `x,z,yaw` (metres, radians) with --scene.
+    #[arg(long)]
+    start: Option<String>,
+    /// Integration and pose rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rate: f64,
+    /// Footprint radius, m (for collision checks).
+    #[arg(long, default_value_t = 0.18)]
+    radius: f64,
+    /// Turn-rate bias, rad/s.
+    #[arg(long, default_value_t = 0.0)]
+    yaw_drift: f64,
+    /// Relative forward-speed error.
+    #[arg(long, default_value_t = 0.0)]
+    speed_scale: f64,
+    /// White noise on v (m/s) and ω (rad/s), standard deviations.
+    #[arg(long, default_value_t = 0.0)]
+    noise_v: f64,
+    #[arg(long, default_value_t = 0.0)]
+    noise_w: f64,
+    /// Displace the robot by `dx,dz` metres `at` seconds after it starts moving: `at,dx,dz`.
+    #[arg(long)]
+    push: Vec<String>,
+    /// Commands older than this are treated as zero, s.
+    #[arg(long, default_value_t = 0.5)]
+    cmd_timeout: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Replay: publish the poses of this TUM trajectory with their original timing.
+    #[arg(long, conflicts_with_all = ["data", "scene"])]
+    replay: Option<PathBuf>,
+}
+
+fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .ok()
+        .filter(|v: &Vec<f64>| v.len() == n && v.iter().all(|x| x.is_finite()))
+        .with_context(|| format!("{what} {text:?}: expected {n} numbers separated by commas"))?;
+    Ok(v)
+}
+
+fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose)> {
+    if let (Some(data), Some(id)) = (&args.data, &args.episode) {
+        let layout = DatasetLayout::new(data);
+        let ep = layout.episode(&args.split, id)?;
+        let map = TopDownMap::load(&layout.scene_dir(&ep.scene_id))?;
+        let start = ep
+            .start_pose()
+            .with_context(|| format!("episode {id}: degenerate start rotation"))?;
+        return Ok((map, start));
+    }
+    if let (Some(scene), Some(start)) = (&args.scene, &args.start) {
+        let map = TopDownMap::load(scene)?;
+        let v = numbers(start, 3, "--start")?;
+        let start = Pose::from_yaw(v[0], map.meta.floor_y, v[1], v[2]);
+        return Ok((map, start));
+    }
+    bail!("give --data DIR --episode ID, --scene DIR --start X,Z,YAW, or --replay FILE")
+}
+
+pub fn serve(args: ServeArgs) -> Result<()> {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        bail!("--rate {}: expected a positive number of Hz", args.rate);
+    }
+    let mut node = NodeHarness::new("sim")?;
+    let names = node.names.clone();
+    let pose_tx = node.bus.sender(&names.pose())?;
+    let waitset = node.waitset()?;
+    let period = Duration::from_secs_f64(1.0 / args.rate);
+    let tick = waitset.attach_interval(period).context("sim interval")?;
+    let beat = waitset.attach_interval(HEARTBEAT_PERIOD).context("heartbeat")?;
+    let mut seq = 0u64;
+
+    if let Some(path) = &args.replay {
+        let poses = read_trajectory(path)?;
+        tracing::info!("sim: replaying {} poses from {}", poses.len(), path.display());
+        let t0 = poses[0].t;
+        let started = Instant::now();
+        let mut next = 0usize;
+        node.set_state(node_state::READY);
+        waitset
+            .wait_and_process(|id| {
+                if id.has_event_from(&beat) {
+                    node.beat();
+                }
+                if id.has_event_from(&tick) {
+                    let elapsed = started.elapsed().as_secs_f64();
+                    let mut due = None;
+                    while next < poses.len() && poses[next].t - t0 <= elapsed {
+                        due = Some(poses[next].pose);
+                        next += 1;
+                    }
+                    if let Some(p) = due {
+                        seq += 1;
+                        let _ = pose_tx.send(PoseMsg::new(&p, seq, now_ns()));
+                    }
+                    if next == poses.len() {
+                        tracing::info!("sim: replay finished");
+                        return CallbackProgression::Stop;
+                    }
+                }
+                CallbackProgression::Continue
+            })
+            .map_err(|e| anyhow::anyhow!("sim event loop: {e:?}"))?;
+        return Ok(());
+    }
+
+    let (map, start) = world(&args)?;
+    let pushes = args
+        .push
+        .iter()
+        .map(|p| {
+            numbers(p, 3, "--push").map(|v| Push {
+                at_s: v[0],
+                dx: v[1],
+                dz: v[2],
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let drift = Drift {
+        yaw_rate: args.yaw_drift,
+        speed_scale: args.speed_scale,
+        noise_v: args.noise_v,
+        noise_w: args.noise_w,
+    };
+    let mut robot = Robot::new(&start, args.radius, drift, pushes, args.seed);
+    let cmd_rx = node.bus.receiver(&names.velocity())?;
+    let dt = period.as_secs_f64();
+    let mut cmd = (0.0, 0.0, 0u64);
+    let mut in_collision = false;
+    tracing::info!(
+        "sim: robot at ({:.2}, {:.2}), {} Hz, namespace {}",
+        start.position.x,
+        start.position.z,
+        args.rate,
+        names.namespace()
+    );
+    node.set_state(node_state::READY);
+    let result = waitset.wait_and_process(|id| {
+        if id.has_event_from(&beat) {
+            node.beat();
+        }
+        if id.has_event_from(&tick) {
+            if let Ok(Some(c)) = cmd_rx.latest() {
+                cmd = (c.v, c.w, c.stamp_ns);
+            }
+            let age = now_ns().saturating_sub(cmd.2) as f64 * 1e-9;
+            let (v, w) = if age <= args.cmd_timeout {
+                (cmd.0, cmd.1)
+            } else {
+                (0.0, 0.0)
+            };
+            let hit = robot.step(v, w, dt, &map);
+            if hit && !in_collision {
+                tracing::warn!(
+                    "sim: collision at ({:.2}, {:.2})",
+                    robot.state.x,
+                    robot.state.z
+                );
+            }
+            in_collision = hit;
+            seq += 1;
+            if let Err(e) = pose_tx.send(PoseMsg::new(&robot.pose(), seq, now_ns())) {
+                tracing::warn!("sim: pose not sent: {e}");
+            }
+        }
+        CallbackProgression::Continue
+    });
+    tracing::info!(
+        "sim: stopped after {:.1} s, {:.2} m driven, {} steps in collision",
+        robot.time,
+        robot.driven_m,
+        robot.collision_steps
+    );
+    result.map_err(|e| anyhow::anyhow!("sim event loop: {e:?}"))?;
+    Ok(())
+}
