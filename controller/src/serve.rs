@@ -9,8 +9,7 @@ use navone_controller::dwa::{BlockReason, Dwa, Status, StopReason};
 use navone_controller::ControllerConfig;
 use navone_runtime::ipc::iceoryx2::prelude::*;
 use navone_runtime::ipc::messages::{
-    controller_state, node_state, now_ns, ControllerStatusMsg, PlanMsg, VelocityMsg,
-    MAX_WAYPOINTS,
+    controller_state, node_state, now_ns, ControllerStatusMsg, PlanMsg, VelocityMsg, MAX_WAYPOINTS,
 };
 use navone_runtime::ipc::node::now_s;
 use navone_runtime::ipc::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};
@@ -58,26 +57,42 @@ pub fn serve(config: &Path) -> Result<()> {
     let tick = waitset
         .attach_interval(Duration::from_secs_f64(1.0 / cfg.rate_hz))
         .context("control interval")?;
-    let beat = waitset.attach_interval(HEARTBEAT_PERIOD).context("heartbeat")?;
-    let map_guard = waitset.attach_notification(map_rx.listener()).context("map")?;
-    let plan_guard = waitset.attach_notification(plan_rx.listener()).context("plan")?;
+    let beat = waitset
+        .attach_interval(HEARTBEAT_PERIOD)
+        .context("heartbeat")?;
+    let _map_guard = waitset
+        .attach_notification(map_rx.listener())
+        .context("map")?;
+    let _plan_guard = waitset
+        .attach_notification(plan_rx.listener())
+        .context("plan")?;
 
     let mut dwa = Dwa::new(cfg);
     let mut waypoints: Vec<[f64; 3]> = Vec::with_capacity(MAX_WAYPOINTS);
     let (mut plan_id, mut seq, mut has_map, mut has_pose) = (0u64, 0u64, false, false);
     let mut failure: Option<anyhow::Error> = None;
-    tracing::info!("controller: {} Hz on namespace {}", cfg.rate_hz, names.namespace());
+    tracing::info!(
+        "controller: {} Hz on namespace {}",
+        cfg.rate_hz,
+        names.namespace()
+    );
 
     let result = waitset.wait_and_process(|id| {
         let mut step = || -> Result<()> {
-            if id.has_event_from(&map_guard) {
+            // Samples come with a wake-up, or (history handed to a late subscriber) without
+            // one: look on every wake-up.
+            {
                 if let Some((map, map_seq)) = map_rx.latest()? {
                     dwa.set_map(&map);
                     has_map = true;
-                    tracing::info!("controller: map {map_seq} ({}×{})", map.width(), map.height());
+                    tracing::info!(
+                        "controller: map {map_seq} ({}×{})",
+                        map.width(),
+                        map.height()
+                    );
                 }
             }
-            if id.has_event_from(&plan_guard) {
+            {
                 if let Some(plan) = plan_rx.latest()? {
                     take_plan(&mut dwa, &plan, &mut waypoints, &mut plan_id);
                 }

@@ -34,7 +34,11 @@ enum Command {
 fn stamp(dir: &Path) -> Option<SystemTime> {
     ["map.ron", "rgb.png", "sem.png", "occ.png"]
         .iter()
-        .filter_map(|f| std::fs::metadata(dir.join(f)).and_then(|m| m.modified()).ok())
+        .filter_map(|f| {
+            std::fs::metadata(dir.join(f))
+                .and_then(|m| m.modified())
+                .ok()
+        })
         .max()
 }
 
@@ -57,7 +61,9 @@ fn serve(scene: &Path, watch: f64) -> Result<()> {
     );
     node.set_state(node_state::READY);
     let waitset = node.waitset()?;
-    let beat = waitset.attach_interval(HEARTBEAT_PERIOD).context("heartbeat")?;
+    let beat = waitset
+        .attach_interval(HEARTBEAT_PERIOD)
+        .context("heartbeat")?;
     let check = waitset
         .attach_interval(Duration::from_secs_f64(watch.max(0.05)))
         .context("watch interval")?;
@@ -76,7 +82,9 @@ fn serve(scene: &Path, watch: f64) -> Result<()> {
                             last_stamp = now;
                             seq += 1;
                             match tx.send(&m, seq) {
-                                Ok(()) => tracing::info!("mapper: map {seq} published (changed on disk)"),
+                                Ok(()) => {
+                                    tracing::info!("mapper: map {seq} published (changed on disk)")
+                                }
                                 Err(e) => tracing::warn!("mapper: map {seq} not sent: {e}"),
                             }
                         }

@@ -145,6 +145,8 @@ pub struct Extractor {
     occ: Vec<u8>,
     /// 8-connected free-space component of every cell (0 for obstacles).
     label: Vec<u32>,
+    /// Distance of every cell to the nearest obstacle cell, in cells.
+    clearance: Vec<f32>,
     queue: Vec<u32>,
     generation: u32,
     open: std::collections::BinaryHeap<OpenEntry>,
@@ -243,6 +245,18 @@ impl Extractor {
         self.occ.clear();
         self.occ.extend_from_slice(occ);
         let (w, h) = (self.width, self.height);
+        let obstacles = image::GrayImage::from_fn(w as u32, h as u32, |x, y| {
+            image::Luma([if occ[y as usize * w + x as usize] == 0 {
+                255
+            } else {
+                0
+            }])
+        });
+        self.clearance =
+            imageproc::distance_transform::euclidean_squared_distance_transform(&obstacles)
+                .pixels()
+                .map(|p| (p.0[0] as f32).sqrt())
+                .collect();
         self.label.fill(0);
         let mut next = 0u32;
         for seed in 0..w * h {
@@ -446,20 +460,25 @@ impl Extractor {
             .filter(|&&(r, c)| occ[r as usize * w + c as usize] == 0)
             .count();
         out.expanded = expanded;
-        simplify_into(&out.path, grid.occ, w, &mut out.waypoints);
+        simplify_into(&out.path, grid.occ, &self.clearance, w, &mut out.waypoints);
         Ok(())
     }
 }
 
 /// Whether the straight segment between two cells runs over free cells only (Bresenham).
 pub fn line_of_sight(a: Cell, b: Cell, occ: &[u8], width: usize) -> bool {
+    segment_all(a, b, |i| occ[i] != 0, width)
+}
+
+/// Whether `ok` holds for every cell of the straight segment between two cells (Bresenham).
+fn segment_all(a: Cell, b: Cell, ok: impl Fn(usize) -> bool, width: usize) -> bool {
     let (mut r, mut c) = (a.0 as i64, a.1 as i64);
     let (r1, c1) = (b.0 as i64, b.1 as i64);
     let (dr, dc) = ((r1 - r).abs(), -(c1 - c).abs());
     let (sr, sc) = (if r < r1 { 1 } else { -1 }, if c < c1 { 1 } else { -1 });
     let mut err = dr + dc;
     loop {
-        if occ[r as usize * width + c as usize] == 0 {
+        if !ok(r as usize * width + c as usize) {
             return false;
         }
         if r == r1 && c == c1 {
@@ -477,17 +496,39 @@ pub fn line_of_sight(a: Cell, b: Cell, occ: &[u8], width: usize) -> bool {
     }
 }
 
-/// Thins a cell path into waypoints: from each kept cell, the farthest later cell that is
-/// still in line of sight over free cells. Segments through obstacle cells keep every cell.
-pub fn simplify_into(path: &[Cell], occ: &[u8], width: usize, out: &mut Vec<Cell>) {
+/// The clearance (cells) a shortcut must keep is capped here: beyond it, a robot of any
+/// sensible size passes, and demanding more would keep needless waypoints in open rooms.
+pub const SHORTCUT_CLEARANCE_CAP: f32 = 8.0;
+
+/// Thins a cell path into waypoints: from each kept cell, the farthest later cell reachable
+/// by a straight shortcut over free cells that keeps at least the clearance of the path it
+/// replaces (capped at [`SHORTCUT_CLEARANCE_CAP`]), so that a shortcut never grazes a door
+/// jamb the search itself kept away from. Segments through obstacle cells keep every cell.
+pub fn simplify_into(
+    path: &[Cell],
+    occ: &[u8],
+    clearance: &[f32],
+    width: usize,
+    out: &mut Vec<Cell>,
+) {
     out.clear();
     let Some(&first) = path.first() else { return };
     out.push(first);
+    let at = |c: Cell| c.0 as usize * width + c.1 as usize;
     let mut i = 0;
     while i + 1 < path.len() {
         let mut j = i + 1;
-        while j + 1 < path.len() && line_of_sight(path[i], path[j + 1], occ, width) {
+        let mut least = clearance[at(path[i])].min(clearance[at(path[j])]);
+        while j + 1 < path.len() {
+            let need = least
+                .min(clearance[at(path[j + 1])])
+                .min(SHORTCUT_CLEARANCE_CAP);
+            let clear = |k: usize| occ[k] != 0 && clearance[k] >= need;
+            if !segment_all(path[i], path[j + 1], clear, width) {
+                break;
+            }
             j += 1;
+            least = least.min(clearance[at(path[j])]);
         }
         out.push(path[j]);
         i = j;

@@ -84,7 +84,9 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         _ => None,
     };
     if args.planner == "oracle" && episode.is_none() {
-        bail!("--planner oracle needs --data DIR and --episode ID (it plans on the reference path)");
+        bail!(
+            "--planner oracle needs --data DIR and --episode ID (it plans on the reference path)"
+        );
     }
     if args.planner != "oracle" && args.planner != "navone" {
         bail!("--planner {}: expected navone or oracle", args.planner);
@@ -99,11 +101,13 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         .context("cannot start the planner worker")?;
 
     let waitset = node.waitset()?;
-    let beat = waitset.attach_interval(HEARTBEAT_PERIOD).context("heartbeat")?;
-    let g_instr = waitset.attach_notification(instruction_rx.listener())?;
-    let g_replan = waitset.attach_notification(replan_rx.listener())?;
-    let g_map = waitset.attach_notification(map_rx.listener())?;
-    let g_pose = waitset.attach_notification(pose_rx.listener())?;
+    let beat = waitset
+        .attach_interval(HEARTBEAT_PERIOD)
+        .context("heartbeat")?;
+    let _g_instr = waitset.attach_notification(instruction_rx.listener())?;
+    let _g_replan = waitset.attach_notification(replan_rx.listener())?;
+    let _g_map = waitset.attach_notification(map_rx.listener())?;
+    let _g_pose = waitset.attach_notification(pose_rx.listener())?;
 
     let mut map: Option<(Arc<TopDownMap>, u64)> = None;
     let mut pose: Option<Pose> = None;
@@ -114,18 +118,20 @@ pub fn serve(args: ServeArgs) -> Result<()> {
 
     let result = waitset.wait_and_process(|id| {
         let mut step = || -> Result<()> {
-            if id.has_event_from(&g_map) {
+            // Samples come with a wake-up, or (history handed to a late or restarted
+            // subscriber) without one: look at every channel on every wake-up.
+            {
                 if let Some((m, seq)) = map_rx.latest()? {
                     tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
                     map = Some((Arc::new(m), seq));
                 }
             }
-            if id.has_event_from(&g_pose) {
+            {
                 if let Some(p) = pose_rx.latest()? {
                     pose = p.pose().or(pose);
                 }
             }
-            if id.has_event_from(&g_instr) {
+            {
                 if let Some(msg) = instruction_rx.latest()? {
                     if instruction.as_ref().map(|i| i.0) != Some(msg.id) {
                         let text: Arc<str> = msg.text()?.into();
@@ -135,7 +141,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
                     }
                 }
             }
-            if id.has_event_from(&g_replan) {
+            {
                 replan_rx.drain(|r| {
                     if instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
                         // Merge with a request not yet handed out: the network wins.
@@ -249,9 +255,9 @@ fn worker(
             job.kind = kind;
         }
         let t = Instant::now();
-        let reusable = cache.as_ref().filter(|c| {
-            c.map_seq == job.map_seq && c.instruction_id == job.instruction_id
-        });
+        let reusable = cache
+            .as_ref()
+            .filter(|c| c.map_seq == job.map_seq && c.instruction_id == job.instruction_id);
         let result = match reusable {
             Some(c) if job.kind == plan_kind::REEXTRACT => Plan::extract(
                 &mut extractor,
@@ -308,7 +314,11 @@ fn worker(
             "planner: plan {} ({}, {}, {} waypoints, {:.1} ms; request {} for {})",
             msg.id,
             plan_kind::name(kind),
-            if plan.extraction.goal_snapped { "goal snapped" } else { "goal as predicted" },
+            if plan.extraction.goal_snapped {
+                "goal snapped"
+            } else {
+                "goal as predicted"
+            },
             msg.len,
             plan_ms,
             job.request_id,

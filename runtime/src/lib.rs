@@ -14,6 +14,7 @@ pub mod map;
 pub mod metrics;
 pub mod ron_file;
 pub mod scene;
+pub mod supervisor;
 pub mod tum;
 pub mod unicycle;
 

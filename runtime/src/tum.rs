@@ -53,7 +53,10 @@ pub fn parse_trajectory(text: &str, path: &Path) -> Result<Vec<StampedPose>, Tum
         };
         let v: Vec<f64> = line
             .split_whitespace()
-            .map(|f| f.parse::<f64>().map_err(|_| bad(format!("{f:?} is not a number"))))
+            .map(|f| {
+                f.parse::<f64>()
+                    .map_err(|_| bad(format!("{f:?} is not a number")))
+            })
             .collect::<Result<_, _>>()?;
         if v.len() != 8 {
             return Err(bad(format!(
@@ -118,8 +121,8 @@ mod tests {
             err.to_string(),
             "t.txt:1: 3 fields; expected 8 (timestamp tx ty tz qx qy qz qw)"
         );
-        let err = parse_trajectory("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", Path::new("t.txt"))
-            .unwrap_err();
+        let err =
+            parse_trajectory("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", Path::new("t.txt")).unwrap_err();
         assert!(err.to_string().starts_with("t.txt:2: timestamp 1"));
     }
 }

@@ -76,7 +76,9 @@ impl Robot {
         let d = self.drift;
         let mut noise = |s: f64| {
             if s > 0.0 {
-                Normal::new(0.0, s).map(|n| n.sample(&mut self.rng)).unwrap_or(0.0)
+                Normal::new(0.0, s)
+                    .map(|n| n.sample(&mut self.rng))
+                    .unwrap_or(0.0)
             } else {
                 0.0
             }
@@ -99,7 +101,12 @@ impl Robot {
             if p.at_s > t0 && p.at_s <= self.time {
                 self.state.x += p.dx;
                 self.state.z += p.dz;
-                tracing::info!("sim: pushed by ({:.2}, {:.2}) m at {:.1} s", p.dx, p.dz, p.at_s);
+                tracing::info!(
+                    "sim: pushed by ({:.2}, {:.2}) m at {:.1} s",
+                    p.dx,
+                    p.dz,
+                    p.at_s
+                );
             }
         }
         let hit = footprint_collides(map, self.state.x, self.state.z, self.radius);
@@ -153,15 +160,29 @@ mod tests {
         for _ in 0..20 {
             pulled.step(0.5, 0.0, 0.05, &map);
         }
-        assert!((pulled.state.yaw - 0.2).abs() < 1e-9, "yaw {}", pulled.state.yaw);
-        assert!(pulled.state.x > 2.5 + 0.3, "push not applied: x {}", pulled.state.x);
+        assert!(
+            (pulled.state.yaw - 0.2).abs() < 1e-9,
+            "yaw {}",
+            pulled.state.yaw
+        );
+        assert!(
+            pulled.state.x > 2.5 + 0.3,
+            "push not applied: x {}",
+            pulled.state.x
+        );
         assert_eq!(pulled.collision_steps, 0);
     }
 
     #[test]
     fn a_robot_driving_into_the_map_edge_collides() {
         let map = open_map();
-        let mut r = Robot::new(&Pose::from_yaw(2.5, 0.0, 0.5, 0.0), 0.18, Drift::default(), vec![], 0);
+        let mut r = Robot::new(
+            &Pose::from_yaw(2.5, 0.0, 0.5, 0.0),
+            0.18,
+            Drift::default(),
+            vec![],
+            0,
+        );
         let hits = (0..40).filter(|_| r.step(0.5, 0.0, 0.05, &map)).count();
         assert!(hits > 0);
     }

@@ -99,12 +99,18 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let waitset = node.waitset()?;
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let tick = waitset.attach_interval(period).context("sim interval")?;
-    let beat = waitset.attach_interval(HEARTBEAT_PERIOD).context("heartbeat")?;
+    let beat = waitset
+        .attach_interval(HEARTBEAT_PERIOD)
+        .context("heartbeat")?;
     let mut seq = 0u64;
 
     if let Some(path) = &args.replay {
         let poses = read_trajectory(path)?;
-        tracing::info!("sim: replaying {} poses from {}", poses.len(), path.display());
+        tracing::info!(
+            "sim: replaying {} poses from {}",
+            poses.len(),
+            path.display()
+        );
         let t0 = poses[0].t;
         let started = Instant::now();
         let mut next = 0usize;

@@ -156,8 +156,12 @@ impl Bus {
         &self.node
     }
 
-    fn event(&self, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
-        let service_name: ServiceName = name.try_into().map_err(|e| err("service name", name, e))?;
+    fn event(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+        let service_name: ServiceName =
+            name.try_into().map_err(|e| err("service name", name, e))?;
         self.node
             .service_builder(&service_name)
             .event()
@@ -171,10 +175,15 @@ impl Bus {
     fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         ch: &Channel<T>,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
-    {
-        let service_name: ServiceName =
-            ch.name.as_str().try_into().map_err(|e| err("service name", &ch.name, e))?;
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        IpcError,
+    > {
+        let service_name: ServiceName = ch
+            .name
+            .as_str()
+            .try_into()
+            .map_err(|e| err("service name", &ch.name, e))?;
         self.node
             .service_builder(&service_name)
             .publish_subscribe::<T>()
@@ -233,11 +242,18 @@ impl Bus {
         &self,
         ch: &Channel<MapHeader>,
     ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], MapHeader>,
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            ipc::Service,
+            [u8],
+            MapHeader,
+        >,
         IpcError,
     > {
-        let service_name: ServiceName =
-            ch.name.as_str().try_into().map_err(|e| err("service name", &ch.name, e))?;
+        let service_name: ServiceName = ch
+            .name
+            .as_str()
+            .try_into()
+            .map_err(|e| err("service name", &ch.name, e))?;
         self.node
             .service_builder(&service_name)
             .publish_subscribe::<[u8]>()

@@ -1,0 +1,310 @@
+//! The launch config (`configs/sim.ron`, `replay.ron`, `robot.ron`): one file says which nodes
+//! run, how they are started and restarted, what the mission is, and which conditions ask
+//! for a replan of which kind. Strings in a node's command, arguments and environment may
+//! name `{bin}` (the folder of the supervisor's own executable, where cargo put the other
+//! binaries), `{data}`, `{split}`, `{episode}` and `{scene}` (from the mission's episode) and
+//! `{out}` (the run's output folder).
+
+use crate::ron_file::{read_ron, RonFileError};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    Ron(#[from] RonFileError),
+    #[error("{path}: {problem}")]
+    Invalid { path: PathBuf, problem: String },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Restart {
+    Never,
+    OnFailure,
+    Always,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeConfig {
+    /// Also the name its heartbeat service goes by.
+    pub name: String,
+    pub command: String,
+    #[serde(default)]
+    pub args: Vec<String>,
+    #[serde(default)]
+    pub env: BTreeMap<String, String>,
+    #[serde(default = "default_restart")]
+    pub restart: Restart,
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// Wait before a restart, s; doubles with every further restart.
+    #[serde(default = "default_backoff")]
+    pub backoff_s: f64,
+    /// When this node exits on its own with success (a replay that ran out), the mission ends.
+    #[serde(default)]
+    pub ends_mission: bool,
+}
+
+fn default_restart() -> Restart {
+    Restart::OnFailure
+}
+fn default_max_restarts() -> u32 {
+    3
+}
+fn default_backoff() -> f64 {
+    0.5
+}
+
+/// The episode a mission runs: its instruction, and its goal for the result.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeRef {
+    pub data: PathBuf,
+    pub split: String,
+    pub id: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplanKind {
+    /// A* again from the current pose on the cached prediction.
+    Reextract,
+    /// The network again.
+    Network,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Trigger {
+    /// The robot has been more than `max_m` from the plan for `dwell_s`.
+    CrossTrack { max_m: f64, dwell_s: f64 },
+    /// Progress along the plan grew by less than `min_m` in `window_s` while following.
+    NoProgress { window_s: f64, min_m: f64 },
+    /// The controller says `blocked`.
+    Blocked,
+    /// The mapper published a new map.
+    MapUpdate,
+    /// Every `s` seconds.
+    Period { s: f64 },
+}
+
+impl Trigger {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Trigger::CrossTrack { .. } => "cross_track",
+            Trigger::NoProgress { .. } => "no_progress",
+            Trigger::Blocked => "blocked",
+            Trigger::MapUpdate => "map_update",
+            Trigger::Period { .. } => "periodic",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplanRule {
+    pub trigger: Trigger,
+    pub kind: ReplanKind,
+    /// Least time between two replans this rule asks for, s.
+    #[serde(default = "default_cooldown")]
+    pub cooldown_s: f64,
+}
+
+fn default_cooldown() -> f64 {
+    2.0
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchConfig {
+    /// Every channel of this loop lives under it.
+    pub namespace: String,
+    pub nodes: Vec<NodeConfig>,
+    #[serde(default)]
+    pub episode: Option<EpisodeRef>,
+    /// The instruction; the episode's when not given (`--instruction` overrides both).
+    #[serde(default)]
+    pub instruction: Option<String>,
+    /// Output folder: report, picture, recording, node logs.
+    pub out: PathBuf,
+    #[serde(default = "default_true")]
+    pub record: bool,
+    /// The mission fails after this long, s.
+    pub mission_timeout_s: f64,
+    /// Every node must say `ready` within this, s.
+    #[serde(default = "default_ready_timeout")]
+    pub ready_timeout_s: f64,
+    /// A running node whose heartbeat stops this long is killed and restarted, s.
+    #[serde(default = "default_heartbeat_timeout")]
+    pub heartbeat_timeout_s: f64,
+    /// Robot radius for the collision count of the driven path, m.
+    #[serde(default = "default_radius")]
+    pub robot_radius: f64,
+    #[serde(default)]
+    pub replan: Vec<ReplanRule>,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_ready_timeout() -> f64 {
+    120.0
+}
+fn default_heartbeat_timeout() -> f64 {
+    2.0
+}
+fn default_radius() -> f64 {
+    0.18
+}
+
+impl LaunchConfig {
+    /// Reads and checks a config. Unknown fields are refused with file, line and column.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let cfg: LaunchConfig = read_ron(path)?;
+        cfg.check(path)?;
+        Ok(cfg)
+    }
+
+    fn check(&self, path: &Path) -> Result<(), ConfigError> {
+        let bad = |problem: String| ConfigError::Invalid {
+            path: path.into(),
+            problem,
+        };
+        crate::ipc::Names::new(&self.namespace).map_err(|e| bad(format!("namespace: {e}")))?;
+        if self.nodes.is_empty() {
+            return Err(bad("nodes: expected at least one node".into()));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for n in &self.nodes {
+            if !seen.insert(n.name.as_str()) {
+                return Err(bad(format!("nodes: the name {:?} is used twice", n.name)));
+            }
+            if !(n.backoff_s.is_finite() && n.backoff_s >= 0.0) {
+                return Err(bad(format!(
+                    "node {}: backoff_s {} must be ≥ 0",
+                    n.name, n.backoff_s
+                )));
+            }
+        }
+        for (what, v) in [
+            ("mission_timeout_s", self.mission_timeout_s),
+            ("ready_timeout_s", self.ready_timeout_s),
+            ("heartbeat_timeout_s", self.heartbeat_timeout_s),
+            ("robot_radius", self.robot_radius),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(format!("{what} is {v}; expected a positive number")));
+            }
+        }
+        for r in &self.replan {
+            let ok = match r.trigger {
+                Trigger::CrossTrack { max_m, dwell_s } => max_m > 0.0 && dwell_s >= 0.0,
+                Trigger::NoProgress { window_s, min_m } => window_s > 0.0 && min_m > 0.0,
+                Trigger::Period { s } => s > 0.0,
+                Trigger::Blocked | Trigger::MapUpdate => true,
+            };
+            if !ok || r.cooldown_s < 0.0 {
+                return Err(bad(format!(
+                    "replan: {:?} has a non-positive parameter",
+                    r.trigger
+                )));
+            }
+        }
+        if self.instruction.is_none() && self.episode.is_none() {
+            return Err(bad(
+                "give an instruction or an episode (whose instruction is used)".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What `{…}` in node strings stands for.
+#[derive(Debug, Clone, Default)]
+pub struct Vars(pub BTreeMap<&'static str, String>);
+
+impl Vars {
+    pub fn expand(&self, s: &str) -> String {
+        let mut out = s.to_string();
+        for (k, v) in &self.0 {
+            out = out.replace(&format!("{{{k}}}"), v);
+        }
+        out
+    }
+}
+
+/// The executable a command names: a path (relative to the working folder) or a name on
+/// `PATH`; `None` when there is no such executable file.
+pub fn resolve_command(command: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let executable = |p: &Path| {
+        std::fs::metadata(p)
+            .map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+            .unwrap_or(false)
+    };
+    if command.contains('/') {
+        let p = PathBuf::from(command);
+        return executable(&p).then_some(p);
+    }
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join(command))
+            .find(|p| executable(p))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_field_names_file_line_and_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.ron");
+        std::fs::write(
+            &p,
+            "(\n  namespace: \"t\",\n  out: \"o\",\n  mission_timeout_s: 10.0,\n  instruction: Some(\"go\"),\n  nodes: [(name: \"sim\", command: \"x\", restrat: never)],\n)\n",
+        )
+        .unwrap();
+        let msg = LaunchConfig::load(&p).unwrap_err().to_string();
+        assert!(msg.contains("bad.ron:6:"), "{msg}");
+        assert!(msg.contains("restrat"), "{msg}");
+    }
+
+    #[test]
+    fn duplicate_names_and_missing_instruction_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.ron");
+        std::fs::write(
+            &p,
+            "(namespace: \"t\", out: \"o\", mission_timeout_s: 10.0, instruction: Some(\"go\"), nodes: [(name: \"a\", command: \"x\"), (name: \"a\", command: \"y\")])",
+        )
+        .unwrap();
+        assert!(LaunchConfig::load(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("used twice"));
+        std::fs::write(
+            &p,
+            "(namespace: \"t\", out: \"o\", mission_timeout_s: 10.0, nodes: [(name: \"a\", command: \"x\")])",
+        )
+        .unwrap();
+        assert!(LaunchConfig::load(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("instruction"));
+    }
+
+    #[test]
+    fn variables_expand_and_commands_resolve() {
+        let mut v = Vars::default();
+        v.0.insert("bin", "/opt/navone".into());
+        assert_eq!(v.expand("{bin}/navone-sim"), "/opt/navone/navone-sim");
+        assert!(resolve_command("sh").is_some());
+        assert!(resolve_command("./no/such/binary").is_none());
+    }
+}

@@ -1,0 +1,125 @@
+//! The node processes: spawning with the loop's namespace and a log file, noticing exits,
+//! restarts with back-off per the node's policy, and a clean stop (SIGTERM, then SIGKILL).
+
+use super::config::{NodeConfig, Restart};
+use std::fs::{File, OpenOptions};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+pub struct Proc {
+    pub cfg: NodeConfig,
+    pub log: PathBuf,
+    child: Option<Child>,
+    /// Restarts so far.
+    pub restarts: u32,
+    /// When a restart is due (after its back-off).
+    pub restart_at: Option<Instant>,
+    pub spawned_at: Instant,
+}
+
+/// What happened to a process since the last look.
+pub enum Exit {
+    /// It exited; restart is scheduled.
+    WillRestart(ExitStatus),
+    /// It exited and will not be restarted (policy or too many restarts).
+    Final(ExitStatus),
+}
+
+impl Proc {
+    pub fn new(cfg: NodeConfig, log_dir: &Path) -> Self {
+        let log = log_dir.join(format!("{}.log", cfg.name));
+        Self {
+            cfg,
+            log,
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            spawned_at: Instant::now(),
+        }
+    }
+
+    pub fn spawn(&mut self, namespace: &str) -> std::io::Result<()> {
+        let log: File = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.log)?;
+        let child = Command::new(&self.cfg.command)
+            .args(&self.cfg.args)
+            .envs(&self.cfg.env)
+            .env(crate::ipc::bus::NAMESPACE_ENV, namespace)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()?;
+        tracing::info!("{}: started (pid {})", self.cfg.name, child.id());
+        self.child = Some(child);
+        self.spawned_at = Instant::now();
+        self.restart_at = None;
+        Ok(())
+    }
+
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(|c| c.id())
+    }
+
+    pub fn running(&self) -> bool {
+        self.child.is_some()
+    }
+
+    /// Checks whether the process exited; if it did, schedules a restart per the policy.
+    pub fn poll(&mut self) -> Option<Exit> {
+        let status = self.child.as_mut()?.try_wait().ok()??;
+        self.child = None;
+        let wanted = match self.cfg.restart {
+            Restart::Never => false,
+            Restart::OnFailure => !status.success(),
+            Restart::Always => true,
+        };
+        if !wanted || self.restarts >= self.cfg.max_restarts {
+            return Some(Exit::Final(status));
+        }
+        let backoff = self.cfg.backoff_s * 2f64.powi(self.restarts as i32);
+        self.restart_at = Some(Instant::now() + Duration::from_secs_f64(backoff));
+        Some(Exit::WillRestart(status))
+    }
+
+    /// Sends SIGKILL (a hung node).
+    pub fn kill(&mut self) {
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+        }
+    }
+
+    /// SIGTERM, then SIGKILL after `grace`.
+    pub fn stop(&mut self, grace: Duration) {
+        let Some(mut child) = self.child.take() else {
+            return;
+        };
+        // SAFETY: plain kill(2) on a child we own and have not reaped.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let until = Instant::now() + grace;
+        loop {
+            match child.try_wait() {
+                Ok(Some(_)) => return,
+                Ok(None) if Instant::now() < until => {
+                    // Shutdown only: a short poll while the child finishes.
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                _ => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return;
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop(Duration::from_secs(2));
+    }
+}

@@ -1,0 +1,158 @@
+//! The run report: the mission result, every plan, replan and restart with its timing, the
+//! per-stage latencies and the driven path, as JSON; and a picture of the map with every
+//! plan and the driven trajectory.
+
+use crate::map::TopDownMap;
+use image::{Rgb, RgbImage};
+use serde::Serialize;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanRecord {
+    pub id: u64,
+    pub kind: &'static str,
+    /// Seconds since the mission started.
+    pub at_s: f64,
+    /// Planning time in the planner, ms.
+    pub plan_ms: f64,
+    /// The replan request it answers (0: the instruction).
+    pub request_id: u64,
+    pub map_seq: u64,
+    pub goal: [f64; 3],
+    pub waypoints: Vec<[f64; 2]>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplanRecord {
+    pub id: u64,
+    pub trigger: &'static str,
+    pub kind: &'static str,
+    pub at_s: f64,
+    pub cross_track_m: f64,
+    /// What the controller said when the request went out (`no_progress`, …).
+    pub controller_reason: String,
+    /// The plan that answered it and the time from request to that plan reaching the
+    /// supervisor (the controller subscribes to the same channel).
+    pub plan_id: Option<u64>,
+    pub latency_ms: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RestartRecord {
+    pub node: String,
+    pub at_s: f64,
+    pub exit: String,
+    /// When the node said `ready` again.
+    pub ready_again_s: Option<f64>,
+    /// Time from the exit to the first zero velocity command, s.
+    pub held_after_s: Option<f64>,
+    /// Largest speed commanded after the robot was held and before the node was back, m/s.
+    pub max_speed_while_down: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Percentiles {
+    pub count: usize,
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl Percentiles {
+    pub fn of(mut v: Vec<f64>) -> Self {
+        if v.is_empty() {
+            return Self::default();
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        Self {
+            count: v.len(),
+            p50: at(0.5),
+            p99: at(0.99),
+            max: v[v.len() - 1],
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Latencies {
+    /// Planner time for network plans and for re-extractions, ms.
+    pub network_plan_ms: Percentiles,
+    pub reextract_plan_ms: Percentiles,
+    /// Replan request to new plan at the supervisor, ms, per kind.
+    pub replan_network_ms: Percentiles,
+    pub replan_reextract_ms: Percentiles,
+    /// Pose stamp to its arrival at the supervisor, ms.
+    pub pose_age_ms: Percentiles,
+    /// Instruction sent to the first plan, ms.
+    pub first_plan_ms: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// `reached`, `failed` or `aborted`.
+    pub result: &'static str,
+    pub reason: String,
+    /// Final distance to the episode's goal, where the goal is known.
+    pub goal_distance_m: Option<f64>,
+    pub namespace: String,
+    pub instruction: String,
+    pub episode: Option<String>,
+    pub duration_s: f64,
+    pub driven_length_m: f64,
+    /// Pose samples whose footprint overlapped an obstacle cell of the map.
+    pub collision_samples: usize,
+    pub plans: Vec<PlanRecord>,
+    pub replans: Vec<ReplanRecord>,
+    pub restarts: Vec<RestartRecord>,
+    pub latencies: Latencies,
+    /// `(x, z)` of the robot, a point every 2 cm.
+    pub driven_path: Vec<[f64; 2]>,
+}
+
+fn draw_polyline(img: &mut RgbImage, map: &TopDownMap, pts: &[[f64; 2]], colour: Rgb<u8>) {
+    let t = map.transform();
+    let px = |p: [f64; 2]| {
+        let (r, c) = t.world_to_continuous(p[0], p[1]);
+        (c as f32, r as f32)
+    };
+    for w in pts.windows(2) {
+        imageproc::drawing::draw_line_segment_mut(img, px(w[0]), px(w[1]), colour);
+    }
+}
+
+/// The map's RGB layer with every plan (older ones lighter), the driven path in red, the
+/// start in blue and the episode's goal, where known, in green.
+pub fn draw(map: &TopDownMap, report: &RunReport, goal: Option<[f64; 2]>) -> RgbImage {
+    let mut img = map.rgb.clone();
+    let n = report.plans.len();
+    for (i, p) in report.plans.iter().enumerate() {
+        let shade = if i + 1 == n { 0 } else { 150 };
+        draw_polyline(&mut img, map, &p.waypoints, Rgb([255, 200, shade]));
+    }
+    draw_polyline(&mut img, map, &report.driven_path, Rgb([220, 20, 20]));
+    let t = map.transform();
+    let mut dot = |p: [f64; 2], colour: Rgb<u8>| {
+        let (r, c) = t.world_to_continuous(p[0], p[1]);
+        imageproc::drawing::draw_filled_circle_mut(&mut img, (c as i32, r as i32), 4, colour);
+    };
+    if let Some(start) = report.driven_path.first() {
+        dot(*start, Rgb([30, 60, 230]));
+    }
+    if let Some(g) = goal {
+        dot(g, Rgb([20, 180, 40]));
+    }
+    img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_pick_the_ranked_values() {
+        let p = Percentiles::of((1..=100).map(f64::from).collect());
+        assert_eq!((p.count, p.max), (100, 100.0));
+        assert!((p.p50 - 51.0).abs() < 1.0 && p.p99 >= 99.0);
+        assert_eq!(Percentiles::of(vec![]).count, 0);
+    }
+}
