@@ -23,6 +23,10 @@ impl Planner for Oracle {
         "oracle"
     }
 
+    fn set_inflation(&mut self, metres: f64) {
+        self.extractor.inflation_m = metres;
+    }
+
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
         let ep = req.episode.ok_or_else(|| PlanError::Planner {
             planner: "oracle".into(),
@@ -67,6 +71,10 @@ impl Blind {
 impl Planner for Blind {
     fn name(&self) -> &str {
         "blind"
+    }
+
+    fn set_inflation(&mut self, metres: f64) {
+        self.extractor.inflation_m = metres;
     }
 
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {

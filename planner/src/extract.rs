@@ -147,6 +147,12 @@ pub struct Extractor {
     label: Vec<u32>,
     /// Distance of every cell to the nearest obstacle cell, in cells.
     clearance: Vec<f32>,
+    /// Free cells closer than this to an obstacle (cells) cost `C_OBS` too: the robot's
+    /// radius plus a margin, as a global planner's inflation layer. 0 (the default) is the
+    /// paper's formulation; the runtime's planner node sets it for its robot (in metres,
+    /// through [`Extractor::inflation_m`], which `Plan::extract` converts for each map).
+    pub inflation: f32,
+    pub inflation_m: f64,
     queue: Vec<u32>,
     generation: u32,
     open: std::collections::BinaryHeap<OpenEntry>,
@@ -375,8 +381,9 @@ impl Extractor {
                 CostModel::Geometric => (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min,
             }
         };
+        let (clearance, inflation) = (&self.clearance, self.inflation);
         let cost = |v: usize| -> f64 {
-            if occ[v] == 0 {
+            if occ[v] == 0 || clearance[v] < inflation {
                 C_OBS as f64
             } else {
                 (1.0 / (grid.path_prob[v] + EPSILON)) as f64

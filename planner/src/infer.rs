@@ -161,6 +161,10 @@ impl Planner for NavOnePlanner {
         "navone"
     }
 
+    fn set_inflation(&mut self, metres: f64) {
+        self.extractor.inflation_m = metres;
+    }
+
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
         self.plan_map(req.map, &req.start, req.instruction, cost)
     }

@@ -65,6 +65,7 @@ impl Plan {
         };
         // A start off the map is planned from the nearest map cell.
         let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1);
+        extractor.inflation = (extractor.inflation_m / t.meters_per_pixel) as f32;
         let extraction = extractor.extract(&grid, (clamp(s.row, h), clamp(s.col, w)), cost)?;
         let y = map.meta.floor_y;
         let world = |(r, c): (u32, u32)| {
@@ -91,4 +92,7 @@ impl Plan {
 pub trait Planner {
     fn name(&self) -> &str;
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError>;
+    /// Keeps extracted paths this far (m) from obstacles where the map allows: the robot's
+    /// radius plus a margin. 0 is the paper's formulation (what the evaluation uses).
+    fn set_inflation(&mut self, metres: f64);
 }

@@ -38,6 +38,9 @@ pub struct ServeArgs {
     episode: Option<String>,
     #[arg(long, value_enum, default_value = "paper")]
     cost: CostArg,
+    /// Keep paths this far from obstacles where the map allows, m (robot radius + margin).
+    #[arg(long, default_value_t = 0.28)]
+    inflation: f64,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -244,9 +247,12 @@ fn worker(
         CostArg::Paper => CostModel::Paper,
         CostArg::Geometric => CostModel::Geometric,
     };
+    planner.set_inflation(args.inflation);
     let mut extractor = Extractor::new();
+    extractor.inflation_m = args.inflation;
     let mut cache: Option<Cache> = None;
-    let mut next_id = 1u64;
+    // Plan ids grow across restarts too, so that a restarted planner's first plan is new.
+    let mut next_id = now_ns();
     while let Ok(mut job) = jobs.recv() {
         // Only the newest request matters; a network request among them wins.
         while let Ok(newer) = jobs.try_recv() {

@@ -23,13 +23,17 @@ pub struct Drift {
     pub noise_w: f64,
 }
 
-/// A sudden displacement at a set time since the first command.
+/// A sudden sideways displacement at a set time since the first command: up to `distance`
+/// metres to the left or right of the heading, whichever side has more free room, and never
+/// into an obstacle (like a bump, or a localisation jump after drift).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Push {
     pub at_s: f64,
-    pub dx: f64,
-    pub dz: f64,
+    pub distance: f64,
 }
+
+/// Step of the free-room search of a push, m.
+const PUSH_STEP: f64 = 0.01;
 
 pub struct Robot {
     pub state: UnicycleState,
@@ -97,16 +101,13 @@ impl Robot {
         self.state = next;
         let t0 = self.time;
         self.time += dt;
-        for p in &self.pushes {
+        for i in 0..self.pushes.len() {
+            let p = self.pushes[i];
             if p.at_s > t0 && p.at_s <= self.time {
-                self.state.x += p.dx;
-                self.state.z += p.dz;
-                tracing::info!(
-                    "sim: pushed by ({:.2}, {:.2}) m at {:.1} s",
-                    p.dx,
-                    p.dz,
-                    p.at_s
-                );
+                let (dx, dz) = self.sideways(p.distance, map);
+                self.state.x += dx;
+                self.state.z += dz;
+                tracing::info!("sim: pushed by ({dx:.2}, {dz:.2}) m at {:.1} s", p.at_s);
             }
         }
         let hit = footprint_collides(map, self.state.x, self.state.z, self.radius);
@@ -114,6 +115,35 @@ impl Robot {
             self.collision_steps += 1;
         }
         hit
+    }
+}
+
+impl Robot {
+    /// The larger free sideways displacement, up to `distance`.
+    fn sideways(&self, distance: f64, map: &TopDownMap) -> (f64, f64) {
+        // Left of the heading (-sin ψ, -cos ψ) is (-cos ψ, sin ψ).
+        let (lx, lz) = (-self.state.yaw.cos(), self.state.yaw.sin());
+        let room = |sign: f64| {
+            let mut d = 0.0;
+            while d + PUSH_STEP <= distance {
+                let (x, z) = (
+                    self.state.x + sign * lx * (d + PUSH_STEP),
+                    self.state.z + sign * lz * (d + PUSH_STEP),
+                );
+                if footprint_collides(map, x, z, self.radius) {
+                    break;
+                }
+                d += PUSH_STEP;
+            }
+            d
+        };
+        let (left, right) = (room(1.0), room(-1.0));
+        let (sign, d) = if left >= right {
+            (1.0, left)
+        } else {
+            (-1.0, right)
+        };
+        (sign * lx * d, sign * lz * d)
     }
 }
 
@@ -153,8 +183,7 @@ mod tests {
         };
         let push = Push {
             at_s: 0.5,
-            dx: 0.4,
-            dz: 0.0,
+            distance: 0.4,
         };
         let mut pulled = Robot::new(&start, 0.18, drift, vec![push], 0);
         for _ in 0..20 {
@@ -165,8 +194,9 @@ mod tests {
             "yaw {}",
             pulled.state.yaw
         );
+        // Facing -Z near x = 2.5 of a 5 m wide room: both sides have room, left (-X) wins ties.
         assert!(
-            pulled.state.x > 2.5 + 0.3,
+            pulled.state.x < 2.5 - 0.3,
             "push not applied: x {}",
             pulled.state.x
         );

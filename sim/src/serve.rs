@@ -46,7 +46,8 @@ pub struct ServeArgs {
     noise_v: f64,
     #[arg(long, default_value_t = 0.0)]
     noise_w: f64,
-    /// Displace the robot by `dx,dz` metres `at` seconds after it starts moving: `at,dx,dz`.
+    /// Push the robot sideways by up to `distance` metres (to the freer side, never into an
+    /// obstacle) `at` seconds after it starts moving: `at,distance`.
     #[arg(long)]
     push: Vec<String>,
     /// Commands older than this are treated as zero, s.
@@ -147,10 +148,9 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         .push
         .iter()
         .map(|p| {
-            numbers(p, 3, "--push").map(|v| Push {
+            numbers(p, 2, "--push").map(|v| Push {
                 at_s: v[0],
-                dx: v[1],
-                dz: v[2],
+                distance: v[1],
             })
         })
         .collect::<Result<Vec<_>>>()?;
