@@ -110,7 +110,8 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let _g_instr = waitset.attach_notification(instruction_rx.listener())?;
     let _g_replan = waitset.attach_notification(replan_rx.listener())?;
     let _g_map = waitset.attach_notification(map_rx.listener())?;
-    let _g_pose = waitset.attach_notification(pose_rx.listener())?;
+    // The pose is read when needed (on every wake-up), not woken for: at 50 Hz it would keep
+    // an idle planner busy.
 
     let mut map: Option<(Arc<TopDownMap>, u64)> = None;
     let mut pose: Option<Pose> = None;

@@ -165,6 +165,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let dt = period.as_secs_f64();
     let mut cmd = (0.0, 0.0, 0u64);
     let mut in_collision = false;
+    let mut ticks = 0u64;
     tracing::info!(
         "sim: robot at ({:.2}, {:.2}), {} Hz, namespace {}",
         start.position.x,
@@ -196,9 +197,15 @@ pub fn serve(args: ServeArgs) -> Result<()> {
                 );
             }
             in_collision = hit;
-            seq += 1;
-            if let Err(e) = pose_tx.send(PoseMsg::new(&robot.pose(), seq, now_ns())) {
-                tracing::warn!("sim: pose not sent: {e}");
+            // At rest the pose goes out at a fifth of the rate: enough for the controller's
+            // staleness check, little work for the loop while nothing changes.
+            let still = v == 0.0 && w == 0.0;
+            ticks += 1;
+            if !still || ticks % 5 == 0 {
+                seq += 1;
+                if let Err(e) = pose_tx.send(PoseMsg::new(&robot.pose(), seq, now_ns())) {
+                    tracing::warn!("sim: pose not sent: {e}");
+                }
             }
         }
         CallbackProgression::Continue

@@ -393,7 +393,13 @@ pub struct MapSender {
 impl MapSender {
     /// Writes `map` into a loaned sample (no intermediate copy) and notifies.
     pub fn send(&self, map: &TopDownMap, seq: u64) -> Result<(), IpcError> {
-        let header = MapHeader::new(&map.meta, seq);
+        self.send_stamped(map, seq, super::messages::now_ns())
+    }
+
+    /// [`MapSender::send`] with the header's stamp given.
+    pub fn send_stamped(&self, map: &TopDownMap, seq: u64, stamp_ns: u64) -> Result<(), IpcError> {
+        let mut header = MapHeader::new(&map.meta, seq);
+        header.stamp_ns = stamp_ns;
         let mut sample = self
             .publisher
             .loan_slice_uninit(header.payload_len())
@@ -431,8 +437,11 @@ impl MapReceiver {
         &self.listener
     }
 
-    /// The newest map since the last call, decoded and validated, with its sequence number.
-    pub fn latest(&self) -> Result<Option<(TopDownMap, u64)>, MapReceiveError> {
+    /// Calls `f` on the newest map sample since the last call, in shared memory (no copy).
+    pub fn peek_latest<R>(
+        &self,
+        f: impl FnOnce(&MapHeader, &[u8]) -> R,
+    ) -> Result<Option<R>, IpcError> {
         self.listener
             .try_wait(|_| {})
             .map_err(|e| err("listener wait", &self.name, e))?;
@@ -444,13 +453,16 @@ impl MapReceiver {
         {
             newest = Some(sample);
         }
-        match newest {
+        Ok(newest.map(|s| f(s.user_header(), s.payload())))
+    }
+
+    /// The newest map since the last call, decoded and validated, with its sequence number.
+    pub fn latest(&self) -> Result<Option<(TopDownMap, u64)>, MapReceiveError> {
+        match self
+            .peek_latest(|h, p| super::messages::read_map_payload(h, p).map(|m| (m, h.seq)))?
+        {
             None => Ok(None),
-            Some(s) => {
-                let header = *s.user_header();
-                let map = super::messages::read_map_payload(&header, s.payload())?;
-                Ok(Some((map, header.seq)))
-            }
+            Some(r) => Ok(Some(r?)),
         }
     }
 }

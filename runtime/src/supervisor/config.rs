@@ -146,6 +146,10 @@ pub struct LaunchConfig {
     pub robot_radius: f64,
     #[serde(default)]
     pub replan: Vec<ReplanRule>,
+    /// After the result, keep the loop running this long and report each node's CPU use
+    /// while nothing changes, s (0: stop at once).
+    #[serde(default)]
+    pub idle_check_s: f64,
 }
 
 fn default_true() -> bool {

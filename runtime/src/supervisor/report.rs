@@ -87,6 +87,12 @@ pub struct Latencies {
     pub first_plan_ms: Option<f64>,
 }
 
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct CpuUse {
+    pub mission: Option<f64>,
+    pub idle: Option<f64>,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
     /// `reached`, `failed` or `aborted`.
@@ -105,6 +111,9 @@ pub struct RunReport {
     pub replans: Vec<ReplanRecord>,
     pub restarts: Vec<RestartRecord>,
     pub latencies: Latencies,
+    /// Each node's CPU use during the mission and, with `idle_check_s`, while idle after
+    /// it, in % of one core.
+    pub cpu_percent: std::collections::BTreeMap<String, CpuUse>,
     /// `(x, z)` of the robot, a point every 2 cm.
     pub driven_path: Vec<[f64; 2]>,
 }

@@ -74,6 +74,9 @@ struct Mission {
     result: Option<(&'static str, String)>,
     report: RunReport,
     pose_ages: Vec<f64>,
+    /// CPU seconds of each node when the mission started, and when idling started.
+    cpu_at_start: Vec<Option<f64>>,
+    idle: Option<(Instant, Vec<Option<f64>>)>,
 }
 
 fn secs(since: Instant) -> f64 {
@@ -89,7 +92,51 @@ impl Mission {
         if self.result.is_none() {
             tracing::info!("mission {result}: {reason}");
             self.result = Some((result, reason));
+            let t = self.t();
+            for (p, c0) in self.procs.iter().zip(&self.cpu_at_start) {
+                let used = match (c0, p.cpu_seconds()) {
+                    (Some(a), Some(b)) if t > 0.0 => Some(100.0 * (b - a) / t),
+                    _ => None,
+                };
+                self.report
+                    .cpu_percent
+                    .entry(p.cfg.name.clone())
+                    .or_default()
+                    .mission = used;
+            }
+            if self.cfg.idle_check_s > 0.0 && self.phase == Phase::Running {
+                tracing::info!("measuring idle CPU use for {} s", self.cfg.idle_check_s);
+                self.idle = Some((
+                    Instant::now(),
+                    self.procs.iter().map(|p| p.cpu_seconds()).collect(),
+                ));
+            }
         }
+    }
+
+    /// Whether the event loop may stop: a result is there and the idle window, if any, is over.
+    fn done(&mut self) -> bool {
+        if self.result.is_none() {
+            return false;
+        }
+        let Some((since, cpu0)) = &self.idle else {
+            return true;
+        };
+        let t = secs(*since);
+        if t < self.cfg.idle_check_s {
+            return false;
+        }
+        for (p, c0) in self.procs.iter().zip(cpu0) {
+            if let (Some(a), Some(b)) = (c0, p.cpu_seconds()) {
+                self.report
+                    .cpu_percent
+                    .entry(p.cfg.name.clone())
+                    .or_default()
+                    .idle = Some(100.0 * (b - a) / t);
+            }
+        }
+        self.idle = None;
+        true
     }
 
     fn on_pose(&mut self, m: &PoseMsg) {
@@ -308,6 +355,10 @@ impl Mission {
     }
 
     fn tick(&mut self) -> Result<()> {
+        if self.result.is_some() {
+            // Idling after the result (the CPU check): nothing more to decide.
+            return Ok(());
+        }
         for w in &mut self.watches {
             w.poll()?;
         }
@@ -396,6 +447,7 @@ impl Mission {
                     );
                     self.phase = Phase::Running;
                     self.started = Instant::now();
+                    self.cpu_at_start = self.procs.iter().map(|p| p.cpu_seconds()).collect();
                     self.send_instruction()?;
                 } else if secs(self.launched) > self.cfg.ready_timeout_s {
                     let waiting: Vec<&str> = self
@@ -596,6 +648,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
             replans: vec![],
             restarts: vec![],
             latencies: Latencies::default(),
+            cpu_percent: Default::default(),
             driven_path: vec![],
         },
         procs,
@@ -622,6 +675,8 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         instruction_sent: None,
         result: None,
         pose_ages: vec![],
+        cpu_at_start: vec![],
+        idle: None,
         cfg,
     };
 
@@ -675,7 +730,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         if let Err(e) = step() {
             failure = Some(e);
         }
-        if failure.is_some() || m.result.is_some() {
+        if failure.is_some() || m.done() {
             CallbackProgression::Stop
         } else {
             CallbackProgression::Continue
