@@ -362,12 +362,19 @@ impl Extractor {
         } else {
             nearest(&|i| occ[i] != 0, requested_start).ok_or(ExtractError::NoFreeCell)?
         };
-        let label = &self.label;
-        let goal = if label[predicted] == label[s] {
+        // The goal must be reachable from the start and, with an inflation, keep the robot's
+        // clearance (a goal beside furniture is one the robot can never stop at).
+        let (label, clearance, inflation) = (&self.label, &self.clearance, self.inflation);
+        let reachable = |i: usize| label[i] == label[s];
+        let roomy = |i: usize| reachable(i) && clearance[i] >= inflation;
+        let goal = if roomy(predicted) {
+            predicted
+        } else if let Some(g) = nearest(&roomy, predicted).filter(|_| inflation > 0.0) {
+            g
+        } else if reachable(predicted) {
             predicted
         } else {
-            nearest(&|i| label[i] == label[s], predicted)
-                .expect("the start's component holds the start")
+            nearest(&reachable, predicted).expect("the start's component holds the start")
         };
 
         // A*. Cell costs are computed as cells are reached; the smallest possible cell cost
@@ -381,7 +388,6 @@ impl Extractor {
                 CostModel::Geometric => (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min,
             }
         };
-        let (clearance, inflation) = (&self.clearance, self.inflation);
         let cost = |v: usize| -> f64 {
             if occ[v] == 0 || clearance[v] < inflation {
                 C_OBS as f64
@@ -818,5 +824,56 @@ mod tests {
             .unwrap();
         assert!(e.path.iter().all(|&(r, _)| r == 5));
         assert!((e.total_cost - 19.0 / 1.01).abs() < 1e-4);
+    }
+
+    #[test]
+    fn inflation_keeps_the_path_and_the_goal_clear_of_obstacles() {
+        // A wall across the middle with a wide gap; the goal's peak sits against the wall.
+        let wall: Vec<(usize, usize)> = (0..40)
+            .filter(|c| !(14..26).contains(c))
+            .map(|c| (20, c))
+            .collect();
+        let case = Case::open(40, 40).goal_at(21, 5).wall(wall);
+        let mut ex = Extractor::new();
+        let plain = ex
+            .extract(&case.grid(), (5, 5), CostModel::Geometric)
+            .unwrap();
+        assert_eq!(plain.goal, (21, 5), "without inflation the peak is kept");
+        ex.inflation = 3.0;
+        let out = ex
+            .extract(&case.grid(), (5, 5), CostModel::Geometric)
+            .unwrap();
+        let clear = |(r, c): Cell| {
+            case.occ
+                .iter()
+                .enumerate()
+                .filter(|(_, &v)| v == 0)
+                .map(|(i, _)| {
+                    (((i / 40) as f64 - r as f64).powi(2) + ((i % 40) as f64 - c as f64).powi(2))
+                        .sqrt()
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert!(
+            out.goal_snapped && clear(out.goal) >= 3.0,
+            "goal {:?}",
+            out.goal
+        );
+        for &cell in &out.path {
+            assert!(
+                clear(cell) >= 3.0,
+                "path cell {cell:?} is {} cells from the wall",
+                clear(cell)
+            );
+        }
+        // Shortcuts keep the clearance of the path they replace.
+        for w in out.waypoints.windows(2) {
+            assert!(segment_all(
+                w[0],
+                w[1],
+                |i| clear(((i / 40) as u32, (i % 40) as u32)) >= 3.0 - 1e-6,
+                40
+            ));
+        }
     }
 }
