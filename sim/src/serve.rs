@@ -55,7 +55,8 @@ pub struct ServeArgs {
     cmd_timeout: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Replay: publish the poses of this TUM trajectory with their original timing.
+    /// Replay: publish the poses of a TUM trajectory (`timestamp tx ty tz qx qy qz qw`) or of
+    /// the `/pose` topic of a recording of this system (`.mcap`) with their original timing.
     #[arg(long, conflicts_with_all = ["data", "scene"])]
     replay: Option<PathBuf>,
 }
@@ -106,7 +107,11 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let mut seq = 0u64;
 
     if let Some(path) = &args.replay {
-        let poses = read_trajectory(path)?;
+        let poses = if path.extension().is_some_and(|e| e == "mcap") {
+            navone_runtime::supervisor::record::read_poses(path)?
+        } else {
+            read_trajectory(path)?
+        };
         tracing::info!(
             "sim: replaying {} poses from {}",
             poses.len(),

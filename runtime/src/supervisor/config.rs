@@ -218,11 +218,6 @@ impl LaunchConfig {
                 )));
             }
         }
-        if self.instruction.is_none() && self.episode.is_none() {
-            return Err(bad(
-                "give an instruction or an episode (whose instruction is used)".into(),
-            ));
-        }
         Ok(())
     }
 }
@@ -280,7 +275,7 @@ mod tests {
     }
 
     #[test]
-    fn duplicate_names_and_missing_instruction_are_refused() {
+    fn duplicate_names_are_refused() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("c.ron");
         std::fs::write(

@@ -592,7 +592,12 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
                 .as_ref()
                 .map(|(e, _)| e.instruction.instruction_text.clone())
         })
-        .context("no instruction")?;
+        .with_context(|| {
+            format!(
+                "{}: no instruction: give --instruction, or `instruction` or `episode` in the config",
+                cfg_path.display()
+            )
+        })?;
     InstructionMsg::new(1, &instruction)?;
     let logs = cfg.out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
