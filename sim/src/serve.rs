@@ -206,7 +206,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
             // staleness check, little work for the loop while nothing changes.
             let still = v == 0.0 && w == 0.0;
             ticks += 1;
-            if !still || ticks % 5 == 0 {
+            if !still || ticks.is_multiple_of(5) {
                 seq += 1;
                 if let Err(e) = pose_tx.send(PoseMsg::new(&robot.pose(), seq, now_ns())) {
                     tracing::warn!("sim: pose not sent: {e}");

@@ -169,7 +169,7 @@ fn a_planner_killed_mid_mission_is_restarted_the_robot_holds_still_and_the_missi
     let ep = &episode_ids(dataset())[2];
     // A back-off longer than the controller's planner timeout, so the hold shows.
     std::fs::write(&cfg, config(ns, ep, &out, "", 2.0, "")).unwrap();
-    let mut child: Child = supervisor(&cfg).spawn().unwrap();
+    let child: Child = supervisor(&cfg).spawn().unwrap();
     let bus = Bus::new("e2e_kill_test").unwrap();
     let names = Names::new(ns).unwrap();
     let mut planner = HeartbeatWatch::new(&bus, &names, "planner").unwrap();

@@ -333,10 +333,10 @@ impl Mission {
                 }
                 Trigger::NoProgress { window_s, min_m } => {
                     let mark = &mut self.progress_marks[i];
-                    if status.state != controller_state::FOLLOWING {
-                        *mark = (status.progress_m, now);
-                        false
-                    } else if status.progress_m >= mark.0 + min_m {
+                    // Not following, or progress grew by `min_m`: move the mark.
+                    if status.state != controller_state::FOLLOWING
+                        || status.progress_m >= mark.0 + min_m
+                    {
                         *mark = (status.progress_m, now);
                         false
                     } else {
