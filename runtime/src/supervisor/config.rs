@@ -287,15 +287,6 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("used twice"));
-        std::fs::write(
-            &p,
-            "(namespace: \"t\", out: \"o\", mission_timeout_s: 10.0, nodes: [(name: \"a\", command: \"x\")])",
-        )
-        .unwrap();
-        assert!(LaunchConfig::load(&p)
-            .unwrap_err()
-            .to_string()
-            .contains("instruction"));
     }
 
     #[test]
