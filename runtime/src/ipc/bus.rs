@@ -172,6 +172,20 @@ impl Bus {
             .map_err(|e| err("event service", name, e))
     }
 
+    fn notifier(&self, name: &str) -> Result<Notifier<ipc::Service>, IpcError> {
+        self.event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err("notifier", name, e))
+    }
+
+    fn listener(&self, name: &str) -> Result<Listener<ipc::Service>, IpcError> {
+        self.event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err("listener", name, e))
+    }
+
     fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         ch: &Channel<T>,
@@ -205,11 +219,7 @@ impl Bus {
             .publisher_builder()
             .create()
             .map_err(|e| err("publisher", &ch.name, e))?;
-        let notifier = self
-            .event(&ch.name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| err("notifier", &ch.name, e))?;
+        let notifier = self.notifier(&ch.name)?;
         Ok(Sender {
             publisher,
             notifier,
@@ -226,11 +236,7 @@ impl Bus {
             .subscriber_builder()
             .create()
             .map_err(|e| err("subscriber", &ch.name, e))?;
-        let listener = self
-            .event(&ch.name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| err("listener", &ch.name, e))?;
+        let listener = self.listener(&ch.name)?;
         Ok(Receiver {
             subscriber,
             listener,
@@ -281,11 +287,7 @@ impl Bus {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| err("map publisher", &ch.name, e))?;
-        let notifier = self
-            .event(&ch.name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| err("notifier", &ch.name, e))?;
+        let notifier = self.notifier(&ch.name)?;
         Ok(MapSender {
             publisher,
             notifier,
@@ -299,11 +301,7 @@ impl Bus {
             .subscriber_builder()
             .create()
             .map_err(|e| err("map subscriber", &ch.name, e))?;
-        let listener = self
-            .event(&ch.name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| err("listener", &ch.name, e))?;
+        let listener = self.listener(&ch.name)?;
         Ok(MapReceiver {
             subscriber,
             listener,
