@@ -34,6 +34,8 @@ pub struct Push {
 
 /// Step of the free-room search of a push, m.
 const PUSH_STEP: f64 = 0.01;
+/// Room a push leaves between the footprint and the nearest obstacle, m.
+const PUSH_MARGIN: f64 = 0.05;
 
 pub struct Robot {
     pub state: UnicycleState,
@@ -137,7 +139,11 @@ impl Robot {
             }
             d
         };
-        let (left, right) = (room(1.0), room(-1.0));
+        // Keep a margin from what it would touch, as a bump leaves a robot beside a wall.
+        let (left, right) = (
+            (room(1.0) - PUSH_MARGIN).max(0.0),
+            (room(-1.0) - PUSH_MARGIN).max(0.0),
+        );
         let (sign, d) = if left >= right {
             (1.0, left)
         } else {
