@@ -7,11 +7,11 @@
 use anyhow::{Context, Result};
 use navone_controller::dwa::{BlockReason, Dwa, Status, StopReason};
 use navone_controller::ControllerConfig;
-use navone_runtime::ipc::iceoryx2::prelude::*;
 use navone_runtime::ipc::messages::{
     controller_state, node_state, now_ns, ControllerStatusMsg, PlanMsg, VelocityMsg, MAX_WAYPOINTS,
 };
 use navone_runtime::ipc::node::now_s;
+use navone_runtime::ipc::node::run_event_loop;
 use navone_runtime::ipc::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};
 use navone_runtime::unicycle::UnicycleState;
 use std::path::Path;
@@ -70,89 +70,79 @@ pub fn serve(config: &Path) -> Result<()> {
     let mut dwa = Dwa::new(cfg);
     let mut waypoints: Vec<[f64; 3]> = Vec::with_capacity(MAX_WAYPOINTS);
     let (mut plan_id, mut seq, mut has_map, mut has_pose) = (0u64, 0u64, false, false);
-    let mut failure: Option<anyhow::Error> = None;
     tracing::info!(
         "controller: {} Hz on namespace {}",
         cfg.rate_hz,
         names.namespace()
     );
 
-    let result = waitset.wait_and_process(|id| {
-        let mut step = || -> Result<()> {
-            // Samples come with a wake-up, or (history handed to a late subscriber) without
-            // one: look on every wake-up.
-            {
-                if let Some((map, map_seq)) = map_rx.latest()? {
-                    dwa.set_map(&map);
-                    has_map = true;
-                    tracing::info!(
-                        "controller: map {map_seq} ({}×{})",
-                        map.width(),
-                        map.height()
-                    );
-                }
-            }
-            {
-                if let Some(plan) = plan_rx.latest()? {
-                    take_plan(&mut dwa, &plan, &mut waypoints, &mut plan_id);
-                }
-            }
-            if id.has_event_from(&beat) {
-                node.beat();
-            }
-            if id.has_event_from(&tick) {
-                let now = now_s();
-                planner.poll()?;
-                if let Some(p) = pose_rx.latest()? {
-                    if let Some(pose) = p.pose() {
-                        dwa.update_pose(UnicycleState::from_pose(&pose), p.stamp_ns as f64 * 1e-9);
-                        has_pose = true;
-                    }
-                }
-                let planner_up = planner.ready(PLANNER_TIMEOUT);
-                let mut status = ControllerStatusMsg {
-                    stamp_ns: now_ns(),
-                    seq,
-                    plan_id,
-                    ..Default::default()
-                };
-                let cmd = if planner_up {
-                    // The plan stays valid while its planner is alive.
-                    dwa.touch_plan(now);
-                    let out = dwa.step(now);
-                    status.state = state_of(out.status);
-                    status.set_reason(reason_of(out.status));
-                    status.cross_track_m = out.cross_track;
-                    status.progress_m = out.progress;
-                    status.plan_length_m = out.plan_length;
-                    out.cmd
-                } else {
-                    dwa.update_velocity(0.0, 0.0);
-                    status.state = controller_state::STOPPED;
-                    status.set_reason("planner_down");
-                    Default::default()
-                };
-                seq += 1;
-                cmd_tx.send(VelocityMsg {
-                    stamp_ns: now_ns(),
-                    seq,
-                    v: cmd.v,
-                    w: cmd.w,
-                })?;
-                status_tx.send(status)?;
-                if has_map && has_pose {
-                    node.set_state(node_state::READY);
-                }
-            }
-            Ok(())
-        };
-        match step() {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
+    let result = run_event_loop(&waitset, |id| -> Result<()> {
+        // Samples come with a wake-up, or (history handed to a late subscriber) without
+        // one: look on every wake-up.
+        {
+            if let Some((map, map_seq)) = map_rx.latest()? {
+                dwa.set_map(&map);
+                has_map = true;
+                tracing::info!(
+                    "controller: map {map_seq} ({}×{})",
+                    map.width(),
+                    map.height()
+                );
             }
         }
+        {
+            if let Some(plan) = plan_rx.latest()? {
+                take_plan(&mut dwa, &plan, &mut waypoints, &mut plan_id);
+            }
+        }
+        if id.has_event_from(&beat) {
+            node.beat();
+        }
+        if id.has_event_from(&tick) {
+            let now = now_s();
+            planner.poll()?;
+            if let Some(p) = pose_rx.latest()? {
+                if let Some(pose) = p.pose() {
+                    dwa.update_pose(UnicycleState::from_pose(&pose), p.stamp_ns as f64 * 1e-9);
+                    has_pose = true;
+                }
+            }
+            let planner_up = planner.ready(PLANNER_TIMEOUT);
+            let mut status = ControllerStatusMsg {
+                stamp_ns: now_ns(),
+                seq,
+                plan_id,
+                ..Default::default()
+            };
+            let cmd = if planner_up {
+                // The plan stays valid while its planner is alive.
+                dwa.touch_plan(now);
+                let out = dwa.step(now);
+                status.state = state_of(out.status);
+                status.set_reason(reason_of(out.status));
+                status.cross_track_m = out.cross_track;
+                status.progress_m = out.progress;
+                status.plan_length_m = out.plan_length;
+                out.cmd
+            } else {
+                dwa.update_velocity(0.0, 0.0);
+                status.state = controller_state::STOPPED;
+                status.set_reason("planner_down");
+                Default::default()
+            };
+            seq += 1;
+            cmd_tx.send(VelocityMsg {
+                stamp_ns: now_ns(),
+                seq,
+                v: cmd.v,
+                w: cmd.w,
+            })?;
+            status_tx.send(status)?;
+            if has_map && has_pose {
+                node.set_state(node_state::READY);
+            }
+        }
+        Ok(())
     });
     // Leave the robot still whatever ended the loop.
     let _ = cmd_tx.send(VelocityMsg {
@@ -161,10 +151,7 @@ pub fn serve(config: &Path) -> Result<()> {
         v: 0.0,
         w: 0.0,
     });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    result.map_err(|e| anyhow::anyhow!("controller event loop: {e:?}"))?;
+    result?;
     tracing::info!("controller: stopped");
     Ok(())
 }

@@ -13,8 +13,8 @@ use navone_planner::baselines::Oracle;
 use navone_planner::infer::NavOnePlanner;
 use navone_planner::text::default_dir;
 use navone_planner::{CostModel, Extractor, Plan, PlanRequest, Planner};
-use navone_runtime::ipc::iceoryx2::prelude::*;
 use navone_runtime::ipc::messages::{node_state, now_ns, plan_kind, replan_reason, PlanMsg};
+use navone_runtime::ipc::node::run_event_loop;
 use navone_runtime::ipc::{Bus, NodeHarness, HEARTBEAT_PERIOD};
 use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
 use std::path::PathBuf;
@@ -118,85 +118,72 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let mut instruction: Option<(u64, Arc<str>)> = None;
     // A request that came before the map, pose or model were there.
     let mut pending: Option<(u64, u32, u32)> = None;
-    let mut failure: Option<anyhow::Error> = None;
 
-    let result = waitset.wait_and_process(|id| {
-        let mut step = || -> Result<()> {
-            // Samples come with a wake-up, or (history handed to a late or restarted
-            // subscriber) without one: look at every channel on every wake-up.
-            {
-                if let Some((m, seq)) = map_rx.latest()? {
-                    tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
-                    map = Some((Arc::new(m), seq));
-                }
-            }
-            {
-                if let Some(p) = pose_rx.latest()? {
-                    pose = p.pose().or(pose);
-                }
-            }
-            {
-                if let Some(msg) = instruction_rx.latest()? {
-                    if instruction.as_ref().map(|i| i.0) != Some(msg.id) {
-                        let text: Arc<str> = msg.text()?.into();
-                        tracing::info!("planner: instruction {}: {text}", msg.id);
-                        instruction = Some((msg.id, text));
-                        pending = Some((0, replan_reason::PERIODIC, plan_kind::NETWORK));
-                    }
-                }
-            }
-            {
-                replan_rx.drain(|r| {
-                    if instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
-                        // Merge with a request not yet handed out: the network wins.
-                        let kind = pending.map_or(r.kind, |p| p.2.min(r.kind));
-                        pending = Some((r.id, r.reason, kind));
-                    }
-                })?;
-            }
-            if id.has_event_from(&beat) {
-                node.beat();
-            }
-            match state.load(Ordering::Acquire) {
-                FAILED => bail!("the planner could not be loaded"),
-                LOADED => {}
-                _ => return Ok(()),
-            }
-            if let (Some((m, seq)), Some(p)) = (&map, &pose) {
-                node.set_state(node_state::READY);
-                if let (Some((request_id, reason, kind)), Some((iid, text))) =
-                    (pending.take(), &instruction)
-                {
-                    job_tx
-                        .send(Job {
-                            instruction_id: *iid,
-                            text: text.clone(),
-                            request_id,
-                            reason,
-                            kind,
-                            map: m.clone(),
-                            map_seq: *seq,
-                            pose: *p,
-                        })
-                        .context("the planner worker has stopped")?;
-                }
-            }
-            Ok(())
-        };
-        match step() {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
+    let result = run_event_loop(&waitset, |id| -> Result<()> {
+        // Samples come with a wake-up, or (history handed to a late or restarted
+        // subscriber) without one: look at every channel on every wake-up.
+        {
+            if let Some((m, seq)) = map_rx.latest()? {
+                tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
+                map = Some((Arc::new(m), seq));
             }
         }
+        {
+            if let Some(p) = pose_rx.latest()? {
+                pose = p.pose().or(pose);
+            }
+        }
+        {
+            if let Some(msg) = instruction_rx.latest()? {
+                if instruction.as_ref().map(|i| i.0) != Some(msg.id) {
+                    let text: Arc<str> = msg.text()?.into();
+                    tracing::info!("planner: instruction {}: {text}", msg.id);
+                    instruction = Some((msg.id, text));
+                    pending = Some((0, replan_reason::PERIODIC, plan_kind::NETWORK));
+                }
+            }
+        }
+        {
+            replan_rx.drain(|r| {
+                if instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
+                    // Merge with a request not yet handed out: the network wins.
+                    let kind = pending.map_or(r.kind, |p| p.2.min(r.kind));
+                    pending = Some((r.id, r.reason, kind));
+                }
+            })?;
+        }
+        if id.has_event_from(&beat) {
+            node.beat();
+        }
+        match state.load(Ordering::Acquire) {
+            FAILED => bail!("the planner could not be loaded"),
+            LOADED => {}
+            _ => return Ok(()),
+        }
+        if let (Some((m, seq)), Some(p)) = (&map, &pose) {
+            node.set_state(node_state::READY);
+            if let (Some((request_id, reason, kind)), Some((iid, text))) =
+                (pending.take(), &instruction)
+            {
+                job_tx
+                    .send(Job {
+                        instruction_id: *iid,
+                        text: text.clone(),
+                        request_id,
+                        reason,
+                        kind,
+                        map: m.clone(),
+                        map_seq: *seq,
+                        pose: *p,
+                    })
+                    .context("the planner worker has stopped")?;
+            }
+        }
+        Ok(())
     });
     drop(job_tx);
     let _ = worker.join();
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    result.map_err(|e| anyhow::anyhow!("planner event loop: {e:?}"))?;
+    result?;
     Ok(())
 }
 

@@ -121,6 +121,32 @@ impl HeartbeatWatch {
     }
 }
 
+/// Runs a node's event loop: `f` on every wake-up until SIGINT / SIGTERM; the first error
+/// `f` returns stops the loop and is returned.
+pub fn run_event_loop<E: From<IpcError>>(
+    waitset: &WaitSet<ipc::Service>,
+    mut f: impl FnMut(WaitSetAttachmentId<ipc::Service>) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut failure = None;
+    let run = waitset.wait_and_process(|id| match f(id) {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    run.map(|_| ()).map_err(|e| {
+        E::from(IpcError::Service {
+            what: "event loop",
+            service: String::new(),
+            detail: format!("{e:?}"),
+        })
+    })
+}
+
 /// Seconds since the Unix epoch, for stamps compared across processes.
 pub fn now_s() -> f64 {
     now_ns() as f64 * 1e-9
