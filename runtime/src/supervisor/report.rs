@@ -34,6 +34,9 @@ pub struct ReplanRecord {
     /// supervisor (the controller subscribes to the same channel).
     pub plan_id: Option<u64>,
     pub latency_ms: Option<f64>,
+    /// Request to the first controller status that follows the new plan, ms (the status
+    /// goes out every control step, so this is up to one control period late).
+    pub controller_ms: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -81,6 +84,9 @@ pub struct Latencies {
     /// Replan request to new plan at the supervisor, ms, per kind.
     pub replan_network_ms: Percentiles,
     pub replan_reextract_ms: Percentiles,
+    /// Replan request to the controller following the new plan, ms, per kind.
+    pub replan_network_controller_ms: Percentiles,
+    pub replan_reextract_controller_ms: Percentiles,
     /// Pose stamp to its arrival at the supervisor, ms.
     pub pose_age_ms: Percentiles,
     /// Instruction sent to the first plan, ms.

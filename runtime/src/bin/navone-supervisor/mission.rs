@@ -69,6 +69,8 @@ struct Mission {
     progress_marks: Vec<(f64, Instant)>,
     rule_fired: Vec<Option<Instant>>,
     outstanding: Option<(u64, Instant, usize)>,
+    /// When each replan was asked for (by index into the report's replans).
+    replan_asked: Vec<Instant>,
     next_replan_id: u64,
     instruction_sent: Option<Instant>,
     result: Option<(&'static str, String)>,
@@ -191,6 +193,12 @@ impl Mission {
             r.controller_status(m);
         }
         self.status = Some(*m);
+        // The first status that follows a replan's plan: the plan has reached the controller.
+        for (r, asked) in self.report.replans.iter_mut().zip(&self.replan_asked) {
+            if r.controller_ms.is_none() && r.plan_id == Some(m.plan_id) {
+                r.controller_ms = Some(secs(*asked) * 1e3);
+            }
+        }
     }
 
     fn on_plan(&mut self, m: &PlanMsg) {
@@ -295,8 +303,10 @@ impl Mission {
             controller_reason: why,
             plan_id: None,
             latency_ms: None,
+            controller_ms: None,
         });
         self.outstanding = Some((id, Instant::now(), self.report.replans.len() - 1));
+        self.replan_asked.push(Instant::now());
         self.rule_fired[rule] = Some(Instant::now());
         Ok(())
     }
@@ -676,6 +686,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         progress_marks: vec![(0.0, Instant::now()); rules],
         rule_fired: vec![None; rules],
         outstanding: None,
+        replan_asked: vec![],
         next_replan_id: 1,
         instruction_sent: None,
         result: None,
@@ -775,18 +786,24 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
     };
     m.report.latencies.network_plan_ms = by_kind("network", &|p| p.plan_ms);
     m.report.latencies.reextract_plan_ms = by_kind("reextract", &|p| p.plan_ms);
-    let replan_ms = |kind: &str| {
+    let replan_ms = |kind: &str, f: &dyn Fn(&ReplanRecord) -> Option<f64>| {
         Percentiles::of(
             m.report
                 .replans
                 .iter()
                 .filter(|r| r.kind == kind)
-                .filter_map(|r| r.latency_ms)
+                .filter_map(f)
                 .collect(),
         )
     };
-    m.report.latencies.replan_network_ms = replan_ms("network");
-    m.report.latencies.replan_reextract_ms = replan_ms("reextract");
+    let l = Latencies {
+        replan_network_ms: replan_ms("network", &|r| r.latency_ms),
+        replan_reextract_ms: replan_ms("reextract", &|r| r.latency_ms),
+        replan_network_controller_ms: replan_ms("network", &|r| r.controller_ms),
+        replan_reextract_controller_ms: replan_ms("reextract", &|r| r.controller_ms),
+        ..std::mem::take(&mut m.report.latencies)
+    };
+    m.report.latencies = l;
     m.report.latencies.pose_age_ms = Percentiles::of(std::mem::take(&mut m.pose_ages));
     if let Some(r) = m.recorder.take() {
         if let Err(e) = r.finish() {
