@@ -81,6 +81,12 @@ struct Mission {
     idle: Option<(Instant, Vec<Option<f64>>)>,
 }
 
+/// Whether a node's current process says `ready` (a beat the process sent before it died
+/// does not count).
+fn back(watch: &HeartbeatWatch, proc: &Proc, timeout: Duration) -> bool {
+    watch.ready(timeout) && watch.last().map(|(_, m)| m.pid) == proc.pid()
+}
+
 fn secs(since: Instant) -> f64 {
     since.elapsed().as_secs_f64()
 }
@@ -172,6 +178,7 @@ impl Mission {
             r.velocity(m);
         }
         let started = self.started;
+        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
         for down in self
             .report
             .restarts
@@ -179,6 +186,15 @@ impl Mission {
             .filter(|d| d.ready_again_s.is_none())
         {
             let now = secs(started);
+            // The controller resumes on the node's `ready` heartbeat, which is therefore
+            // already here when the first resumed command is: look before counting it.
+            if let Some(i) = self.procs.iter().position(|p| p.cfg.name == down.node) {
+                let _ = self.watches[i].poll();
+                if back(&self.watches[i], &self.procs[i], timeout) {
+                    down.ready_again_s = Some(now);
+                    continue;
+                }
+            }
             let still = m.v == 0.0 && m.w == 0.0;
             match down.held_after_s {
                 None if still => down.held_after_s = Some(now - down.at_s),
@@ -434,7 +450,7 @@ impl Mission {
                 tracing::warn!("{}: heartbeat lost; killing it", p.cfg.name);
                 p.kill();
             }
-            if self.watches[i].ready(ready_timeout) {
+            if back(&self.watches[i], &self.procs[i], ready_timeout) {
                 let name = self.procs[i].cfg.name.clone();
                 for r in self
                     .report
