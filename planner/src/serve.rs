@@ -139,7 +139,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
                     let text: Arc<str> = msg.text()?.into();
                     tracing::info!("planner: instruction {}: {text}", msg.id);
                     instruction = Some((msg.id, text));
-                    pending = Some((0, replan_reason::PERIODIC, plan_kind::NETWORK));
+                    pending = Some((0, replan_reason::INSTRUCTION, plan_kind::NETWORK));
                 }
             }
         }

@@ -272,7 +272,8 @@ pub mod replan_reason {
     pub const BLOCKED: u32 = 2;
     pub const MAP_UPDATE: u32 = 3;
     pub const PERIODIC: u32 = 4;
-    pub const PLANNER_RESTARTED: u32 = 5;
+    /// Not a replan: the first plan for a new instruction.
+    pub const INSTRUCTION: u32 = 5;
 
     pub fn name(reason: u32) -> &'static str {
         match reason {
@@ -281,7 +282,7 @@ pub mod replan_reason {
             BLOCKED => "blocked",
             MAP_UPDATE => "map_update",
             PERIODIC => "periodic",
-            PLANNER_RESTARTED => "planner_restarted",
+            INSTRUCTION => "instruction",
             _ => "unknown",
         }
     }
