@@ -8,9 +8,9 @@ use anyhow::{Context, Result};
 use navone_controller::dwa::{BlockReason, Dwa, Status, StopReason};
 use navone_controller::ControllerConfig;
 use navone_runtime::ipc::messages::{
-    controller_state, node_state, now_ns, ControllerStatusMsg, PlanMsg, VelocityMsg, MAX_WAYPOINTS,
+    controller_state, node_state, now_ns, now_s, ControllerStatusMsg, PlanMsg, VelocityMsg,
+    MAX_WAYPOINTS,
 };
-use navone_runtime::ipc::node::now_s;
 use navone_runtime::ipc::node::run_event_loop;
 use navone_runtime::ipc::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};
 use navone_runtime::unicycle::UnicycleState;
@@ -79,21 +79,17 @@ pub fn serve(config: &Path) -> Result<()> {
     let result = run_event_loop(&waitset, |id| -> Result<()> {
         // Samples come with a wake-up, or (history handed to a late subscriber) without
         // one: look on every wake-up.
-        {
-            if let Some((map, map_seq)) = map_rx.latest()? {
-                dwa.set_map(&map);
-                has_map = true;
-                tracing::info!(
-                    "controller: map {map_seq} ({}×{})",
-                    map.width(),
-                    map.height()
-                );
-            }
+        if let Some((map, map_seq)) = map_rx.latest()? {
+            dwa.set_map(&map);
+            has_map = true;
+            tracing::info!(
+                "controller: map {map_seq} ({}×{})",
+                map.width(),
+                map.height()
+            );
         }
-        {
-            if let Some(plan) = plan_rx.latest()? {
-                take_plan(&mut dwa, &plan, &mut waypoints, &mut plan_id);
-            }
+        if let Some(plan) = plan_rx.latest()? {
+            take_plan(&mut dwa, &plan, &mut waypoints, &mut plan_id);
         }
         if id.has_event_from(&beat) {
             node.beat();

@@ -367,9 +367,10 @@ impl Extractor {
         let (label, clearance, inflation) = (&self.label, &self.clearance, self.inflation);
         let reachable = |i: usize| label[i] == label[s];
         let roomy = |i: usize| reachable(i) && clearance[i] >= inflation;
+        // Without an inflation `roomy` is `reachable`: one search either way.
         let goal = if roomy(predicted) {
             predicted
-        } else if let Some(g) = nearest(&roomy, predicted).filter(|_| inflation > 0.0) {
+        } else if let Some(g) = nearest(&roomy, predicted) {
             g
         } else if reachable(predicted) {
             predicted

@@ -36,6 +36,11 @@ pub struct Plan {
     pub path_prob: Vec<f32>,
     #[serde(skip)]
     pub goal_prob: Vec<f32>,
+    /// The occupancy the path was extracted on (for [`Plan::reextract`]).
+    #[serde(skip)]
+    pub occ: Vec<u8>,
+    #[serde(skip)]
+    pub floor_y: f64,
     pub extraction: Extraction,
     /// World waypoints `[x, y, z]`, from the robot's start position to the goal.
     pub waypoints: Vec<[f64; 3]>,
@@ -53,21 +58,46 @@ impl Plan {
         start: &Pose,
         cost: CostModel,
     ) -> Result<Plan, PlanError> {
-        let t = map.transform();
-        let s = t.world_to_pixel(start.position.x, start.position.z);
         let (w, h) = (map.width() as usize, map.height() as usize);
+        let occ = map.occ.as_raw().clone();
+        let on = (map.transform(), w, h, map.meta.floor_y);
+        Self::extract_on(extractor, on, occ, path_prob, goal_prob, start, cost)
+    }
+
+    /// A* again from `start` on this plan's probability maps and occupancy: the same
+    /// prediction, a new path (what a replan without the network is).
+    pub fn reextract(
+        &self,
+        extractor: &mut Extractor,
+        start: &Pose,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let on = (self.grid, self.width, self.height, self.floor_y);
+        let (path, goal) = (self.path_prob.clone(), self.goal_prob.clone());
+        Self::extract_on(extractor, on, self.occ.clone(), path, goal, start, cost)
+    }
+
+    fn extract_on(
+        extractor: &mut Extractor,
+        (t, w, h, y): (GridTransform, usize, usize, f64),
+        occ: Vec<u8>,
+        path_prob: Vec<f32>,
+        goal_prob: Vec<f32>,
+        start: &Pose,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let s = t.world_to_pixel(start.position.x, start.position.z);
         let grid = Grid {
             width: w,
             height: h,
             path_prob: &path_prob,
             goal_prob: &goal_prob,
-            occ: map.occ.as_raw(),
+            occ: &occ,
         };
         // A start off the map is planned from the nearest map cell.
         let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1);
         extractor.inflation = (extractor.inflation_m / t.meters_per_pixel) as f32;
         let extraction = extractor.extract(&grid, (clamp(s.row, h), clamp(s.col, w)), cost)?;
-        let y = map.meta.floor_y;
         let world = |(r, c): (u32, u32)| {
             let p = t.pixel_center_to_world(Pixel::new(r as i64, c as i64));
             [p.x, y, p.y]
@@ -81,6 +111,8 @@ impl Plan {
             height: h,
             path_prob,
             goal_prob,
+            occ,
+            floor_y: y,
             extraction,
             waypoints,
             goal,

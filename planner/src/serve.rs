@@ -65,8 +65,6 @@ struct Job {
 struct Cache {
     instruction_id: u64,
     map_seq: u64,
-    /// The map the probability maps live on (the model grid for NavOne).
-    grid: TopDownMap,
     plan: Plan,
 }
 
@@ -122,36 +120,28 @@ pub fn serve(args: ServeArgs) -> Result<()> {
     let result = run_event_loop(&waitset, |id| -> Result<()> {
         // Samples come with a wake-up, or (history handed to a late or restarted
         // subscriber) without one: look at every channel on every wake-up.
-        {
-            if let Some((m, seq)) = map_rx.latest()? {
-                tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
-                map = Some((Arc::new(m), seq));
+        if let Some((m, seq)) = map_rx.latest()? {
+            tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
+            map = Some((Arc::new(m), seq));
+        }
+        if let Some(p) = pose_rx.latest()? {
+            pose = p.pose().or(pose);
+        }
+        if let Some(msg) = instruction_rx.latest()? {
+            if instruction.as_ref().map(|i| i.0) != Some(msg.id) {
+                let text: Arc<str> = msg.text()?.into();
+                tracing::info!("planner: instruction {}: {text}", msg.id);
+                instruction = Some((msg.id, text));
+                pending = Some((0, replan_reason::INSTRUCTION, plan_kind::NETWORK));
             }
         }
-        {
-            if let Some(p) = pose_rx.latest()? {
-                pose = p.pose().or(pose);
+        replan_rx.drain(|r| {
+            if instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
+                // Merge with a request not yet handed out: the network wins.
+                let kind = pending.map_or(r.kind, |p| p.2.min(r.kind));
+                pending = Some((r.id, r.reason, kind));
             }
-        }
-        {
-            if let Some(msg) = instruction_rx.latest()? {
-                if instruction.as_ref().map(|i| i.0) != Some(msg.id) {
-                    let text: Arc<str> = msg.text()?.into();
-                    tracing::info!("planner: instruction {}: {text}", msg.id);
-                    instruction = Some((msg.id, text));
-                    pending = Some((0, replan_reason::INSTRUCTION, plan_kind::NETWORK));
-                }
-            }
-        }
-        {
-            replan_rx.drain(|r| {
-                if instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
-                    // Merge with a request not yet handed out: the network wins.
-                    let kind = pending.map_or(r.kind, |p| p.2.min(r.kind));
-                    pending = Some((r.id, r.reason, kind));
-                }
-            })?;
-        }
+        })?;
         if id.has_event_from(&beat) {
             node.beat();
         }
@@ -194,38 +184,29 @@ fn worker(
     jobs: crossbeam_channel::Receiver<Job>,
     state: Arc<AtomicU8>,
 ) {
-    // The planner, and the grid its probability maps live on (`None`: the map's own).
-    let setup = || -> Result<(Box<dyn Planner>, Option<u32>, Bus)> {
+    let setup = || -> Result<_> {
         let started = Instant::now();
-        let (planner, grid): (Box<dyn Planner>, _) = match args.planner.as_str() {
-            "oracle" => (Box::new(Oracle::default()), None),
-            _ => {
-                let p = NavOnePlanner::load(&args.checkpoint, &default_dir(), &Device::Cpu)
-                    .with_context(|| format!("loading {}", args.checkpoint.display()))?;
-                let grid = p.model.config.grid as u32;
-                (Box::new(p), Some(grid))
-            }
+        let planner: Box<dyn Planner> = match args.planner.as_str() {
+            "oracle" => Box::new(Oracle::default()),
+            _ => Box::new(
+                NavOnePlanner::load(&args.checkpoint, &default_dir(), &Device::Cpu)
+                    .with_context(|| format!("loading {}", args.checkpoint.display()))?,
+            ),
         };
         let bus = Bus::new(&format!("{}_planner_worker", names.namespace()))?;
+        let plan_tx = bus.sender(&names.plan())?;
         tracing::info!(
             "planner: {} loaded in {:.1} s",
             args.planner,
             started.elapsed().as_secs_f64()
         );
-        Ok((planner, grid, bus))
+        Ok((planner, bus, plan_tx))
     };
-    let (mut planner, grid_size, bus) = match setup() {
+    // The bus stays alive as long as the sender it made.
+    let (mut planner, _bus, plan_tx) = match setup() {
         Ok(v) => v,
         Err(e) => {
             tracing::error!("planner: {e:#}");
-            state.store(FAILED, Ordering::Release);
-            return;
-        }
-    };
-    let plan_tx = match bus.sender(&names.plan()) {
-        Ok(tx) => tx,
-        Err(e) => {
-            tracing::error!("planner: {e}");
             state.store(FAILED, Ordering::Release);
             return;
         }
@@ -253,16 +234,11 @@ fn worker(
             .as_ref()
             .filter(|c| c.map_seq == job.map_seq && c.instruction_id == job.instruction_id);
         let result = match reusable {
-            Some(c) if job.kind == plan_kind::REEXTRACT => Plan::extract(
-                &mut extractor,
-                &c.grid,
-                c.plan.path_prob.clone(),
-                c.plan.goal_prob.clone(),
-                &job.pose,
-                cost,
-            )
-            .map(|p| (p, plan_kind::REEXTRACT))
-            .map_err(anyhow::Error::from),
+            Some(c) if job.kind == plan_kind::REEXTRACT => c
+                .plan
+                .reextract(&mut extractor, &job.pose, cost)
+                .map(|p| (p, plan_kind::REEXTRACT))
+                .map_err(anyhow::Error::from),
             _ => {
                 let req = PlanRequest {
                     map: &job.map,
@@ -319,14 +295,9 @@ fn worker(
             replan_reason::name(job.reason)
         );
         if kind == plan_kind::NETWORK {
-            let grid = match grid_size {
-                Some(g) => job.map.resample_square(g).ok(),
-                None => Some((*job.map).clone()),
-            };
-            cache = grid.map(|grid| Cache {
+            cache = Some(Cache {
                 instruction_id: job.instruction_id,
                 map_seq: job.map_seq,
-                grid,
                 plan,
             });
         }

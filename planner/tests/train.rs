@@ -86,16 +86,19 @@ fn a_dataset_with_a_missing_scene_is_refused_before_training() {
     let mut cfg = cfg;
     cfg.model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron");
     let out = d.path().join("run");
-    let e = navone_planner::train::trainer::train(
-        &cfg,
-        d.path(),
-        &out,
-        false,
-        &navone_planner::text::default_dir(),
-    )
-    .err()
-    .unwrap()
-    .to_string();
+    let refusal = || {
+        navone_planner::train::trainer::train(
+            &cfg,
+            d.path(),
+            &out,
+            false,
+            &navone_planner::text::default_dir(),
+        )
+        .err()
+        .unwrap()
+        .to_string()
+    };
+    let e = refusal();
     assert!(e.contains("val_seen.json.gz"), "{e}");
     std::fs::remove_file(layout.episodes_file("val_seen")).unwrap();
     std::fs::copy(
@@ -103,16 +106,7 @@ fn a_dataset_with_a_missing_scene_is_refused_before_training() {
         layout.episodes_file("val_seen"),
     )
     .unwrap();
-    let e = navone_planner::train::trainer::train(
-        &cfg,
-        d.path(),
-        &out,
-        false,
-        &navone_planner::text::default_dir(),
-    )
-    .err()
-    .unwrap()
-    .to_string();
+    let e = refusal();
     assert!(e.contains("scene nowhere") && e.contains("map.ron"), "{e}");
     assert!(!out.join("last.safetensors").exists());
 }

@@ -49,6 +49,10 @@ fn err(what: &'static str, service: &str, e: impl Debug) -> IpcError {
     }
 }
 
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    name.try_into().map_err(|e| err("service name", name, e))
+}
+
 /// A typed channel: the service's name and its queue settings.
 #[derive(Debug, Clone)]
 pub struct Channel<T> {
@@ -152,18 +156,12 @@ impl Bus {
         Ok(Self { node })
     }
 
-    pub fn node(&self) -> &Node<ipc::Service> {
-        &self.node
-    }
-
     fn event(
         &self,
         name: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
-        let service_name: ServiceName =
-            name.try_into().map_err(|e| err("service name", name, e))?;
         self.node
-            .service_builder(&service_name)
+            .service_builder(&service_name(name)?)
             .event()
             .max_nodes(MAX_NODES)
             .max_notifiers(MAX_SUBSCRIBERS)
@@ -193,13 +191,8 @@ impl Bus {
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
         IpcError,
     > {
-        let service_name: ServiceName = ch
-            .name
-            .as_str()
-            .try_into()
-            .map_err(|e| err("service name", &ch.name, e))?;
         self.node
-            .service_builder(&service_name)
+            .service_builder(&service_name(&ch.name)?)
             .publish_subscribe::<T>()
             .history_size(ch.history)
             .subscriber_max_buffer_size(ch.buffer)
@@ -255,13 +248,8 @@ impl Bus {
         >,
         IpcError,
     > {
-        let service_name: ServiceName = ch
-            .name
-            .as_str()
-            .try_into()
-            .map_err(|e| err("service name", &ch.name, e))?;
         self.node
-            .service_builder(&service_name)
+            .service_builder(&service_name(&ch.name)?)
             .publish_subscribe::<[u8]>()
             .user_header::<MapHeader>()
             .history_size(ch.history)
@@ -351,10 +339,6 @@ pub struct Receiver<T: Debug + ZeroCopySend + Copy + 'static> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
-    }
-
-    pub fn name(&self) -> &str {
-        &self.name
     }
 
     /// Consumes the pending wake-ups (so the `WaitSet` does not fire again) and calls `f` on

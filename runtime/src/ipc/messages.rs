@@ -46,6 +46,11 @@ pub fn now_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// Seconds since the Unix epoch, for stamps compared across processes.
+pub fn now_s() -> f64 {
+    now_ns() as f64 * 1e-9
+}
+
 /// Which frame a pose is expressed in.
 pub mod frame {
     /// The map's world frame (what the planner and controller use).
@@ -336,10 +341,6 @@ impl NodeStatusMsg {
         };
         msg.name[..name.len()].copy_from_slice(name.as_bytes());
         Ok(msg)
-    }
-
-    pub fn name(&self) -> &str {
-        text_of(&self.name)
     }
 }
 

@@ -4,7 +4,7 @@
 //! event loop ends cleanly and its ports are released on drop.
 
 use super::bus::{Bus, IpcError, Names, Receiver, Sender};
-use super::messages::{node_state, now_ns, NodeStatusMsg};
+use super::messages::{node_state, NodeStatusMsg};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -38,10 +38,6 @@ impl NodeHarness {
         Ok(h)
     }
 
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
     /// Publishes one heartbeat with the current state.
     pub fn beat(&mut self) {
         self.seq += 1;
@@ -58,10 +54,6 @@ impl NodeHarness {
             self.state = state;
             self.beat();
         }
-    }
-
-    pub fn is_ready(&self) -> bool {
-        self.state == node_state::READY
     }
 
     /// A `WaitSet` that ends its loop on SIGINT / SIGTERM.
@@ -145,9 +137,4 @@ pub fn run_event_loop<E: From<IpcError>>(
             detail: format!("{e:?}"),
         })
     })
-}
-
-/// Seconds since the Unix epoch, for stamps compared across processes.
-pub fn now_s() -> f64 {
-    now_ns() as f64 * 1e-9
 }

@@ -49,6 +49,38 @@ pub struct NodeConfig {
     pub ends_mission: bool,
 }
 
+impl NodeConfig {
+    /// Expands the variables in the command, arguments and environment and finds the
+    /// executable; the problem, in words, when a variable is not set or there is no such
+    /// executable.
+    pub fn resolve(&mut self, vars: &Vars) -> Result<(), String> {
+        self.command = vars.expand(&self.command);
+        for a in &mut self.args {
+            *a = vars.expand(a);
+        }
+        for v in self.env.values_mut() {
+            *v = vars.expand(v);
+        }
+        if let Some(left) = std::iter::once(&self.command)
+            .chain(&self.args)
+            .chain(self.env.values())
+            .find(|s| s.contains('{') && s.contains('}'))
+        {
+            return Err(format!(
+                "{left:?} names a variable that is not set (known: bin, out, and data, split, episode, scene with an episode)"
+            ));
+        }
+        let path = resolve_command(&self.command).ok_or_else(|| {
+            format!(
+                "command {:?} is not an executable file (build the workspace with `cargo build --release`, or fix the path)",
+                self.command
+            )
+        })?;
+        self.command = path.display().to_string();
+        Ok(())
+    }
+}
+
 fn default_restart() -> Restart {
     Restart::OnFailure
 }

@@ -124,6 +124,41 @@ pub struct RunReport {
     pub driven_path: Vec<[f64; 2]>,
 }
 
+impl RunReport {
+    /// Fills the percentiles of `latencies` from the plan and replan records and the poses'
+    /// ages (`first_plan_ms` is kept as measured).
+    pub fn summarise(&mut self, pose_ages_ms: Vec<f64>) {
+        let plan_ms = |kind: &str| {
+            Percentiles::of(
+                self.plans
+                    .iter()
+                    .filter(|p| p.kind == kind)
+                    .map(|p| p.plan_ms)
+                    .collect(),
+            )
+        };
+        let replan_ms = |kind: &str, f: fn(&ReplanRecord) -> Option<f64>| {
+            Percentiles::of(
+                self.replans
+                    .iter()
+                    .filter(|r| r.kind == kind)
+                    .filter_map(f)
+                    .collect(),
+            )
+        };
+        self.latencies = Latencies {
+            network_plan_ms: plan_ms("network"),
+            reextract_plan_ms: plan_ms("reextract"),
+            replan_network_ms: replan_ms("network", |r| r.latency_ms),
+            replan_reextract_ms: replan_ms("reextract", |r| r.latency_ms),
+            replan_network_controller_ms: replan_ms("network", |r| r.controller_ms),
+            replan_reextract_controller_ms: replan_ms("reextract", |r| r.controller_ms),
+            pose_age_ms: Percentiles::of(pose_ages_ms),
+            first_plan_ms: self.latencies.first_plan_ms,
+        };
+    }
+}
+
 fn draw_polyline(img: &mut RgbImage, map: &TopDownMap, pts: &[[f64; 2]], colour: Rgb<u8>) {
     let t = map.transform();
     let px = |p: [f64; 2]| {

@@ -3,25 +3,23 @@
 //! Everything happens in one `WaitSet` loop: it wakes on the channels' events and on a
 //! 20 Hz tick for timers; it never sleeps waiting for data.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use navone_runtime::atomic_file::{write_atomic, write_atomic_with};
 use navone_runtime::episode::Episode;
 use navone_runtime::ipc::bus::remove_dead_nodes;
 use navone_runtime::ipc::iceoryx2::prelude::*;
 use navone_runtime::ipc::iceoryx2::waitset::WaitSetRunResult;
 use navone_runtime::ipc::messages::{
-    controller_state, map_payload_len, now_ns, plan_kind, replan_reason, write_map_payload,
-    ControllerStatusMsg, InstructionMsg, MapHeader, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+    controller_state, now_ns, plan_kind, read_map_payload, replan_reason, ControllerStatusMsg,
+    InstructionMsg, MapHeader, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
 use navone_runtime::ipc::{Bus, HeartbeatWatch, MapReceiver, Names, Receiver, Sender};
 use navone_runtime::map::footprint_collides;
-use navone_runtime::supervisor::config::{
-    resolve_command, LaunchConfig, ReplanKind, Trigger, Vars,
-};
+use navone_runtime::supervisor::config::{LaunchConfig, ReplanKind, Trigger, Vars};
 use navone_runtime::supervisor::procs::{Exit, Proc};
 use navone_runtime::supervisor::record::Recorder;
 use navone_runtime::supervisor::report::{
-    draw, Latencies, Percentiles, PlanRecord, ReplanRecord, RestartRecord, RunReport,
+    draw, Latencies, PlanRecord, ReplanRecord, RestartRecord, RunReport,
 };
 use navone_runtime::{DatasetLayout, TopDownMap, SUCCESS_DISTANCE_M};
 use std::path::Path;
@@ -65,10 +63,9 @@ struct Mission {
     pose: Option<PoseMsg>,
     status: Option<ControllerStatusMsg>,
     latest_plan: Option<(u64, Instant)>,
-    cross_since: Option<Instant>,
-    progress_marks: Vec<(f64, Instant)>,
-    rule_fired: Vec<Option<Instant>>,
-    outstanding: Option<(u64, Instant, usize)>,
+    rules: Vec<RuleState>,
+    /// The unanswered replan request (index into the report's replans and `replan_asked`).
+    outstanding: Option<usize>,
     /// When each replan was asked for (by index into the report's replans).
     replan_asked: Vec<Instant>,
     next_replan_id: u64,
@@ -79,6 +76,27 @@ struct Mission {
     /// CPU seconds of each node when the mission started, and when idling started.
     cpu_at_start: Vec<Option<f64>>,
     idle: Option<(Instant, Vec<Option<f64>>)>,
+}
+
+/// What a replan rule has seen since the current plan came.
+#[derive(Clone, Copy)]
+struct RuleState {
+    /// When it last asked for a replan.
+    fired: Option<Instant>,
+    /// Since when the robot has been off the plan (`CrossTrack`).
+    off_since: Option<Instant>,
+    /// Progress and when it last grew by the rule's step (`NoProgress`).
+    mark: (f64, Instant),
+}
+
+impl RuleState {
+    fn new() -> Self {
+        Self {
+            fired: None,
+            off_since: None,
+            mark: (0.0, Instant::now()),
+        }
+    }
 }
 
 /// Whether a node's current process says `ready` (a beat the process sent before it died
@@ -228,11 +246,11 @@ impl Mission {
         if let (None, Some(sent)) = (self.report.latencies.first_plan_ms, self.instruction_sent) {
             self.report.latencies.first_plan_ms = Some(secs(sent) * 1e3);
         }
-        if let Some((id, asked, idx)) = self.outstanding {
-            if m.request_id == id {
-                let r = &mut self.report.replans[idx];
+        if let Some(idx) = self.outstanding {
+            let r = &mut self.report.replans[idx];
+            if m.request_id == r.id {
                 r.plan_id = Some(m.id);
-                r.latency_ms = Some(secs(asked) * 1e3);
+                r.latency_ms = Some(secs(self.replan_asked[idx]) * 1e3);
                 self.outstanding = None;
             }
         }
@@ -248,19 +266,23 @@ impl Mission {
         });
         self.map_seq_planned = m.map_seq;
         self.latest_plan = Some((m.id, Instant::now()));
-        self.cross_since = None;
-        self.progress_marks.fill((0.0, Instant::now()));
+        for r in &mut self.rules {
+            *r = RuleState {
+                fired: r.fired,
+                ..RuleState::new()
+            };
+        }
     }
 
-    fn on_map(&mut self, map: TopDownMap, seq: u64) {
+    /// A map sample, read where it lies: recorded as it came, decoded once.
+    fn on_map(&mut self, header: &MapHeader, payload: &[u8]) -> Result<()> {
         if let Some(r) = self.recorder.as_mut() {
-            let header = MapHeader::new(&map.meta, seq);
-            let mut payload = vec![0u8; map_payload_len(map.width(), map.height())];
-            write_map_payload(&map, &mut payload);
-            r.map(&header, &payload);
+            r.map(header, payload);
         }
-        tracing::info!("map {seq} ({}×{})", map.width(), map.height());
-        self.map = Some((map, seq));
+        let map = read_map_payload(header, payload)?;
+        tracing::info!("map {} ({}×{})", header.seq, map.width(), map.height());
+        self.map = Some((map, header.seq));
+        Ok(())
     }
 
     fn send_instruction(&mut self) -> Result<()> {
@@ -321,9 +343,9 @@ impl Mission {
             latency_ms: None,
             controller_ms: None,
         });
-        self.outstanding = Some((id, Instant::now(), self.report.replans.len() - 1));
+        self.outstanding = Some(self.report.replans.len() - 1);
         self.replan_asked.push(Instant::now());
-        self.rule_fired[rule] = Some(Instant::now());
+        self.rules[rule].fired = Some(Instant::now());
         Ok(())
     }
 
@@ -334,39 +356,40 @@ impl Mission {
             return None;
         }
         let now = Instant::now();
-        if status.cross_track_m <= 0.0 || status.state != controller_state::FOLLOWING {
-            self.cross_since = None;
-        }
         let map_changed = self
             .map
             .as_ref()
             .is_some_and(|(_, seq)| *seq != self.map_seq_planned);
+        let following = status.state == controller_state::FOLLOWING;
         for (i, rule) in self.cfg.replan.iter().enumerate() {
-            if self.rule_fired[i].is_some_and(|t| t.elapsed().as_secs_f64() < rule.cooldown_s) {
+            let st = &mut self.rules[i];
+            if st
+                .fired
+                .is_some_and(|t| t.elapsed().as_secs_f64() < rule.cooldown_s)
+            {
+                // Off-track dwell restarts whenever the robot is back on track or not
+                // following, cooldown or not.
+                if !(following && status.cross_track_m > 0.0) {
+                    st.off_since = None;
+                }
                 continue;
             }
             let fire = match rule.trigger {
                 Trigger::CrossTrack { max_m, dwell_s } => {
-                    if status.state == controller_state::FOLLOWING && status.cross_track_m > max_m {
-                        let since = *self.cross_since.get_or_insert(now);
-                        secs(since) >= dwell_s
+                    if following && status.cross_track_m > max_m {
+                        secs(*st.off_since.get_or_insert(now)) >= dwell_s
                     } else {
-                        if status.cross_track_m <= max_m {
-                            self.cross_since = None;
-                        }
+                        st.off_since = None;
                         false
                     }
                 }
                 Trigger::NoProgress { window_s, min_m } => {
-                    let mark = &mut self.progress_marks[i];
                     // Not following, or progress grew by `min_m`: move the mark.
-                    if status.state != controller_state::FOLLOWING
-                        || status.progress_m >= mark.0 + min_m
-                    {
-                        *mark = (status.progress_m, now);
+                    if !following || status.progress_m >= st.mark.0 + min_m {
+                        st.mark = (status.progress_m, now);
                         false
                     } else {
-                        secs(mark.1) >= window_s
+                        secs(st.mark.1) >= window_s
                     }
                 }
                 Trigger::Blocked => status.state == controller_state::BLOCKED,
@@ -409,7 +432,7 @@ impl Mission {
                 Some(Exit::Final(status)) => {
                     let p = &self.procs[i];
                     if p.cfg.ends_mission && status.success() {
-                        self.finish_by_goal(format!("{} finished", p.cfg.name));
+                        self.finish_by_goal(format!("{} finished", p.cfg.name), false);
                     } else {
                         self.end(
                             "aborted",
@@ -506,7 +529,7 @@ impl Mission {
                 }
                 if self
                     .outstanding
-                    .is_some_and(|(_, at, _)| at.elapsed() > REPLAN_TIMEOUT)
+                    .is_some_and(|i| self.replan_asked[i].elapsed() > REPLAN_TIMEOUT)
                 {
                     tracing::warn!("replan request unanswered; giving up on it");
                     self.outstanding = None;
@@ -514,7 +537,7 @@ impl Mission {
                 let reached = matches!((self.status, self.latest_plan),
                     (Some(s), Some((id, _))) if s.state == controller_state::REACHED && s.plan_id == id);
                 if reached && self.outstanding.is_none() {
-                    self.finish_by_goal("the controller reached the plan's goal".into());
+                    self.finish_by_goal("the controller reached the plan's goal".into(), true);
                     return Ok(());
                 }
                 if self.outstanding.is_none() {
@@ -533,8 +556,9 @@ impl Mission {
         Some((g[0] - p.position[0]).hypot(g[2] - p.position[2]))
     }
 
-    /// Ends the mission by the robot's distance to the episode's goal (when known).
-    fn finish_by_goal(&mut self, why: String) {
+    /// Ends the mission by the robot's distance to the episode's goal; where no goal is
+    /// known, it is reached if the controller reached the plan's goal.
+    fn finish_by_goal(&mut self, why: String, plan_goal_reached: bool) {
         match self.goal_distance() {
             Some(d) => {
                 self.report.goal_distance_m = Some(d);
@@ -550,9 +574,7 @@ impl Mission {
                     );
                 }
             }
-            None if self.goal.is_none() && why.starts_with("the controller") => {
-                self.end("reached", why)
-            }
+            None if self.goal.is_none() && plan_goal_reached => self.end("reached", why),
             None => self.end("failed", why),
         }
     }
@@ -586,30 +608,9 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         vars.0.insert("scene", scene.display().to_string());
     }
     for n in &mut cfg.nodes {
-        n.command = vars.expand(&n.command);
-        n.args = n.args.iter().map(|a| vars.expand(a)).collect();
-        for v in n.env.values_mut() {
-            *v = vars.expand(v);
-        }
-        if let Some(left) = std::iter::once(&n.command)
-            .chain(&n.args)
-            .find(|s| s.contains('{') && s.contains('}'))
-        {
-            bail!(
-                "{}: node {}: {left:?} names a variable that is not set (known: bin, out, and data, split, episode, scene with an episode)",
-                cfg_path.display(),
-                n.name
-            );
-        }
-        let Some(path) = resolve_command(&n.command) else {
-            bail!(
-                "{}: node {}: command {:?} is not an executable file (build the workspace with `cargo build --release`, or fix the path)",
-                cfg_path.display(),
-                n.name,
-                n.command
-            );
-        };
-        n.command = path.display().to_string();
+        n.resolve(&vars).map_err(|problem| {
+            anyhow::anyhow!("{}: node {}: {problem}", cfg_path.display(), n.name)
+        })?;
     }
     let instruction = instruction
         .or_else(|| cfg.instruction.clone())
@@ -698,9 +699,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         pose: None,
         status: None,
         latest_plan: None,
-        cross_since: None,
-        progress_marks: vec![(0.0, Instant::now()); rules],
-        rule_fired: vec![None; rules],
+        rules: vec![RuleState::new(); rules],
         outstanding: None,
         replan_asked: vec![],
         next_replan_id: 1,
@@ -718,22 +717,17 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
     let tick = waitset
         .attach_interval(TICK)
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let g_pose = waitset
-        .attach_notification(inputs.pose.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let g_plan = waitset
-        .attach_notification(inputs.plan.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let g_vel = waitset
-        .attach_notification(inputs.velocity.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let g_status = waitset
-        .attach_notification(inputs.status.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let g_map = waitset
-        .attach_notification(inputs.map.listener())
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        .map_err(|e| anyhow::anyhow!("tick: {e:?}"))?;
+    let attach = |l| {
+        waitset
+            .attach_notification(l)
+            .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))
+    };
+    let g_pose = attach(inputs.pose.listener())?;
+    let g_plan = attach(inputs.plan.listener())?;
+    let g_vel = attach(inputs.velocity.listener())?;
+    let g_status = attach(inputs.status.listener())?;
+    let g_map = attach(inputs.map.listener())?;
     let mut failure = None;
     let run = waitset.wait_and_process(|id| {
         let mut step = || -> Result<()> {
@@ -750,9 +744,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
                 inputs.plan.drain(|p| m.on_plan(p))?;
             }
             if id.has_event_from(&g_map) {
-                if let Some((map, seq)) = inputs.map.latest()? {
-                    m.on_map(map, seq);
-                }
+                inputs.map.peek_latest(|h, p| m.on_map(h, p))?.transpose()?;
             }
             if id.has_event_from(&tick) {
                 m.tick()?;
@@ -778,7 +770,8 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
     if let Some(e) = &failure {
         m.end("aborted", format!("{e:#}"));
     }
-    // Stop the nodes, the robot first so that it cannot move without its controller.
+    // Stop the nodes in reverse start order (the controller, listed last, sends a zero
+    // command as it stops).
     for p in m.procs.iter_mut().rev() {
         p.stop(Duration::from_secs(3));
     }
@@ -790,37 +783,7 @@ pub fn run(cfg_path: &Path, mut cfg: LaunchConfig, instruction: Option<String>) 
     } else {
         0.0
     };
-    let by_kind = |kind: &str, f: &dyn Fn(&PlanRecord) -> f64| {
-        Percentiles::of(
-            m.report
-                .plans
-                .iter()
-                .filter(|p| p.kind == kind)
-                .map(f)
-                .collect(),
-        )
-    };
-    m.report.latencies.network_plan_ms = by_kind("network", &|p| p.plan_ms);
-    m.report.latencies.reextract_plan_ms = by_kind("reextract", &|p| p.plan_ms);
-    let replan_ms = |kind: &str, f: &dyn Fn(&ReplanRecord) -> Option<f64>| {
-        Percentiles::of(
-            m.report
-                .replans
-                .iter()
-                .filter(|r| r.kind == kind)
-                .filter_map(f)
-                .collect(),
-        )
-    };
-    let l = Latencies {
-        replan_network_ms: replan_ms("network", &|r| r.latency_ms),
-        replan_reextract_ms: replan_ms("reextract", &|r| r.latency_ms),
-        replan_network_controller_ms: replan_ms("network", &|r| r.controller_ms),
-        replan_reextract_controller_ms: replan_ms("reextract", &|r| r.controller_ms),
-        ..std::mem::take(&mut m.report.latencies)
-    };
-    m.report.latencies = l;
-    m.report.latencies.pose_age_ms = Percentiles::of(std::mem::take(&mut m.pose_ages));
+    m.report.summarise(std::mem::take(&mut m.pose_ages));
     if let Some(r) = m.recorder.take() {
         if let Err(e) = r.finish() {
             tracing::warn!("{e}");
