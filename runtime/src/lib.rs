@@ -12,6 +12,7 @@ pub mod ipc;
 pub mod logging;
 pub mod map;
 pub mod metrics;
+pub mod rgbd;
 pub mod ron_file;
 pub mod scene;
 pub mod supervisor;

@@ -11,6 +11,7 @@ pub mod instruction;
 pub mod layout;
 pub mod paint;
 pub mod rect;
+pub mod render;
 pub mod robot;
 pub mod rooms;
 pub mod show;

@@ -169,7 +169,7 @@ pub fn draw_style(rng: &mut impl Rng, kinds: &[RoomKind]) -> Style {
 }
 
 /// Integer hash noise in [0, 1).
-fn noise(a: i32, b: i32, salt: u32) -> f32 {
+pub(crate) fn noise(a: i32, b: i32, salt: u32) -> f32 {
     let mut h = (a as u32).wrapping_mul(0x9E37_79B1)
         ^ (b as u32).wrapping_mul(0x85EB_CA77)
         ^ salt.wrapping_mul(0xC2B2_AE3D);
