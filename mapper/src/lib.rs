@@ -1,2 +1,18 @@
-//! The NavOne mapper: posed camera frames to the top-down RGB, semantic and occupancy maps
-//! of a scene folder (`navone_runtime::TopDownMap`); its parts land with their issues.
+//! NavOne's mapper: posed camera frames (or a coloured point cloud) → the top-down RGB,
+//! semantic and occupancy maps the planner reads (the paper's Appendix A.1 Steps 3–6 and
+//! A.2 Stage 3), plus the pieces around it: the voxel grid, the floor fit, the projection,
+//! the ADE20K → MP3D table, PLY input and the scene / ROS map output.
+
+pub mod ade20k;
+pub mod config;
+pub mod floor;
+pub mod mapper;
+pub mod output;
+pub mod ply;
+pub mod project;
+pub mod score;
+pub mod sequence;
+pub mod voxels;
+
+pub use config::{LabelSet, MapperConfig};
+pub use mapper::{FrameRef, Mapper, MapperError, Snapshot};

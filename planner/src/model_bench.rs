@@ -57,13 +57,6 @@ pub fn matmul_rate() -> Result<f64> {
     Ok(2.0 * 1024.0 * 768.0 * 3072.0 / quantile(&times, 0.5) / 1e9)
 }
 
-/// Peak resident memory of this process (VmHWM), MiB.
-pub fn peak_rss_mib() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    Some(line.split_whitespace().nth(1)?.parse::<f64>().ok()? / 1024.0)
-}
-
 /// A building-like map on the model grid, 0.05 m cells.
 fn bench_map(grid: usize) -> TopDownMap {
     let b = BenchGrid::building(grid, 11);
@@ -228,7 +221,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         rate,
         flops / (rate * 1e9) * 1e3
     );
-    if let Some(mib) = peak_rss_mib() {
+    if let Some(mib) = navone_runtime::memory::peak_rss_mib() {
         let _ = writeln!(s, "  peak resident memory {mib:.0} MiB");
     }
     if with_torch {

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod ipc;
 pub mod logging;
 pub mod map;
+pub mod memory;
 pub mod metrics;
 pub mod rgbd;
 pub mod ron_file;

@@ -106,19 +106,21 @@ impl Intrinsics {
     /// Projects an optical-frame point to continuous pixel coordinates; `None` behind the
     /// camera.
     pub fn project(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
-        (p.z > 1e-9).then(|| {
-            (
-                self.fx * p.x / p.z + self.cx,
-                self.fy * p.y / p.z + self.cy,
-            )
-        })
+        (p.z > 1e-9).then(|| (self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
     }
 
     pub fn validate(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 {
-            return Err(format!("image size {}×{} is empty", self.width, self.height));
+            return Err(format!(
+                "image size {}×{} is empty",
+                self.width, self.height
+            ));
         }
-        for (name, v) in [("fx", self.fx), ("fy", self.fy), ("depth_scale", self.depth_scale)] {
+        for (name, v) in [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("depth_scale", self.depth_scale),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} = {v}; expected a positive number"));
             }
@@ -195,7 +197,11 @@ fn nearest(entries: &[ListEntry], t: f64, max_dt: f64) -> Option<usize> {
     [i.checked_sub(1), (i < entries.len()).then_some(i)]
         .into_iter()
         .flatten()
-        .min_by(|&a, &b| (entries[a].t - t).abs().total_cmp(&(entries[b].t - t).abs()))
+        .min_by(|&a, &b| {
+            (entries[a].t - t)
+                .abs()
+                .total_cmp(&(entries[b].t - t).abs())
+        })
         .filter(|&j| (entries[j].t - t).abs() <= max_dt)
 }
 
@@ -303,7 +309,8 @@ impl Sequence {
             let matched = nearest(&rgb, d.t, assoc.max_dt)
                 .ok_or_else(|| unmatched(&rgb_path))
                 .and_then(|i| {
-                    let pose = pose_at(&traj, d.t, assoc.max_dt).ok_or_else(|| unmatched(&gt_path))?;
+                    let pose =
+                        pose_at(&traj, d.t, assoc.max_dt).ok_or_else(|| unmatched(&gt_path))?;
                     Ok((&rgb[i], pose))
                 });
             let (r, pose) = match matched {
@@ -537,7 +544,10 @@ mod tests {
         let err = Sequence::open(dir.path(), Association::default())
             .unwrap_err()
             .to_string();
-        assert!(err.contains("depth.txt:4") && err.contains("0.100000.png"), "{err}");
+        assert!(
+            err.contains("depth.txt:4") && err.contains("0.100000.png"),
+            "{err}"
+        );
         assert!(err.contains("does not exist"), "{err}");
     }
 

@@ -219,7 +219,16 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
                 return Some(path);
             }
             let (r, c) = (i as i64 / w, i as i64 % w);
-            for (dr, dc) in [(0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
+            for (dr, dc) in [
+                (0, 1),
+                (0, -1),
+                (1, 0),
+                (-1, 0),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
                 if let Some(j) = self.index(Pixel::new(r + dr, c + dc)) {
                     // Unseen cells count as passable (optimistic planning); the footprint
                     // check against the true map is the robot's bumper.
@@ -235,13 +244,14 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
                 }
             }
         }
-        eprintln!("no target: near {} reached {} blacklisted-frontier?", near.iter().filter(|&&b| b).count(), parent.iter().filter(|&&p| p != usize::MAX).count());
         None
     }
 
     /// Drives along a cell path, capturing a frame every `step_m` facing the way ahead.
     fn drive(&mut self, path: &[usize]) -> anyhow::Result<bool> {
-        let step = (self.cfg.step_m / self.solid.map.meta.meters_per_pixel).round().max(1.0) as usize;
+        let step = (self.cfg.step_m / self.solid.map.meta.meters_per_pixel)
+            .round()
+            .max(1.0) as usize;
         let mut k = 0;
         while k + 1 < path.len() {
             let next = (k + step).min(path.len() - 1);
@@ -318,20 +328,13 @@ pub fn explore(
             break;
         }
     }
-    if let Ok(p) = std::env::var("DBG_KNOWN") {
-        let img = image::RgbImage::from_fn(w as u32, h as u32, |c, r| {
-            let i = (r * w as u32 + c) as usize;
-            let f = solid.map.occ.as_raw()[i] == 255;
-            image::Rgb(match ex.known[i] { 0 => if f {[255,0,0]} else {[0,0,0]}, 1 => [200,200,200], _ => [0,0,255] })
-        });
-        img.save(p).unwrap();
-        eprintln!("targets {targets} gains {gains:?}");
-    }
     let truly_free = (0..n)
         .filter(|&i| solid.map.occ.as_raw()[i] == navone_runtime::map::OCC_FREE)
         .count();
     let seen = (0..n)
-        .filter(|&i| solid.map.occ.as_raw()[i] == navone_runtime::map::OCC_FREE && ex.known[i] != UNKNOWN)
+        .filter(|&i| {
+            solid.map.occ.as_raw()[i] == navone_runtime::map::OCC_FREE && ex.known[i] != UNKNOWN
+        })
         .count();
     Ok(ExploreStats {
         frames: ex.frames,

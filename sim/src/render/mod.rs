@@ -74,12 +74,19 @@ fn pick_start(map: &TopDownMap, rng: &mut impl Rng) -> Result<(f64, f64, f64)> {
         .flat_map(|r| (0..clear.width).map(move |c| (r, c)))
         .filter(|&p| clear.at(p) as f64 >= need)
         .collect();
-    anyhow::ensure!(!cells.is_empty(), "the house has no cell with 0.5 m clearance to start in");
+    anyhow::ensure!(
+        !cells.is_empty(),
+        "the house has no cell with 0.5 m clearance to start in"
+    );
     let (r, c) = cells[rng.random_range(0..cells.len())];
     let p = map
         .transform()
         .pixel_center_to_world(Pixel::new(r as i64, c as i64));
-    Ok((p.x, p.y, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)))
+    Ok((
+        p.x,
+        p.y,
+        rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+    ))
 }
 
 /// Renders an exploration of the scene folder `scene_dir` into the TUM folder `out`.

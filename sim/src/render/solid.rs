@@ -75,6 +75,7 @@ impl Solid {
     #[inline]
     pub fn column(&self, row: i64, col: i64) -> Option<&Column> {
         let (w, h) = (self.map.width() as i64, self.map.height() as i64);
-        (row >= 0 && col >= 0 && row < h && col < w).then(|| &self.columns[(row * w + col) as usize])
+        (row >= 0 && col >= 0 && row < h && col < w)
+            .then(|| &self.columns[(row * w + col) as usize])
     }
 }

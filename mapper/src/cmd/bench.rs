@@ -1,0 +1,238 @@
+//! `navone-mapper bench`: the voxel grid against the plain alternative — one hash map keyed
+//! by the full voxel index — side by side in one run. Part 1 fills both with a synthetic
+//! 30 m × 30 m floor with walls every 4 m (1 cm voxels, walls up to the height filter) and
+//! reports memory; part 2 integrates rendered 640×480 frames and reports frames per second
+//! (median over rounds), with the back-projection and the insertion timed separately and a
+//! memory-bandwidth floor for comparison.
+
+use anyhow::{ensure, Result};
+use navone_mapper::mapper::Observation;
+use navone_mapper::voxels::{Voxel, VoxelGrid};
+use navone_mapper::{FrameRef, Mapper, MapperConfig};
+use navone_runtime::memory::{peak_rss_mib, reset_peak_rss, rss_mib};
+use navone_runtime::rgbd::{Association, RgbdFrame, Sequence};
+use rustc_hash::FxHashMap;
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// A rendered sequence (`navone-sim render`) whose frames are integrated.
+    #[arg(long)]
+    seq: PathBuf,
+    /// Frames integrated per round.
+    #[arg(long, default_value_t = 60)]
+    frames: usize,
+    #[arg(long, default_value_t = 5)]
+    rounds: usize,
+    /// Side of the square floor of the memory part, m.
+    #[arg(long, default_value_t = 30.0)]
+    floor_m: f64,
+}
+
+/// The plain alternative: one table for the whole map.
+#[derive(Default)]
+struct PlainGrid(FxHashMap<[i64; 3], Voxel>);
+
+impl PlainGrid {
+    fn add_batch(&mut self, obs: &[Observation]) {
+        for &(i, rgb, label) in obs {
+            self.0
+                .entry(i)
+                .and_modify(|v| v.add(rgb, label))
+                .or_insert_with(|| Voxel::new(rgb, label));
+        }
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.0.capacity() * (std::mem::size_of::<([i64; 3], Voxel)>() + 1)
+    }
+}
+
+/// The synthetic floor, one z-row of 1 cm at a time: floor voxels plus both faces of the
+/// walls every 4 m, up to 2.25 m.
+fn floor_rows(side_m: f64, mut f: impl FnMut(&[Observation])) -> usize {
+    let n = (side_m / 0.01) as i64;
+    let wall_every = 400;
+    let wall_top = 225;
+    let mut row = Vec::new();
+    let mut total = 0;
+    let grey = [128, 128, 128];
+    for z in 0..n {
+        row.clear();
+        let z_wall = z % wall_every == 0 || z % wall_every == 1;
+        for x in 0..n {
+            row.push(([x, 0, z], grey, 2));
+            let x_wall = x % wall_every == 0 || x % wall_every == 1;
+            if x_wall || z_wall {
+                for y in 1..wall_top {
+                    row.push(([x, y, z], grey, 1));
+                }
+            }
+        }
+        total += row.len();
+        f(&row);
+    }
+    total
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Copy bandwidth of this machine, GB/s (a 256 MiB buffer, best of 3).
+fn copy_bandwidth() -> f64 {
+    let src = vec![1u8; 256 << 20];
+    let mut dst = vec![0u8; 256 << 20];
+    (0..3)
+        .map(|_| {
+            let t = Instant::now();
+            dst.copy_from_slice(&src);
+            black_box(&dst);
+            2.0 * src.len() as f64 / t.elapsed().as_secs_f64() / 1e9
+        })
+        .fold(0.0, f64::max)
+}
+
+pub fn run(a: BenchArgs) -> Result<()> {
+    ensure!(
+        a.frames > 0 && a.rounds > 0,
+        "--frames and --rounds must be positive"
+    );
+    println!("part 1: a {0} m × {0} m floor at 1 cm", a.floor_m);
+    let mut chunked = VoxelGrid::default();
+    let base = rss_mib().unwrap_or(0.0);
+    let resettable = reset_peak_rss();
+    let t = Instant::now();
+    let obs = floor_rows(a.floor_m, |row| chunked.add_batch(row));
+    let chunked_s = t.elapsed().as_secs_f64();
+    let chunked_peak = peak_rss_mib().unwrap_or(0.0) - base;
+    let (chunked_heap, voxels) = (chunked.heap_bytes(), chunked.len());
+    drop(chunked);
+    let mut plain = PlainGrid::default();
+    let base = rss_mib().unwrap_or(0.0);
+    reset_peak_rss();
+    let t = Instant::now();
+    floor_rows(a.floor_m, |row| plain.add_batch(row));
+    let plain_s = t.elapsed().as_secs_f64();
+    let plain_peak = peak_rss_mib().unwrap_or(0.0) - base;
+    let plain_heap = plain.heap_bytes();
+    drop(plain);
+    let mib = |b: usize| b as f64 / (1u64 << 20) as f64;
+    println!("  {obs} observations, {voxels} voxels");
+    println!(
+        "  {:<28} {:>10} {:>14} {:>10}",
+        "", "table MiB", "peak RSS MiB", "seconds"
+    );
+    println!(
+        "  {:<28} {:>10.0} {:>14.0} {:>10.2}",
+        "chunked (this mapper)",
+        mib(chunked_heap),
+        chunked_peak,
+        chunked_s
+    );
+    println!(
+        "  {:<28} {:>10.0} {:>14.0} {:>10.2}",
+        "one FxHashMap<[i64; 3], _>",
+        mib(plain_heap),
+        plain_peak,
+        plain_s
+    );
+    println!(
+        "  plain / chunked: memory {:.2}×, time {:.2}×{}",
+        plain_peak / chunked_peak.max(1e-9),
+        plain_s / chunked_s,
+        if resettable {
+            ""
+        } else {
+            " (peak RSS could not be reset: figures are cumulative)"
+        }
+    );
+
+    println!("part 2: integrating frames of {}", a.seq.display());
+    let seq = Sequence::open(&a.seq, Association::default())?;
+    let n = a.frames.min(seq.frames.len());
+    let frames: Vec<RgbdFrame> = (0..n).map(|i| seq.load(i)).collect::<Result<_, _>>()?;
+    let refs: Vec<FrameRef> = frames
+        .iter()
+        .map(|f| FrameRef {
+            t: f.t,
+            camera: &seq.camera,
+            pose: &f.pose,
+            rgb: &f.rgb,
+            depth: &f.depth,
+            labels: f.labels.as_ref(),
+        })
+        .collect();
+    let (mut full, mut observe, mut ins_chunked, mut ins_plain) = (vec![], vec![], vec![], vec![]);
+    let mut per_frame_obs = 0;
+    for _ in 0..a.rounds {
+        let mut mapper = Mapper::new(MapperConfig::default())?;
+        let t = Instant::now();
+        for f in &refs {
+            mapper.integrate(f)?;
+        }
+        full.push(t.elapsed().as_secs_f64() / n as f64);
+        // The same observations, into each structure on its own.
+        let mut probe = Mapper::new(MapperConfig::default())?;
+        let mut all: Vec<Vec<Observation>> = Vec::with_capacity(n);
+        let t = Instant::now();
+        for f in &refs {
+            all.push(probe.observe(f)?.to_vec());
+        }
+        observe.push(t.elapsed().as_secs_f64() / n as f64);
+        per_frame_obs = all.iter().map(Vec::len).sum::<usize>() / n;
+        let mut g = VoxelGrid::default();
+        let t = Instant::now();
+        for o in &all {
+            g.add_batch(o);
+        }
+        ins_chunked.push(t.elapsed().as_secs_f64() / n as f64);
+        let mut p = PlainGrid::default();
+        let t = Instant::now();
+        for o in &all {
+            p.add_batch(o);
+        }
+        ins_plain.push(t.elapsed().as_secs_f64() / n as f64);
+        black_box((g.len(), p.0.len()));
+    }
+    let (full, observe, ic, ip) = (
+        median(&mut full),
+        median(&mut observe),
+        median(&mut ins_chunked),
+        median(&mut ins_plain),
+    );
+    let cam = seq.camera;
+    println!(
+        "  {n} frames of {}×{}, {per_frame_obs} observations per frame, {} rounds (medians)",
+        cam.width, cam.height, a.rounds
+    );
+    println!(
+        "  integrate (this mapper): {:.2} ms/frame = {:.1} frames/s",
+        full * 1e3,
+        1.0 / full
+    );
+    println!(
+        "    back-projection and filters: {:.2} ms/frame",
+        observe * 1e3
+    );
+    println!(
+        "    insertion, chunked: {:.2} ms/frame; one hash map: {:.2} ms/frame (plain / chunked {:.2}×)",
+        ic * 1e3,
+        ip * 1e3,
+        ip / ic
+    );
+    // Every pixel reads 4 B depth + 3 B colour + 1 B label and writes one 16 B slot.
+    let bw = copy_bandwidth();
+    let floor_ms = (cam.width * cam.height) as f64 * 24.0 / (bw * 1e9) * 1e3;
+    println!(
+        "  floor: {:.2} ms/frame at the measured {:.1} GB/s copy bandwidth (24 B per pixel); \
+         this mapper is {:.1}× above it",
+        floor_ms,
+        bw,
+        full * 1e3 / floor_ms
+    );
+    Ok(())
+}

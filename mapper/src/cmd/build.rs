@@ -1,0 +1,179 @@
+//! `navone-mapper build`: a TUM-layout sequence (or a PLY cloud) → a scene folder plus the
+//! ROS map pair, with a progress bar and a summary of what was fused.
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use navone_mapper::ply::read_ply;
+use navone_mapper::sequence::integrate_sequence;
+use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
+use navone_runtime::rgbd::{Association, Sequence};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct BuildArgs {
+    /// TUM RGB-D layout folder (rgb.txt, depth.txt, groundtruth.txt, camera.ron, sem/).
+    #[arg(long, required_unless_present = "ply", conflicts_with = "ply")]
+    pub seq: Option<PathBuf>,
+    /// A coloured point cloud from any SLAM system instead of posed frames.
+    #[arg(long)]
+    pub ply: Option<PathBuf>,
+    /// Scene folder to write (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Mapper settings (RON); the defaults otherwise.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: Overrides,
+}
+
+/// Command-line settings that override the config file.
+#[derive(clap::Args, Clone, Default)]
+pub struct Overrides {
+    /// Voxel size, m.
+    #[arg(long)]
+    pub resolution: Option<f64>,
+    /// Output cell size, m.
+    #[arg(long)]
+    pub output_resolution: Option<f64>,
+    /// What the frames' label images hold.
+    #[arg(long, value_enum)]
+    pub labels: Option<LabelSet>,
+    /// World point `X,Z` the grids are aligned to.
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    pub anchor: Option<(f64, f64)>,
+    /// Drop depth images without a matching RGB image or pose instead of refusing.
+    #[arg(long)]
+    pub skip_unmatched: bool,
+}
+
+fn parse_pair(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: expected X,Z"))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{v:?} is not a number"))
+    };
+    Ok((num(a)?, num(b)?))
+}
+
+impl Overrides {
+    pub fn config(&self, file: Option<&Path>) -> Result<MapperConfig> {
+        let mut cfg = match file {
+            Some(p) => MapperConfig::load(p)?,
+            None => MapperConfig::default(),
+        };
+        if let Some(v) = self.resolution {
+            cfg.voxel_m = v;
+        }
+        if let Some(v) = self.output_resolution {
+            cfg.output_m = v;
+        }
+        if let Some(l) = self.labels {
+            cfg.labels = l;
+        }
+        if let Some(a) = self.anchor {
+            cfg.grid_anchor = a;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// What a build fused.
+pub struct Built {
+    pub snapshot: Snapshot,
+    pub frames: usize,
+    pub points: usize,
+    pub voxels: usize,
+    pub seconds: f64,
+}
+
+/// Fuses a sequence folder.
+pub fn build_sequence(
+    dir: &Path,
+    cfg: MapperConfig,
+    skip_unmatched: bool,
+    bar: bool,
+) -> Result<Built> {
+    let seq = Sequence::open(
+        dir,
+        Association {
+            skip_unmatched,
+            ..Default::default()
+        },
+    )?;
+    let ignore_labels = cfg.labels == LabelSet::None;
+    let mut mapper = Mapper::new(cfg)?;
+    let pb = if bar {
+        ProgressBar::new(seq.frames.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .expect("a valid template"),
+    );
+    let started = Instant::now();
+    let points = integrate_sequence(&mut mapper, &seq, ignore_labels, |n| {
+        pb.set_position(n as u64)
+    })?;
+    pb.finish_and_clear();
+    let snapshot = mapper
+        .snapshot()
+        .with_context(|| format!("mapping {}", dir.display()))?;
+    Ok(Built {
+        snapshot,
+        frames: seq.frames.len(),
+        points,
+        voxels: mapper.voxels().len(),
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn build_ply(path: &Path, cfg: MapperConfig) -> Result<Built> {
+    let started = Instant::now();
+    let cloud = read_ply(path)?;
+    let mut mapper = Mapper::new(cfg)?;
+    mapper.integrate_points(cloud.iter().map(|p| (p.p, p.rgb, p.label)));
+    let snapshot = mapper
+        .snapshot()
+        .with_context(|| format!("mapping {}", path.display()))?;
+    Ok(Built {
+        snapshot,
+        frames: 0,
+        points: cloud.len(),
+        voxels: mapper.voxels().len(),
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+pub fn run(a: BuildArgs) -> Result<()> {
+    let cfg = a.overrides.config(a.config.as_deref())?;
+    let built = match (&a.seq, &a.ply) {
+        (Some(seq), _) => build_sequence(seq, cfg, a.overrides.skip_unmatched, true)?,
+        (None, Some(ply)) => build_ply(ply, cfg)?,
+        (None, None) => anyhow::bail!("give --seq or --ply"),
+    };
+    output::write_scene(&built.snapshot.projection, &a.out)?;
+    let m = &built.snapshot.projection.map;
+    println!(
+        "{} frames, {} points, {} voxels in {:.1} s ({:.1} frames/s); floor tilt {:.2}° ({} inliers); \
+         map {}×{} at {} m -> {}",
+        built.frames,
+        built.points,
+        built.voxels,
+        built.seconds,
+        built.frames as f64 / built.seconds.max(1e-9),
+        built.snapshot.floor.plane.tilt_deg(),
+        built.snapshot.floor.inliers,
+        m.width(),
+        m.height(),
+        m.meta.meters_per_pixel,
+        a.out.display()
+    );
+    Ok(())
+}

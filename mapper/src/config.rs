@@ -1,0 +1,194 @@
+//! The mapper's settings (`configs/mapper.ron`): voxel and output resolution, the depth
+//! range and height filters, the floor-level band that is projected, the floor fit and the
+//! label vocabulary of the incoming frames.
+
+use navone_runtime::ron_file::{read_ron, RonFileError};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use thiserror::Error;
+
+/// What the per-pixel labels of the frames mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelSet {
+    /// MP3D-41 ids (the renderer's labels, the paper's vocabulary).
+    Mp3d,
+    /// ADE20K-150 ids, 0-based (what a Mask2Former trained on ADE20K predicts); mapped to
+    /// MP3D-41 by the table in `ade20k`.
+    Ade20k,
+    /// No labels: occupancy from geometry alone.
+    None,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapperConfig {
+    /// Voxel edge, m (the paper: 1 cm).
+    pub voxel_m: f64,
+    /// Output cell size, m; a whole multiple of `voxel_m`.
+    pub output_m: f64,
+    /// Depth readings outside `[min_depth_m, max_depth_m]` are dropped.
+    pub min_depth_m: f64,
+    pub max_depth_m: f64,
+    /// Points more than this above the camera (ceiling, upper walls) are dropped, m.
+    pub max_above_camera_m: f64,
+    /// The floor-level height band `[h_min, h_floor + Δh]` that is projected, m above the
+    /// fitted floor.
+    pub band: (f64, f64),
+    /// Points within this height of the floor are floor, m.
+    pub floor_tolerance_m: f64,
+    /// Without labels: a cell is free iff it has floor points and no points between
+    /// `floor_tolerance_m` and this height, m.
+    pub robot_height_m: f64,
+    /// The world point the voxel and output grids are aligned to (x, z), m.
+    pub grid_anchor: (f64, f64),
+    pub labels: LabelSet,
+    pub floor: FloorConfig,
+}
+
+/// RANSAC floor-plane fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FloorConfig {
+    pub iterations: usize,
+    /// Inlier distance to the plane, m.
+    pub inlier_m: f64,
+    /// Largest angle between the floor's normal and the input's +Y, degrees.
+    pub max_tilt_deg: f64,
+    /// Points drawn from the voxel grid for the fit.
+    pub sample: usize,
+    pub seed: u64,
+}
+
+impl Default for FloorConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 400,
+            inlier_m: 0.02,
+            max_tilt_deg: 25.0,
+            sample: 60_000,
+            seed: 0,
+        }
+    }
+}
+
+impl Default for MapperConfig {
+    fn default() -> Self {
+        Self {
+            voxel_m: 0.01,
+            output_m: 0.05,
+            min_depth_m: 0.1,
+            max_depth_m: 8.0,
+            max_above_camera_m: 1.0,
+            band: (-0.05, 1.5),
+            floor_tolerance_m: 0.05,
+            robot_height_m: 1.2,
+            grid_anchor: (0.0, 0.0),
+            labels: LabelSet::Mp3d,
+            floor: FloorConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    File(#[from] RonFileError),
+    #[error("{field} = {value}: {expected}")]
+    Invalid {
+        field: &'static str,
+        value: String,
+        expected: &'static str,
+    },
+}
+
+impl MapperConfig {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let cfg: MapperConfig = read_ron(path)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Output cells per voxel column, along each axis.
+    pub fn ratio(&self) -> usize {
+        (self.output_m / self.voxel_m).round() as usize
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field, value: f64, expected| {
+            Err(ConfigError::Invalid {
+                field,
+                value: value.to_string(),
+                expected,
+            })
+        };
+        if !(self.voxel_m >= 0.002 && self.voxel_m <= 0.5) {
+            return bad("voxel_m", self.voxel_m, "expected 0.002–0.5 m");
+        }
+        let k = self.output_m / self.voxel_m;
+        if !(k >= 1.0 && (k - k.round()).abs() < 1e-6) {
+            return bad(
+                "output_m",
+                self.output_m,
+                "expected a whole multiple of voxel_m",
+            );
+        }
+        if !(self.min_depth_m >= 0.0 && self.max_depth_m > self.min_depth_m) {
+            return bad(
+                "max_depth_m",
+                self.max_depth_m,
+                "expected greater than min_depth_m (≥ 0)",
+            );
+        }
+        if !(self.band.1 > self.band.0) {
+            return bad("band", self.band.1, "expected (min, max) with max > min");
+        }
+        if !(self.floor.inlier_m > 0.0) {
+            return bad("floor.inlier_m", self.floor.inlier_m, "expected > 0");
+        }
+        if !(self.floor.max_tilt_deg > 0.0 && self.floor.max_tilt_deg < 90.0) {
+            return bad(
+                "floor.max_tilt_deg",
+                self.floor.max_tilt_deg,
+                "expected degrees in (0, 90)",
+            );
+        }
+        if self.floor.iterations == 0 || self.floor.sample < 3 {
+            return bad(
+                "floor.iterations",
+                self.floor.iterations as f64,
+                "expected ≥ 1 iteration and a sample of ≥ 3 points",
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_output_cell_that_is_no_multiple_of_the_voxel_is_refused() {
+        let cfg = MapperConfig {
+            output_m: 0.055,
+            voxel_m: 0.01,
+            ..Default::default()
+        };
+        let err = cfg.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("output_m") && err.contains("multiple"),
+            "{err}"
+        );
+        assert_eq!(MapperConfig::default().ratio(), 5);
+    }
+
+    #[test]
+    fn unknown_fields_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.ron");
+        std::fs::write(&p, "(voxel_m: 0.01, voxel_size: 2)").unwrap();
+        let err = MapperConfig::load(&p).unwrap_err().to_string();
+        assert!(err.contains("voxel_size") && err.contains("m.ron"), "{err}");
+    }
+}

@@ -1,0 +1,160 @@
+//! Orthographic projection of the aligned voxel grid: each 1 cm column keeps the top-most
+//! voxel of the floor-level band (what a camera looking straight down at the band sees);
+//! each output cell then takes the mean colour and the majority label of its observed
+//! columns, and is free iff that label is floor (paper, Steps 3–5) or, without labels,
+//! iff most of its columns hold floor points and nothing up to the robot's height.
+
+use crate::config::MapperConfig;
+use crate::voxels::{VoxelGrid, NO_LABEL};
+use image::{GrayImage, Luma, Rgb, RgbImage};
+use nalgebra::{Isometry3, Point3};
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::{MapMeta, TopDownMap, FLOOR, NUM_CATEGORIES, VOID};
+
+/// A projected map and which of its cells anything was seen in.
+#[derive(Debug, Clone)]
+pub struct Projection {
+    pub map: TopDownMap,
+    /// Row-major, one per output cell.
+    pub observed: Vec<bool>,
+}
+
+#[derive(Clone, Copy)]
+struct Column {
+    top: f32,
+    rgb: [u8; 3],
+    label: u8,
+    floor: bool,
+    obstacle: bool,
+}
+
+const EMPTY: Column = Column {
+    top: f32::NEG_INFINITY,
+    rgb: [0; 3],
+    label: NO_LABEL,
+    floor: false,
+    obstacle: false,
+};
+
+/// Projects the voxels (in their raw frame) through `align` (raw → floor at Y = 0); `None`
+/// when no voxel falls in the band.
+pub fn project(grid: &VoxelGrid, align: &Isometry3<f64>, cfg: &MapperConfig) -> Option<Projection> {
+    let v = cfg.voxel_m;
+    let (ax, az) = cfg.grid_anchor;
+    let (lo, hi) = cfg.band;
+    let centre = |i: [i64; 3]| {
+        let p = Point3::new(
+            ax + (i[0] as f64 + 0.5) * v,
+            (i[1] as f64 + 0.5) * v,
+            az + (i[2] as f64 + 0.5) * v,
+        );
+        align * p
+    };
+    // Column index of an aligned point, on the voxel lattice anchored at the grid anchor.
+    let col_of = |x: f64, z: f64| (((x - ax) / v).floor() as i64, ((z - az) / v).floor() as i64);
+    let mut min = (i64::MAX, i64::MAX);
+    let mut max = (i64::MIN, i64::MIN);
+    grid.for_each(|i, _| {
+        let p = centre(i);
+        if p.y >= lo && p.y <= hi {
+            let (c, r) = col_of(p.x, p.z);
+            min = (min.0.min(c), min.1.min(r));
+            max = (max.0.max(c), max.1.max(r));
+        }
+    });
+    if min.0 > max.0 {
+        return None;
+    }
+    // Output cells are whole blocks of `k` columns, aligned to the anchor.
+    let k = cfg.ratio() as i64;
+    let c0 = min.0.div_euclid(k) * k;
+    let r0 = min.1.div_euclid(k) * k;
+    let out_w = (max.0.div_euclid(k) * k - c0) / k + 1;
+    let out_h = (max.1.div_euclid(k) * k - r0) / k + 1;
+    let (cw, ch) = (out_w * k, out_h * k);
+    let mut cols = vec![EMPTY; (cw * ch) as usize];
+    let floor_tol = cfg.floor_tolerance_m;
+    grid.for_each(|i, vox| {
+        let p = centre(i);
+        if p.y < lo || p.y > hi {
+            return;
+        }
+        let (c, r) = col_of(p.x, p.z);
+        let col = &mut cols[((r - r0) * cw + (c - c0)) as usize];
+        let y = p.y as f32;
+        if y > col.top {
+            col.top = y;
+            col.rgb = vox.rgb;
+            col.label = vox.label;
+        }
+        if p.y.abs() <= floor_tol {
+            col.floor = true;
+        } else if p.y > floor_tol && p.y <= cfg.robot_height_m {
+            col.obstacle = true;
+        }
+    });
+    let (w, h) = (out_w as u32, out_h as u32);
+    let mut rgb = RgbImage::new(w, h);
+    let mut sem = GrayImage::new(w, h);
+    let mut occ = GrayImage::from_pixel(w, h, Luma([OCC_OBSTACLE]));
+    let mut observed = vec![false; (w * h) as usize];
+    let mut votes = [0u32; NUM_CATEGORIES];
+    for orow in 0..out_h {
+        for ocol in 0..out_w {
+            let mut sum = [0u32; 3];
+            let (mut n, mut floor_only) = (0u32, 0u32);
+            votes.fill(0);
+            let mut labelled = 0u32;
+            for dr in 0..k {
+                let base = ((orow * k + dr) * cw + ocol * k) as usize;
+                for col in &cols[base..base + k as usize] {
+                    if col.top == f32::NEG_INFINITY {
+                        continue;
+                    }
+                    n += 1;
+                    for (s, c) in sum.iter_mut().zip(col.rgb) {
+                        *s += c as u32;
+                    }
+                    floor_only += (col.floor && !col.obstacle) as u32;
+                    if (col.label as usize) < NUM_CATEGORIES {
+                        votes[col.label as usize] += 1;
+                        labelled += 1;
+                    }
+                }
+            }
+            if n == 0 {
+                continue;
+            }
+            let (x, y) = (ocol as u32, orow as u32);
+            observed[(orow * out_w + ocol) as usize] = true;
+            rgb.put_pixel(x, y, Rgb(sum.map(|s| ((s + n / 2) / n) as u8)));
+            let class = if labelled > 0 {
+                // Ties go to the lower id, deterministically.
+                let (best, _) = votes
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
+                    .expect("41 categories");
+                best as u8
+            } else if 2 * floor_only > n {
+                FLOOR
+            } else {
+                VOID
+            };
+            sem.put_pixel(x, y, Luma([class]));
+            if class == FLOOR {
+                occ.put_pixel(x, y, Luma([OCC_FREE]));
+            }
+        }
+    }
+    let meta = MapMeta {
+        meters_per_pixel: cfg.output_m,
+        origin_x: ax + c0 as f64 * v,
+        origin_z: az + r0 as f64 * v,
+        width: w,
+        height: h,
+        floor_y: 0.0,
+    };
+    let map = TopDownMap::new(meta, rgb, sem, occ).ok()?;
+    Some(Projection { map, observed })
+}
