@@ -40,6 +40,9 @@ pub struct MapperConfig {
     /// Without labels: a cell is free iff it has floor points and no points between
     /// `floor_tolerance_m` and this height, m.
     pub robot_height_m: f64,
+    /// Floor within this radius of every camera's ground point is free even if unseen (the
+    /// robot stood there; a camera never sees the floor under its robot), m; 0 = off.
+    pub footprint_radius_m: f64,
     /// The world point the voxel and output grids are aligned to (x, z), m.
     pub grid_anchor: (f64, f64),
     pub labels: LabelSet,
@@ -83,6 +86,7 @@ impl Default for MapperConfig {
             band: (-0.05, 1.5),
             floor_tolerance_m: 0.05,
             robot_height_m: 1.2,
+            footprint_radius_m: 0.0,
             grid_anchor: (0.0, 0.0),
             labels: LabelSet::Mp3d,
             floor: FloorConfig::default(),
@@ -100,6 +104,11 @@ pub enum ConfigError {
         value: String,
         expected: &'static str,
     },
+}
+
+/// `v > 0`, false for NaN.
+fn positive(v: f64) -> bool {
+    v > 0.0
 }
 
 impl MapperConfig {
@@ -140,10 +149,17 @@ impl MapperConfig {
                 "expected greater than min_depth_m (≥ 0)",
             );
         }
-        if !(self.band.1 > self.band.0) {
+        if !positive(self.band.1 - self.band.0) {
             return bad("band", self.band.1, "expected (min, max) with max > min");
         }
-        if !(self.floor.inlier_m > 0.0) {
+        if !(self.footprint_radius_m >= 0.0 && self.footprint_radius_m <= 2.0) {
+            return bad(
+                "footprint_radius_m",
+                self.footprint_radius_m,
+                "expected 0–2 m",
+            );
+        }
+        if !positive(self.floor.inlier_m) {
             return bad("floor.inlier_m", self.floor.inlier_m, "expected > 0");
         }
         if !(self.floor.max_tilt_deg > 0.0 && self.floor.max_tilt_deg < 90.0) {
@@ -181,6 +197,12 @@ mod tests {
             "{err}"
         );
         assert_eq!(MapperConfig::default().ratio(), 5);
+    }
+
+    #[test]
+    fn the_shipped_config_is_the_default() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/mapper.ron");
+        assert_eq!(MapperConfig::load(&p).unwrap(), MapperConfig::default());
     }
 
     #[test]

@@ -65,7 +65,8 @@ pub struct Mapper {
     cfg: MapperConfig,
     grid: VoxelGrid,
     label_lut: [u8; 256],
-    camera_sum: Vector3<f64>,
+    /// Camera centres, one per 5 cm moved (for the floor fit and footprint clearing).
+    cameras: Vec<Vector3<f64>>,
     frames: usize,
     /// Reused per frame: the frame's voxel observations.
     batch: Vec<Observation>,
@@ -92,7 +93,7 @@ impl Mapper {
             cfg,
             grid: VoxelGrid::default(),
             label_lut,
-            camera_sum: Vector3::zeros(),
+            cameras: Vec::new(),
             frames: 0,
             batch: Vec::new(),
             rays: Vec::new(),
@@ -116,7 +117,10 @@ impl Mapper {
     pub fn integrate(&mut self, f: &FrameRef) -> Result<usize, MapperError> {
         let n = self.observe(f)?.len();
         self.grid.add_batch(&self.batch);
-        self.camera_sum += f.pose.position;
+        let c = f.pose.position;
+        if self.cameras.last().is_none_or(|l| (l - c).norm() > 0.05) {
+            self.cameras.push(c);
+        }
         self.frames += 1;
         Ok(n)
     }
@@ -232,10 +236,11 @@ impl Mapper {
             }
             k += 1;
         });
-        let cameras = (self.frames > 0).then(|| self.camera_sum / self.frames as f64);
-        let floor = fit_floor(&sample, cameras, &cfg.floor)?;
-        let projection =
-            project(&self.grid, &floor.align, cfg).ok_or(MapperError::NothingInBand(cfg.band))?;
+        let mean_camera = (!self.cameras.is_empty())
+            .then(|| self.cameras.iter().sum::<Vector3<f64>>() / self.cameras.len() as f64);
+        let floor = fit_floor(&sample, mean_camera, &cfg.floor)?;
+        let projection = project(&self.grid, &floor.align, cfg, &self.cameras)
+            .ok_or(MapperError::NothingInBand(cfg.band))?;
         Ok(Snapshot { projection, floor })
     }
 }
@@ -310,7 +315,7 @@ mod tests {
         let m = &snap.projection.map;
         assert_eq!((m.width(), m.height()), (20, 20));
         assert!(m.meta.origin_x.abs() < 1e-9 && m.meta.origin_z.abs() < 1e-9);
-        let ring = |i: u32| i < 2 || i > 17;
+        let ring = |i: u32| !(2..=17).contains(&i);
         let top = |i: u32| (8..=11).contains(&i);
         for r in 0..20 {
             for c in 0..20 {
@@ -356,6 +361,25 @@ mod tests {
         assert_eq!(m.occ.get_pixel(9, 9).0[0], OCC_OBSTACLE);
         assert_eq!(m.occ.get_pixel(0, 0).0[0], OCC_FREE);
         assert_eq!(m.sem.get_pixel(0, 0).0[0], FLOOR);
+    }
+
+    #[test]
+    fn the_floor_under_the_camera_is_free_with_footprint_clearing() {
+        let cfg = MapperConfig {
+            footprint_radius_m: 0.3,
+            ..Default::default()
+        };
+        let mut mapper = Mapper::new(cfg).unwrap();
+        integrate_one(&mut mapper, true);
+        let snap = mapper.snapshot().unwrap();
+        let m = &snap.projection.map;
+        // Cell (6, 6), centre (0.325, 0.325), is hidden by the table but 0.25 m from the
+        // camera's ground point: free. Cell (2, 2) is 0.53 m away: still unobserved.
+        assert_eq!(m.occ.get_pixel(6, 6).0[0], OCC_FREE);
+        assert!(snap.projection.observed[6 * 20 + 6]);
+        assert!(!snap.projection.observed[2 * 20 + 2]);
+        // What the camera saw keeps its class.
+        assert_eq!(m.sem.get_pixel(9, 9).0[0], TABLE);
     }
 
     #[test]

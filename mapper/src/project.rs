@@ -2,12 +2,13 @@
 //! voxel of the floor-level band (what a camera looking straight down at the band sees);
 //! each output cell then takes the mean colour and the majority label of its observed
 //! columns, and is free iff that label is floor (paper, Steps 3–5) or, without labels,
-//! iff most of its columns hold floor points and nothing up to the robot's height.
+//! iff most of its columns hold floor points and nothing up to the robot's height. Optionally
+//! the floor under the robot (which no camera sees) is marked free from the camera poses.
 
 use crate::config::MapperConfig;
 use crate::voxels::{VoxelGrid, NO_LABEL};
 use image::{GrayImage, Luma, Rgb, RgbImage};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
 use navone_runtime::{MapMeta, TopDownMap, FLOOR, NUM_CATEGORIES, VOID};
 
@@ -37,8 +38,14 @@ const EMPTY: Column = Column {
 };
 
 /// Projects the voxels (in their raw frame) through `align` (raw → floor at Y = 0); `None`
-/// when no voxel falls in the band.
-pub fn project(grid: &VoxelGrid, align: &Isometry3<f64>, cfg: &MapperConfig) -> Option<Projection> {
+/// when no voxel falls in the band. Unobserved columns within `cfg.footprint_radius_m` of a
+/// camera's ground point (`cameras`, raw frame) are floor: the robot stood there.
+pub fn project(
+    grid: &VoxelGrid,
+    align: &Isometry3<f64>,
+    cfg: &MapperConfig,
+    cameras: &[Vector3<f64>],
+) -> Option<Projection> {
     let v = cfg.voxel_m;
     let (ax, az) = cfg.grid_anchor;
     let (lo, hi) = cfg.band;
@@ -64,6 +71,24 @@ pub fn project(grid: &VoxelGrid, align: &Isometry3<f64>, cfg: &MapperConfig) -> 
     });
     if min.0 > max.0 {
         return None;
+    }
+    let footprint = cfg.footprint_radius_m;
+    let feet: Vec<(f64, f64)> = if footprint > 0.0 {
+        cameras
+            .iter()
+            .map(|c| {
+                let p = align * Point3::from(*c);
+                (p.x, p.z)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    for &(x, z) in &feet {
+        let (a, b) = col_of(x - footprint, z - footprint);
+        let (c, d) = col_of(x + footprint, z + footprint);
+        min = (min.0.min(a), min.1.min(b));
+        max = (max.0.max(c), max.1.max(d));
     }
     // Output cells are whole blocks of `k` columns, aligned to the anchor.
     let k = cfg.ratio() as i64;
@@ -93,6 +118,25 @@ pub fn project(grid: &VoxelGrid, align: &Isometry3<f64>, cfg: &MapperConfig) -> 
             col.obstacle = true;
         }
     });
+    for &(x, z) in &feet {
+        let (a, b) = col_of(x - footprint, z - footprint);
+        let (c, d) = col_of(x + footprint, z + footprint);
+        for r in b..=d {
+            for cc in a..=c {
+                let (cx, cz) = (ax + (cc as f64 + 0.5) * v, az + (r as f64 + 0.5) * v);
+                let col = &mut cols[((r - r0) * cw + (cc - c0)) as usize];
+                if (cx - x).hypot(cz - z) <= footprint && col.top == f32::NEG_INFINITY {
+                    *col = Column {
+                        top: 0.0,
+                        rgb: [128; 3],
+                        label: FLOOR,
+                        floor: true,
+                        obstacle: false,
+                    };
+                }
+            }
+        }
+    }
     let (w, h) = (out_w as u32, out_h as u32);
     let mut rgb = RgbImage::new(w, h);
     let mut sem = GrayImage::new(w, h);

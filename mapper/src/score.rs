@@ -31,7 +31,7 @@ pub fn score(mapped: &Projection, truth: &TopDownMap) -> Score {
             let gt_free = truth.occ.get_pixel(c, r).0[0] == OCC_FREE;
             let looked = m
                 .contains(p)
-                .then(|| (p.row as u32, p.col as u32))
+                .then_some((p.row as u32, p.col as u32))
                 .filter(|&(pr, pc)| mapped.observed[(pr * m.width() + pc) as usize]);
             let pred_free = looked.is_some_and(|(pr, pc)| m.occ.get_pixel(pc, pr).0[0] == OCC_FREE);
             inter += (gt_free && pred_free) as usize;

@@ -36,7 +36,7 @@ impl Voxel {
     pub fn add(&mut self, rgb: [u8; 3], label: u8) {
         let n = self.count as u16;
         for (m, c) in self.rgb.iter_mut().zip(rgb) {
-            *m = ((*m as u16 * n + c as u16 + (n + 1) / 2) / (n + 1)) as u8;
+            *m = ((*m as u16 * n + c as u16 + n.div_ceil(2)) / (n + 1)) as u8;
         }
         self.count = self.count.saturating_add(1);
         if label == NO_LABEL {

@@ -2,6 +2,7 @@
 //! MP3D-41 furniture), their RGB / semantic / occupancy top-down maps, and an
 //! R2R-TopDown-style dataset of episodes whose instructions describe their paths.
 
+pub mod camera_node;
 pub mod dataset;
 pub mod episodes;
 pub mod furnish;

@@ -1,15 +1,19 @@
 //! `navone-sim serve`: the simulated robot as a node. On its interval it integrates the
 //! newest velocity command (zero when commands stop coming), checks collisions against the
 //! true map and publishes the pose; in replay mode it publishes a recorded TUM trajectory with
-//! its original timing instead.
+//! its original timing instead. With `--camera` it also renders and publishes camera frames
+//! from the robot's true pose.
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use navone_runtime::ipc::iceoryx2::prelude::*;
 use navone_runtime::ipc::messages::{node_state, now_ns, PoseMsg};
 use navone_runtime::ipc::{NodeHarness, HEARTBEAT_PERIOD};
+use navone_runtime::rgbd::Intrinsics;
 use navone_runtime::tum::read_trajectory;
 use navone_runtime::{DatasetLayout, Pose, TopDownMap};
+use navone_sim::camera_node::CameraNode;
+use navone_sim::render::camera::CameraRig;
 use navone_sim::robot::{Drift, Push, Robot};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -59,6 +63,28 @@ pub struct ServeArgs {
     /// the `/pose` topic of a recording of this system (`.mcap`) with their original timing.
     #[arg(long, conflicts_with_all = ["data", "scene"])]
     replay: Option<PathBuf>,
+    /// Publish posed RGB-D + label frames of size `WxH` on the camera channel (for the
+    /// mapper's live mode); needs the house's layout.ron.
+    #[arg(long, value_parser = parse_size)]
+    camera: Option<(u32, u32)>,
+    /// Camera frame rate, Hz.
+    #[arg(long, default_value_t = 5.0)]
+    camera_hz: f64,
+    /// Camera height above the floor, m, and downward tilt, degrees.
+    #[arg(long, default_value_t = 1.25)]
+    camera_height: f64,
+    #[arg(long, default_value_t = 30.0)]
+    camera_pitch: f64,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT"))?;
+    match (w.parse::<u32>(), h.parse::<u32>()) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(format!("{s:?}: expected WIDTHxHEIGHT, both positive")),
+    }
 }
 
 fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
@@ -72,21 +98,23 @@ fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     Ok(v)
 }
 
-fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose)> {
+/// The true map, the start pose and the scene folder they came from.
+fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose, PathBuf)> {
     if let (Some(data), Some(id)) = (&args.data, &args.episode) {
         let layout = DatasetLayout::new(data);
         let ep = layout.episode(&args.split, id)?;
-        let map = TopDownMap::load(&layout.scene_dir(&ep.scene_id))?;
+        let dir = layout.scene_dir(&ep.scene_id);
+        let map = TopDownMap::load(&dir)?;
         let start = ep
             .start_pose()
             .with_context(|| format!("episode {id}: degenerate start rotation"))?;
-        return Ok((map, start));
+        return Ok((map, start, dir));
     }
     if let (Some(scene), Some(start)) = (&args.scene, &args.start) {
         let map = TopDownMap::load(scene)?;
         let v = numbers(start, 3, "--start")?;
         let start = Pose::from_yaw(v[0], map.meta.floor_y, v[1], v[2]);
-        return Ok((map, start));
+        return Ok((map, start, scene.clone()));
     }
     bail!("give --data DIR --episode ID, --scene DIR --start X,Z,YAW, or --replay FILE")
 }
@@ -148,7 +176,25 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         return Ok(());
     }
 
-    let (map, start) = world(&args)?;
+    let (map, start, scene_dir) = world(&args)?;
+    let camera = match args.camera {
+        Some((w, h)) => {
+            if !(args.camera_hz.is_finite() && args.camera_hz > 0.0) {
+                bail!("--camera-hz {}: expected a positive rate", args.camera_hz);
+            }
+            let rig = CameraRig {
+                intrinsics: Intrinsics::from_hfov(w, h, 90.0),
+                height_m: args.camera_height,
+                pitch_deg: args.camera_pitch,
+                max_range_m: 10.0,
+            };
+            Some(CameraNode::start(&scene_dir, &map, rig, &names)?)
+        }
+        None => None,
+    };
+    let camera_every = (args.rate / args.camera_hz.max(1e-9)).round().max(1.0) as u64;
+    let camera_idle_every = args.rate.round().max(1.0) as u64;
+    let mut last_view: Option<(f64, f64, f64, u64)> = None;
     let pushes = args
         .push
         .iter()
@@ -202,6 +248,18 @@ pub fn serve(args: ServeArgs) -> Result<()> {
                 );
             }
             in_collision = hit;
+            if let Some(cam) = &camera {
+                // At rest the same view goes out once a second, not at the camera rate.
+                let st = &robot.state;
+                let moved = last_view.is_none_or(|(x, z, yaw, _): (f64, f64, f64, u64)| {
+                    (st.x - x).hypot(st.z - z) > 0.01 || (st.yaw - yaw).abs() > 0.01
+                });
+                let stale = last_view.is_some_and(|v| ticks >= v.3 + camera_idle_every);
+                if ticks.is_multiple_of(camera_every) && (moved || stale) {
+                    cam.offer((st.x, st.z, st.yaw));
+                    last_view = Some((st.x, st.z, st.yaw, ticks));
+                }
+            }
             // At rest the pose goes out at a fifth of the rate: enough for the controller's
             // staleness check, little work for the loop while nothing changes.
             let still = v == 0.0 && w == 0.0;

@@ -5,8 +5,8 @@
 //! attached to a `WaitSet` and a node wakes only when data arrives.
 
 use super::messages::{
-    ControllerStatusMsg, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
-    VelocityMsg,
+    ControllerStatusMsg, FrameHeader, FrameView, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg,
+    PoseMsg, ReplanMsg, VelocityMsg,
 };
 use crate::map::TopDownMap;
 use iceoryx2::port::listener::Listener;
@@ -137,6 +137,10 @@ impl Names {
     pub fn map(&self) -> Channel<MapHeader> {
         Channel::new(self.name("map"), 1, 1)
     }
+    /// Posed camera frames (no history; a slow mapper drops the oldest of 4 queued).
+    pub fn camera(&self) -> Channel<FrameHeader> {
+        Channel::new(self.name("camera"), 0, 4)
+    }
 }
 
 /// A process's attachment to the bus: one iceoryx2 node.
@@ -237,64 +241,95 @@ impl Bus {
         })
     }
 
-    fn map_service(
+    fn slice_service<H: Debug + ZeroCopySend + 'static>(
         &self,
-        ch: &Channel<MapHeader>,
+        ch: &Channel<H>,
     ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
-            [u8],
-            MapHeader,
-        >,
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], H>,
         IpcError,
     > {
         self.node
             .service_builder(&service_name(&ch.name)?)
             .publish_subscribe::<[u8]>()
-            .user_header::<MapHeader>()
+            .user_header::<H>()
             .history_size(ch.history)
             .subscriber_max_buffer_size(ch.buffer)
             .max_publishers(MAX_PUBLISHERS)
             .max_subscribers(MAX_SUBSCRIBERS)
             .max_nodes(MAX_NODES)
             .open_or_create()
-            .map_err(|e| err("map service", &ch.name, e))
+            .map_err(|e| err("slice service", &ch.name, e))
     }
 
-    /// A map publisher whose samples start at `max_bytes` (the largest configured map) and
-    /// grow by powers of two if a larger map comes.
-    pub fn map_sender(
+    /// A publisher of `[u8]` payloads with a user header, whose samples start at
+    /// `max_bytes` (the largest configured map or frame) and grow by powers of two if a
+    /// larger one comes.
+    fn slice_sender<H: Debug + ZeroCopySend + 'static>(
         &self,
-        ch: &Channel<MapHeader>,
+        ch: &Channel<H>,
         max_bytes: usize,
-    ) -> Result<MapSender, IpcError> {
+    ) -> Result<SliceSender<H>, IpcError> {
         let publisher = self
-            .map_service(ch)?
+            .slice_service(ch)?
             .publisher_builder()
             .initial_max_slice_len(max_bytes)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(|e| err("map publisher", &ch.name, e))?;
+            .map_err(|e| err("slice publisher", &ch.name, e))?;
         let notifier = self.notifier(&ch.name)?;
-        Ok(MapSender {
+        Ok(SliceSender {
             publisher,
             notifier,
             name: ch.name.clone(),
         })
     }
 
-    pub fn map_receiver(&self, ch: &Channel<MapHeader>) -> Result<MapReceiver, IpcError> {
+    fn slice_receiver<H: Debug + ZeroCopySend + 'static>(
+        &self,
+        ch: &Channel<H>,
+    ) -> Result<SliceReceiver<H>, IpcError> {
         let subscriber = self
-            .map_service(ch)?
+            .slice_service(ch)?
             .subscriber_builder()
             .create()
-            .map_err(|e| err("map subscriber", &ch.name, e))?;
+            .map_err(|e| err("slice subscriber", &ch.name, e))?;
         let listener = self.listener(&ch.name)?;
-        Ok(MapReceiver {
+        Ok(SliceReceiver {
             subscriber,
             listener,
             name: ch.name.clone(),
         })
+    }
+
+    /// A map publisher sized for maps of up to `max_bytes` ([`map_payload_len`]).
+    ///
+    /// [`map_payload_len`]: super::messages::map_payload_len
+    pub fn map_sender(
+        &self,
+        ch: &Channel<MapHeader>,
+        max_bytes: usize,
+    ) -> Result<MapSender, IpcError> {
+        self.slice_sender(ch, max_bytes)
+    }
+
+    pub fn map_receiver(&self, ch: &Channel<MapHeader>) -> Result<MapReceiver, IpcError> {
+        self.slice_receiver(ch)
+    }
+
+    /// A camera-frame publisher sized for frames of up to `max_bytes`
+    /// ([`frame_payload_len`]).
+    ///
+    /// [`frame_payload_len`]: super::messages::frame_payload_len
+    pub fn frame_sender(
+        &self,
+        ch: &Channel<FrameHeader>,
+        max_bytes: usize,
+    ) -> Result<FrameSender, IpcError> {
+        self.slice_sender(ch, max_bytes)
+    }
+
+    pub fn frame_receiver(&self, ch: &Channel<FrameHeader>) -> Result<FrameReceiver, IpcError> {
+        self.slice_receiver(ch)
     }
 }
 
@@ -365,34 +400,39 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     }
 }
 
-/// Publishes maps as `[u8]` payloads with a [`MapHeader`].
-pub struct MapSender {
-    publisher: Publisher<ipc::Service, [u8], MapHeader>,
+/// Publishes `[u8]` payloads with a user header `H` (maps, camera frames).
+pub struct SliceSender<H: Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<ipc::Service, [u8], H>,
     notifier: Notifier<ipc::Service>,
     name: String,
 }
 
-impl MapSender {
-    /// Writes `map` into a loaned sample (no intermediate copy) and notifies.
-    pub fn send(&self, map: &TopDownMap, seq: u64) -> Result<(), IpcError> {
-        self.send_stamped(map, seq, super::messages::now_ns())
-    }
+pub type MapSender = SliceSender<MapHeader>;
+pub type FrameSender = SliceSender<FrameHeader>;
 
-    /// [`MapSender::send`] with the header's stamp given.
-    pub fn send_stamped(&self, map: &TopDownMap, seq: u64, stamp_ns: u64) -> Result<(), IpcError> {
-        let mut header = MapHeader::new(&map.meta, seq);
-        header.stamp_ns = stamp_ns;
+impl<H: Debug + ZeroCopySend + Default + 'static> SliceSender<H> {
+    /// Loans a `len`-byte sample, lets `fill` write every byte of it in place (no
+    /// intermediate copy), sends it with `header` and notifies.
+    pub fn send_with(
+        &self,
+        header: H,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<(), IpcError> {
         let mut sample = self
             .publisher
-            .loan_slice_uninit(header.payload_len())
+            .loan_slice_uninit(len)
             .map_err(|e| err("loan", &self.name, e))?;
         *sample.user_header_mut() = header;
         let payload = sample.payload_mut();
-        // SAFETY: `u8` has no invalid bit patterns and every byte is written below.
-        let bytes: &mut [u8] =
-            unsafe { std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast(), payload.len()) };
-        super::messages::write_map_payload(map, bytes);
-        // SAFETY: all `payload_len` bytes were written by `write_map_payload`.
+        // SAFETY: `u8` has no invalid bit patterns; zeroing first means every byte is
+        // initialised whatever `fill` writes.
+        let bytes: &mut [u8] = unsafe {
+            std::ptr::write_bytes(payload.as_mut_ptr(), 0, payload.len());
+            std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast(), payload.len())
+        };
+        fill(bytes);
+        // SAFETY: every byte was initialised above.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| err("send", &self.name, e))?;
         self.notifier
@@ -407,23 +447,67 @@ impl MapSender {
     }
 }
 
-/// Receives maps.
-pub struct MapReceiver {
-    subscriber: Subscriber<ipc::Service, [u8], MapHeader>,
+impl SliceSender<MapHeader> {
+    /// Writes `map` into a loaned sample and notifies.
+    pub fn send(&self, map: &TopDownMap, seq: u64) -> Result<(), IpcError> {
+        self.send_stamped(map, seq, super::messages::now_ns())
+    }
+
+    /// [`MapSender::send`] with the header's stamp given.
+    pub fn send_stamped(&self, map: &TopDownMap, seq: u64, stamp_ns: u64) -> Result<(), IpcError> {
+        let mut header = MapHeader::new(&map.meta, seq);
+        header.stamp_ns = stamp_ns;
+        self.send_with(header, header.payload_len(), |bytes| {
+            super::messages::write_map_payload(map, bytes)
+        })
+    }
+}
+
+impl SliceSender<FrameHeader> {
+    /// Writes a camera frame into a loaned sample and notifies.
+    pub fn send_frame(&self, frame: &FrameView, seq: u64) -> Result<(), IpcError> {
+        let header = FrameHeader::new(frame, seq);
+        self.send_with(header, header.payload_len(), |bytes| {
+            super::messages::write_frame_payload(frame, bytes)
+        })
+    }
+}
+
+/// Receives `[u8]` payloads with a user header `H`.
+pub struct SliceReceiver<H: Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<ipc::Service, [u8], H>,
     listener: Listener<ipc::Service>,
     name: String,
 }
 
-impl MapReceiver {
+pub type MapReceiver = SliceReceiver<MapHeader>;
+pub type FrameReceiver = SliceReceiver<FrameHeader>;
+
+impl<H: Debug + ZeroCopySend + 'static> SliceReceiver<H> {
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }
 
-    /// Calls `f` on the newest map sample since the last call, in shared memory (no copy).
-    pub fn peek_latest<R>(
-        &self,
-        f: impl FnOnce(&MapHeader, &[u8]) -> R,
-    ) -> Result<Option<R>, IpcError> {
+    /// Calls `f` on every sample received since the last call, oldest first, in shared
+    /// memory (no copy).
+    pub fn for_each(&self, mut f: impl FnMut(&H, &[u8])) -> Result<usize, IpcError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| err("listener wait", &self.name, e))?;
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| err("receive", &self.name, e))?
+        {
+            f(sample.user_header(), sample.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Calls `f` on the newest sample since the last call, in shared memory (no copy).
+    pub fn peek_latest<R>(&self, f: impl FnOnce(&H, &[u8]) -> R) -> Result<Option<R>, IpcError> {
         self.listener
             .try_wait(|_| {})
             .map_err(|e| err("listener wait", &self.name, e))?;
@@ -437,7 +521,9 @@ impl MapReceiver {
         }
         Ok(newest.map(|s| f(s.user_header(), s.payload())))
     }
+}
 
+impl SliceReceiver<MapHeader> {
     /// The newest map since the last call, decoded and validated, with its sequence number.
     pub fn latest(&self) -> Result<Option<(TopDownMap, u64)>, MapReceiveError> {
         match self

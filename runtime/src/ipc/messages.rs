@@ -2,10 +2,12 @@
 //! without copying. Each type's iceoryx2 type name carries a layout version (`…/v1`), so a
 //! process built with another layout refuses to connect instead of reading garbage. Maps are
 //! dynamic `[u8]` payloads (RGB, then semantic, then occupancy, row-major) behind a
-//! [`MapHeader`].
+//! [`MapHeader`]; camera frames likewise (RGB, 16-bit depth, labels) behind a
+//! [`FrameHeader`] that carries the intrinsics and the camera pose.
 
 use crate::geometry::Pose;
 use crate::map::{MapMeta, TopDownMap};
+use crate::rgbd::Intrinsics;
 use iceoryx2::prelude::ZeroCopySend;
 use image::{GrayImage, RgbImage};
 use thiserror::Error;
@@ -36,6 +38,15 @@ pub enum MessageError {
     },
     #[error("map in the message is invalid: {0}")]
     Map(#[from] crate::map::MapError),
+    #[error("camera frame payload is {found} bytes; its {width}×{height} header needs {expected}")]
+    FramePayloadSize {
+        width: u32,
+        height: u32,
+        expected: usize,
+        found: usize,
+    },
+    #[error("camera frame header is invalid: {0}")]
+    FrameHeader(String),
 }
 
 /// Nanoseconds since the Unix epoch (every stamp in these messages).
@@ -431,9 +442,188 @@ pub fn read_map_payload(header: &MapHeader, payload: &[u8]) -> Result<TopDownMap
     }
 }
 
+/// A camera frame to send, borrowed: depth in metres (0 = no reading), row-major.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameView<'a> {
+    pub stamp_ns: u64,
+    pub camera: &'a Intrinsics,
+    /// Camera pose in the world (optical axes).
+    pub pose: &'a Pose,
+    pub rgb: &'a RgbImage,
+    pub depth: &'a [f32],
+    pub labels: Option<&'a GrayImage>,
+}
+
+/// The user header of a camera-frame sample; the payload is `rgb | depth (u16 LE, scaled
+/// by depth_scale) | labels (when has_labels)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("navone::FrameHeader/v1")]
+#[repr(C)]
+pub struct FrameHeader {
+    pub stamp_ns: u64,
+    pub seq: u64,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub depth_scale: f64,
+    pub position: [f64; 3],
+    /// `[x, y, z, w]`.
+    pub rotation: [f64; 4],
+    pub width: u32,
+    pub height: u32,
+    pub has_labels: u32,
+    pub _pad: u32,
+}
+
+/// Bytes of a camera-frame payload.
+pub fn frame_payload_len(width: u32, height: u32, labels: bool) -> usize {
+    (3 + 2 + labels as usize) * width as usize * height as usize
+}
+
+impl FrameHeader {
+    pub fn new(f: &FrameView, seq: u64) -> Self {
+        let c = f.camera;
+        Self {
+            stamp_ns: f.stamp_ns,
+            seq,
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            depth_scale: c.depth_scale,
+            position: f.pose.position_xyz(),
+            rotation: f.pose.rotation_xyzw(),
+            width: c.width,
+            height: c.height,
+            has_labels: f.labels.is_some() as u32,
+            _pad: 0,
+        }
+    }
+
+    pub fn payload_len(&self) -> usize {
+        frame_payload_len(self.width, self.height, self.has_labels != 0)
+    }
+
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            depth_scale: self.depth_scale,
+        }
+    }
+}
+
+/// Writes a frame into `out` (exactly [`FrameHeader::payload_len`] bytes).
+pub fn write_frame_payload(f: &FrameView, out: &mut [u8]) {
+    let n = f.rgb.as_raw().len() / 3;
+    out[..3 * n].copy_from_slice(f.rgb.as_raw());
+    let scale = f.camera.depth_scale as f32;
+    for (o, &d) in out[3 * n..5 * n].chunks_exact_mut(2).zip(f.depth) {
+        let v = (d * scale).round().clamp(0.0, u16::MAX as f32) as u16;
+        o.copy_from_slice(&v.to_le_bytes());
+    }
+    if let Some(l) = f.labels {
+        out[5 * n..6 * n].copy_from_slice(l.as_raw());
+    }
+}
+
+/// A received camera frame, decoded.
+#[derive(Debug, Clone)]
+pub struct CameraFrame {
+    pub stamp_ns: u64,
+    pub seq: u64,
+    pub camera: Intrinsics,
+    pub pose: Pose,
+    pub rgb: RgbImage,
+    /// Metres, 0 = no reading.
+    pub depth: Vec<f32>,
+    pub labels: Option<GrayImage>,
+}
+
+/// Decodes and validates a camera frame.
+pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, MessageError> {
+    let camera = h.intrinsics();
+    camera.validate().map_err(MessageError::FrameHeader)?;
+    let pose = Pose::from_r2r(h.position, h.rotation)
+        .ok_or_else(|| MessageError::FrameHeader("the pose is not finite".into()))?;
+    let expected = h.payload_len();
+    let size_err = || MessageError::FramePayloadSize {
+        width: h.width,
+        height: h.height,
+        expected,
+        found: payload.len(),
+    };
+    if payload.len() != expected {
+        return Err(size_err());
+    }
+    let n = (h.width * h.height) as usize;
+    let rgb =
+        RgbImage::from_raw(h.width, h.height, payload[..3 * n].to_vec()).ok_or_else(size_err)?;
+    let k = 1.0 / h.depth_scale as f32;
+    let depth = payload[3 * n..5 * n]
+        .chunks_exact(2)
+        .map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 * k)
+        .collect();
+    let labels = if h.has_labels != 0 {
+        Some(
+            GrayImage::from_raw(h.width, h.height, payload[5 * n..].to_vec())
+                .ok_or_else(size_err)?,
+        )
+    } else {
+        None
+    };
+    Ok(CameraFrame {
+        stamp_ns: h.stamp_ns,
+        seq: h.seq,
+        camera,
+        pose,
+        rgb,
+        depth,
+        labels,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_camera_frame_round_trips_through_its_payload() {
+        let camera = Intrinsics::from_hfov(4, 3, 90.0);
+        let pose = Pose::from_yaw(1.0, 1.25, -2.0, 0.3);
+        let rgb = RgbImage::from_fn(4, 3, |x, y| image::Rgb([x as u8, y as u8, 7]));
+        let depth: Vec<f32> = (0..12).map(|i| i as f32 * 0.5).collect();
+        let labels = GrayImage::from_fn(4, 3, |x, _| image::Luma([x as u8 + 1]));
+        let view = FrameView {
+            stamp_ns: 42,
+            camera: &camera,
+            pose: &pose,
+            rgb: &rgb,
+            depth: &depth,
+            labels: Some(&labels),
+        };
+        let h = FrameHeader::new(&view, 9);
+        let mut bytes = vec![0u8; h.payload_len()];
+        write_frame_payload(&view, &mut bytes);
+        let f = read_frame_payload(&h, &bytes).unwrap();
+        assert_eq!((f.seq, f.stamp_ns), (9, 42));
+        assert_eq!(f.camera, camera);
+        assert_eq!(f.rgb, rgb);
+        assert_eq!(f.labels.unwrap(), labels);
+        assert!(f
+            .depth
+            .iter()
+            .zip(&depth)
+            .all(|(a, b)| (a - b).abs() < 1e-3));
+        assert!((f.pose.position - pose.position).norm() < 1e-12);
+        let err = read_frame_payload(&h, &bytes[1..]).unwrap_err().to_string();
+        assert!(err.contains("4×3") && err.contains("needs 72"), "{err}");
+    }
 
     #[test]
     fn instruction_round_trips_and_refuses_overlong_text() {

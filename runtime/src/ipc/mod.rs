@@ -8,5 +8,8 @@ pub mod node;
 /// The iceoryx2 crate, so that node binaries use the same version as the runtime.
 pub use iceoryx2;
 
-pub use bus::{Bus, Channel, IpcError, MapReceiver, MapSender, Names, Receiver, Sender};
+pub use bus::{
+    Bus, Channel, FrameReceiver, FrameSender, IpcError, MapReceiver, MapSender, Names, Receiver,
+    Sender, SliceReceiver, SliceSender,
+};
 pub use node::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};

@@ -173,8 +173,8 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
         let n = (w * h) as usize;
         let mut near = vec![false; n];
         let reach = (self.cfg.reach_m / self.solid.map.meta.meters_per_pixel).ceil() as i64;
-        for i in 0..n {
-            if self.known[i] != FREE || blacklist[i] {
+        for (i, (&k, &black)) in self.known.iter().zip(blacklist).enumerate() {
+            if k != FREE || black {
                 continue;
             }
             let (r, c) = (i as i64 / w, i as i64 % w);

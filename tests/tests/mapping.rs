@@ -1,0 +1,193 @@
+//! Mapping as a user runs it: `navone-sim render` explores a generated house with a camera,
+//! `navone-mapper` rebuilds the top-down maps from the frames and scores them.
+
+use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
+use navone_tests::{binary, run_ok, small_dataset};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+fn first_unseen_scene(data: &Path) -> String {
+    let f = EpisodeFile::read(&DatasetLayout::new(data).episodes_file("val_unseen")).unwrap();
+    let mut ids: Vec<String> = f.episodes.into_iter().map(|e| e.scene_id).collect();
+    ids.sort();
+    ids[0].clone()
+}
+
+#[test]
+fn a_rendered_house_maps_back_to_its_generated_maps() {
+    let data = tempfile::tempdir().unwrap();
+    small_dataset(data.path());
+    let out = tempfile::tempdir().unwrap();
+    let report = out.path().join("report.json");
+    let table = run_ok(
+        Command::new(binary("navone-mapper"))
+            .args(["evaluate", "--split", "val_unseen", "--n", "1"])
+            .args(["--width", "160", "--height", "120", "--data"])
+            .arg(data.path())
+            .arg("--out")
+            .arg(&report),
+    );
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let s = &r["summary"];
+    assert_eq!(s["houses"], 1, "{r}");
+    for (key, min) in [
+        ("free_iou", 0.85),
+        ("semantic_accuracy", 0.85),
+        ("coverage", 0.85),
+    ] {
+        let v = s[key].as_f64().unwrap();
+        assert!(v >= min, "{key} = {v} < {min}\n{table}");
+    }
+    // The mapped scene loads as a planner input, with the ROS pair beside it.
+    let scene = first_unseen_scene(data.path());
+    let map_dir = out.path().join("mapper-eval").join(&scene).join("map");
+    let map = TopDownMap::load(&map_dir).unwrap();
+    assert_eq!(map.meta.meters_per_pixel, 0.05);
+    assert!(std::fs::read(map_dir.join("map.pgm"))
+        .unwrap()
+        .starts_with(b"P5"));
+    let yaml = std::fs::read_to_string(map_dir.join("map.yaml")).unwrap();
+    assert!(
+        yaml.contains("image: map.pgm") && yaml.contains("resolution: 0.05"),
+        "{yaml}"
+    );
+}
+
+#[test]
+fn a_sequence_with_a_missing_depth_image_is_refused_naming_it() {
+    let data = tempfile::tempdir().unwrap();
+    small_dataset(data.path());
+    let work = tempfile::tempdir().unwrap();
+    let seq = work.path().join("seq");
+    run_ok(
+        Command::new(binary("navone-sim"))
+            .args([
+                "render",
+                "--width",
+                "32",
+                "--height",
+                "24",
+                "--max-frames",
+                "6",
+            ])
+            .args(["--scene", &first_unseen_scene(data.path()), "--data"])
+            .arg(data.path())
+            .arg("--out")
+            .arg(&seq),
+    );
+    let depth_list = std::fs::read_to_string(seq.join("depth.txt")).unwrap();
+    let third = depth_list
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .nth(2)
+        .unwrap()
+        .split_whitespace()
+        .nth(1)
+        .unwrap()
+        .to_owned();
+    std::fs::remove_file(seq.join(&third)).unwrap();
+    let out = work.path().join("scene");
+    let res = Command::new(binary("navone-mapper"))
+        .args(["build", "--seq"])
+        .arg(&seq)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!res.status.success());
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        err.contains("depth.txt:5") && err.contains(&third) && err.contains("does not exist"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written for a refused sequence");
+}
+
+/// Kills the child processes when the test ends, however it ends.
+struct Children(Vec<std::process::Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn the_live_mapper_maps_what_the_sim_camera_sees() {
+    use navone_runtime::ipc::{Bus, Names};
+    use navone_runtime::map::OCC_FREE;
+    use std::time::{Duration, Instant};
+
+    let data = tempfile::tempdir().unwrap();
+    small_dataset(data.path());
+    let layout = DatasetLayout::new(data.path());
+    let episodes = EpisodeFile::read(&layout.episodes_file("val_unseen")).unwrap();
+    let ep = &episodes.episodes[0];
+    let ns = format!("live_map_{}", std::process::id());
+    let spawn = |cmd: &mut Command| {
+        cmd.env("NAVONE_NAMESPACE", &ns)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let _children = Children(vec![
+        spawn(
+            Command::new(binary("navone-sim"))
+                .args(["serve", "--split", "val_unseen", "--camera", "160x120"])
+                .args(["--episode", &ep.episode_id.to_string(), "--data"])
+                .arg(data.path()),
+        ),
+        spawn(Command::new(binary("navone-mapper")).args([
+            "serve",
+            "--frames",
+            "--publish-period",
+            "0.3",
+        ])),
+    ]);
+    let bus = Bus::new(&format!("{ns}_test")).unwrap();
+    let names = Names::new(&ns).unwrap();
+    let rx = bus.map_receiver(&names.map()).unwrap();
+    let started = Instant::now();
+    let map = loop {
+        if let Some((map, seq)) = rx.latest().unwrap() {
+            if seq >= 2 {
+                break map;
+            }
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no second map from the live mapper within 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // The floor under the robot is free (footprint clearing), and what the map calls free
+    // is free in the generated house.
+    let truth = TopDownMap::load(&layout.scene_dir(&ep.scene_id)).unwrap();
+    let start = ep.start_pose().unwrap();
+    let at = map
+        .transform()
+        .world_to_pixel(start.position.x, start.position.z);
+    assert!(map.is_free(at), "the robot's own cell is free");
+    let (mut free, mut agree) = (0, 0);
+    for r in 0..map.height() {
+        for c in 0..map.width() {
+            if map.occ.get_pixel(c, r).0[0] != OCC_FREE {
+                continue;
+            }
+            let w = map
+                .transform()
+                .pixel_center_to_world(navone_runtime::Pixel::new(r as i64, c as i64));
+            free += 1;
+            agree += truth.is_free(truth.transform().world_to_pixel(w.x, w.y)) as usize;
+        }
+    }
+    assert!(free > 200, "only {free} free cells mapped");
+    assert!(
+        agree as f64 >= 0.9 * free as f64,
+        "{agree} of {free} mapped free cells are free in the house"
+    );
+}
