@@ -47,6 +47,66 @@ pub struct MapperConfig {
     pub grid_anchor: (f64, f64),
     pub labels: LabelSet,
     pub floor: FloorConfig,
+    /// The `multiview` depth source.
+    pub stereo: StereoConfig,
+}
+
+/// Plane-sweep stereo and key-frame selection (`--depth multiview`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StereoConfig {
+    /// Images are matched at this fraction of their size (1 = full resolution).
+    pub scale: f64,
+    /// Fronto-parallel planes, uniform in inverse depth over `[min_depth_m, max_depth_m]`.
+    pub hypotheses: usize,
+    pub min_depth_m: f64,
+    pub max_depth_m: f64,
+    /// ZNCC window `(2r+1)²`.
+    pub window_radius: usize,
+    /// Windows whose grey-level standard deviation is below this are textureless: no depth.
+    pub min_texture: f32,
+    /// Largest accepted mean cost (1 − ZNCC).
+    pub max_cost: f32,
+    /// The best cost must be below this fraction of the best cost two or more hypotheses
+    /// away (cost-curve distinctness).
+    pub distinctness: f32,
+    /// Each neighbour's own best hypothesis must lie within this many of the joint one.
+    pub agreement: usize,
+    /// Neighbours per key frame.
+    pub neighbours: usize,
+    /// A neighbour's baseline to the key frame, m.
+    pub min_baseline_m: f64,
+    pub max_baseline_m: f64,
+    /// Largest angle between the key frame's and a neighbour's optical axes, degrees.
+    pub max_angle_deg: f64,
+    /// Frames searched on each side of a key frame for neighbours.
+    pub search_frames: usize,
+    /// A new key frame once the camera has moved this far or turned this much.
+    pub key_baseline_m: f64,
+    pub key_angle_deg: f64,
+}
+
+impl Default for StereoConfig {
+    fn default() -> Self {
+        Self {
+            scale: 0.5,
+            hypotheses: 64,
+            min_depth_m: 0.3,
+            max_depth_m: 8.0,
+            window_radius: 3,
+            min_texture: 2.0,
+            max_cost: 0.3,
+            distinctness: 0.8,
+            agreement: 2,
+            neighbours: 2,
+            min_baseline_m: 0.1,
+            max_baseline_m: 0.7,
+            max_angle_deg: 10.0,
+            search_frames: 12,
+            key_baseline_m: 0.45,
+            key_angle_deg: 15.0,
+        }
+    }
 }
 
 /// RANSAC floor-plane fit.
@@ -90,6 +150,7 @@ impl Default for MapperConfig {
             grid_anchor: (0.0, 0.0),
             labels: LabelSet::Mp3d,
             floor: FloorConfig::default(),
+            stereo: StereoConfig::default(),
         }
     }
 }
@@ -167,6 +228,27 @@ impl MapperConfig {
                 "floor.max_tilt_deg",
                 self.floor.max_tilt_deg,
                 "expected degrees in (0, 90)",
+            );
+        }
+        let st = &self.stereo;
+        if !(st.scale > 0.05 && st.scale <= 1.0) {
+            return bad("stereo.scale", st.scale, "expected (0.05, 1]");
+        }
+        if st.hypotheses < 4 {
+            return bad("stereo.hypotheses", st.hypotheses as f64, "expected ≥ 4");
+        }
+        if !(st.min_depth_m > 0.0 && st.max_depth_m > st.min_depth_m) {
+            return bad(
+                "stereo.max_depth_m",
+                st.max_depth_m,
+                "expected greater than stereo.min_depth_m (> 0)",
+            );
+        }
+        if st.neighbours == 0 || !(st.max_baseline_m > st.min_baseline_m) {
+            return bad(
+                "stereo.neighbours",
+                st.neighbours as f64,
+                "expected ≥ 1 neighbour and max_baseline_m > min_baseline_m",
             );
         }
         if self.floor.iterations == 0 || self.floor.sample < 3 {

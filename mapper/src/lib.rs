@@ -5,6 +5,7 @@
 
 pub mod ade20k;
 pub mod config;
+pub mod depth;
 pub mod floor;
 pub mod mapper;
 pub mod output;

@@ -212,8 +212,8 @@ impl Mapper {
         self.grid.add_batch(&self.batch);
     }
 
-    /// Fits the floor on a sample of voxel centres and projects the maps.
-    pub fn snapshot(&self) -> Result<Snapshot, MapperError> {
+    /// Fits the floor on a sample of voxel centres (raw frame).
+    pub fn floor(&self) -> Result<FloorFit, MapperError> {
         if self.grid.is_empty() {
             return Err(MapperError::Empty);
         }
@@ -239,6 +239,13 @@ impl Mapper {
         let mean_camera = (!self.cameras.is_empty())
             .then(|| self.cameras.iter().sum::<Vector3<f64>>() / self.cameras.len() as f64);
         let floor = fit_floor(&sample, mean_camera, &cfg.floor)?;
+        Ok(floor)
+    }
+
+    /// Fits the floor and projects the maps.
+    pub fn snapshot(&self) -> Result<Snapshot, MapperError> {
+        let cfg = &self.cfg;
+        let floor = self.floor()?;
         let projection = project(&self.grid, &floor.align, cfg, &self.cameras)
             .ok_or(MapperError::NothingInBand(cfg.band))?;
         Ok(Snapshot { projection, floor })

@@ -234,5 +234,88 @@ pub fn run(a: BenchArgs) -> Result<()> {
         bw,
         full * 1e3 / floor_ms
     );
+    stereo(&seq, a.rounds)
+}
+
+/// Part 3: plane-sweep stereo with the default settings on the sequence's first key frames
+/// that have their neighbours.
+fn stereo(seq: &Sequence, rounds: usize) -> Result<()> {
+    use navone_mapper::config::StereoConfig;
+    use navone_mapper::depth::multiview::key_frames;
+    use navone_mapper::depth::planesweep::PlaneSweep;
+    use navone_mapper::depth::{DepthEstimator, DepthView};
+    let cfg = StereoConfig::default();
+    let Some((key, nbs)) = key_frames(seq, &cfg)
+        .into_iter()
+        .find(|(_, n)| !n.is_empty())
+    else {
+        println!(
+            "part 3: no key frame with {} neighbours in this sequence",
+            cfg.neighbours
+        );
+        return Ok(());
+    };
+    let cam = seq.camera;
+    let small = navone_mapper::depth::multiview::scaled(&cam, cfg.scale);
+    let gray = |i: usize| -> Result<Vec<f32>> {
+        let f = seq.load(i)?;
+        let img = image::imageops::resize(
+            &f.rgb,
+            small.width,
+            small.height,
+            image::imageops::FilterType::Triangle,
+        );
+        Ok(img
+            .pixels()
+            .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
+            .collect())
+    };
+    let kg = gray(key)?;
+    let ngs: Vec<Vec<f32>> = nbs.iter().map(|&j| gray(j)).collect::<Result<_>>()?;
+    let poses: Vec<_> = std::iter::once(key)
+        .chain(nbs.iter().copied())
+        .map(|i| seq.frames[i].pose)
+        .collect();
+    let views: Vec<DepthView> = ngs
+        .iter()
+        .zip(&poses[1..])
+        .map(|(g, p)| DepthView {
+            camera: &small,
+            pose: p,
+            gray: g,
+        })
+        .collect();
+    let mut sweep = PlaneSweep::new(cfg.clone());
+    let mut out = vec![0f32; kg.len()];
+    let mut times = Vec::new();
+    for _ in 0..rounds {
+        let t = Instant::now();
+        sweep.estimate(
+            &DepthView {
+                camera: &small,
+                pose: &poses[0],
+                gray: &kg,
+            },
+            &views,
+            &mut out,
+        );
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let s = median(&mut times);
+    let evals = sweep.last_evaluations();
+    println!(
+        "part 3: plane sweep, {}×{} frames matched at {}×{} (scale {}), {} hypotheses, {} neighbours",
+        cam.width, cam.height, small.width, small.height, cfg.scale, cfg.hypotheses, nbs.len()
+    );
+    println!(
+        "  {:.3} s per key frame = {:.2} key frames/s; {} pixel-hypothesis evaluations per key frame \
+         ({:.1} M/s); {} of {} pixels kept",
+        s,
+        1.0 / s,
+        evals,
+        evals as f64 / s / 1e6,
+        sweep.last.kept,
+        kg.len()
+    );
     Ok(())
 }

@@ -3,6 +3,9 @@
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use navone_mapper::depth::multiview::{integrate_multiview, MultiviewStats};
+use navone_mapper::depth::planesweep::PlaneSweep;
+use navone_mapper::depth::DepthSource;
 use navone_mapper::ply::read_ply;
 use navone_mapper::sequence::integrate_sequence;
 use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
@@ -24,6 +27,9 @@ pub struct BuildArgs {
     /// Mapper settings (RON); the defaults otherwise.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Depth from the frames' depth images, or from the posed RGB images alone.
+    #[arg(long, value_enum, default_value = "sensor")]
+    pub depth: DepthSource,
     #[command(flatten)]
     pub overrides: Overrides,
 }
@@ -86,18 +92,21 @@ impl Overrides {
 /// What a build fused.
 pub struct Built {
     pub snapshot: Snapshot,
+    /// With `multiview` depth: what the stereo pass did.
+    pub multiview: Option<MultiviewStats>,
     pub frames: usize,
     pub points: usize,
     pub voxels: usize,
     pub seconds: f64,
 }
 
-/// Fuses a sequence folder.
+/// Fuses a sequence folder with depth from `depth`.
 pub fn build_sequence(
     dir: &Path,
     cfg: MapperConfig,
     skip_unmatched: bool,
     bar: bool,
+    depth: DepthSource,
 ) -> Result<Built> {
     let seq = Sequence::open(
         dir,
@@ -107,6 +116,7 @@ pub fn build_sequence(
         },
     )?;
     let ignore_labels = cfg.labels == LabelSet::None;
+    let stereo = cfg.stereo.clone();
     let mut mapper = Mapper::new(cfg)?;
     let pb = if bar {
         ProgressBar::new(seq.frames.len() as u64)
@@ -114,19 +124,36 @@ pub fn build_sequence(
         ProgressBar::hidden()
     };
     pb.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {per_sec} eta {eta}")
             .expect("a valid template"),
     );
     let started = Instant::now();
-    let points = integrate_sequence(&mut mapper, &seq, ignore_labels, |n| {
-        pb.set_position(n as u64)
-    })?;
+    let (points, multiview) = match depth {
+        DepthSource::Sensor => {
+            pb.set_message("frames");
+            let n = integrate_sequence(&mut mapper, &seq, ignore_labels, |n| {
+                pb.set_position(n as u64)
+            })?;
+            (n, None)
+        }
+        DepthSource::Multiview => {
+            pb.set_message("key frames, then the floor");
+            let mut sweep = PlaneSweep::new(stereo.clone());
+            let stats =
+                integrate_multiview(&mut mapper, &seq, &mut sweep, &stereo, |done, total| {
+                    pb.set_length(total as u64);
+                    pb.set_position(done as u64);
+                })?;
+            (stats.stereo_pixels + stats.floor_pixels, Some(stats))
+        }
+    };
     pb.finish_and_clear();
     let snapshot = mapper
         .snapshot()
         .with_context(|| format!("mapping {}", dir.display()))?;
     Ok(Built {
         snapshot,
+        multiview,
         frames: seq.frames.len(),
         points,
         voxels: mapper.voxels().len(),
@@ -144,6 +171,7 @@ fn build_ply(path: &Path, cfg: MapperConfig) -> Result<Built> {
         .with_context(|| format!("mapping {}", path.display()))?;
     Ok(Built {
         snapshot,
+        multiview: None,
         frames: 0,
         points: cloud.len(),
         voxels: mapper.voxels().len(),
@@ -154,11 +182,27 @@ fn build_ply(path: &Path, cfg: MapperConfig) -> Result<Built> {
 pub fn run(a: BuildArgs) -> Result<()> {
     let cfg = a.overrides.config(a.config.as_deref())?;
     let built = match (&a.seq, &a.ply) {
-        (Some(seq), _) => build_sequence(seq, cfg, a.overrides.skip_unmatched, true)?,
+        (Some(seq), _) => build_sequence(seq, cfg, a.overrides.skip_unmatched, true, a.depth)?,
         (None, Some(ply)) => build_ply(ply, cfg)?,
         (None, None) => anyhow::bail!("give --seq or --ply"),
     };
     output::write_scene(&built.snapshot.projection, &a.out)?;
+    if let Some(mv) = &built.multiview {
+        println!(
+            "multiview: {} key frames ({} without a neighbour), {} stereo pixels ({:.1} s, {:.2} \
+             key frames/s), {} floor pixels by inverse perspective mapping{}",
+            mv.key_frames,
+            mv.key_frames_without_neighbours,
+            mv.stereo_pixels,
+            mv.estimate_seconds,
+            (mv.key_frames - mv.key_frames_without_neighbours) as f64
+                / mv.estimate_seconds.max(1e-9),
+            mv.floor_pixels,
+            mv.median_abs_error_m
+                .map(|e| format!("; median |error| against the recorded depth {e:.3} m"))
+                .unwrap_or_default()
+        );
+    }
     let m = &built.snapshot.projection.map;
     println!(
         "{} frames, {} points, {} voxels in {:.1} s ({:.1} frames/s); floor tilt {:.2}° ({} inliers); \

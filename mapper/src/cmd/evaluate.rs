@@ -1,23 +1,18 @@
 //! `navone-mapper evaluate`: renders the first N houses of a split with `navone-sim render`
 //! (the binary beside this one), maps each render, scores the map against the generated
-//! one and writes a JSON report with a `summary` and a row per house.
+//! one and writes a JSON report with a `summary` and a row per house. With `--depth
+//! multiview` each house is mapped from both depth sources and the figures are printed side
+//! by side, with the stereo depth's error against the rendered depth.
 
 use super::build::{build_sequence, Overrides};
 use anyhow::{bail, ensure, Context, Result};
+use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
 use navone_mapper::score::{score, Score};
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-/// Where depth comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DepthSource {
-    /// The frames' own (rendered) depth.
-    Sensor,
-}
 
 #[derive(clap::Args)]
 pub struct EvaluateArgs {
@@ -48,14 +43,29 @@ pub struct EvaluateArgs {
     max_frames: usize,
 }
 
+/// One depth source's result on one house.
 #[derive(Serialize)]
-struct House {
-    scene: String,
-    frames: usize,
+struct Mapped {
     #[serde(flatten)]
     score: Score,
     map_seconds: f64,
     frames_per_second: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    median_abs_depth_error_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    key_frames: Option<usize>,
+}
+
+#[derive(Serialize)]
+struct House {
+    scene: String,
+    frames: usize,
+    /// The requested depth source's figures.
+    #[serde(flatten)]
+    result: Mapped,
+    /// With `--depth multiview`: the sensor-depth figures for comparison.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<Mapped>,
 }
 
 #[derive(Serialize)]
@@ -65,6 +75,10 @@ struct Summary {
     semantic_accuracy: f64,
     coverage: f64,
     frames_per_second: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    median_abs_depth_error_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<Box<Summary>>,
 }
 
 #[derive(Serialize)]
@@ -73,6 +87,55 @@ struct Report {
     depth: DepthSource,
     summary: Summary,
     houses: Vec<House>,
+}
+
+fn summarise<'a>(rows: impl Iterator<Item = (&'a Mapped, usize)> + Clone) -> Summary {
+    let n = rows.clone().count().max(1) as f64;
+    let mean = |f: &dyn Fn(&Mapped) -> f64| rows.clone().map(|(m, _)| f(m)).sum::<f64>() / n;
+    let errors: Vec<f64> = rows
+        .clone()
+        .filter_map(|(m, _)| m.median_abs_depth_error_m)
+        .collect();
+    Summary {
+        houses: rows.clone().count(),
+        free_iou: mean(&|m| m.score.free_iou),
+        semantic_accuracy: mean(&|m| m.score.semantic_accuracy),
+        coverage: mean(&|m| m.score.coverage),
+        frames_per_second: rows.clone().map(|(_, f)| f).sum::<usize>() as f64
+            / rows.map(|(m, _)| m.map_seconds).sum::<f64>().max(1e-9),
+        median_abs_depth_error_m: (!errors.is_empty())
+            .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
+        sensor: None,
+    }
+}
+
+fn map_house(
+    seq: &Path,
+    truth: &TopDownMap,
+    a: &EvaluateArgs,
+    depth: DepthSource,
+    out_dir: &Path,
+) -> Result<(Mapped, usize)> {
+    // The map is built on the true map's grid so that cells compare one to one.
+    let overrides = Overrides {
+        anchor: Some((truth.meta.origin_x, truth.meta.origin_z)),
+        output_resolution: Some(truth.meta.meters_per_pixel),
+        ..Default::default()
+    };
+    let cfg = overrides.config(a.config.as_deref())?;
+    let built = build_sequence(seq, cfg, false, true, depth)?;
+    write_scene(&built.snapshot.projection, out_dir)?;
+    let mv = built.multiview.as_ref();
+    Ok((
+        Mapped {
+            score: score(&built.snapshot.projection, truth),
+            map_seconds: built.seconds,
+            frames_per_second: built.frames as f64 / built.seconds.max(1e-9),
+            median_abs_depth_error_m: mv.and_then(|m| m.median_abs_error_m),
+            key_frames: mv.map(|m| m.key_frames),
+        },
+        built.frames,
+    ))
 }
 
 fn scenes_of(layout: &DatasetLayout, split: &str, n: usize) -> Result<Vec<String>> {
@@ -144,57 +207,105 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .work
         .clone()
         .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
-    let mut houses = Vec::new();
-    println!(
-        "{:<12} {:>7} {:>9} {:>9} {:>9} {:>9}",
-        "house", "frames", "free IoU", "sem acc", "coverage", "frames/s"
-    );
+    let mut houses: Vec<House> = Vec::new();
+    let both = a.depth == DepthSource::Multiview;
+    if both {
+        println!(
+            "{:<12} {:>7} {:>17} {:>17} {:>17} {:>11}",
+            "", "", "free IoU", "sem acc", "coverage", "depth err"
+        );
+        println!(
+            "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11}",
+            "house", "frames", "sensor", "multi", "sensor", "multi", "sensor", "multi", "median m"
+        );
+    } else {
+        println!(
+            "{:<12} {:>7} {:>9} {:>9} {:>9} {:>9}",
+            "house", "frames", "free IoU", "sem acc", "coverage", "frames/s"
+        );
+    }
     for scene in &scenes {
-        let scene_dir = layout.scene_dir(scene);
-        let truth = TopDownMap::load(&scene_dir)?;
+        let truth = TopDownMap::load(&layout.scene_dir(scene))?;
         let seq = work.join(scene).join("seq");
         render(&a.data, scene, &seq, &a)?;
-        // The map is built on the true map's grid so that cells compare one to one.
-        let overrides = Overrides {
-            anchor: Some((truth.meta.origin_x, truth.meta.origin_z)),
-            output_resolution: Some(truth.meta.meters_per_pixel),
-            ..Default::default()
+        let (sensor, frames) = map_house(
+            &seq,
+            &truth,
+            &a,
+            DepthSource::Sensor,
+            &work.join(scene).join("map"),
+        )?;
+        let house = if both {
+            let (mv, _) = map_house(
+                &seq,
+                &truth,
+                &a,
+                DepthSource::Multiview,
+                &work.join(scene).join("map-multiview"),
+            )?;
+            let (s, m) = (&sensor.score, &mv.score);
+            println!(
+                "{scene:<12} {frames:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
+                s.free_iou,
+                m.free_iou,
+                s.semantic_accuracy,
+                m.semantic_accuracy,
+                s.coverage,
+                m.coverage,
+                mv.median_abs_depth_error_m.unwrap_or(f64::NAN)
+            );
+            House {
+                scene: scene.clone(),
+                frames,
+                result: mv,
+                sensor: Some(sensor),
+            }
+        } else {
+            let s = &sensor.score;
+            println!(
+                "{scene:<12} {frames:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
+                s.free_iou, s.semantic_accuracy, s.coverage, sensor.frames_per_second
+            );
+            House {
+                scene: scene.clone(),
+                frames,
+                result: sensor,
+                sensor: None,
+            }
         };
-        let cfg = overrides.config(a.config.as_deref())?;
-        let built = build_sequence(&seq, cfg, false, true)?;
-        write_scene(&built.snapshot.projection, &work.join(scene).join("map"))?;
-        let s = score(&built.snapshot.projection, &truth);
-        let fps = built.frames as f64 / built.seconds.max(1e-9);
-        println!(
-            "{scene:<12} {:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
-            built.frames, s.free_iou, s.semantic_accuracy, s.coverage, fps
-        );
-        houses.push(House {
-            scene: scene.clone(),
-            frames: built.frames,
-            score: s,
-            map_seconds: built.seconds,
-            frames_per_second: fps,
-        });
+        houses.push(house);
     }
-    let mean = |f: &dyn Fn(&House) -> f64| houses.iter().map(f).sum::<f64>() / houses.len() as f64;
-    let summary = Summary {
-        houses: houses.len(),
-        free_iou: mean(&|h| h.score.free_iou),
-        semantic_accuracy: mean(&|h| h.score.semantic_accuracy),
-        coverage: mean(&|h| h.score.coverage),
-        frames_per_second: houses.iter().map(|h| h.frames).sum::<usize>() as f64
-            / houses.iter().map(|h| h.map_seconds).sum::<f64>().max(1e-9),
-    };
-    println!(
-        "{:<12} {:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
-        "mean",
-        "",
-        summary.free_iou,
-        summary.semantic_accuracy,
-        summary.coverage,
-        summary.frames_per_second
-    );
+    let mut summary = summarise(houses.iter().map(|h| (&h.result, h.frames)));
+    if both {
+        let sensor = summarise(
+            houses
+                .iter()
+                .filter_map(|h| h.sensor.as_ref().map(|s| (s, h.frames))),
+        );
+        println!(
+            "{:<12} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
+            "mean",
+            "",
+            sensor.free_iou,
+            summary.free_iou,
+            sensor.semantic_accuracy,
+            summary.semantic_accuracy,
+            sensor.coverage,
+            summary.coverage,
+            summary.median_abs_depth_error_m.unwrap_or(f64::NAN)
+        );
+        summary.sensor = Some(Box::new(sensor));
+    } else {
+        println!(
+            "{:<12} {:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
+            "mean",
+            "",
+            summary.free_iou,
+            summary.semantic_accuracy,
+            summary.coverage,
+            summary.frames_per_second
+        );
+    }
     let report = Report {
         split: a.split.clone(),
         depth: a.depth,

@@ -77,19 +77,43 @@ fn value_noise(u: f64, v: f64, cell: f64, salt: u32) -> f32 {
     a * (1.0 - fy) + b * fy
 }
 
-/// Brightness factor of the surface texture at surface coordinates `(u, v)`; mean 1.
-fn texture(u: f64, v: f64, salt: u32) -> f32 {
-    0.8 + 0.25 * value_noise(u, v, 0.02, salt) + 0.15 * value_noise(u, v, 0.07, salt ^ 0x5bd1)
+/// Weight of a texture octave with lattice `cell` seen with pixels `footprint` wide: whole
+/// up to a quarter of a cell per pixel, gone from half a cell (it would alias), linear
+/// between — what a camera's pixel area does, at the cost of one multiply.
+fn octave_weight(footprint: f64, cell: f64) -> f32 {
+    (2.0 - 4.0 * footprint / cell).clamp(0.0, 1.0) as f32
 }
 
-fn surface(color: [u8; 3], shade: f32, u: f64, v: f64, salt: u32) -> [f32; 3] {
-    let k = shade * texture(u, v, salt);
+/// Brightness factor of the surface texture at surface coordinates `(u, v)` for pixels
+/// `footprint` metres wide there; mean 1 at every distance.
+fn texture(u: f64, v: f64, footprint: f64, salt: u32) -> f32 {
+    let fine = octave_weight(footprint, 0.02);
+    let coarse = octave_weight(footprint, 0.07);
+    let octave = |w: f32, cell: f64, salt: u32| {
+        if w > 0.0 {
+            w * value_noise(u, v, cell, salt) + (1.0 - w) * 0.5
+        } else {
+            0.5
+        }
+    };
+    0.8 + 0.25 * octave(fine, 0.02, salt) + 0.15 * octave(coarse, 0.07, salt ^ 0x5bd1)
+}
+
+fn surface(color: [u8; 3], shade: f32, u: f64, v: f64, footprint: f64, salt: u32) -> [f32; 3] {
+    let k = shade * texture(u, v, footprint, salt);
     color.map(|c| c as f32 * k)
 }
 
 /// Casts one ray from `o` along `d` (any scale; the returned `t` is in units of `d`) through
-/// the solid's cells (Amanatides–Woo traversal of the map grid), up to `max_t`.
-fn trace(solid: &Solid, o: &Vector3<f64>, d: &Vector3<f64>, max_t: f64) -> Option<Hit> {
+/// the solid's cells (Amanatides–Woo traversal of the map grid), up to `max_t`; a pixel is
+/// `pixel_per_t · t` metres wide where the ray lands.
+fn trace(
+    solid: &Solid,
+    o: &Vector3<f64>,
+    d: &Vector3<f64>,
+    max_t: f64,
+    pixel_per_t: f64,
+) -> Option<Hit> {
     let tr = solid.map.transform();
     let s = tr.meters_per_pixel;
     let (x0, z0) = (tr.origin.x, tr.origin.y);
@@ -123,7 +147,7 @@ fn trace(solid: &Solid, o: &Vector3<f64>, d: &Vector3<f64>, max_t: f64) -> Optio
             return Some(Hit {
                 t: t_enter,
                 label: cell.label,
-                color: surface(cell.color, shade, u, p.y, salt),
+                color: surface(cell.color, shade, u, p.y, pixel_per_t * t_enter, salt),
             });
         }
         if d.y < 0.0 && y_exit <= h {
@@ -132,7 +156,7 @@ fn trace(solid: &Solid, o: &Vector3<f64>, d: &Vector3<f64>, max_t: f64) -> Optio
             return Some(Hit {
                 t,
                 label: cell.label,
-                color: surface(cell.color, 1.0, p.x, p.z, salt),
+                color: surface(cell.color, 1.0, p.x, p.z, pixel_per_t * t, salt),
             });
         }
         if d.y > 0.0 && y_exit >= ceiling {
@@ -141,7 +165,14 @@ fn trace(solid: &Solid, o: &Vector3<f64>, d: &Vector3<f64>, max_t: f64) -> Optio
             return Some(Hit {
                 t,
                 label: CEILING,
-                color: surface(solid.ceiling_color, 1.0, p.x, p.z, salt ^ 0x77),
+                color: surface(
+                    solid.ceiling_color,
+                    1.0,
+                    p.x,
+                    p.z,
+                    pixel_per_t * t,
+                    salt ^ 0x77,
+                ),
             });
         }
         if t_exit >= max_t {
@@ -177,7 +208,7 @@ pub fn render(solid: &Solid, rig: &CameraRig, pose: &Pose, out: &mut View) {
                 let ray = cam.ray(u as f64, v as f64);
                 let d = rot * ray;
                 let max_t = rig.max_range_m / ray.norm();
-                match trace(solid, &o, &d, max_t) {
+                match trace(solid, &o, &d, max_t, 1.0 / cam.fx) {
                     Some(hit) => {
                         depth[u] = hit.t as f32;
                         labels[u] = hit.label;

@@ -1,0 +1,271 @@
+//! The `multiview` depth source over a whole sequence: key frames are chosen by how far the
+//! camera moved or turned, each gets the neighbours with the widest baselines within the
+//! configured range and a similar viewing direction, and its depth comes from a
+//! [`DepthEstimator`] (plane-sweep stereo by default) on its non-floor pixels. The key frames
+//! are fused (floor pixels included, so that the floor plane can be fitted on them), and
+//! then every frame's floor pixels are added by intersecting their rays with that plane
+//! (inverse perspective mapping). Images are processed at `scale` of their size; the recorded depth, when the
+//! sequence has it, is used only to report the estimate's error.
+
+use super::{DepthEstimator, DepthView};
+use crate::config::StereoConfig;
+use crate::mapper::{FrameRef, Mapper};
+use crate::sequence::SequenceError;
+use image::imageops::{resize, FilterType};
+use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use nalgebra::Vector3;
+use navone_runtime::rgbd::{Intrinsics, Sequence};
+use navone_runtime::{Pose, FLOOR};
+use std::collections::BTreeMap;
+
+/// What the multiview pass did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MultiviewStats {
+    pub key_frames: usize,
+    /// Key frames without a usable neighbour (pure rotation, too short a baseline).
+    pub key_frames_without_neighbours: usize,
+    /// Pixels given a depth by the estimator.
+    pub stereo_pixels: usize,
+    /// Floor pixels added by inverse perspective mapping.
+    pub floor_pixels: usize,
+    /// Pixel × hypothesis × neighbour evaluations (plane sweep).
+    pub evaluations: u64,
+    /// Median |estimate − recorded depth| over the estimator's pixels, when depth was
+    /// recorded.
+    pub median_abs_error_m: Option<f64>,
+    /// Seconds spent estimating depth.
+    pub estimate_seconds: f64,
+}
+
+/// A frame reduced to the processing resolution.
+struct Small {
+    camera: Intrinsics,
+    pose: Pose,
+    rgb: RgbImage,
+    gray: Vec<f32>,
+    labels: Option<GrayImage>,
+    /// Recorded depth, for the error report.
+    depth: Vec<f32>,
+}
+
+/// The intrinsics of images resized by `s`.
+pub fn scaled(cam: &Intrinsics, s: f64) -> Intrinsics {
+    let w = ((cam.width as f64 * s).round() as u32).max(1);
+    let h = ((cam.height as f64 * s).round() as u32).max(1);
+    let (sx, sy) = (w as f64 / cam.width as f64, h as f64 / cam.height as f64);
+    Intrinsics {
+        width: w,
+        height: h,
+        fx: cam.fx * sx,
+        fy: cam.fy * sy,
+        cx: (cam.cx + 0.5) * sx - 0.5,
+        cy: (cam.cy + 0.5) * sy - 0.5,
+        depth_scale: cam.depth_scale,
+    }
+}
+
+fn load_small(seq: &Sequence, i: usize, scale: f64) -> Result<Small, SequenceError> {
+    let f = seq.load(i)?;
+    let camera = scaled(&seq.camera, scale);
+    let (w, h) = (camera.width, camera.height);
+    let rgb = if (w, h) == (f.rgb.width(), f.rgb.height()) {
+        f.rgb
+    } else {
+        resize(&f.rgb, w, h, FilterType::Triangle)
+    };
+    let gray = rgb
+        .pixels()
+        .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
+        .collect();
+    let labels = f.labels.map(|l| resize(&l, w, h, FilterType::Nearest));
+    let full: ImageBuffer<Luma<f32>, Vec<f32>> =
+        ImageBuffer::from_raw(seq.camera.width, seq.camera.height, f.depth).expect("sized by load");
+    let depth = resize(&full, w, h, FilterType::Nearest).into_raw();
+    Ok(Small {
+        camera,
+        pose: f.pose,
+        rgb,
+        gray,
+        labels,
+        depth,
+    })
+}
+
+fn axis(p: &Pose) -> Vector3<f64> {
+    p.rotation * Vector3::z()
+}
+
+/// Key frames (by motion since the previous key frame) and, for each, its neighbours.
+pub fn key_frames(seq: &Sequence, cfg: &StereoConfig) -> Vec<(usize, Vec<usize>)> {
+    let poses: Vec<&Pose> = seq.frames.iter().map(|f| &f.pose).collect();
+    let mut keys = Vec::new();
+    let mut last: Option<usize> = None;
+    for i in 0..poses.len() {
+        let is_key = last.is_none_or(|l| {
+            (poses[i].position - poses[l].position).norm() >= cfg.key_baseline_m
+                || axis(poses[i]).angle(&axis(poses[l])).to_degrees() >= cfg.key_angle_deg
+        });
+        if !is_key {
+            continue;
+        }
+        last = Some(i);
+        let lo = i.saturating_sub(cfg.search_frames);
+        let hi = (i + cfg.search_frames).min(poses.len() - 1);
+        let mut cands: Vec<(f64, usize)> = (lo..=hi)
+            .filter(|&j| j != i)
+            .filter_map(|j| {
+                let offset = poses[j].position - poses[i].position;
+                let b = offset.norm();
+                let angle = axis(poses[j]).angle(&axis(poses[i])).to_degrees();
+                // A neighbour ahead of the key frame (closer to the scene) loses the key
+                // frame's periphery and matched badly on renders; behind or beside only.
+                let ahead = offset.dot(&axis(poses[i])) > 0.25 * b;
+                (b >= cfg.min_baseline_m
+                    && b <= cfg.max_baseline_m
+                    && angle <= cfg.max_angle_deg
+                    && !ahead)
+                    .then_some((b, j))
+            })
+            .collect();
+        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let nbs: Vec<usize> = cands
+            .into_iter()
+            .take(cfg.neighbours)
+            .map(|c| c.1)
+            .collect();
+        // With fewer neighbours than configured there is no cross-check: no stereo.
+        keys.push((
+            i,
+            if nbs.len() == cfg.neighbours {
+                nbs
+            } else {
+                Vec::new()
+            },
+        ));
+    }
+    keys
+}
+
+fn integrate_small(
+    mapper: &mut Mapper,
+    f: &Small,
+    depth: &[f32],
+    t: f64,
+) -> Result<usize, SequenceError> {
+    Ok(mapper.integrate(&FrameRef {
+        t,
+        camera: &f.camera,
+        pose: &f.pose,
+        rgb: &f.rgb,
+        depth,
+        labels: f.labels.as_ref(),
+    })?)
+}
+
+/// Fuses `seq` into `mapper` with depth from `estimator`; `progress(done, total)` after each
+/// step (key frames, then the floor pass over all frames).
+pub fn integrate_multiview(
+    mapper: &mut Mapper,
+    seq: &Sequence,
+    estimator: &mut dyn DepthEstimator,
+    cfg: &StereoConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<MultiviewStats, SequenceError> {
+    let keys = key_frames(seq, cfg);
+    let total = keys.len() + seq.frames.len();
+    let mut stats = MultiviewStats {
+        key_frames: keys.len(),
+        ..Default::default()
+    };
+    let mut cache: BTreeMap<usize, Small> = BTreeMap::new();
+    let mut errors: Vec<f32> = Vec::new();
+    let mut out = Vec::new();
+    for (done, (i, nbs)) in keys.iter().enumerate() {
+        if nbs.is_empty() {
+            stats.key_frames_without_neighbours += 1;
+            progress(done + 1, total);
+            continue;
+        }
+        // Frames behind the search window are not needed again.
+        let keep_from = i.saturating_sub(cfg.search_frames);
+        cache.retain(|&k, _| k >= keep_from);
+        for &j in std::iter::once(i).chain(nbs) {
+            if !cache.contains_key(&j) {
+                cache.insert(j, load_small(seq, j, cfg.scale)?);
+            }
+        }
+        let key = &cache[i];
+        let views: Vec<DepthView> = nbs
+            .iter()
+            .map(|j| {
+                let f = &cache[j];
+                DepthView {
+                    camera: &f.camera,
+                    pose: &f.pose,
+                    gray: &f.gray,
+                }
+            })
+            .collect();
+        out.resize(key.gray.len(), 0.0);
+        let started = std::time::Instant::now();
+        estimator.estimate(
+            &DepthView {
+                camera: &key.camera,
+                pose: &key.pose,
+                gray: &key.gray,
+            },
+            &views,
+            &mut out,
+        );
+        stats.estimate_seconds += started.elapsed().as_secs_f64();
+        stats.evaluations += estimator.last_evaluations();
+        for (&d, &truth) in out.iter().zip(&key.depth) {
+            if d > 0.0 {
+                stats.stereo_pixels += 1;
+                if truth > 0.0 {
+                    errors.push((d - truth).abs());
+                }
+            }
+        }
+        integrate_small(mapper, key, &out, seq.frames[*i].t)?;
+        progress(done + 1, total);
+    }
+    drop(cache);
+    if !errors.is_empty() {
+        let mid = errors.len() / 2;
+        errors.select_nth_unstable_by(mid, f32::total_cmp);
+        stats.median_abs_error_m = Some(errors[mid] as f64);
+    }
+    // The floor plane from the key frames' points, then every frame's floor pixels.
+    let plane = mapper.floor()?.plane;
+    for i in 0..seq.frames.len() {
+        let f = load_small(seq, i, cfg.scale)?;
+        let Some(labels) = &f.labels else {
+            progress(keys.len() + i + 1, total);
+            continue;
+        };
+        let cam = f.camera;
+        let rot = f.pose.rotation.to_rotation_matrix();
+        let o = f.pose.position;
+        let h0 = plane.height(&o);
+        out.clear();
+        out.extend(labels.enumerate_pixels().map(|(u, v, l)| {
+            if l.0[0] != FLOOR {
+                return 0.0;
+            }
+            // Ray o + t·d (t = z-depth) meets the plane where height(o) + t·n·d = 0.
+            let d = rot * cam.ray(u as f64, v as f64);
+            let nd = plane.normal.dot(&d);
+            let t = -h0 / nd;
+            if nd < 0.0 && t > 0.0 && t <= cfg.max_depth_m {
+                t as f32
+            } else {
+                0.0
+            }
+        }));
+        stats.floor_pixels += out.iter().filter(|&&d| d > 0.0).count();
+        integrate_small(mapper, &f, &out, seq.frames[i].t)?;
+        progress(keys.len() + i + 1, total);
+    }
+    Ok(stats)
+}
