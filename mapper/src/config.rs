@@ -43,6 +43,8 @@ pub struct MapperConfig {
     /// Floor within this radius of every camera's ground point is free even if unseen (the
     /// robot stood there; a camera never sees the floor under its robot), m; 0 = off.
     pub footprint_radius_m: f64,
+    /// Voxels with fewer observations than this are not projected (floor voxels excepted).
+    pub min_voxel_points: u8,
     /// The world point the voxel and output grids are aligned to (x, z), m.
     pub grid_anchor: (f64, f64),
     pub labels: LabelSet,
@@ -84,6 +86,9 @@ pub struct StereoConfig {
     /// A new key frame once the camera has moved this far or turned this much.
     pub key_baseline_m: f64,
     pub key_angle_deg: f64,
+    /// With multiview depth, voxels seen fewer times than this are left out of the
+    /// projection (isolated mismatches are seen once; surfaces again and again).
+    pub min_voxel_points: u8,
 }
 
 impl Default for StereoConfig {
@@ -101,10 +106,11 @@ impl Default for StereoConfig {
             neighbours: 2,
             min_baseline_m: 0.1,
             max_baseline_m: 0.7,
-            max_angle_deg: 10.0,
+            max_angle_deg: 30.0,
             search_frames: 12,
             key_baseline_m: 0.45,
             key_angle_deg: 15.0,
+            min_voxel_points: 2,
         }
     }
 }
@@ -147,6 +153,7 @@ impl Default for MapperConfig {
             floor_tolerance_m: 0.05,
             robot_height_m: 1.2,
             footprint_radius_m: 0.0,
+            min_voxel_points: 1,
             grid_anchor: (0.0, 0.0),
             labels: LabelSet::Mp3d,
             floor: FloorConfig::default(),
@@ -231,20 +238,20 @@ impl MapperConfig {
             );
         }
         let st = &self.stereo;
-        if !(st.scale > 0.05 && st.scale <= 1.0) {
+        if !positive(st.scale - 0.05) || st.scale > 1.0 {
             return bad("stereo.scale", st.scale, "expected (0.05, 1]");
         }
         if st.hypotheses < 4 {
             return bad("stereo.hypotheses", st.hypotheses as f64, "expected ≥ 4");
         }
-        if !(st.min_depth_m > 0.0 && st.max_depth_m > st.min_depth_m) {
+        if !positive(st.min_depth_m) || !positive(st.max_depth_m - st.min_depth_m) {
             return bad(
                 "stereo.max_depth_m",
                 st.max_depth_m,
                 "expected greater than stereo.min_depth_m (> 0)",
             );
         }
-        if st.neighbours == 0 || !(st.max_baseline_m > st.min_baseline_m) {
+        if st.neighbours == 0 || !positive(st.max_baseline_m - st.min_baseline_m) {
             return bad(
                 "stereo.neighbours",
                 st.neighbours as f64,

@@ -214,6 +214,19 @@ impl Mapper {
 
     /// Fits the floor on a sample of voxel centres (raw frame).
     pub fn floor(&self) -> Result<FloorFit, MapperError> {
+        self.fit_floor_on(|_| true)
+    }
+
+    /// Fits the floor on the voxels labelled floor only (when labels are trusted more than
+    /// the geometry, as with stereo depth).
+    pub fn floor_from_floor_labels(&self) -> Result<FloorFit, MapperError> {
+        self.fit_floor_on(|v| v.label == navone_runtime::FLOOR)
+    }
+
+    fn fit_floor_on(
+        &self,
+        keep: impl Fn(&crate::voxels::Voxel) -> bool,
+    ) -> Result<FloorFit, MapperError> {
         if self.grid.is_empty() {
             return Err(MapperError::Empty);
         }
@@ -221,12 +234,17 @@ impl Mapper {
         let v = cfg.voxel_m;
         let (ax, az) = cfg.grid_anchor;
         // A uniform sample of voxel centres (every k-th, from a seeded start).
-        let step = (self.grid.len() / cfg.floor.sample).max(1);
+        let mut eligible = 0usize;
+        self.grid.for_each(|_, v| eligible += keep(v) as usize);
+        let step = (eligible / cfg.floor.sample).max(1);
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.floor.seed);
         let offset = rng.random_range(0..step);
         let mut sample = Vec::with_capacity(cfg.floor.sample + 1);
         let mut k = 0usize;
-        self.grid.for_each(|i, _| {
+        self.grid.for_each(|i, vox| {
+            if !keep(vox) {
+                return;
+            }
             if k % step == offset {
                 sample.push(Vector3::new(
                     ax + (i[0] as f64 + 0.5) * v,

@@ -101,7 +101,9 @@ pub fn project(
     let floor_tol = cfg.floor_tolerance_m;
     grid.for_each(|i, vox| {
         let p = centre(i);
-        if p.y < lo || p.y > hi {
+        // Floor voxels are exempt from the count: with multiview depth they come from the
+        // floor plane, not from matching.
+        if p.y < lo || p.y > hi || (vox.count < cfg.min_voxel_points && vox.label != FLOOR) {
             return;
         }
         let (c, r) = col_of(p.x, p.z);

@@ -117,6 +117,10 @@ pub fn build_sequence(
     )?;
     let ignore_labels = cfg.labels == LabelSet::None;
     let stereo = cfg.stereo.clone();
+    let mut cfg = cfg;
+    if depth == DepthSource::Multiview {
+        cfg.min_voxel_points = cfg.min_voxel_points.max(stereo.min_voxel_points);
+    }
     let mut mapper = Mapper::new(cfg)?;
     let pb = if bar {
         ProgressBar::new(seq.frames.len() as u64)

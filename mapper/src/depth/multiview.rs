@@ -12,7 +12,7 @@ use crate::config::StereoConfig;
 use crate::mapper::{FrameRef, Mapper};
 use crate::sequence::SequenceError;
 use image::imageops::{resize, FilterType};
-use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use image::{GrayImage, RgbImage};
 use nalgebra::Vector3;
 use navone_runtime::rgbd::{Intrinsics, Sequence};
 use navone_runtime::{Pose, FLOOR};
@@ -78,9 +78,16 @@ fn load_small(seq: &Sequence, i: usize, scale: f64) -> Result<Small, SequenceErr
         .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
         .collect();
     let labels = f.labels.map(|l| resize(&l, w, h, FilterType::Nearest));
-    let full: ImageBuffer<Luma<f32>, Vec<f32>> =
-        ImageBuffer::from_raw(seq.camera.width, seq.camera.height, f.depth).expect("sized by load");
-    let depth = resize(&full, w, h, FilterType::Nearest).into_raw();
+    // Nearest sampling by hand: `resize` clamps floating-point pixels to [0, 1].
+    let (fw, fh) = (seq.camera.width as usize, seq.camera.height as usize);
+    let depth = (0..(w * h) as usize)
+        .map(|i| {
+            let (u, v) = (i % w as usize, i / w as usize);
+            let x = ((u as f64 + 0.5) * fw as f64 / w as f64) as usize;
+            let y = ((v as f64 + 0.5) * fh as f64 / h as f64) as usize;
+            f.depth[y.min(fh - 1) * fw + x.min(fw - 1)]
+        })
+        .collect();
     Ok(Small {
         camera,
         pose: f.pose,
@@ -114,25 +121,24 @@ pub fn key_frames(seq: &Sequence, cfg: &StereoConfig) -> Vec<(usize, Vec<usize>)
         let mut cands: Vec<(f64, usize)> = (lo..=hi)
             .filter(|&j| j != i)
             .filter_map(|j| {
-                let offset = poses[j].position - poses[i].position;
-                let b = offset.norm();
+                let b = (poses[j].position - poses[i].position).norm();
                 let angle = axis(poses[j]).angle(&axis(poses[i])).to_degrees();
-                // A neighbour ahead of the key frame (closer to the scene) loses the key
-                // frame's periphery and matched badly on renders; behind or beside only.
-                let ahead = offset.dot(&axis(poses[i])) > 0.25 * b;
-                (b >= cfg.min_baseline_m
-                    && b <= cfg.max_baseline_m
-                    && angle <= cfg.max_angle_deg
-                    && !ahead)
+                (b >= cfg.min_baseline_m && b <= cfg.max_baseline_m && angle <= cfg.max_angle_deg)
                     .then_some((b, j))
             })
             .collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let nbs: Vec<usize> = cands
-            .into_iter()
-            .take(cfg.neighbours)
-            .map(|c| c.1)
-            .collect();
+        // Widest baselines first, each from a place of its own (two views from one spot
+        // would agree on the same mistake).
+        let mut nbs: Vec<usize> = Vec::new();
+        for (_, j) in cands {
+            let apart = nbs.iter().all(|&k| {
+                (poses[k].position - poses[j].position).norm() >= 0.5 * cfg.min_baseline_m
+            });
+            if apart && nbs.len() < cfg.neighbours {
+                nbs.push(j);
+            }
+        }
         // With fewer neighbours than configured there is no cross-check: no stereo.
         keys.push((
             i,
@@ -190,8 +196,8 @@ pub fn integrate_multiview(
         let keep_from = i.saturating_sub(cfg.search_frames);
         cache.retain(|&k, _| k >= keep_from);
         for &j in std::iter::once(i).chain(nbs) {
-            if !cache.contains_key(&j) {
-                cache.insert(j, load_small(seq, j, cfg.scale)?);
+            if let std::collections::btree_map::Entry::Vacant(e) = cache.entry(j) {
+                e.insert(load_small(seq, j, cfg.scale)?);
             }
         }
         let key = &cache[i];
@@ -237,7 +243,11 @@ pub fn integrate_multiview(
         stats.median_abs_error_m = Some(errors[mid] as f64);
     }
     // The floor plane from the key frames' points, then every frame's floor pixels.
-    let plane = mapper.floor()?.plane;
+    let plane = match mapper.floor_from_floor_labels() {
+        Ok(f) => f.plane,
+        // Without floor labels: the plane of all the points.
+        Err(_) => mapper.floor()?.plane,
+    };
     for i in 0..seq.frames.len() {
         let f = load_small(seq, i, cfg.scale)?;
         let Some(labels) = &f.labels else {

@@ -212,7 +212,7 @@ impl DepthEstimator for PlaneSweep {
                     .map(|k| (k, cost(k)))
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .expect("at least one hypothesis");
-                if !(cb <= cfg.max_cost) || kb == 0 || kb + 1 == d {
+                if cb.is_nan() || cb > cfg.max_cost || kb == 0 || kb + 1 == d {
                     return 0;
                 }
                 let second = (0..d)
