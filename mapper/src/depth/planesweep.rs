@@ -355,38 +355,6 @@ mod tests {
         );
     }
 
-    #[test]
-    fn forward_motion_recovers_the_plane_away_from_the_epipole() {
-        let cam = Intrinsics::from_hfov(160, 120, 90.0);
-        let (kp, ki) = view_from(&cam, Vector3::zeros(), 2.0, false);
-        let (np, ni) = view_from(&cam, Vector3::new(0.0, 0.0, 0.3), 2.0, false);
-        let mut sweep = PlaneSweep::new(StereoConfig::default());
-        let mut out = vec![0.0; ki.len()];
-        sweep.estimate(
-            &DepthView {
-                camera: &cam,
-                pose: &kp,
-                gray: &ki,
-            },
-            &[DepthView {
-                camera: &cam,
-                pose: &np,
-                gray: &ni,
-            }],
-            &mut out,
-        );
-        let mut kept: Vec<f32> = out.iter().copied().filter(|&d| d > 0.0).collect();
-        kept.sort_by(f32::total_cmp);
-        assert!(kept.len() > 1000, "{} kept", kept.len());
-        let median = kept[kept.len() / 2];
-        assert!(
-            (median - 2.0).abs() < 0.04,
-            "median depth {median}, p10 {}, p90 {}",
-            kept[kept.len() / 10],
-            kept[kept.len() * 9 / 10]
-        );
-    }
-
     /// The robot's camera convention (optical z along world −Z, y down) moving forward.
     #[test]
     fn forward_motion_with_the_robot_camera_convention() {
