@@ -16,4 +16,4 @@ pub mod sequence;
 pub mod voxels;
 
 pub use config::{LabelSet, MapperConfig};
-pub use mapper::{FrameRef, Mapper, MapperError, Snapshot};
+pub use mapper::{Mapper, MapperError, Snapshot};

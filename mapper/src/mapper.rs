@@ -8,10 +8,8 @@ use crate::config::{ConfigError, LabelSet, MapperConfig};
 use crate::floor::{fit_floor, FloorError, FloorFit};
 use crate::project::{project, Projection};
 use crate::voxels::{VoxelGrid, NO_LABEL};
-use image::{GrayImage, RgbImage};
 use nalgebra::Vector3;
-use navone_runtime::rgbd::Intrinsics;
-use navone_runtime::Pose;
+use navone_runtime::rgbd::{FrameView, Intrinsics};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -40,19 +38,6 @@ pub fn floor_i64(v: f64) -> i64 {
 
 /// One observation of a voxel: its index, a colour and a label (or [`NO_LABEL`]).
 pub type Observation = ([i64; 3], [u8; 3], u8);
-
-/// One posed frame, borrowed.
-#[derive(Debug, Clone, Copy)]
-pub struct FrameRef<'a> {
-    pub t: f64,
-    pub camera: &'a Intrinsics,
-    /// Camera pose in the world (optical axes).
-    pub pose: &'a Pose,
-    pub rgb: &'a RgbImage,
-    /// Metres, row-major; 0 or non-finite = no reading.
-    pub depth: &'a [f32],
-    pub labels: Option<&'a GrayImage>,
-}
 
 /// A snapshot: the map, which cells were observed, and the floor it was projected on.
 #[derive(Debug, Clone)]
@@ -114,7 +99,7 @@ impl Mapper {
     }
 
     /// Fuses one frame; returns how many depth readings passed the filters.
-    pub fn integrate(&mut self, f: &FrameRef) -> Result<usize, MapperError> {
+    pub fn integrate(&mut self, f: &FrameView) -> Result<usize, MapperError> {
         let n = self.observe(f)?.len();
         self.grid.add_batch(&self.batch);
         let c = f.pose.position;
@@ -127,7 +112,7 @@ impl Mapper {
 
     /// Back-projects one frame into voxel observations (index, colour, label) without
     /// fusing them: the depth range, validity and height filters applied.
-    pub fn observe(&mut self, f: &FrameRef) -> Result<&[Observation], MapperError> {
+    pub fn observe(&mut self, f: &FrameView) -> Result<&[Observation], MapperError> {
         let cam = f.camera;
         let n = (cam.width * cam.height) as usize;
         let bad = |problem: String| MapperError::Frame { t: f.t, problem };
@@ -214,19 +199,17 @@ impl Mapper {
 
     /// Fits the floor on a sample of voxel centres (raw frame).
     pub fn floor(&self) -> Result<FloorFit, MapperError> {
-        self.fit_floor_on(|_| true)
+        self.fit_floor_on(None)
     }
 
     /// Fits the floor on the voxels labelled floor only (when labels are trusted more than
     /// the geometry, as with stereo depth).
     pub fn floor_from_floor_labels(&self) -> Result<FloorFit, MapperError> {
-        self.fit_floor_on(|v| v.label == navone_runtime::FLOOR)
+        self.fit_floor_on(Some(navone_runtime::FLOOR))
     }
 
-    fn fit_floor_on(
-        &self,
-        keep: impl Fn(&crate::voxels::Voxel) -> bool,
-    ) -> Result<FloorFit, MapperError> {
+    /// Fits the floor on the voxels with `label` (all voxels with `None`).
+    fn fit_floor_on(&self, label: Option<u8>) -> Result<FloorFit, MapperError> {
         if self.grid.is_empty() {
             return Err(MapperError::Empty);
         }
@@ -234,8 +217,15 @@ impl Mapper {
         let v = cfg.voxel_m;
         let (ax, az) = cfg.grid_anchor;
         // A uniform sample of voxel centres (every k-th, from a seeded start).
-        let mut eligible = 0usize;
-        self.grid.for_each(|_, v| eligible += keep(v) as usize);
+        let keep = |vox: &crate::voxels::Voxel| label.is_none_or(|l| vox.label == l);
+        let eligible = match label {
+            None => self.grid.len(),
+            Some(_) => {
+                let mut n = 0usize;
+                self.grid.for_each(|_, vox| n += keep(vox) as usize);
+                n
+            }
+        };
         let step = (eligible / cfg.floor.sample).max(1);
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.floor.seed);
         let offset = rng.random_range(0..step);
@@ -273,8 +263,10 @@ impl Mapper {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::{GrayImage, RgbImage};
     use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
     use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+    use navone_runtime::Pose;
     use navone_runtime::FLOOR;
 
     const TABLE: u8 = 5;
@@ -320,7 +312,7 @@ mod tests {
     fn integrate_one(mapper: &mut Mapper, labelled: bool) -> usize {
         let (cam, pose, rgb, depth, labels) = downward_frame();
         mapper
-            .integrate(&FrameRef {
+            .integrate(&FrameView {
                 t: 0.0,
                 camera: &cam,
                 pose: &pose,
@@ -348,24 +340,22 @@ mod tests {
                 let seen = snap.projection.observed[(r * 20 + c) as usize];
                 let red = [200, 0, 0];
                 let blue = [0, 0, 200];
-                if ring(r) || ring(c) {
-                    assert!(seen, "{at}");
-                    assert_eq!(
-                        m.rgb.get_pixel(c, r).0,
-                        if c < 10 { red } else { blue },
-                        "{at}"
-                    );
-                    assert_eq!(m.sem.get_pixel(c, r).0[0], FLOOR, "{at}");
-                    assert_eq!(m.occ.get_pixel(c, r).0[0], OCC_FREE, "{at}");
+                let expected = if ring(r) || ring(c) {
+                    Some((FLOOR, OCC_FREE))
                 } else if top(r) && top(c) {
+                    Some((TABLE, OCC_OBSTACLE))
+                } else {
+                    None
+                };
+                if let Some((class, occ)) = expected {
                     assert!(seen, "{at}");
                     assert_eq!(
                         m.rgb.get_pixel(c, r).0,
                         if c < 10 { red } else { blue },
                         "{at}"
                     );
-                    assert_eq!(m.sem.get_pixel(c, r).0[0], TABLE, "{at}");
-                    assert_eq!(m.occ.get_pixel(c, r).0[0], OCC_OBSTACLE, "{at}");
+                    assert_eq!(m.sem.get_pixel(c, r).0[0], class, "{at}");
+                    assert_eq!(m.occ.get_pixel(c, r).0[0], occ, "{at}");
                 } else {
                     assert!(!seen, "{at} is hidden by the table");
                     assert_eq!(m.occ.get_pixel(c, r).0[0], OCC_OBSTACLE, "{at}");
@@ -424,7 +414,7 @@ mod tests {
         depth[2] = 20.0;
         let mut mapper = Mapper::new(MapperConfig::default()).unwrap();
         let n = mapper
-            .integrate(&FrameRef {
+            .integrate(&FrameView {
                 t: 0.0,
                 camera: &cam,
                 pose: &pose,
@@ -436,7 +426,7 @@ mod tests {
         assert_eq!(n, 397);
         let short = &depth[..10];
         let err = mapper
-            .integrate(&FrameRef {
+            .integrate(&FrameView {
                 t: 3.0,
                 camera: &cam,
                 pose: &pose,

@@ -1,7 +1,7 @@
 //! Fusing a whole TUM-layout sequence: frames are decoded in parallel a batch at a time
 //! (PNG decoding costs more than integration) and integrated in order.
 
-use crate::mapper::{FrameRef, Mapper, MapperError};
+use crate::mapper::{Mapper, MapperError};
 use navone_runtime::rgbd::{RgbdError, RgbdFrame, Sequence};
 use rayon::prelude::*;
 use thiserror::Error;
@@ -18,11 +18,9 @@ pub enum SequenceError {
 const BATCH: usize = 16;
 
 /// Integrates every frame of `seq`, calling `progress` after each with the frame count.
-/// With `ignore_labels`, the frames' label images are not used.
 pub fn integrate_sequence(
     mapper: &mut Mapper,
     seq: &Sequence,
-    ignore_labels: bool,
     mut progress: impl FnMut(usize),
 ) -> Result<usize, SequenceError> {
     let mut points = 0;
@@ -33,18 +31,7 @@ pub fn integrate_sequence(
             .map(|i| seq.load(i))
             .collect::<Result<_, _>>()?;
         for (k, f) in frames.iter().enumerate() {
-            points += mapper.integrate(&FrameRef {
-                t: f.t,
-                camera: &seq.camera,
-                pose: &f.pose,
-                rgb: &f.rgb,
-                depth: &f.depth,
-                labels: if ignore_labels {
-                    None
-                } else {
-                    f.labels.as_ref()
-                },
-            })?;
+            points += mapper.integrate(&f.view(&seq.camera))?;
             progress(start + k + 1);
         }
     }

@@ -266,6 +266,35 @@ pub struct RgbdFrame {
     pub pose: Pose,
 }
 
+impl RgbdFrame {
+    /// The frame borrowed together with the camera that took it.
+    pub fn view<'a>(&'a self, camera: &'a Intrinsics) -> FrameView<'a> {
+        FrameView {
+            t: self.t,
+            camera,
+            pose: &self.pose,
+            rgb: &self.rgb,
+            depth: &self.depth,
+            labels: self.labels.as_ref(),
+        }
+    }
+}
+
+/// A posed RGB-D frame, borrowed: what the mapper integrates and the camera channel
+/// carries.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameView<'a> {
+    /// Seconds.
+    pub t: f64,
+    pub camera: &'a Intrinsics,
+    /// Camera pose in the world (optical axes).
+    pub pose: &'a Pose,
+    pub rgb: &'a RgbImage,
+    /// Metres, row-major; 0 or non-finite = no reading.
+    pub depth: &'a [f32],
+    pub labels: Option<&'a GrayImage>,
+}
+
 /// An opened sequence folder.
 #[derive(Debug, Clone)]
 pub struct Sequence {

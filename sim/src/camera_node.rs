@@ -9,8 +9,9 @@ use crate::render::solid::Solid;
 use crate::render::CEILING_M;
 use anyhow::{Context, Result};
 use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
-use navone_runtime::ipc::messages::{frame_payload_len, now_ns, FrameView};
+use navone_runtime::ipc::messages::{frame_payload_len, now_s};
 use navone_runtime::ipc::{Bus, Names};
+use navone_runtime::rgbd::FrameView;
 use navone_runtime::TopDownMap;
 use std::path::Path;
 use std::thread::JoinHandle;
@@ -93,7 +94,7 @@ fn run(
         render(&solid, &rig, &pose, &mut view);
         seq += 1;
         let frame = FrameView {
-            stamp_ns: now_ns(),
+            t: now_s(),
             camera: &cam,
             pose: &pose,
             rgb: &view.rgb,

@@ -8,9 +8,9 @@
 use anyhow::{ensure, Result};
 use navone_mapper::mapper::Observation;
 use navone_mapper::voxels::{Voxel, VoxelGrid};
-use navone_mapper::{FrameRef, Mapper, MapperConfig};
+use navone_mapper::{Mapper, MapperConfig};
 use navone_runtime::memory::{peak_rss_mib, reset_peak_rss, rss_mib};
-use navone_runtime::rgbd::{Association, RgbdFrame, Sequence};
+use navone_runtime::rgbd::{Association, FrameView, RgbdFrame, Sequence};
 use rustc_hash::FxHashMap;
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -155,17 +155,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let seq = Sequence::open(&a.seq, Association::default())?;
     let n = a.frames.min(seq.frames.len());
     let frames: Vec<RgbdFrame> = (0..n).map(|i| seq.load(i)).collect::<Result<_, _>>()?;
-    let refs: Vec<FrameRef> = frames
-        .iter()
-        .map(|f| FrameRef {
-            t: f.t,
-            camera: &seq.camera,
-            pose: &f.pose,
-            rgb: &f.rgb,
-            depth: &f.depth,
-            labels: f.labels.as_ref(),
-        })
-        .collect();
+    let refs: Vec<FrameView> = frames.iter().map(|f| f.view(&seq.camera)).collect();
     let (mut full, mut observe, mut ins_chunked, mut ins_plain) = (vec![], vec![], vec![], vec![]);
     let mut per_frame_obs = 0;
     for _ in 0..a.rounds {
@@ -241,7 +231,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
 /// that have their neighbours.
 fn stereo(seq: &Sequence, rounds: usize) -> Result<()> {
     use navone_mapper::config::StereoConfig;
-    use navone_mapper::depth::multiview::key_frames;
+    use navone_mapper::depth::multiview::{key_frames, load_scaled, ScaledFrame};
     use navone_mapper::depth::planesweep::PlaneSweep;
     use navone_mapper::depth::{DepthEstimator, DepthView};
     let cfg = StereoConfig::default();
@@ -256,49 +246,20 @@ fn stereo(seq: &Sequence, rounds: usize) -> Result<()> {
         return Ok(());
     };
     let cam = seq.camera;
-    let small = navone_mapper::depth::multiview::scaled(&cam, cfg.scale);
-    let gray = |i: usize| -> Result<Vec<f32>> {
-        let f = seq.load(i)?;
-        let img = image::imageops::resize(
-            &f.rgb,
-            small.width,
-            small.height,
-            image::imageops::FilterType::Triangle,
-        );
-        Ok(img
-            .pixels()
-            .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
-            .collect())
-    };
-    let kg = gray(key)?;
-    let ngs: Vec<Vec<f32>> = nbs.iter().map(|&j| gray(j)).collect::<Result<_>>()?;
-    let poses: Vec<_> = std::iter::once(key)
-        .chain(nbs.iter().copied())
-        .map(|i| seq.frames[i].pose)
-        .collect();
-    let views: Vec<DepthView> = ngs
+    let key_frame = load_scaled(seq, key, cfg.scale)?;
+    let nb_frames: Vec<ScaledFrame> = nbs
         .iter()
-        .zip(&poses[1..])
-        .map(|(g, p)| DepthView {
-            camera: &small,
-            pose: p,
-            gray: g,
-        })
-        .collect();
+        .map(|&j| load_scaled(seq, j, cfg.scale))
+        .collect::<Result<_, _>>()?;
+    let views: Vec<DepthView> = nb_frames.iter().map(|f| f.depth_view()).collect();
+    let kv = key_frame.depth_view();
+    let small = *kv.camera;
     let mut sweep = PlaneSweep::new(cfg.clone());
-    let mut out = vec![0f32; kg.len()];
+    let mut out = vec![0f32; kv.gray.len()];
     let mut times = Vec::new();
     for _ in 0..rounds {
         let t = Instant::now();
-        sweep.estimate(
-            &DepthView {
-                camera: &small,
-                pose: &poses[0],
-                gray: &kg,
-            },
-            &views,
-            &mut out,
-        );
+        sweep.estimate(&kv, &views, &mut out);
         times.push(t.elapsed().as_secs_f64());
     }
     let s = median(&mut times);
@@ -315,7 +276,7 @@ fn stereo(seq: &Sequence, rounds: usize) -> Result<()> {
         evals,
         evals as f64 / s / 1e6,
         sweep.last.kept,
-        kg.len()
+        kv.gray.len()
     );
     Ok(())
 }

@@ -115,7 +115,6 @@ pub fn build_sequence(
             ..Default::default()
         },
     )?;
-    let ignore_labels = cfg.labels == LabelSet::None;
     let stereo = cfg.stereo.clone();
     let mut cfg = cfg;
     if depth == DepthSource::Multiview {
@@ -135,9 +134,7 @@ pub fn build_sequence(
     let (points, multiview) = match depth {
         DepthSource::Sensor => {
             pb.set_message("frames");
-            let n = integrate_sequence(&mut mapper, &seq, ignore_labels, |n| {
-                pb.set_position(n as u64)
-            })?;
+            let n = integrate_sequence(&mut mapper, &seq, |n| pb.set_position(n as u64))?;
             (n, None)
         }
         DepthSource::Multiview => {

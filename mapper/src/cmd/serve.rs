@@ -102,7 +102,7 @@ pub fn serve_frames(opts: LiveOptions) -> Result<()> {
     let mut node = NodeHarness::new("mapper")?;
     let names = node.names.clone();
     let camera_rx = node.bus.frame_receiver(&names.camera())?;
-    let (tx, rx) = bounded(QUEUE);
+    let (tx, rx) = bounded::<navone_runtime::ipc::messages::CameraFrame>(QUEUE);
     let mut mapper = Mapper::new(opts.config)?;
     let worker_names = names.clone();
     let period = Duration::from_secs_f64(opts.publish_period.max(0.05));
@@ -118,16 +118,8 @@ pub fn serve_frames(opts: LiveOptions) -> Result<()> {
                 let wait = period.saturating_sub(last.elapsed());
                 match rx.recv_timeout(wait) {
                     Ok(frame) => {
-                        let f: &navone_runtime::ipc::messages::CameraFrame = &frame;
-                        if let Err(e) = mapper.integrate(&navone_mapper::FrameRef {
-                            t: f.stamp_ns as f64 * 1e-9,
-                            camera: &f.camera,
-                            pose: &f.pose,
-                            rgb: &f.rgb,
-                            depth: &f.depth,
-                            labels: f.labels.as_ref(),
-                        }) {
-                            tracing::warn!("mapper: frame {} dropped: {e}", f.seq);
+                        if let Err(e) = mapper.integrate(&frame.view()) {
+                            tracing::warn!("mapper: frame {} dropped: {e}", frame.seq);
                             continue;
                         }
                         pending = true;

@@ -9,12 +9,12 @@
 
 use super::{DepthEstimator, DepthView};
 use crate::config::StereoConfig;
-use crate::mapper::{FrameRef, Mapper};
+use crate::mapper::Mapper;
 use crate::sequence::SequenceError;
 use image::imageops::{resize, FilterType};
-use image::{GrayImage, RgbImage};
+use image::RgbImage;
 use nalgebra::Vector3;
-use navone_runtime::rgbd::{Intrinsics, Sequence};
+use navone_runtime::rgbd::{FrameView, Intrinsics, RgbdFrame, Sequence};
 use navone_runtime::{Pose, FLOOR};
 use std::collections::BTreeMap;
 
@@ -37,19 +37,41 @@ pub struct MultiviewStats {
     pub estimate_seconds: f64,
 }
 
-/// A frame reduced to the processing resolution.
-struct Small {
+/// A frame reduced to the processing resolution, with its grey levels; `frame.depth` is the
+/// recorded depth, used only for the error report.
+pub struct ScaledFrame {
     camera: Intrinsics,
-    pose: Pose,
-    rgb: RgbImage,
+    frame: RgbdFrame,
     gray: Vec<f32>,
-    labels: Option<GrayImage>,
-    /// Recorded depth, for the error report.
-    depth: Vec<f32>,
+}
+
+impl ScaledFrame {
+    pub fn depth_view(&self) -> DepthView<'_> {
+        DepthView {
+            camera: &self.camera,
+            pose: &self.frame.pose,
+            gray: &self.gray,
+        }
+    }
+
+    /// Fuses this frame with `depth` in place of the recorded one.
+    fn integrate(&self, mapper: &mut Mapper, depth: &[f32]) -> Result<usize, SequenceError> {
+        Ok(mapper.integrate(&FrameView {
+            depth,
+            ..self.frame.view(&self.camera)
+        })?)
+    }
+}
+
+/// Grey levels (0–255) of an RGB image, row-major.
+fn gray(rgb: &RgbImage) -> Vec<f32> {
+    rgb.pixels()
+        .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
+        .collect()
 }
 
 /// The intrinsics of images resized by `s`.
-pub fn scaled(cam: &Intrinsics, s: f64) -> Intrinsics {
+fn scaled(cam: &Intrinsics, s: f64) -> Intrinsics {
     let w = ((cam.width as f64 * s).round() as u32).max(1);
     let h = ((cam.height as f64 * s).round() as u32).max(1);
     let (sx, sy) = (w as f64 / cam.width as f64, h as f64 / cam.height as f64);
@@ -64,7 +86,8 @@ pub fn scaled(cam: &Intrinsics, s: f64) -> Intrinsics {
     }
 }
 
-fn load_small(seq: &Sequence, i: usize, scale: f64) -> Result<Small, SequenceError> {
+/// Frame `i` of `seq` resized by `scale`.
+pub fn load_scaled(seq: &Sequence, i: usize, scale: f64) -> Result<ScaledFrame, SequenceError> {
     let f = seq.load(i)?;
     let camera = scaled(&seq.camera, scale);
     let (w, h) = (camera.width, camera.height);
@@ -73,10 +96,7 @@ fn load_small(seq: &Sequence, i: usize, scale: f64) -> Result<Small, SequenceErr
     } else {
         resize(&f.rgb, w, h, FilterType::Triangle)
     };
-    let gray = rgb
-        .pixels()
-        .map(|p| 0.299 * p.0[0] as f32 + 0.587 * p.0[1] as f32 + 0.114 * p.0[2] as f32)
-        .collect();
+    let gray = gray(&rgb);
     let labels = f.labels.map(|l| resize(&l, w, h, FilterType::Nearest));
     // Nearest sampling by hand: `resize` clamps floating-point pixels to [0, 1].
     let (fw, fh) = (seq.camera.width as usize, seq.camera.height as usize);
@@ -88,13 +108,16 @@ fn load_small(seq: &Sequence, i: usize, scale: f64) -> Result<Small, SequenceErr
             f.depth[y.min(fh - 1) * fw + x.min(fw - 1)]
         })
         .collect();
-    Ok(Small {
+    Ok(ScaledFrame {
         camera,
-        pose: f.pose,
-        rgb,
+        frame: RgbdFrame {
+            t: f.t,
+            rgb,
+            depth,
+            labels,
+            pose: f.pose,
+        },
         gray,
-        labels,
-        depth,
     })
 }
 
@@ -152,22 +175,6 @@ pub fn key_frames(seq: &Sequence, cfg: &StereoConfig) -> Vec<(usize, Vec<usize>)
     keys
 }
 
-fn integrate_small(
-    mapper: &mut Mapper,
-    f: &Small,
-    depth: &[f32],
-    t: f64,
-) -> Result<usize, SequenceError> {
-    Ok(mapper.integrate(&FrameRef {
-        t,
-        camera: &f.camera,
-        pose: &f.pose,
-        rgb: &f.rgb,
-        depth,
-        labels: f.labels.as_ref(),
-    })?)
-}
-
 /// Fuses `seq` into `mapper` with depth from `estimator`; `progress(done, total)` after each
 /// step (key frames, then the floor pass over all frames).
 pub fn integrate_multiview(
@@ -183,7 +190,7 @@ pub fn integrate_multiview(
         key_frames: keys.len(),
         ..Default::default()
     };
-    let mut cache: BTreeMap<usize, Small> = BTreeMap::new();
+    let mut cache: BTreeMap<usize, ScaledFrame> = BTreeMap::new();
     let mut errors: Vec<f32> = Vec::new();
     let mut out = Vec::new();
     for (done, (i, nbs)) in keys.iter().enumerate() {
@@ -197,35 +204,17 @@ pub fn integrate_multiview(
         cache.retain(|&k, _| k >= keep_from);
         for &j in std::iter::once(i).chain(nbs) {
             if let std::collections::btree_map::Entry::Vacant(e) = cache.entry(j) {
-                e.insert(load_small(seq, j, cfg.scale)?);
+                e.insert(load_scaled(seq, j, cfg.scale)?);
             }
         }
         let key = &cache[i];
-        let views: Vec<DepthView> = nbs
-            .iter()
-            .map(|j| {
-                let f = &cache[j];
-                DepthView {
-                    camera: &f.camera,
-                    pose: &f.pose,
-                    gray: &f.gray,
-                }
-            })
-            .collect();
+        let views: Vec<DepthView> = nbs.iter().map(|j| cache[j].depth_view()).collect();
         out.resize(key.gray.len(), 0.0);
         let started = std::time::Instant::now();
-        estimator.estimate(
-            &DepthView {
-                camera: &key.camera,
-                pose: &key.pose,
-                gray: &key.gray,
-            },
-            &views,
-            &mut out,
-        );
+        estimator.estimate(&key.depth_view(), &views, &mut out);
         stats.estimate_seconds += started.elapsed().as_secs_f64();
         stats.evaluations += estimator.last_evaluations();
-        for (&d, &truth) in out.iter().zip(&key.depth) {
+        for (&d, &truth) in out.iter().zip(&key.frame.depth) {
             if d > 0.0 {
                 stats.stereo_pixels += 1;
                 if truth > 0.0 {
@@ -233,7 +222,7 @@ pub fn integrate_multiview(
                 }
             }
         }
-        integrate_small(mapper, key, &out, seq.frames[*i].t)?;
+        key.integrate(mapper, &out)?;
         progress(done + 1, total);
     }
     drop(cache);
@@ -249,14 +238,14 @@ pub fn integrate_multiview(
         Err(_) => mapper.floor()?.plane,
     };
     for i in 0..seq.frames.len() {
-        let f = load_small(seq, i, cfg.scale)?;
-        let Some(labels) = &f.labels else {
+        let f = load_scaled(seq, i, cfg.scale)?;
+        let Some(labels) = &f.frame.labels else {
             progress(keys.len() + i + 1, total);
             continue;
         };
         let cam = f.camera;
-        let rot = f.pose.rotation.to_rotation_matrix();
-        let o = f.pose.position;
+        let rot = f.frame.pose.rotation.to_rotation_matrix();
+        let o = f.frame.pose.position;
         let h0 = plane.height(&o);
         out.clear();
         out.extend(labels.enumerate_pixels().map(|(u, v, l)| {
@@ -274,7 +263,7 @@ pub fn integrate_multiview(
             }
         }));
         stats.floor_pixels += out.iter().filter(|&&d| d > 0.0).count();
-        integrate_small(mapper, &f, &out, seq.frames[i].t)?;
+        f.integrate(mapper, &out)?;
         progress(keys.len() + i + 1, total);
     }
     Ok(stats)

@@ -5,10 +5,11 @@
 //! attached to a `WaitSet` and a node wakes only when data arrives.
 
 use super::messages::{
-    ControllerStatusMsg, FrameHeader, FrameView, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg,
-    PoseMsg, ReplanMsg, VelocityMsg,
+    ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg, PoseMsg,
+    ReplanMsg, VelocityMsg,
 };
 use crate::map::TopDownMap;
+use crate::rgbd::FrameView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -488,37 +489,40 @@ impl<H: Debug + ZeroCopySend + 'static> SliceReceiver<H> {
         &self.listener
     }
 
-    /// Calls `f` on every sample received since the last call, oldest first, in shared
-    /// memory (no copy).
-    pub fn for_each(&self, mut f: impl FnMut(&H, &[u8])) -> Result<usize, IpcError> {
+    /// Consumes the pending wake-ups and hands over every sample received since, oldest
+    /// first.
+    fn receive_each(
+        &self,
+        mut each: impl FnMut(iceoryx2::sample::Sample<ipc::Service, [u8], H>),
+    ) -> Result<(), IpcError> {
         self.listener
             .try_wait(|_| {})
             .map_err(|e| err("listener wait", &self.name, e))?;
-        let mut n = 0;
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| err("receive", &self.name, e))?
         {
-            f(sample.user_header(), sample.payload());
-            n += 1;
+            each(sample);
         }
+        Ok(())
+    }
+
+    /// Calls `f` on every sample received since the last call, oldest first, in shared
+    /// memory (no copy).
+    pub fn for_each(&self, mut f: impl FnMut(&H, &[u8])) -> Result<usize, IpcError> {
+        let mut n = 0;
+        self.receive_each(|s| {
+            f(s.user_header(), s.payload());
+            n += 1;
+        })?;
         Ok(n)
     }
 
     /// Calls `f` on the newest sample since the last call, in shared memory (no copy).
     pub fn peek_latest<R>(&self, f: impl FnOnce(&H, &[u8]) -> R) -> Result<Option<R>, IpcError> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| err("listener wait", &self.name, e))?;
         let mut newest = None;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|e| err("receive", &self.name, e))?
-        {
-            newest = Some(sample);
-        }
+        self.receive_each(|s| newest = Some(s))?;
         Ok(newest.map(|s| f(s.user_header(), s.payload())))
     }
 }

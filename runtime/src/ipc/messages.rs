@@ -7,7 +7,7 @@
 
 use crate::geometry::Pose;
 use crate::map::{MapMeta, TopDownMap};
-use crate::rgbd::Intrinsics;
+use crate::rgbd::{FrameView, Intrinsics, RgbdFrame};
 use iceoryx2::prelude::ZeroCopySend;
 use image::{GrayImage, RgbImage};
 use thiserror::Error;
@@ -442,18 +442,6 @@ pub fn read_map_payload(header: &MapHeader, payload: &[u8]) -> Result<TopDownMap
     }
 }
 
-/// A camera frame to send, borrowed: depth in metres (0 = no reading), row-major.
-#[derive(Debug, Clone, Copy)]
-pub struct FrameView<'a> {
-    pub stamp_ns: u64,
-    pub camera: &'a Intrinsics,
-    /// Camera pose in the world (optical axes).
-    pub pose: &'a Pose,
-    pub rgb: &'a RgbImage,
-    pub depth: &'a [f32],
-    pub labels: Option<&'a GrayImage>,
-}
-
 /// The user header of a camera-frame sample; the payload is `rgb | depth (u16 LE, scaled
 /// by depth_scale) | labels (when has_labels)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
@@ -485,7 +473,7 @@ impl FrameHeader {
     pub fn new(f: &FrameView, seq: u64) -> Self {
         let c = f.camera;
         Self {
-            stamp_ns: f.stamp_ns,
+            stamp_ns: (f.t * 1e9).round() as u64,
             seq,
             fx: c.fx,
             fy: c.fy,
@@ -538,11 +526,14 @@ pub struct CameraFrame {
     pub stamp_ns: u64,
     pub seq: u64,
     pub camera: Intrinsics,
-    pub pose: Pose,
-    pub rgb: RgbImage,
-    /// Metres, 0 = no reading.
-    pub depth: Vec<f32>,
-    pub labels: Option<GrayImage>,
+    /// `t` is the stamp in seconds.
+    pub frame: RgbdFrame,
+}
+
+impl CameraFrame {
+    pub fn view(&self) -> FrameView<'_> {
+        self.frame.view(&self.camera)
+    }
 }
 
 /// Decodes and validates a camera frame.
@@ -581,10 +572,13 @@ pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame
         stamp_ns: h.stamp_ns,
         seq: h.seq,
         camera,
-        pose,
-        rgb,
-        depth,
-        labels,
+        frame: RgbdFrame {
+            t: h.stamp_ns as f64 * 1e-9,
+            rgb,
+            depth,
+            labels,
+            pose,
+        },
     })
 }
 
@@ -600,7 +594,7 @@ mod tests {
         let depth: Vec<f32> = (0..12).map(|i| i as f32 * 0.5).collect();
         let labels = GrayImage::from_fn(4, 3, |x, _| image::Luma([x as u8 + 1]));
         let view = FrameView {
-            stamp_ns: 42,
+            t: 42e-9,
             camera: &camera,
             pose: &pose,
             rgb: &rgb,
@@ -613,6 +607,7 @@ mod tests {
         let f = read_frame_payload(&h, &bytes).unwrap();
         assert_eq!((f.seq, f.stamp_ns), (9, 42));
         assert_eq!(f.camera, camera);
+        let f = f.frame;
         assert_eq!(f.rgb, rgb);
         assert_eq!(f.labels.unwrap(), labels);
         assert!(f
