@@ -5,8 +5,9 @@
 //! keeps PyTorch's `ConvTranspose2d` layout `[C_in, C_out, 2, 2]`.
 
 use super::config::ModelConfig;
-use candle_core::{Module, ModuleT, Result, Tensor};
-use candle_nn::{batch_norm, conv2d, BatchNorm, BatchNormConfig, Conv2d, Conv2dConfig, VarBuilder};
+use super::kernels::{add_channels, batch_norm_train, conv_same};
+use candle_core::{Module, Result, Tensor, Var};
+use candle_nn::{Init, VarBuilder};
 
 /// `ConvTranspose2d(c_in, c_out, kernel 2, stride 2)`.
 pub struct Upsample2x {
@@ -51,13 +52,64 @@ impl Module for Upsample2x {
             .reshape((b, h, w, c, 2, 2))?
             .permute((0, 3, 1, 4, 2, 5))?
             .reshape((b, c, 2 * h, 2 * w))?;
-        y.broadcast_add(&self.bias.reshape((1, c, 1, 1))?)
+        add_channels(&y, &self.bias)
+    }
+}
+
+/// `BatchNorm2d` (PyTorch's: batch statistics and a momentum-0.1 update of the running
+/// ones, with the unbiased variance, in training; the running statistics at inference). Its
+/// variables keep candle-nn's and PyTorch's names; training runs on the fused kernel of
+/// `kernels`.
+pub struct BatchNorm2d {
+    weight: Tensor,
+    bias: Tensor,
+    running_mean: Var,
+    running_var: Var,
+}
+
+const BN_EPS: f64 = 1e-5;
+const BN_MOMENTUM: f64 = 0.1;
+
+impl BatchNorm2d {
+    pub fn new(c: usize, vb: VarBuilder) -> Result<Self> {
+        let stat = |name, v| -> Result<Var> {
+            Var::from_tensor(&vb.get_with_hints(c, name, Init::Const(v))?)
+        };
+        Ok(Self {
+            weight: vb.get_with_hints(c, "weight", Init::Const(1.0))?,
+            bias: vb.get_with_hints(c, "bias", Init::Const(0.0))?,
+            running_mean: stat("running_mean", 0.0)?,
+            running_var: stat("running_var", 1.0)?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let c = x.dim(1)?;
+        if train {
+            let (y, mean, var) = batch_norm_train(x, &self.weight, &self.bias, BN_EPS)?;
+            let n = (x.elem_count() / c) as f64;
+            let update = |running: &Var, batch: &Tensor, scale: f64| -> Result<()> {
+                let batch = (batch * (BN_MOMENTUM * scale))?;
+                running.set(&((running.as_tensor() * (1.0 - BN_MOMENTUM))? + batch)?)
+            };
+            update(&self.running_mean, &mean, 1.0)?;
+            update(&self.running_var, &var, n / (n - 1.0).max(1.0))?;
+            return Ok(y);
+        }
+        let r = |t: &Tensor| t.reshape((1, c, 1, 1));
+        let scale = (self.running_var.as_tensor() + BN_EPS)?
+            .sqrt()?
+            .recip()?
+            .mul(&self.weight)?;
+        let shift = (&self.bias - self.running_mean.as_tensor().mul(&scale)?)?;
+        x.broadcast_mul(&r(&scale)?)?.broadcast_add(&r(&shift)?)
     }
 }
 
 pub struct Decoder {
-    stages: Vec<(Upsample2x, BatchNorm)>,
-    head: Conv2d,
+    stages: Vec<(Upsample2x, BatchNorm2d)>,
+    head_weight: Tensor,
+    head_bias: Tensor,
     side: usize,
 }
 
@@ -67,25 +119,29 @@ impl Decoder {
         let mut c_in = c.dim;
         for (i, &c_out) in c.decoder_channels.iter().enumerate() {
             let vb = vb.pp(format!("stages.{i}"));
-            let bn = batch_norm(
-                c_out,
-                BatchNormConfig {
-                    eps: 1e-5,
-                    momentum: 0.1,
-                    ..Default::default()
-                },
-                vb.pp("bn"),
-            )?;
+            let bn = BatchNorm2d::new(c_out, vb.pp("bn"))?;
             stages.push((Upsample2x::new(c_in, c_out, vb.pp("up"))?, bn));
             c_in = c_out;
         }
-        let cfg = Conv2dConfig {
-            padding: c.final_kernel / 2,
-            ..Default::default()
-        };
+        // candle-nn's default initialisation of a convolution.
+        let k = c.final_kernel;
+        let bound = 1.0 / (c_in as f64).sqrt();
+        let vb = vb.pp("head");
         Ok(Self {
             stages,
-            head: conv2d(c_in, 2, c.final_kernel, cfg, vb.pp("head"))?,
+            head_weight: vb.get_with_hints(
+                (2, c_in, k, k),
+                "weight",
+                candle_nn::init::DEFAULT_KAIMING_NORMAL,
+            )?,
+            head_bias: vb.get_with_hints(
+                2,
+                "bias",
+                Init::Uniform {
+                    lo: -bound,
+                    up: bound,
+                },
+            )?,
             side: c.side(),
         })
     }
@@ -97,8 +153,8 @@ impl Decoder {
             .transpose(1, 2)?
             .reshape((b, d, self.side, self.side))?;
         for (up, bn) in &self.stages {
-            x = bn.forward_t(&up.forward(&x)?, train)?.relu()?;
+            x = bn.forward(&up.forward(&x)?, train)?.relu()?;
         }
-        self.head.forward(&x)
+        add_channels(&conv_same(&x, &self.head_weight)?, &self.head_bias)
     }
 }

@@ -15,9 +15,11 @@
 //! earlier depths) and return `LN` of that mix.
 
 use super::config::{Attention, ModelConfig};
+use super::kernels;
+use super::layers::Linear;
 use super::layers::{rms_normalise, EncoderLayer, LayerNorm};
 use candle_core::{Result, Tensor, D};
-use candle_nn::{Linear, Module, VarBuilder};
+use candle_nn::{Module, VarBuilder};
 
 pub struct Encoder {
     layers: Vec<EncoderLayer>,
@@ -77,10 +79,16 @@ impl Encoder {
     pub fn mix(sources: &[Tensor], q: &Tensor) -> Result<Tensor> {
         let logits = sources
             .iter()
-            .map(|v| rms_normalise(v)?.broadcast_mul(q)?.sum_keepdim(D::Minus1))
+            .map(|v| kernels::mul_rows(&rms_normalise(v)?, q)?.sum_keepdim(D::Minus1))
             .collect::<Result<Vec<_>>>()?;
-        let weights = candle_nn::ops::softmax(&Tensor::stack(&logits, 0)?, 0)?;
-        Tensor::stack(sources, 0)?.broadcast_mul(&weights)?.sum(0)
+        // Softmax over the sources as a last-dimension softmax, then a running weighted sum
+        // (candle reduces over a leading dimension slowly).
+        let weights = kernels::softmax_last_dim(&Tensor::cat(&logits, D::Minus1)?)?;
+        let mut out = sources[0].broadcast_mul(&weights.narrow(D::Minus1, 0, 1)?)?;
+        for (i, v) in sources.iter().enumerate().skip(1) {
+            out = (out + v.broadcast_mul(&weights.narrow(D::Minus1, i, 1)?)?)?;
+        }
+        Ok(out)
     }
 
     /// `x` `[B, N, D]`, `pos` the patch positional embeddings `[N, D]`.

@@ -4,8 +4,46 @@
 //! with a key mask and attention dropout, the feed-forward block, and the Pre-LN
 //! cross-attention and self-attention layers.
 
+use super::kernels;
 use candle_core::{DType, Module, Result, Tensor, D};
-use candle_nn::{linear, Dropout, Linear, VarBuilder};
+use candle_nn::VarBuilder;
+
+/// A fully connected layer (candle-nn's variables and initialisation) that multiplies the
+/// input as one `[rows, in]` matrix: candle-nn's `Linear` broadcasts its weight over a 3-D
+/// input's batch, whose backward then sums a `[B, out, in]` gradient over the batch.
+pub struct Linear {
+    weight: Tensor,
+    bias: Option<Tensor>,
+}
+
+impl Linear {
+    pub fn new(weight: Tensor, bias: Option<Tensor>) -> Self {
+        Self { weight, bias }
+    }
+}
+
+/// `Linear(in, out)` with a bias, initialised as candle-nn's `linear`.
+pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
+    let l = candle_nn::linear(in_dim, out_dim, vb)?;
+    Ok(Linear::new(l.weight().clone(), l.bias().cloned()))
+}
+
+impl Module for Linear {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let dims = x.dims();
+        let rows = dims[..dims.len() - 1].iter().product::<usize>();
+        let y = x
+            .reshape((rows, dims[dims.len() - 1]))?
+            .matmul(&self.weight.t()?)?;
+        let y = match &self.bias {
+            Some(b) => kernels::add_rows(&y, b)?,
+            None => y,
+        };
+        let mut out = dims.to_vec();
+        *out.last_mut().expect("rank ≥ 1") = self.weight.dim(0)?;
+        y.reshape(out)
+    }
+}
 
 /// Layer normalisation over the last dimension.
 pub struct LayerNorm {
@@ -23,7 +61,7 @@ impl LayerNorm {
 
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         if train {
-            candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-6)
+            kernels::layer_norm(x, &self.weight, &self.bias, 1e-6)
         } else {
             candle_nn::ops::layer_norm(&x.contiguous()?, &self.weight, &self.bias, 1e-6)
         }
@@ -43,7 +81,7 @@ pub struct MultiHeadAttention {
     v: Linear,
     out: Linear,
     heads: usize,
-    dropout: Dropout,
+    dropout_p: f64,
 }
 
 impl MultiHeadAttention {
@@ -60,7 +98,7 @@ impl MultiHeadAttention {
             v: linear(kv_dim, dim, vb.pp("v"))?,
             out: linear(dim, dim, vb.pp("out"))?,
             heads,
-            dropout: Dropout::new(dropout as f32),
+            dropout_p: dropout,
         })
     }
 
@@ -85,17 +123,11 @@ impl MultiHeadAttention {
         let k = self.split(&self.k.forward(kv)?)?;
         let v = self.split(&self.v.forward(kv)?)?;
         let scale = 1.0 / ((d / self.heads) as f64).sqrt();
-        let mut att = (q.matmul(&k.t()?)? * scale)?;
-        if let Some(m) = mask {
-            att = att.broadcast_add(m)?;
-        }
-        let att = if train {
-            candle_nn::ops::softmax(&att, D::Minus1)?
-        } else {
-            candle_nn::ops::softmax_last_dim(&att)?
-        };
-        let att = self.dropout.forward(&att, train)?;
-        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, n, d))?;
+        let dropout =
+            (train && self.dropout_p > 0.0).then(|| (self.dropout_p as f32, rand::random()));
+        let y = kernels::attention(&q, &k, &v, scale, mask, dropout)?
+            .transpose(1, 2)?
+            .reshape((b, n, d))?;
         self.out.forward(&y)
     }
 }
@@ -115,7 +147,7 @@ impl Mlp {
     }
 
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)
+        self.fc2.forward(&kernels::gelu_erf(&self.fc1.forward(x)?)?)
     }
 }
 

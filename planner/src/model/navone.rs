@@ -7,9 +7,11 @@
 use super::config::{Modalities, ModelConfig};
 use super::decoder::Decoder;
 use super::encoder::Encoder;
+use super::kernels;
 use super::layers::{key_mask, CrossLayer};
+use super::layers::{linear, Linear};
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{embedding, linear, Embedding, Linear, VarBuilder};
+use candle_nn::{embedding, Embedding, VarBuilder};
 use navone_runtime::NUM_CATEGORIES;
 
 /// One batch of network inputs, all on the model grid.
@@ -102,9 +104,7 @@ impl NavOne {
             .permute((0, 2, 4, 1, 3, 5))?
             .reshape((b, s * s, c.in_channels() * p * p))?;
         debug_assert_eq!((h, w), (c.grid, c.grid));
-        self.patch_embed
-            .forward(&patches)?
-            .broadcast_add(&self.pos_embed)
+        kernels::add_rows(&self.patch_embed.forward(&patches)?, &self.pos_embed)
     }
 
     /// The four features the paper's Appendix E compares, each `[B, D]`: the visual tokens

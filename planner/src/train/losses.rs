@@ -6,7 +6,8 @@
 //! `ReLU(P − Erode₃(P) − 0.3)` with a 3×3 averaging kernel. Filters are `conv2d` with
 //! constant kernels (candle's pooling has no backward here).
 
-use candle_core::{Device, Result, Tensor};
+use crate::model::kernels::conv_same;
+use candle_core::{Result, Tensor};
 
 pub const ALPHA: f64 = 5.0;
 pub const LAMBDA: f64 = 0.1;
@@ -20,27 +21,18 @@ pub fn bce_with_logits(x: &Tensor, t: &Tensor) -> Result<Tensor> {
     stable.mean_all()
 }
 
-fn kernel(values: [f32; 9], device: &Device) -> Result<Tensor> {
-    Tensor::from_vec(values.to_vec(), (1, 1, 3, 3), device)
-}
-
 /// Mean Sobel gradient magnitude of `p` `[B, 1, H, W]` (zero padding).
 pub fn gradient_loss(p: &Tensor) -> Result<Tensor> {
-    let gx = p.conv2d(
-        &kernel([-1., 0., 1., -2., 0., 2., -1., 0., 1.], p.device())?,
-        1,
-        1,
-        1,
-        1,
+    let sobel = Tensor::from_vec(
+        vec![
+            -1f32, 0., 1., -2., 0., 2., -1., 0., 1., // x
+            -1., -2., -1., 0., 0., 0., 1., 2., 1., // y
+        ],
+        (2, 1, 3, 3),
+        p.device(),
     )?;
-    let gy = p.conv2d(
-        &kernel([-1., -2., -1., 0., 0., 0., 1., 2., 1.], p.device())?,
-        1,
-        1,
-        1,
-        1,
-    )?;
-    ((gx.sqr()? + gy.sqr()?)? + 1e-8)?.sqrt()?.mean_all()
+    let g = conv_same(p, &sobel)?;
+    (g.sqr()?.sum_keepdim(1)? + 1e-8)?.sqrt()?.mean_all()
 }
 
 /// MSE of `p` `[B, 1, H, W]` against `target` inside `mask` (both `[B, 1, H, W]`), averaged
@@ -52,7 +44,10 @@ pub fn start_loss(p: &Tensor, target: &Tensor, mask: &Tensor) -> Result<Tensor> 
 
 /// Mean of `ReLU(P − Erode₃(P) − τ)`, `Erode₃` the 3×3 average (zero padding).
 pub fn erosion_loss(p: &Tensor) -> Result<Tensor> {
-    let avg = p.conv2d(&kernel([1.0 / 9.0; 9], p.device())?, 1, 1, 1, 1)?;
+    let avg = conv_same(
+        p,
+        &Tensor::from_vec(vec![1f32 / 9.0; 9], (1, 1, 3, 3), p.device())?,
+    )?;
     ((p - avg)? - EROSION_TOLERANCE)?.relu()?.mean_all()
 }
 
@@ -115,6 +110,7 @@ pub fn objective(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use candle_core::Device;
 
     fn t(v: &[f32], shape: (usize, usize, usize, usize)) -> Tensor {
         Tensor::from_vec(v.to_vec(), shape, &Device::Cpu).unwrap()
@@ -145,15 +141,13 @@ mod tests {
         // p = column / 4 on a 3×5 map: interior cells have gx = 8·(1/4) = 2, gy = 0.
         let v: Vec<f32> = (0..15).map(|i| (i % 5) as f32 / 4.0).collect();
         let p = t(&v, (1, 1, 3, 5));
-        let gx = p
-            .conv2d(
-                &kernel([-1., 0., 1., -2., 0., 2., -1., 0., 1.], &Device::Cpu).unwrap(),
-                1,
-                1,
-                1,
-                1,
-            )
-            .unwrap();
+        let sobel_x = Tensor::from_vec(
+            vec![-1f32, 0., 1., -2., 0., 2., -1., 0., 1.],
+            (1, 1, 3, 3),
+            &Device::Cpu,
+        )
+        .unwrap();
+        let gx = conv_same(&p, &sobel_x).unwrap();
         let mid: Vec<f32> = gx.flatten_all().unwrap().to_vec1().unwrap();
         assert!((mid[7] - 2.0).abs() < 1e-6);
         // The whole mean includes the zero-padded border; check it against a direct sum.
