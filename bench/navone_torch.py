@@ -3,6 +3,7 @@ weights (same tensor names and layouts), for two measurements:
 
     python3 bench/navone_torch.py parity DIR   # max |logits(torch) - logits(candle)|
     python3 bench/navone_torch.py time DIR --threads N --reps R   # median forward ms
+    python3 bench/navone_torch.py train DIR --threads N --reps R --batch B   # training step
 
 DIR is written by `navone-planner bench parity|model`: model.safetensors (weights with the
 model config in its metadata, RON) and io.safetensors (inputs and candle's logits).
@@ -73,7 +74,7 @@ def mix(sources, q):
     return (torch.stack(sources, 0) * logits.softmax(0)).sum(0)
 
 
-def forward(c, w, inp):
+def forward(c, w, inp, train=False):
     b = inp["rgb"].shape[0]
     g, p, d, s = c["grid"], c["patch"], c["dim"], c["grid"] // c["patch"]
     modalities = c.get("modalities", "All")
@@ -119,10 +120,50 @@ def forward(c, w, inp):
     for i, _ in enumerate(c["decoder_channels"]):
         pre = f"decoder.stages.{i}"
         x = F.conv_transpose2d(x, w[pre + ".up.weight"], w[pre + ".up.bias"], stride=2)
-        x = F.batch_norm(x, w[pre + ".bn.running_mean"], w[pre + ".bn.running_var"], w[pre + ".bn.weight"], w[pre + ".bn.bias"], False, 0.0, 1e-5)
+        x = F.batch_norm(x, w[pre + ".bn.running_mean"], w[pre + ".bn.running_var"], w[pre + ".bn.weight"], w[pre + ".bn.bias"], train, 0.1, 1e-5)
         x = F.relu(x)
     k = c["final_kernel"]
     return F.conv2d(x, w["decoder.head.weight"], w["decoder.head.bias"], padding=k // 2)
+
+
+def objective(logits, path_t, goal_t, start_t, start_m):
+    """navone-planner's training objective (planner/src/train/losses.rs)."""
+    bce = F.binary_cross_entropy_with_logits
+    path_l, goal_l = logits[:, :1], logits[:, 1:]
+    p = torch.sigmoid(path_l)
+    sobel = torch.tensor([[[-1., 0., 1.], [-2., 0., 2.], [-1., 0., 1.]], [[-1., -2., -1.], [0., 0., 0.], [1., 2., 1.]]])[:, None]
+    g = F.conv2d(p, sobel, padding=1)
+    grad = (g.pow(2).sum(1) + 1e-8).sqrt().mean()
+    start = ((p - start_t).pow(2) * start_m).sum() / start_m.sum().clamp(min=1.0)
+    avg = F.conv2d(p, torch.full((1, 1, 3, 3), 1.0 / 9.0), padding=1)
+    erosion = F.relu(p - avg - 0.3).mean()
+    return bce(path_l, path_t) + 5.0 * bce(goal_l, goal_t) + 0.1 * (0.2 * grad + 0.5 * start + 0.3 * erosion)
+
+
+def train_steps(config, w, inp, batch, reps):
+    """Median time of one AdamW step (forward in training mode, objective, backward,
+    clipping at 1.0, update) on a batch made of the input repeated."""
+    params = {k: v.clone().requires_grad_(not k.endswith(("running_mean", "running_var"))) for k, v in w.items()}
+    inp = {k: v.repeat(batch, *([1] * (v.dim() - 1))) for k, v in inp.items()}
+    g = config["grid"]
+    gen = torch.Generator().manual_seed(0)
+    targets = [torch.rand(batch, 1, g, g, generator=gen) for _ in range(4)]
+    opt = torch.optim.AdamW([p for p in params.values() if p.requires_grad], lr=1e-4, weight_decay=0.05)
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        loss = objective(forward(config, params, inp, train=True), *targets)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_([p for p in params.values() if p.requires_grad], 1.0)
+        opt.step()
+
+    step()
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - t) * 1e3)
+    return statistics.median(times)
 
 
 def load(dir):
@@ -135,14 +176,19 @@ def load(dir):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["parity", "time"])
+    ap.add_argument("mode", choices=["parity", "time", "train"])
     ap.add_argument("dir")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--batch", type=int, default=8)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     config, w, io = load(a.dir)
     inp = {k: io[k] for k in ["rgb", "occ", "sem", "position", "rotation", "text", "text_mask"]}
+    if a.mode == "train":
+        ms = train_steps(config, w, inp, a.batch, a.reps)
+        json.dump({"median_ms": ms, "samples_per_s": a.batch / (ms / 1e3), "threads": torch.get_num_threads()}, sys.stdout)
+        return
     with torch.inference_mode():
         if a.mode == "parity":
             out = forward(config, w, inp)

@@ -108,6 +108,9 @@ enum Command {
         /// Continue from OUT/last.safetensors and OUT/optimiser.safetensors.
         #[arg(long)]
         resume: bool,
+        /// Model config to train instead of the train config's `model` (the ablations).
+        #[arg(long)]
+        model: Option<PathBuf>,
     },
     /// Angles between the visual, instruction, rotation and position features (paper Table 8).
     Analyze {
@@ -176,6 +179,15 @@ enum BenchWhat {
         /// Skip the PyTorch comparison.
         #[arg(long)]
         no_torch: bool,
+    },
+    /// One training step here and in PyTorch (same network, batch, thread count): the ratio.
+    Train {
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        #[arg(long, default_value_t = 8)]
+        batch: usize,
+        #[arg(long, default_value_t = 10)]
+        reps: usize,
     },
     /// Largest logit difference between candle and the PyTorch rebuild on the same weights.
     Parity {
@@ -388,6 +400,11 @@ fn main() -> Result<()> {
             print!("{}", model_bench::model(&model, reps.max(1), !no_torch)?);
         }
         Command::Bench {
+            what: BenchWhat::Train { model, batch, reps },
+        } => {
+            print!("{}", model_bench::train(&model, batch.max(1), reps.max(1))?);
+        }
+        Command::Bench {
             what: BenchWhat::Parity { model, out },
         } => {
             print!("{}", model_bench::parity(&model, &out)?);
@@ -397,6 +414,7 @@ fn main() -> Result<()> {
             data,
             out,
             resume,
+            model,
         } => {
             // Ctrl-C: finish the step, write the checkpoint, stop.
             ctrlc::set_handler(|| {
@@ -404,7 +422,10 @@ fn main() -> Result<()> {
                     .store(true, std::sync::atomic::Ordering::Relaxed)
             })
             .context("cannot install the Ctrl-C handler")?;
-            let cfg = navone_planner::train::trainer::TrainConfig::load(&config)?;
+            let mut cfg = navone_planner::train::trainer::TrainConfig::load(&config)?;
+            if let Some(model) = model {
+                cfg.model = model;
+            }
             let summary =
                 navone_planner::train::trainer::train(&cfg, &data, &out, resume, &default_dir())?;
             println!(

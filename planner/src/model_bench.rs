@@ -134,12 +134,23 @@ fn write_parity_files(
 }
 
 fn torch(mode: &str, dir: &Path, threads: usize, reps: usize) -> Result<serde_json::Value> {
+    torch_with(mode, dir, threads, reps, &[])
+}
+
+fn torch_with(
+    mode: &str,
+    dir: &Path,
+    threads: usize,
+    reps: usize,
+    extra: &[&str],
+) -> Result<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py");
     let out = Command::new("python3")
         .arg(&script)
         .arg(mode)
         .arg(dir)
         .args(["--threads", &threads.to_string(), "--reps", &reps.to_string()])
+        .args(extra)
         .output()
         .context("cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)")?;
     if !out.status.success() {
@@ -166,18 +177,81 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     ))
 }
 
-/// `bench model`: stage times of `reps` plans, FLOPs and rates, and the PyTorch forward.
-pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String> {
-    let config = ModelConfig::load(config_path)?;
-    let dev = Device::Cpu;
-    let threads = std::env::var("RAYON_NUM_THREADS")
+/// The thread count candle uses (`RAYON_NUM_THREADS`, else every core).
+fn threads() -> usize {
+    std::env::var("RAYON_NUM_THREADS")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| {
             std::thread::available_parallelism()
                 .map(|n| n.get())
                 .unwrap_or(1)
-        });
+        })
+}
+
+/// `bench train`: the median time of one training step (forward in training mode, the
+/// objective, backward, clipping, AdamW) on a batch of `batch` copies of the bench input
+/// with random targets, here and in PyTorch with the same thread count.
+pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<String> {
+    use navone_planner::train::losses::objective;
+    use navone_planner::train::optim::{trainable_vars, AdamW};
+    let config = ModelConfig::load(config_path)?;
+    let dev = Device::Cpu;
+    let threads = threads();
+    let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
+    let dir = tempfile_dir()?;
+    let (_, loaded) = write_parity_files(&config, &text, &dir)?;
+    let map = bench_map(config.grid);
+    let maps = MapTensors::from_map(&map, &dev)?;
+    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+    let feats = text.encode(&vec![INSTRUCTION; batch_size])?;
+    let input = batch(
+        &vec![&maps; batch_size],
+        &vec![pose_features(&map, &start); batch_size],
+        &feats,
+        &dev,
+    )?;
+    let g = config.grid;
+    let targets: Vec<Tensor> = (0..4)
+        .map(|_| Tensor::rand(0f32, 1.0, (batch_size, 1, g, g), &dev))
+        .collect::<candle_core::Result<_>>()?;
+    let mut opt = AdamW::new(trainable_vars(&loaded.vars), 0.05)?;
+    let mut step = || -> Result<f64> {
+        let t0 = Instant::now();
+        let logits = loaded.model.forward(&input, true)?;
+        let terms = objective(&logits, &targets[0], &targets[1], &targets[2], &targets[3])?;
+        let mut grads = terms.total.backward()?;
+        opt.clip(&mut grads, 1.0)?;
+        opt.update(&grads, 1e-4)?;
+        Ok(t0.elapsed().as_secs_f64() * 1e3)
+    };
+    step()?;
+    let times = (0..reps).map(|_| step()).collect::<Result<Vec<_>>>()?;
+    let ours = quantile(&times, 0.5);
+    let r = torch_with(
+        "train",
+        &dir,
+        threads,
+        reps,
+        &["--batch", &batch_size.to_string()],
+    )?;
+    let theirs = r["median_ms"].as_f64().unwrap_or(f64::NAN);
+    std::fs::remove_dir_all(&dir).ok();
+    let rate = |ms: f64| batch_size as f64 / (ms / 1e3);
+    Ok(format!(
+        "{} training step, batch {batch_size}, {threads} threads, median of {reps}:\n  candle {ours:.1} ms ({:.2} samples/s) | PyTorch {theirs:.1} ms ({:.2} samples/s) | candle / PyTorch time = {:.2}\n",
+        config_path.display(),
+        rate(ours),
+        rate(theirs),
+        ours / theirs
+    ))
+}
+
+/// `bench model`: stage times of `reps` plans, FLOPs and rates, and the PyTorch forward.
+pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String> {
+    let config = ModelConfig::load(config_path)?;
+    let dev = Device::Cpu;
+    let threads = threads();
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
     let dir = tempfile_dir()?;
     // The model the files were written from is the one timed: no second copy in memory.

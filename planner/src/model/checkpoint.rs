@@ -58,8 +58,23 @@ pub fn init(config: &ModelConfig, device: &Device) -> Result<Loaded, CheckpointE
     let vars = VarMap::new();
     let vb = VarBuilder::from_varmap(&vars, DType::F32, device);
     let model = NavOne::new(config, vb)?;
+    let prior = HEAD_PRIOR.map(|p| (p / (1.0 - p)).ln());
+    vars.data()
+        .lock()
+        .expect("var map lock")
+        .get(HEAD_BIAS)
+        .ok_or_else(|| CheckpointError::Candle(candle_core::Error::Msg(format!("no {HEAD_BIAS}"))))?
+        .set(&Tensor::new(&prior, device)?)?;
     Ok(Loaded { model, vars })
 }
+
+/// The fraction of cells the path and goal targets typically cover on the tiny grid (a
+/// 1.5-cell tube along a 10 m path, a 3-cell blob): a fresh network's head biases start at
+/// their logits, the prior of RetinaNet's rare-class initialisation. From an unbiased start
+/// the first few hundred steps only push every logit down (nearly every cell is a
+/// negative), and the goal head ends up flat, its argmax a border cell.
+pub const HEAD_PRIOR: [f32; 2] = [0.01, 0.0035];
+const HEAD_BIAS: &str = "decoder.head.bias";
 
 /// Every variable by name, sorted.
 pub fn named_tensors(vars: &VarMap) -> Vec<(String, Tensor)> {

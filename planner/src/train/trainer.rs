@@ -314,14 +314,19 @@ pub fn train(
             let rate = (opt.step - first_step) as f64 * cfg.batch_size as f64
                 / started.elapsed().as_secs_f64();
             let v = |t: &Tensor| t.to_scalar::<f32>().unwrap_or(f32::NAN);
-            bar.set_message(format!(
+            let message = format!(
                 "loss {loss:.4} (path {:.4} goal {:.4} grad {:.3} start {:.3} erosion {:.4}) lr {lr:.2e} {rate:.1} samples/s",
                 v(&terms.path),
                 v(&terms.goal),
                 v(&terms.grad),
                 v(&terms.start),
                 v(&terms.erosion)
-            ));
+            );
+            // Without a terminal the bar is hidden: a log line every 50 steps instead.
+            if bar.is_hidden() && opt.step % 50 == 0 {
+                tracing::info!("step {}/{total}: {message}", opt.step);
+            }
+            bar.set_message(message);
             bar.set_position(opt.step as u64);
             if opt.step % cfg.checkpoint_every.max(1) == 0 {
                 save(&opt, LAST)?;
@@ -348,10 +353,15 @@ pub fn train(
                 Some(cfg.val_episodes),
                 false,
             )?;
-            bar.println(format!(
+            let line = format!(
                 "step {}: val_seen SR {:.3} SPL {:.3} over {} episodes",
                 opt.step, run.summary.sr, run.summary.spl, run.summary.episodes
-            ));
+            );
+            if bar.is_hidden() {
+                tracing::info!("{line}");
+            } else {
+                bar.println(line);
+            }
             if best.is_none_or(|b| run.summary.sr > b) {
                 best = Some(run.summary.sr);
                 std::fs::copy(out.join(LAST), out.join(BEST)).map_err(|source| {
