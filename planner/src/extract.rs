@@ -514,10 +514,15 @@ fn segment_all(a: Cell, b: Cell, ok: impl Fn(usize) -> bool, width: usize) -> bo
 /// sensible size passes, and demanding more would keep needless waypoints in open rooms.
 pub const SHORTCUT_CLEARANCE_CAP: f32 = 8.0;
 
-/// Thins a cell path into waypoints: from each kept cell, the farthest later cell reachable
-/// by a straight shortcut over free cells that keeps at least the clearance of the path it
+/// Thins a cell path into waypoints: from each kept cell, a far later cell reachable by a
+/// straight shortcut over free cells that keeps at least the clearance of the path it
 /// replaces (capped at [`SHORTCUT_CLEARANCE_CAP`]), so that a shortcut never grazes a door
 /// jamb the search itself kept away from. Segments through obstacle cells keep every cell.
+///
+/// The shortcut's end is found by galloping (1, 2, 4, … cells ahead while the shortcut holds)
+/// and then bisecting between the last shortcut that held and the first that did not: about
+/// 2·log₂ L segment checks per waypoint rather than one per cell of the run, which on a long
+/// straight corridor was quadratic in its length.
 pub fn simplify_into(
     path: &[Cell],
     occ: &[u8],
@@ -529,23 +534,47 @@ pub fn simplify_into(
     let Some(&first) = path.first() else { return };
     out.push(first);
     let at = |c: Cell| c.0 as usize * width + c.1 as usize;
+    // Whether the shortcut path[i] → path[j] keeps the least clearance of path[i..=j].
+    let holds = |i: usize, j: usize| {
+        let need = path[i..=j]
+            .iter()
+            .map(|&c| clearance[at(c)])
+            .fold(SHORTCUT_CLEARANCE_CAP, f32::min);
+        segment_all(
+            path[i],
+            path[j],
+            |k| occ[k] != 0 && clearance[k] >= need,
+            width,
+        )
+    };
+    let last = path.len() - 1;
     let mut i = 0;
-    while i + 1 < path.len() {
-        let mut j = i + 1;
-        let mut least = clearance[at(path[i])].min(clearance[at(path[j])]);
-        while j + 1 < path.len() {
-            let need = least
-                .min(clearance[at(path[j + 1])])
-                .min(SHORTCUT_CLEARANCE_CAP);
-            let clear = |k: usize| occ[k] != 0 && clearance[k] >= need;
-            if !segment_all(path[i], path[j + 1], clear, width) {
+    while i < last {
+        // path[i + 1] is always reachable (a step of the search).
+        let (mut good, mut step) = (i + 1, 1);
+        let mut bad = None;
+        while good < last {
+            let next = (good + step).min(last);
+            if holds(i, next) {
+                good = next;
+                step *= 2;
+            } else {
+                bad = Some(next);
                 break;
             }
-            j += 1;
-            least = least.min(clearance[at(path[j])]);
         }
-        out.push(path[j]);
-        i = j;
+        if let Some(mut bad) = bad {
+            while bad - good > 1 {
+                let mid = good + (bad - good) / 2;
+                if holds(i, mid) {
+                    good = mid;
+                } else {
+                    bad = mid;
+                }
+            }
+        }
+        out.push(path[good]);
+        i = good;
     }
 }
 

@@ -241,14 +241,15 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
 
 /// The network allocates and frees tensors of a few MB in every layer. glibc serves blocks
 /// that large from fresh `mmap` pages and unmaps them on free, so each one costs hundreds of
-/// page faults; serving them from the heap and never trimming it keeps the pages mapped
-/// (a training step here: about 25 % faster).
+/// page faults; serving blocks up to 64 MiB from the heap and trimming it only past 256 MiB
+/// of free space keeps those pages mapped (a training step here: about 25 % faster), while
+/// a whole-model buffer still goes back to the system when freed.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn keep_freed_pages() {
     // SAFETY: mallopt only changes allocator thresholds; it is called before any thread starts.
     unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
-        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
     }
 }
 

@@ -259,6 +259,9 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let mut planner = NavOnePlanner::new(loaded.model, text, dev)?;
     let map = bench_map(config.grid);
     let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+    // Peak memory of inference: from here on (writing the comparison files serialised the
+    // whole model once more).
+    let peak_from_here = navone_runtime::memory::reset_peak_rss();
     planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
     let mut runs: Vec<StageTimes> = Vec::new();
     for _ in 0..reps {
@@ -296,7 +299,12 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         flops / (rate * 1e9) * 1e3
     );
     if let Some(mib) = navone_runtime::memory::peak_rss_mib() {
-        let _ = writeln!(s, "  peak resident memory {mib:.0} MiB");
+        let what = if peak_from_here {
+            "while planning (weights, text encoder, activations)"
+        } else {
+            "of the whole run"
+        };
+        let _ = writeln!(s, "  peak resident memory {what}: {mib:.0} MiB");
     }
     if with_torch {
         let r = torch("time", &dir, threads, reps)?;

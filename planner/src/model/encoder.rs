@@ -127,6 +127,7 @@ impl Encoder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::max_diff;
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
 
@@ -136,19 +137,6 @@ mod tests {
         c.attention = attention;
         c.attn_dropout = 0.0;
         c
-    }
-
-    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
-        (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar()
-            .unwrap()
     }
 
     #[test]

@@ -241,16 +241,7 @@ mod tests {
         let x = Tensor::randn(0f32, 1.0, (2, 9, 32), &dev).unwrap();
         let a = layer.forward(&x, true).unwrap();
         let b = layer.forward(&x, false).unwrap();
-        let d: f32 = (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar()
-            .unwrap();
+        let d = crate::model::max_diff(&a, &b);
         assert!(d < 1e-5, "{d}");
     }
 }

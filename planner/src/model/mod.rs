@@ -10,3 +10,11 @@ pub mod navone;
 
 pub use config::{Attention, ModelConfig};
 pub use navone::{ModelInput, NavOne};
+
+/// The largest absolute difference between two tensors of one shape (for tests).
+#[cfg(test)]
+pub(crate) fn max_diff(a: &candle_core::Tensor, b: &candle_core::Tensor) -> f32 {
+    (a - b)
+        .and_then(|d| d.abs()?.flatten_all()?.max(0)?.to_scalar())
+        .expect("tensors of one shape")
+}

@@ -1,0 +1,153 @@
+//! The exact GELU `x·Φ(x)` and softmax over the last dimension, with fused backward passes.
+
+use super::{erf_f32, exp_f32, f32_slice, fast_path, lanes_fold, map_f32, rows, PARALLEL_MIN};
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, D};
+use rayon::prelude::*;
+
+const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
+/// 1 / √(2π).
+const FRAC_1_SQRT_2PI: f32 = 0.398_942_3;
+
+struct GeluErf;
+
+impl CustomOp1 for GeluErf {
+    fn name(&self) -> &'static str {
+        "navone-gelu-erf"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let x = f32_slice(s, l, self.name())?;
+        let y = map_f32(x, |x| 0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2)));
+        Ok((CpuStorage::F32(y), l.shape().clone()))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(
+            arg.apply_op2_no_bwd(&grad.contiguous()?, &GeluErfGrad)?,
+        ))
+    }
+}
+
+/// `g · d/dx x·Φ(x) = g · (Φ(x) + x·φ(x))` from `(x, g)`.
+struct GeluErfGrad;
+
+impl CustomOp2 for GeluErfGrad {
+    fn name(&self) -> &'static str {
+        "navone-gelu-erf-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        xs: &CpuStorage,
+        xl: &Layout,
+        gs: &CpuStorage,
+        gl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (x, g) = (
+            f32_slice(xs, xl, self.name())?,
+            f32_slice(gs, gl, self.name())?,
+        );
+        let mut out = vec![0f32; x.len()];
+        let run = |((o, x), g): ((&mut [f32], &[f32]), &[f32])| {
+            for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
+                let slope = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2))
+                    + x * FRAC_1_SQRT_2PI * exp_f32(-0.5 * x * x);
+                *o = g * slope;
+            }
+        };
+        out.par_chunks_mut(PARALLEL_MIN)
+            .zip(x.par_chunks(PARALLEL_MIN))
+            .zip(g.par_chunks(PARALLEL_MIN))
+            .for_each(run);
+        Ok((CpuStorage::F32(out), xl.shape().clone()))
+    }
+}
+
+/// The exact GELU `x·Φ(x)` (PyTorch's `nn.GELU()`), differentiable.
+pub fn gelu_erf(x: &Tensor) -> Result<Tensor> {
+    if fast_path(x) {
+        x.contiguous()?.apply_op1(GeluErf)
+    } else {
+        x.gelu_erf()
+    }
+}
+
+pub(super) struct SoftmaxLastDim;
+
+impl CustomOp1 for SoftmaxLastDim {
+    fn name(&self) -> &'static str {
+        "navone-softmax-last-dim"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let x = f32_slice(s, l, self.name())?;
+        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let mut out = vec![0f32; x.len()];
+        let row = |(o, i): (&mut [f32], &[f32])| {
+            let m = lanes_fold(i, f32::NEG_INFINITY, f32::max);
+            for (o, &i) in o.iter_mut().zip(i) {
+                *o = exp_f32(i - m);
+            }
+            let inv = 1.0 / lanes_fold(o, 0.0, |a, b| a + b);
+            o.iter_mut().for_each(|o| *o *= inv);
+        };
+        rows(&mut out, x, n, row);
+        Ok((CpuStorage::F32(out), l.shape().clone()))
+    }
+
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(
+            res.apply_op2_no_bwd(&grad.contiguous()?, &SoftmaxGrad)?,
+        ))
+    }
+}
+
+/// `∂x = y ⊙ (g − Σ g ⊙ y)` per last-dimension row, from `(y, g)`.
+pub(super) struct SoftmaxGrad;
+
+impl CustomOp2 for SoftmaxGrad {
+    fn name(&self) -> &'static str {
+        "navone-softmax-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        ys: &CpuStorage,
+        yl: &Layout,
+        gs: &CpuStorage,
+        gl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (y, g) = (
+            f32_slice(ys, yl, self.name())?,
+            f32_slice(gs, gl, self.name())?,
+        );
+        let n = yl.shape().dims().last().copied().unwrap_or(1).max(1);
+        // The output starts as g and is rewritten row by row.
+        let mut out = g.to_vec();
+        rows(&mut out, y, n, |(o, y)| {
+            let mut acc = [0f32; 8];
+            let (oc, yc) = (o.chunks_exact(8), y.chunks_exact(8));
+            let (orest, yrest) = (oc.remainder(), yc.remainder());
+            for (a, b) in oc.zip(yc) {
+                for ((s, &g), &y) in acc.iter_mut().zip(a).zip(b) {
+                    *s += g * y;
+                }
+            }
+            let dot =
+                acc.iter().sum::<f32>() + orest.iter().zip(yrest).map(|(g, y)| g * y).sum::<f32>();
+            for (o, &y) in o.iter_mut().zip(y) {
+                *o = y * (*o - dot);
+            }
+        });
+        Ok((CpuStorage::F32(out), yl.shape().clone()))
+    }
+}
+
+/// Softmax over the last dimension, differentiable (candle's fused one records no backward).
+pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
+    if fast_path(x) {
+        x.contiguous()?.apply_op1(SoftmaxLastDim)
+    } else {
+        candle_nn::ops::softmax(x, D::Minus1)
+    }
+}

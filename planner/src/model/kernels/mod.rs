@@ -1,0 +1,136 @@
+//! CPU kernels, with their backward passes, for the ops where candle's generic CPU path is
+//! slow or records no gradient: the exact (erf) GELU and softmax (`activation`), attention
+//! as one graph node (`attention`), the small K×K convolutions of the decoder head and the
+//! loss filters (`conv`; candle's conv2d goes through an im2col buffer K² times the input and
+//! its backward through a naive transposed convolution), biases broadcast over rows or
+//! channels (`broadcast`), layer and batch normalisation (`norm`). Each is a `CustomOp` on
+//! contiguous f32 CPU tensors; on other devices or dtypes the same function is computed
+//! with candle's own ops. This module holds what they share: slice access, a vectorisable
+//! `exp` and `erf`, and row-wise loops.
+
+mod activation;
+mod attention;
+mod broadcast;
+mod conv;
+mod norm;
+#[cfg(test)]
+mod tests;
+
+pub use activation::{gelu_erf, softmax_last_dim};
+pub use attention::attention;
+pub use broadcast::{add_channels, add_rows, mul_rows};
+pub use conv::conv_same;
+pub use norm::{batch_norm_train, layer_norm};
+
+use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
+use rayon::prelude::*;
+
+/// Work below this many elements stays on the calling thread.
+const PARALLEL_MIN: usize = 1 << 15;
+
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else {
+        bail!(
+            "{op}: expected f32, got {:?}",
+            candle_core::backend::BackendStorage::dtype(s)
+        )
+    };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => bail!("{op}: expected a contiguous tensor"),
+    }
+}
+
+fn fast_path(x: &Tensor) -> bool {
+    matches!(x.device(), Device::Cpu) && x.dtype() == DType::F32
+}
+
+/// `e^x` for f32 in a form the compiler vectorises: `2^n · 2^f` with `n = round(x·log₂e)`,
+/// `2^f` a degree-6 polynomial on [−½, ½] (relative error below 2e-7); inputs are clamped to
+/// [−87, 88], so the result is finite and underflows to about 1e-38.
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    let x = x.clamp(-87.0, 88.0);
+    let t = x * std::f32::consts::LOG2_E;
+    // Round to nearest by the 1.5·2²³ trick (`round()` is a library call that blocks
+    // vectorisation).
+    const MAGIC: f32 = 12_582_912.0;
+    let n = (t + MAGIC) - MAGIC;
+    let f = t - n;
+    let p = 1.0
+        + f * (std::f32::consts::LN_2
+            + f * (0.240_226_5
+                + f * (0.055_504_11
+                    + f * (0.009_618_129 + f * (0.001_333_355 + f * 0.000_154_035)))));
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+/// erf(x), Abramowitz & Stegun 7.1.26 (absolute error below 1.5e-7).
+#[inline(always)]
+fn erf_f32(x: f32) -> f32 {
+    let a = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * a);
+    let poly = t
+        * (0.254_829_6
+            + t * (-0.284_496_74 + t * (1.421_413_7 + t * (-1.453_152 + t * 1.061_405_4))));
+    let y = 1.0 - poly * exp_f32(-a * a);
+    y.copysign(x)
+}
+
+fn map_f32(x: &[f32], f: impl Fn(f32) -> f32 + Sync) -> Vec<f32> {
+    let mut out = vec![0f32; x.len()];
+    let run = |(o, i): (&mut [f32], &[f32])| {
+        for (o, &i) in o.iter_mut().zip(i) {
+            *o = f(i);
+        }
+    };
+    if x.len() < PARALLEL_MIN {
+        run((&mut out, x));
+    } else {
+        out.par_chunks_mut(PARALLEL_MIN)
+            .zip(x.par_chunks(PARALLEL_MIN))
+            .for_each(run);
+    }
+    out
+}
+
+/// Applies `f` to each pair of `n`-long rows, in parallel for large inputs.
+fn rows(out: &mut [f32], x: &[f32], n: usize, f: impl Fn((&mut [f32], &[f32])) + Sync + Send) {
+    if x.len() < PARALLEL_MIN {
+        out.chunks_mut(n).zip(x.chunks(n)).for_each(f);
+    } else {
+        let per = (PARALLEL_MIN / n).max(1) * n;
+        out.par_chunks_mut(per)
+            .zip(x.par_chunks(per))
+            .for_each(|(o, i)| o.chunks_mut(n).zip(i.chunks(n)).for_each(&f));
+    }
+}
+
+/// A fold over 8 interleaved lanes, which the compiler vectorises (a single running value
+/// is a serial dependency it may not reorder).
+#[inline(always)]
+fn lanes_fold(v: &[f32], init: f32, f: impl Fn(f32, f32) -> f32) -> f32 {
+    let mut acc = [init; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a = f(*a, x);
+        }
+    }
+    let mut r = acc.into_iter().fold(init, &f);
+    for &x in rest {
+        r = f(r, x);
+    }
+    r
+}
+
+/// Visits the `H·W` planes of channel `c` of a `[B, C, H, W]` buffer.
+fn channel_planes(
+    x: &[f32],
+    c: usize,
+    channels: usize,
+    plane: usize,
+) -> impl Iterator<Item = &[f32]> {
+    x.chunks_exact(plane).skip(c).step_by(channels)
+}

@@ -1,0 +1,193 @@
+//! Every kernel against candle's own ops, in value and gradient.
+
+use super::*;
+use crate::model::max_diff;
+use candle_core::{DType, Device, Result, Tensor, Var, D};
+
+fn randn(shape: &[usize]) -> Var {
+    Var::randn(0f32, 1.5, shape, &Device::Cpu).unwrap()
+}
+
+#[test]
+fn exp_and_erf_match_the_library_functions() {
+    for i in -4000..=4000 {
+        let x = i as f32 * 0.01;
+        let e = (x as f64).exp();
+        // The f32 range reduction x·log₂e loses about |x| ulps of relative accuracy.
+        let tolerance = 3e-7 * (x.abs() as f64).max(1.0);
+        assert!(((exp_f32(x) as f64 - e) / e).abs() < tolerance, "exp({x})");
+        let erf = erf_f32(x) as f64;
+        let reference = candle_core::cpu::erf::erf_f64(x as f64);
+        assert!((erf - reference).abs() < 3e-7, "erf({x})");
+    }
+}
+
+#[test]
+fn gelu_and_softmax_match_candle_with_their_gradients() {
+    let x = randn(&[3, 5, 70]);
+    type Op = fn(&Tensor) -> Result<Tensor>;
+    let ops: [(Op, Op); 2] = [
+        (gelu_erf, |t| t.gelu_erf()),
+        (softmax_last_dim, |t| candle_nn::ops::softmax(t, D::Minus1)),
+    ];
+    for (fast, reference) in ops {
+        let w = Tensor::randn(0f32, 1.0, (3, 5, 70), &Device::Cpu).unwrap();
+        let a = fast(x.as_tensor()).unwrap();
+        let b = reference(x.as_tensor()).unwrap();
+        assert!(max_diff(&a, &b) < 1e-6);
+        let ga = (a * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        let gb = (b * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        let (ga, gb) = (ga.get(&x).unwrap(), gb.get(&x).unwrap());
+        assert!(max_diff(ga, gb) < 1e-5);
+    }
+}
+
+#[test]
+fn convolution_matches_candle_in_value_and_both_gradients() {
+    for (c_in, c_out, k) in [(3, 2, 3), (1, 1, 3), (4, 5, 1), (2, 3, 5)] {
+        let x = randn(&[2, c_in, 9, 11]);
+        let w = randn(&[c_out, c_in, k, k]);
+        let a = conv_same(x.as_tensor(), w.as_tensor()).unwrap();
+        let b = x.as_tensor().conv2d(w.as_tensor(), k / 2, 1, 1, 1).unwrap();
+        assert!(max_diff(&a, &b) < 1e-4);
+        let m = Tensor::randn(0f32, 1.0, a.shape(), &Device::Cpu).unwrap();
+        let ga = (a * &m).unwrap().sum_all().unwrap().backward().unwrap();
+        let gb = (b * &m).unwrap().sum_all().unwrap().backward().unwrap();
+        for v in [&x, &w] {
+            assert!(max_diff(ga.get(v).unwrap(), gb.get(v).unwrap()) < 1e-3);
+        }
+    }
+}
+
+/// Value and the gradients of every input of `fast` against `reference`.
+fn check_grads(
+    inputs: &[&Var],
+    fast: &dyn Fn() -> Result<Tensor>,
+    reference: &dyn Fn() -> Result<Tensor>,
+    tolerance: f32,
+) {
+    let (a, b) = (fast().unwrap(), reference().unwrap());
+    assert!(
+        max_diff(&a, &b) < tolerance,
+        "values differ by {}",
+        max_diff(&a, &b)
+    );
+    let m = Tensor::randn(0f32, 1.0, a.shape(), &Device::Cpu).unwrap();
+    let ga = (a * &m).unwrap().sum_all().unwrap().backward().unwrap();
+    let gb = (b * &m).unwrap().sum_all().unwrap().backward().unwrap();
+    for (i, v) in inputs.iter().enumerate() {
+        let d = max_diff(ga.get(v).unwrap(), gb.get(v).unwrap());
+        assert!(d < tolerance, "gradient of input {i} differs by {d}");
+    }
+}
+
+#[test]
+fn broadcasts_layer_norm_batch_norm_and_attention_match_candle() {
+    let y = randn(&[3, 4, 6]);
+    let rows = randn(&[4, 6]);
+    let channels = randn(&[4]);
+    let y4 = randn(&[2, 4, 3, 5]);
+    check_grads(
+        &[&y, &rows],
+        &|| add_rows(y.as_tensor(), rows.as_tensor()),
+        &|| y.as_tensor().broadcast_add(rows.as_tensor()),
+        1e-5,
+    );
+    check_grads(
+        &[&y, &rows],
+        &|| mul_rows(y.as_tensor(), rows.as_tensor()),
+        &|| y.as_tensor().broadcast_mul(rows.as_tensor()),
+        1e-5,
+    );
+    check_grads(
+        &[&y4, &channels],
+        &|| add_channels(y4.as_tensor(), channels.as_tensor()),
+        &|| {
+            y4.as_tensor()
+                .broadcast_add(&channels.as_tensor().reshape((1, 4, 1, 1))?)
+        },
+        1e-5,
+    );
+    let (w, b) = (randn(&[6]), randn(&[6]));
+    check_grads(
+        &[&y, &w, &b],
+        &|| layer_norm(y.as_tensor(), w.as_tensor(), b.as_tensor(), 1e-6),
+        &|| candle_nn::ops::layer_norm_slow(y.as_tensor(), w.as_tensor(), b.as_tensor(), 1e-6),
+        1e-4,
+    );
+    let (bw, bb) = (randn(&[4]), randn(&[4]));
+    check_grads(
+        &[&y4, &bw, &bb],
+        &|| Ok(batch_norm_train(y4.as_tensor(), bw.as_tensor(), bb.as_tensor(), 1e-5)?.0),
+        &|| {
+            // candle-nn's training-mode batch norm.
+            let bn = candle_nn::BatchNorm::new(
+                4,
+                Tensor::zeros(4, DType::F32, &Device::Cpu)?,
+                Tensor::ones(4, DType::F32, &Device::Cpu)?,
+                bw.as_tensor().clone(),
+                bb.as_tensor().clone(),
+                1e-5,
+            )?;
+            bn.forward_train(y4.as_tensor())
+        },
+        1e-4,
+    );
+    let (q, k, v) = (
+        randn(&[2, 3, 5, 4]),
+        randn(&[2, 3, 7, 4]),
+        randn(&[2, 3, 7, 4]),
+    );
+    let mask = Tensor::from_vec(
+        (0..14)
+            .map(|i| if i % 7 == 6 { -1e9f32 } else { 0.0 })
+            .collect(),
+        (2, 1, 1, 7),
+        &Device::Cpu,
+    )
+    .unwrap();
+    check_grads(
+        &[&q, &k, &v],
+        &|| {
+            attention(
+                q.as_tensor(),
+                k.as_tensor(),
+                v.as_tensor(),
+                0.5,
+                Some(&mask),
+                None,
+            )
+        },
+        &|| {
+            let s = (q.as_tensor().matmul(&k.as_tensor().t()?)? * 0.5)?.broadcast_add(&mask)?;
+            candle_nn::ops::softmax(&s, D::Minus1)?.matmul(v.as_tensor())
+        },
+        1e-4,
+    );
+    // With dropout, the backward pass drops what the forward pass dropped: the gradient
+    // matches finite differences of the same seeded forward.
+    let drop = Some((0.3f32, 7u64));
+    let out = attention(q.as_tensor(), k.as_tensor(), v.as_tensor(), 0.5, None, drop).unwrap();
+    let g = out.sum_all().unwrap().backward().unwrap();
+    let gv: Vec<f32> = g.get(&v).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let base = v
+        .as_tensor()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap();
+    let eps = 1e-2f32;
+    let mut bumped = base.clone();
+    bumped[5] += eps;
+    let vb = Tensor::from_vec(bumped, v.shape(), &Device::Cpu).unwrap();
+    let f = |v: &Tensor| -> f32 {
+        attention(q.as_tensor(), k.as_tensor(), v, 0.5, None, drop)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .to_scalar()
+            .unwrap()
+    };
+    let numeric = (f(&vb) - f(v.as_tensor())) / eps;
+    assert!((numeric - gv[5]).abs() < 1e-2, "{numeric} vs {}", gv[5]);
+}
