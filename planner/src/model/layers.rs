@@ -1,8 +1,8 @@
-//! Transformer building blocks. In training they use differentiable candle ops only (candle's
-//! fused layer norm and softmax record no backward); at inference (`train == false`) the
-//! fused kernels, which compute the same function faster. Layer norm, multi-head attention
-//! with a key mask and attention dropout, the feed-forward block, and the Pre-LN
-//! cross-attention and self-attention layers.
+//! Transformer building blocks on the differentiable kernels of `kernels` (candle's own fused
+//! layer norm and softmax record no backward; its layer norm still serves inference, where
+//! `train == false`). A linear layer, layer norm, multi-head attention with a key mask and
+//! attention dropout, the feed-forward block, and the Pre-LN cross-attention and
+//! self-attention layers.
 
 use super::kernels;
 use candle_core::{DType, Module, Result, Tensor, D};
