@@ -550,27 +550,20 @@ pub fn simplify_into(
     let last = path.len() - 1;
     let mut i = 0;
     while i < last {
-        // path[i + 1] is always reachable (a step of the search).
-        let (mut good, mut step) = (i + 1, 1);
-        let mut bad = None;
-        while good < last {
-            let next = (good + step).min(last);
+        // path[i + 1] is always reachable (a step of the search); `bad` is the first end
+        // known not to hold, past the path until one fails. Gallop until then, then bisect.
+        let (mut good, mut bad, mut step) = (i + 1, last + 1, 1);
+        while good + 1 < bad {
+            let next = if bad > last {
+                (good + step).min(last)
+            } else {
+                good + (bad - good) / 2
+            };
             if holds(i, next) {
                 good = next;
                 step *= 2;
             } else {
-                bad = Some(next);
-                break;
-            }
-        }
-        if let Some(mut bad) = bad {
-            while bad - good > 1 {
-                let mid = good + (bad - good) / 2;
-                if holds(i, mid) {
-                    good = mid;
-                } else {
-                    bad = mid;
-                }
+                bad = next;
             }
         }
         out.push(path[good]);

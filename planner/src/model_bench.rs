@@ -13,7 +13,7 @@ use navone_planner::extract::CostModel;
 use navone_planner::infer::{NavOnePlanner, StageTimes};
 use navone_planner::inputs::{batch, pose_features, MapTensors};
 use navone_planner::model::checkpoint;
-use navone_planner::model::ModelConfig;
+use navone_planner::model::{ModelConfig, ModelInput};
 use navone_planner::text::{default_dir, TextEncoder};
 use navone_runtime::{MapMeta, Pose, TopDownMap};
 use std::fmt::Write;
@@ -83,6 +83,25 @@ fn bench_map(grid: usize) -> TopDownMap {
     TopDownMap::new(meta, rgb, sem, occ).expect("valid bench map")
 }
 
+/// The start pose every bench plans from.
+fn bench_start() -> Pose {
+    Pose::from_yaw(1.0, 0.0, 1.0, 0.7)
+}
+
+/// `n` copies of the bench input (map, start, instruction) as one batch.
+fn bench_input(config: &ModelConfig, text: &TextEncoder, n: usize) -> Result<ModelInput> {
+    let dev = Device::Cpu;
+    let map = bench_map(config.grid);
+    let maps = MapTensors::from_map(&map, &dev)?;
+    let feats = text.encode(&vec![INSTRUCTION; n])?;
+    Ok(batch(
+        &vec![&maps; n],
+        &vec![pose_features(&map, &bench_start()); n],
+        &feats,
+        &dev,
+    )?)
+}
+
 const INSTRUCTION: &str = "Leave the bedroom, turn left down the hall, walk past the sofa and stop next to the fridge in the kitchen.";
 
 /// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
@@ -108,11 +127,7 @@ fn write_parity_files(
             var.set(&Tensor::randn(0f32, 0.2, t.dims(), &dev)?)?;
         }
     }
-    let map = bench_map(config.grid);
-    let maps = MapTensors::from_map(&map, &dev)?;
-    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
-    let feats = text.encode(&[INSTRUCTION])?;
-    let input = batch(&[&maps], &[pose_features(&map, &start)], &feats, &dev)?;
+    let input = bench_input(config, text, 1)?;
     let logits = m.model.forward(&input, false)?;
     checkpoint::save(&m.vars, config, &dir.join("model.safetensors"))?;
     let io = [
@@ -130,14 +145,12 @@ fn write_parity_files(
         None,
         &dir.join("io.safetensors"),
     )?;
-    Ok((feats.tokens.dim(1)?, m))
+    Ok((input.text.dim(1)?, m))
 }
 
-fn torch(mode: &str, dir: &Path, threads: usize, reps: usize) -> Result<serde_json::Value> {
-    torch_with(mode, dir, threads, reps, &[])
-}
-
-fn torch_with(
+/// Runs `bench/navone_torch.py MODE DIR` with the thread count, repetitions and `extra`
+/// arguments; returns the JSON it prints.
+fn torch(
     mode: &str,
     dir: &Path,
     threads: usize,
@@ -168,7 +181,7 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     let config = ModelConfig::load(config_path)?;
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &Device::Cpu)?;
     write_parity_files(&config, &text, dir)?;
-    let r = torch("parity", dir, 2, 1)?;
+    let r = torch("parity", dir, 2, 1, &[])?;
     Ok(format!(
         "{}: max |logit difference| candle vs PyTorch = {:.3e} (logits up to {:.3})\n",
         config_path.display(),
@@ -201,16 +214,7 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
     let dir = tempfile_dir()?;
     let (_, loaded) = write_parity_files(&config, &text, &dir)?;
-    let map = bench_map(config.grid);
-    let maps = MapTensors::from_map(&map, &dev)?;
-    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
-    let feats = text.encode(&vec![INSTRUCTION; batch_size])?;
-    let input = batch(
-        &vec![&maps; batch_size],
-        &vec![pose_features(&map, &start); batch_size],
-        &feats,
-        &dev,
-    )?;
+    let input = bench_input(&config, &text, batch_size)?;
     let g = config.grid;
     let targets: Vec<Tensor> = (0..4)
         .map(|_| Tensor::rand(0f32, 1.0, (batch_size, 1, g, g), &dev))
@@ -228,7 +232,7 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
     step()?;
     let times = (0..reps).map(|_| step()).collect::<Result<Vec<_>>>()?;
     let ours = quantile(&times, 0.5);
-    let r = torch_with(
+    let r = torch(
         "train",
         &dir,
         threads,
@@ -258,7 +262,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
     let mut planner = NavOnePlanner::new(loaded.model, text, dev)?;
     let map = bench_map(config.grid);
-    let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+    let start = bench_start();
     // Peak memory of inference: from here on (writing the comparison files serialised the
     // whole model once more).
     let peak_from_here = navone_runtime::memory::reset_peak_rss();
@@ -307,7 +311,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         let _ = writeln!(s, "  peak resident memory {what}: {mib:.0} MiB");
     }
     if with_torch {
-        let r = torch("time", &dir, threads, reps)?;
+        let r = torch("time", &dir, threads, reps, &[])?;
         let tm = r["median_ms"].as_f64().unwrap_or(f64::NAN);
         let _ = writeln!(
             s,

@@ -16,8 +16,7 @@
 
 use super::config::{Attention, ModelConfig};
 use super::kernels;
-use super::layers::Linear;
-use super::layers::{rms_normalise, EncoderLayer, LayerNorm};
+use super::layers::{rms_normalise, EncoderLayer, LayerNorm, Linear};
 use candle_core::{Result, Tensor, D};
 use candle_nn::{Module, VarBuilder};
 

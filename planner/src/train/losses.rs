@@ -3,8 +3,8 @@
 //! (β1, β2, β3) = (0.2, 0.5, 0.3). BCE is the stable `relu(x) − x·t + log(1 + e^−|x|)`;
 //! `L_grad` is the mean Sobel gradient magnitude of P_path; `L_start` the MSE inside radius
 //! r_s = 8 cells of the start against `max(0, 1 − d/r_s)`; `L_erosion` the mean of
-//! `ReLU(P − Erode₃(P) − 0.3)` with a 3×3 averaging kernel. Filters are `conv2d` with
-//! constant kernels (candle's pooling has no backward here).
+//! `ReLU(P − Erode₃(P) − 0.3)` with a 3×3 averaging kernel. Filters are convolutions with
+//! constant kernels (`kernels::conv_same`; candle's pooling has no backward here).
 
 use crate::model::kernels::conv_same;
 use candle_core::{Result, Tensor};

@@ -1,12 +1,19 @@
 //! The exact GELU `x·Φ(x)` and softmax over the last dimension, with fused backward passes.
 
-use super::{erf_f32, exp_f32, f32_slice, fast_path, lanes_fold, map_f32, rows, PARALLEL_MIN};
+use super::{
+    erf_f32, exp_f32, f32_slice, fast_path, lanes_fold, lanes_sum2, last_dim, map2_f32, map_f32,
+    rows,
+};
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, D};
-use rayon::prelude::*;
 
-const FRAC_1_SQRT_2: f32 = std::f32::consts::FRAC_1_SQRT_2;
 /// 1 / √(2π).
 const FRAC_1_SQRT_2PI: f32 = 0.398_942_3;
+
+/// Φ(x), the standard normal distribution function.
+#[inline(always)]
+fn normal_cdf(x: f32) -> f32 {
+    0.5 * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2))
+}
 
 struct GeluErf;
 
@@ -17,7 +24,7 @@ impl CustomOp1 for GeluErf {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = f32_slice(s, l, self.name())?;
-        let y = map_f32(x, |x| 0.5 * x * (1.0 + erf_f32(x * FRAC_1_SQRT_2)));
+        let y = map_f32(x, |x| x * normal_cdf(x));
         Ok((CpuStorage::F32(y), l.shape().clone()))
     }
 
@@ -47,18 +54,9 @@ impl CustomOp2 for GeluErfGrad {
             f32_slice(xs, xl, self.name())?,
             f32_slice(gs, gl, self.name())?,
         );
-        let mut out = vec![0f32; x.len()];
-        let run = |((o, x), g): ((&mut [f32], &[f32]), &[f32])| {
-            for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
-                let slope = 0.5 * (1.0 + erf_f32(x * FRAC_1_SQRT_2))
-                    + x * FRAC_1_SQRT_2PI * exp_f32(-0.5 * x * x);
-                *o = g * slope;
-            }
-        };
-        out.par_chunks_mut(PARALLEL_MIN)
-            .zip(x.par_chunks(PARALLEL_MIN))
-            .zip(g.par_chunks(PARALLEL_MIN))
-            .for_each(run);
+        let out = map2_f32(x, g, |x, g| {
+            g * (normal_cdf(x) + x * FRAC_1_SQRT_2PI * exp_f32(-0.5 * x * x))
+        });
         Ok((CpuStorage::F32(out), xl.shape().clone()))
     }
 }
@@ -81,7 +79,7 @@ impl CustomOp1 for SoftmaxLastDim {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = f32_slice(s, l, self.name())?;
-        let n = l.shape().dims().last().copied().unwrap_or(1).max(1);
+        let n = last_dim(l);
         let mut out = vec![0f32; x.len()];
         let row = |(o, i): (&mut [f32], &[f32])| {
             let m = lanes_fold(i, f32::NEG_INFINITY, f32::max);
@@ -121,20 +119,10 @@ impl CustomOp2 for SoftmaxGrad {
             f32_slice(ys, yl, self.name())?,
             f32_slice(gs, gl, self.name())?,
         );
-        let n = yl.shape().dims().last().copied().unwrap_or(1).max(1);
         // The output starts as g and is rewritten row by row.
         let mut out = g.to_vec();
-        rows(&mut out, y, n, |(o, y)| {
-            let mut acc = [0f32; 8];
-            let (oc, yc) = (o.chunks_exact(8), y.chunks_exact(8));
-            let (orest, yrest) = (oc.remainder(), yc.remainder());
-            for (a, b) in oc.zip(yc) {
-                for ((s, &g), &y) in acc.iter_mut().zip(a).zip(b) {
-                    *s += g * y;
-                }
-            }
-            let dot =
-                acc.iter().sum::<f32>() + orest.iter().zip(yrest).map(|(g, y)| g * y).sum::<f32>();
+        rows(&mut out, y, last_dim(yl), |(o, y)| {
+            let dot = lanes_sum2(o, y, |g, y| g * y);
             for (o, &y) in o.iter_mut().zip(y) {
                 *o = y * (*o - dot);
             }

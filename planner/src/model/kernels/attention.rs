@@ -31,15 +31,22 @@ fn into_storage(t: &Tensor) -> Result<(CpuStorage, Shape)> {
     ))
 }
 
+/// The attention scores `q·kᵀ·scale + mask`; the scale goes on `q`, a factor Nk/d smaller
+/// than the scores.
+fn scores(q: &Tensor, k: &Tensor, scale: f64, mask: Option<&Tensor>) -> Result<Tensor> {
+    let s = (q * scale)?.matmul(&k.t()?)?;
+    match mask {
+        Some(m) => s.broadcast_add(m),
+        None => Ok(s),
+    }
+}
+
 impl Attention {
     /// The attention weights and the dropout mask (0 or 1/(1 − p)), if any.
     fn weights(&self, q: &Tensor, k: &Tensor) -> Result<(Tensor, Option<Tensor>)> {
-        // The scale goes on q, a factor Nk/d smaller than the scores.
-        let mut s = (q * self.scale)?.matmul(&k.t()?)?;
-        if let Some(m) = &self.mask {
-            s = s.broadcast_add(m)?;
-        }
-        let p = s.contiguous()?.apply_op1_no_bwd(&SoftmaxLastDim)?;
+        let p = scores(q, k, self.scale, self.mask.as_ref())?
+            .contiguous()?
+            .apply_op1_no_bwd(&SoftmaxLastDim)?;
         match self.dropout {
             None => Ok((p, None)),
             Some((prob, seed)) => {
@@ -132,13 +139,7 @@ pub fn attention(
         q.contiguous()?
             .apply_op3(&k.contiguous()?, &v.contiguous()?, op)
     } else {
-        let (p, _) = {
-            let mut s = (q.matmul(&k.t()?)? * scale)?;
-            if let Some(m) = mask {
-                s = s.broadcast_add(m)?;
-            }
-            (candle_nn::ops::softmax(&s, D::Minus1)?, ())
-        };
+        let p = candle_nn::ops::softmax(&scores(q, k, scale, mask)?, D::Minus1)?;
         let p = match dropout {
             Some((prob, _)) => candle_nn::ops::dropout(&p, prob)?,
             None => p,

@@ -18,16 +18,18 @@ enum Broadcast {
 }
 
 /// What a broadcast op does with `b`.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy)]
 enum Combine {
     Add,
     Mul,
 }
 
-struct AddBroadcast(Broadcast, Combine);
+/// `y` combined with `b` broadcast as described.
+struct BroadcastOp(Broadcast, Combine);
 
-impl AddBroadcast {
-    /// The `i`-th contiguous block of `y` and the part of `b` it adds.
+impl BroadcastOp {
+    /// The length of the contiguous blocks of `y` that each see all of `b` (rows) or one of
+    /// its values (channel planes), for a `b` of `k` values.
     fn block(&self, k: usize) -> usize {
         match self.0 {
             Broadcast::Rows => k,
@@ -36,7 +38,7 @@ impl AddBroadcast {
     }
 }
 
-impl CustomOp2 for AddBroadcast {
+impl CustomOp2 for BroadcastOp {
     fn name(&self) -> &'static str {
         "navone-add-broadcast"
     }
@@ -86,7 +88,7 @@ impl CustomOp2 for AddBroadcast {
         let (gy, gb) = match self.1 {
             Combine::Add => (grad.clone(), grad.apply_op1_no_bwd(&sum)?),
             Combine::Mul => (
-                grad.apply_op2_no_bwd(&b.detach(), &AddBroadcast(self.0, Combine::Mul))?,
+                grad.apply_op2_no_bwd(&b.detach(), &BroadcastOp(self.0, Combine::Mul))?,
                 (&grad * y.detach())?.apply_op1_no_bwd(&sum)?,
             ),
         };
@@ -94,7 +96,7 @@ impl CustomOp2 for AddBroadcast {
     }
 }
 
-/// The gradient of [`AddBroadcast`]'s `b`: the sum of the output gradient over what `b`
+/// The gradient of [`BroadcastOp`]'s `b`: the sum of the output gradient over what `b`
 /// was broadcast over.
 struct BroadcastSum(Broadcast, usize);
 
@@ -127,14 +129,14 @@ impl CustomOp1 for BroadcastSum {
 }
 
 fn rows_op(y: &Tensor, b: &Tensor, combine: Combine) -> Result<Tensor> {
-    let k = b.elem_count();
     if fast_path(y) && fast_path(b) && y.dims().ends_with(b.dims()) {
-        y.contiguous()?
-            .apply_op2(&b.contiguous()?, AddBroadcast(Broadcast::Rows, combine))
-    } else if combine == Combine::Add || k == 0 {
-        y.broadcast_add(b)
-    } else {
-        y.broadcast_mul(b)
+        return y
+            .contiguous()?
+            .apply_op2(&b.contiguous()?, BroadcastOp(Broadcast::Rows, combine));
+    }
+    match combine {
+        Combine::Add => y.broadcast_add(b),
+        Combine::Mul => y.broadcast_mul(b),
     }
 }
 
@@ -155,7 +157,7 @@ pub fn add_channels(y: &Tensor, b: &Tensor) -> Result<Tensor> {
     if fast_path(y) && fast_path(b) {
         y.contiguous()?.apply_op2(
             &b.contiguous()?,
-            AddBroadcast(Broadcast::Channels { plane: h * w }, Combine::Add),
+            BroadcastOp(Broadcast::Channels { plane: h * w }, Combine::Add),
         )
     } else {
         y.broadcast_add(&b.reshape((1, c, 1, 1))?)

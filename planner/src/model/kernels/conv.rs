@@ -1,6 +1,6 @@
 //! Same-size K×K convolutions with small channel counts, and their two gradients.
 
-use super::{f32_slice, fast_path};
+use super::{f32_slice, fast_path, lanes_sum2};
 use candle_core::{bail, CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
@@ -36,31 +36,37 @@ impl ConvDims {
         })
     }
 
-    /// For tap column `kx`: the output columns whose input column `x + kx − K/2` is inside.
-    fn columns(&self, kx: usize) -> (usize, usize) {
+    /// For tap row `ky`: the input row `y + ky − K/2` that output row `y` reads, if inside.
+    fn source_row(&self, y: usize, ky: usize) -> Option<usize> {
+        (y + ky).checked_sub(self.k / 2).filter(|&s| s < self.h)
+    }
+
+    /// For tap column `kx`: the output columns `x0..x1` whose input column `x + kx − K/2` is
+    /// inside, and the input column of `x0`.
+    fn columns(&self, kx: usize) -> (usize, usize, usize) {
         let p = self.k / 2;
-        (
+        let (x0, x1) = (
             p.saturating_sub(kx),
             (self.w + p).saturating_sub(kx).min(self.w),
-        )
+        );
+        (x0, x1, x0 + kx - p)
     }
 }
 
 /// One output plane: `out[y, x] = Σ_{c, ky, kx} w[c, ky, kx] · x[c, y + ky − p, x + kx − p]`.
 fn conv_plane(d: &ConvDims, x: &[f32], w: &[f32], out: &mut [f32]) {
-    let (h, wd, k, p) = (d.h, d.w, d.k, d.k / 2);
+    let (h, wd, k) = (d.h, d.w, d.k);
     for y in 0..h {
         let o_row = &mut out[y * wd..(y + 1) * wd];
         for c in 0..d.c_in {
             for ky in 0..k {
-                let Some(sy) = (y + ky).checked_sub(p).filter(|&s| s < h) else {
+                let Some(sy) = d.source_row(y, ky) else {
                     continue;
                 };
                 let i_row = &x[(c * h + sy) * wd..(c * h + sy + 1) * wd];
                 for kx in 0..k {
                     let wv = w[(c * k + ky) * k + kx];
-                    let (x0, x1) = d.columns(kx);
-                    let shift = x0 + kx - p;
+                    let (x0, x1, shift) = d.columns(kx);
                     for (o, &i) in o_row[x0..x1].iter_mut().zip(&i_row[shift..shift + x1 - x0]) {
                         *o += wv * i;
                     }
@@ -181,7 +187,6 @@ impl CustomOp2 for ConvWeightGrad {
             f32_slice(gs, gl, self.name())?,
             f32_slice(xs, xl, self.name())?,
         );
-        let p = k / 2;
         let mut out = vec![0f32; c_out * c_in * k * k];
         out.par_chunks_mut(k * k).enumerate().for_each(|(i, taps)| {
             let (o, c) = (i / c_in, i % c_in);
@@ -191,19 +196,17 @@ impl CustomOp2 for ConvWeightGrad {
                 for y in 0..h {
                     let g_row = &g_plane[y * wd..(y + 1) * wd];
                     for ky in 0..k {
-                        let Some(sy) = (y + ky).checked_sub(p).filter(|&s| s < h) else {
+                        let Some(sy) = d.source_row(y, ky) else {
                             continue;
                         };
                         let x_row = &x_plane[sy * wd..(sy + 1) * wd];
                         for kx in 0..k {
-                            let (x0, x1) = d.columns(kx);
-                            let shift = x0 + kx - p;
-                            let dot: f32 = g_row[x0..x1]
-                                .iter()
-                                .zip(&x_row[shift..shift + x1 - x0])
-                                .map(|(a, b)| a * b)
-                                .sum();
-                            taps[ky * k + kx] += dot;
+                            let (x0, x1, shift) = d.columns(kx);
+                            taps[ky * k + kx] += lanes_sum2(
+                                &g_row[x0..x1],
+                                &x_row[shift..shift + x1 - x0],
+                                |a, b| a * b,
+                            );
                         }
                     }
                 }

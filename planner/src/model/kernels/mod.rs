@@ -77,21 +77,28 @@ fn erf_f32(x: f32) -> f32 {
     y.copysign(x)
 }
 
-fn map_f32(x: &[f32], f: impl Fn(f32) -> f32 + Sync) -> Vec<f32> {
-    let mut out = vec![0f32; x.len()];
-    let run = |(o, i): (&mut [f32], &[f32])| {
-        for (o, &i) in o.iter_mut().zip(i) {
-            *o = f(i);
+/// `f` applied element by element to `a` and `b` (of one length), in parallel for large inputs.
+fn map2_f32(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32 + Sync) -> Vec<f32> {
+    let mut out = vec![0f32; a.len()];
+    let run = |((o, a), b): ((&mut [f32], &[f32]), &[f32])| {
+        for ((o, &a), &b) in o.iter_mut().zip(a).zip(b) {
+            *o = f(a, b);
         }
     };
-    if x.len() < PARALLEL_MIN {
-        run((&mut out, x));
+    if a.len() < PARALLEL_MIN {
+        run(((&mut out, a), b));
     } else {
         out.par_chunks_mut(PARALLEL_MIN)
-            .zip(x.par_chunks(PARALLEL_MIN))
+            .zip(a.par_chunks(PARALLEL_MIN))
+            .zip(b.par_chunks(PARALLEL_MIN))
             .for_each(run);
     }
     out
+}
+
+/// `f` applied element by element, in parallel for large inputs.
+fn map_f32(x: &[f32], f: impl Fn(f32) -> f32 + Sync) -> Vec<f32> {
+    map2_f32(x, x, |x, _| f(x))
 }
 
 /// Applies `f` to each pair of `n`-long rows, in parallel for large inputs.
@@ -123,6 +130,46 @@ fn lanes_fold(v: &[f32], init: f32, f: impl Fn(f32, f32) -> f32) -> f32 {
         r = f(r, x);
     }
     r
+}
+
+/// `Σ f(a_i, b_i)` over two slices of one length, in 8 interleaved lanes (see
+/// [`lanes_fold`]).
+#[inline(always)]
+fn lanes_sum2(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32) -> f32 {
+    let mut acc = [0f32; 8];
+    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
+    let rest: f32 = ac
+        .remainder()
+        .iter()
+        .zip(bc.remainder())
+        .map(|(&a, &b)| f(a, b))
+        .sum();
+    for (a, b) in ac.zip(bc) {
+        for ((s, &a), &b) in acc.iter_mut().zip(a).zip(b) {
+            *s += f(a, b);
+        }
+    }
+    acc.iter().sum::<f32>() + rest
+}
+
+/// `Σ f(v_i)` in 8 interleaved lanes.
+#[inline(always)]
+fn lanes_sum(v: &[f32], f: impl Fn(f32) -> f32) -> f32 {
+    lanes_sum2(v, v, |v, _| f(v))
+}
+
+/// The length of a layout's last dimension (1 for a scalar).
+fn last_dim(l: &Layout) -> usize {
+    l.shape().dims().last().copied().unwrap_or(1).max(1)
+}
+
+/// Two per-channel results laid out as the rows of a `[2, C]` tensor.
+fn two_rows(pairs: &[(f32, f32)]) -> Vec<f32> {
+    pairs
+        .iter()
+        .map(|p| p.0)
+        .chain(pairs.iter().map(|p| p.1))
+        .collect()
 }
 
 /// Visits the `H·W` planes of channel `c` of a `[B, C, H, W]` buffer.

@@ -1,6 +1,9 @@
 //! Layer normalisation over the last dimension and training-mode batch normalisation.
 
-use super::{channel_planes, f32_slice, fast_path, lanes_fold, rows};
+use super::{
+    channel_planes, f32_slice, fast_path, lanes_fold, lanes_sum, lanes_sum2, last_dim, rows,
+    two_rows,
+};
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
@@ -13,19 +16,7 @@ struct LayerNormOp {
 fn row_stats(x: &[f32], eps: f32) -> (f32, f32) {
     let n = x.len() as f32;
     let mean = lanes_fold(x, 0.0, |a, b| a + b) / n;
-    let mut acc = [0f32; 8];
-    let chunks = x.chunks_exact(8);
-    let rest: f32 = chunks
-        .remainder()
-        .iter()
-        .map(|v| (v - mean) * (v - mean))
-        .sum();
-    for c in chunks {
-        for (a, &v) in acc.iter_mut().zip(c) {
-            *a += (v - mean) * (v - mean);
-        }
-    }
-    let var = (acc.iter().sum::<f32>() + rest) / n;
+    let var = lanes_sum(x, |v| (v - mean) * (v - mean)) / n;
     (mean, 1.0 / (var + eps).sqrt())
 }
 
@@ -138,7 +129,7 @@ impl CustomOp2 for LayerNormParamGrad {
             f32_slice(xs, xl, self.name())?,
             f32_slice(gs, gl, self.name())?,
         );
-        let d = xl.shape().dims().last().copied().unwrap_or(1).max(1);
+        let d = last_dim(xl);
         let mut out = vec![0f32; 2 * d];
         let (dw, db) = out.split_at_mut(d);
         for (x, g) in x.chunks_exact(d).zip(g.chunks_exact(d)) {
@@ -187,24 +178,15 @@ impl CustomOp1 for ChannelStats {
                     .sum();
                 let mean = (sum / n) as f32;
                 let sq: f64 = channel_planes(x, c, channels, plane)
-                    .map(|p| {
-                        let mut acc = [0f32; 8];
-                        let chunks = p.chunks_exact(8);
-                        let rest: f32 = chunks.remainder().iter().map(|v| (v - mean).powi(2)).sum();
-                        for ch in chunks {
-                            for (a, &v) in acc.iter_mut().zip(ch) {
-                                *a += (v - mean) * (v - mean);
-                            }
-                        }
-                        (acc.iter().sum::<f32>() + rest) as f64
-                    })
+                    .map(|p| lanes_sum(p, |v| (v - mean) * (v - mean)) as f64)
                     .sum();
                 (mean, (sq / n) as f32)
             })
             .collect();
-        let mut out: Vec<f32> = stats.iter().map(|s| s.0).collect();
-        out.extend(stats.iter().map(|s| s.1));
-        Ok((CpuStorage::F32(out), Shape::from((2, channels))))
+        Ok((
+            CpuStorage::F32(two_rows(&stats)),
+            Shape::from((2, channels)),
+        ))
     }
 }
 
@@ -312,27 +294,13 @@ impl CustomOp3 for BatchNormGradSums {
                 for (xp, gp) in
                     channel_planes(x, c, channels, plane).zip(channel_planes(g, c, channels, plane))
                 {
-                    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
-                    let (xc, gc) = (xp.chunks_exact(8), gp.chunks_exact(8));
-                    for (&xv, &gv) in xc.remainder().iter().zip(gc.remainder()) {
-                        a[0] += gv * (xv - mean) * inv;
-                        b[0] += gv;
-                    }
-                    for (xc, gc) in xc.zip(gc) {
-                        for l in 0..8 {
-                            a[l] += gc[l] * (xc[l] - mean) * inv;
-                            b[l] += gc[l];
-                        }
-                    }
-                    gx += a.iter().sum::<f32>() as f64;
-                    gs += b.iter().sum::<f32>() as f64;
+                    gx += lanes_sum2(gp, xp, |g, x| g * (x - mean) * inv) as f64;
+                    gs += lanes_fold(gp, 0.0, |a, b| a + b) as f64;
                 }
                 (gx as f32, gs as f32)
             })
             .collect();
-        let mut out: Vec<f32> = sums.iter().map(|s| s.0).collect();
-        out.extend(sums.iter().map(|s| s.1));
-        Ok((CpuStorage::F32(out), Shape::from((2, channels))))
+        Ok((CpuStorage::F32(two_rows(&sums)), Shape::from((2, channels))))
     }
 }
 
