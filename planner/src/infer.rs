@@ -106,6 +106,16 @@ impl NavOnePlanner {
         instruction: &str,
         cost: CostModel,
     ) -> Result<Plan, PlanError> {
+        crate::model::kernels::on_workers(|| self.plan_on_workers(map, start, instruction, cost))
+    }
+
+    fn plan_on_workers(
+        &mut self,
+        map: &TopDownMap,
+        start: &Pose,
+        instruction: &str,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
         let wrap = |e: &dyn std::fmt::Display| PlanError::Planner {
             planner: "navone".into(),
             problem: e.to_string(),

@@ -13,6 +13,7 @@ use navone_planner::extract::CostModel;
 use navone_planner::infer::{NavOnePlanner, StageTimes};
 use navone_planner::inputs::{batch, pose_features, MapTensors};
 use navone_planner::model::checkpoint;
+use navone_planner::model::kernels::on_workers;
 use navone_planner::model::{ModelConfig, ModelInput};
 use navone_planner::text::{default_dir, TextEncoder};
 use navone_runtime::{MapMeta, Pose, TopDownMap};
@@ -222,11 +223,14 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
     let mut opt = AdamW::new(trainable_vars(&loaded.vars), 0.05)?;
     let mut step = || -> Result<f64> {
         let t0 = Instant::now();
-        let logits = loaded.model.forward(&input, true)?;
-        let terms = objective(&logits, &targets[0], &targets[1], &targets[2], &targets[3])?;
-        let mut grads = terms.total.backward()?;
-        opt.clip(&mut grads, 1.0)?;
-        opt.update(&grads, 1e-4)?;
+        on_workers(|| -> Result<()> {
+            let logits = loaded.model.forward(&input, true)?;
+            let terms = objective(&logits, &targets[0], &targets[1], &targets[2], &targets[3])?;
+            let mut grads = terms.total.backward()?;
+            opt.clip(&mut grads, 1.0)?;
+            opt.update(&grads, 1e-4)?;
+            Ok(())
+        })?;
         Ok(t0.elapsed().as_secs_f64() * 1e3)
     };
     step()?;

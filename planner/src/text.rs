@@ -34,6 +34,14 @@ pub struct TextEncoder {
     device: Device,
 }
 
+/// The same `[out, in]` matrix stored column-major: a linear layer multiplies by its
+/// transpose, which is then a row-major `[in, out]` matrix that gemm reads in place. In
+/// row-major storage gemm copies the whole weight into its packed layout on every call, which
+/// for an instruction's few tokens was half of the encoder's time.
+fn column_major(w: &Tensor) -> candle_core::Result<Tensor> {
+    w.t()?.contiguous()?.t()
+}
+
 /// Per-token features and the attention mask of a batch of instructions.
 pub struct TextFeatures {
     /// `[B, T, hidden]`.
@@ -85,8 +93,15 @@ impl TextEncoder {
             .map_err(|e| load(&tok_path, &e))?;
         let w_path = file("model.safetensors")?;
         let bytes = std::fs::read(&w_path).map_err(|e| load(&w_path, &e))?;
-        let vb = VarBuilder::from_buffered_safetensors(bytes, DType::F32, device)
-            .map_err(|e| load(&w_path, &e))?;
+        let mut weights =
+            candle_core::safetensors::load_buffer(&bytes, device).map_err(|e| load(&w_path, &e))?;
+        for (name, w) in weights.iter_mut() {
+            *w = w.to_dtype(DType::F32).map_err(|e| load(&w_path, &e))?;
+            if w.rank() == 2 && name.ends_with(".weight") && !name.contains("embeddings") {
+                *w = column_major(w).map_err(|e| load(&w_path, &e))?;
+            }
+        }
+        let vb = VarBuilder::from_tensors(weights, DType::F32, device);
         let bert = BertModel::load(vb, &config).map_err(|e| load(&w_path, &e))?;
         Ok(Self {
             tokenizer,
@@ -134,11 +149,13 @@ impl TextEncoder {
             flat[i * t..i * t + row.len()].copy_from_slice(row);
             mask[i * t..i * t + row.len()].fill(1.0);
         }
-        let input = Tensor::from_vec(flat, (b, t), &self.device)?;
-        let types = input.zeros_like()?;
-        let mask = Tensor::from_vec(mask, (b, t), &self.device)?;
-        let tokens = self.bert.forward(&input, &types, Some(&mask))?.detach();
-        Ok(TextFeatures { tokens, mask })
+        crate::model::kernels::on_workers(|| {
+            let input = Tensor::from_vec(flat, (b, t), &self.device)?;
+            let types = input.zeros_like()?;
+            let mask = Tensor::from_vec(mask, (b, t), &self.device)?;
+            let tokens = self.bert.forward(&input, &types, Some(&mask))?.detach();
+            Ok(TextFeatures { tokens, mask })
+        })
     }
 
     /// The sentence-transformers embedding: mean over tokens (mask-weighted), L2-normalised.

@@ -8,6 +8,7 @@ use crate::eval::evaluate;
 use crate::extract::CostModel;
 use crate::infer::NavOnePlanner;
 use crate::model::checkpoint::{self, CheckpointError};
+use crate::model::kernels::on_workers;
 use crate::model::{ModelConfig, ModelInput};
 use crate::noise::corrupt;
 use crate::text::TextEncoder;
@@ -303,12 +304,15 @@ pub fn train(
             let rng = (cfg.augment || cfg.noise > 0.0).then_some(&mut aug);
             let (input, [path, goal, start_t, start_m]) =
                 batch_input(&data, idx, rng, cfg.augment, cfg.noise, &device)?;
-            let logits = loaded.model.forward(&input, true)?;
-            let terms = objective(&logits, &path, &goal, &start_t, &start_m)?;
-            let mut grads = terms.total.backward()?;
-            opt.clip(&mut grads, cfg.clip_norm)?;
             let lr = learning_rate(opt.step, total, warmup, cfg.lr, cfg.min_lr);
-            opt.update(&grads, lr)?;
+            let terms = on_workers(|| -> Result<_, TrainError> {
+                let logits = loaded.model.forward(&input, true)?;
+                let terms = objective(&logits, &path, &goal, &start_t, &start_m)?;
+                let mut grads = terms.total.backward()?;
+                opt.clip(&mut grads, cfg.clip_norm)?;
+                opt.update(&grads, lr)?;
+                Ok(terms)
+            })?;
             let loss = terms.total.to_scalar::<f32>()? as f64;
             losses.push(loss);
             let rate = (opt.step - first_step) as f64 * cfg.batch_size as f64

@@ -25,6 +25,16 @@ pub use norm::{batch_norm_train, layer_norm};
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
 use rayon::prelude::*;
 
+/// Runs `f` on a worker thread of rayon's global pool (in place when already on one).
+/// candle's CPU ops, gemm and these kernels split their loops with rayon; called from a
+/// thread outside the pool, each of a forward pass's hundreds of small ops is handed to a
+/// worker while the caller sleeps, and the wake-ups cost more than the arithmetic of a small
+/// network (the tiny forward pass on one thread: 60 ms from the main thread, 35 ms on a
+/// worker). Inside the pool the ops' parallel loops run on the caller.
+pub fn on_workers<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// Work below this many elements stays on the calling thread.
 const PARALLEL_MIN: usize = 1 << 15;
 
