@@ -93,9 +93,9 @@ impl NavOnePlanner {
         text_dir: &Path,
         device: &Device,
     ) -> Result<Self, InferError> {
-        let loaded = checkpoint::load(checkpoint_path, device)?;
-        let text = TextEncoder::load(text_dir, loaded.model.config.max_text_tokens, device)?;
-        Self::new(loaded.model, text, device.clone())
+        let model = checkpoint::load(checkpoint_path, device)?.into_inference()?;
+        let text = TextEncoder::load(text_dir, model.config.max_text_tokens, device)?;
+        Self::new(model, text, device.clone())
     }
 
     /// Plans on `map` from `start` for `instruction`.

@@ -264,7 +264,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let dir = tempfile_dir()?;
     // The model the files were written from is the one timed: no second copy in memory.
     let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
-    let mut planner = NavOnePlanner::new(loaded.model, text, dev)?;
+    let mut planner = NavOnePlanner::new(loaded.into_inference()?, text, dev)?;
     let map = bench_map(config.grid);
     let start = bench_start();
     // Peak memory of inference: from here on (writing the comparison files serialised the

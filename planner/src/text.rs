@@ -4,6 +4,7 @@
 //! `scripts/fetch-text-encoder.sh`); bert-base-uncased loads the same way. Its weights are
 //! plain tensors, not variables: nothing upstream of the projection trains.
 
+use crate::model::layers::{column_major, is_linear_weight};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 use candle_transformers::models::bert::{BertModel, Config};
@@ -32,14 +33,6 @@ pub struct TextEncoder {
     pub hidden: usize,
     pub max_tokens: usize,
     device: Device,
-}
-
-/// The same `[out, in]` matrix stored column-major: a linear layer multiplies by its
-/// transpose, which is then a row-major `[in, out]` matrix that gemm reads in place. In
-/// row-major storage gemm copies the whole weight into its packed layout on every call, which
-/// for an instruction's few tokens was half of the encoder's time.
-fn column_major(w: &Tensor) -> candle_core::Result<Tensor> {
-    w.t()?.contiguous()?.t()
 }
 
 /// Per-token features and the attention mask of a batch of instructions.
@@ -97,7 +90,7 @@ impl TextEncoder {
             candle_core::safetensors::load_buffer(&bytes, device).map_err(|e| load(&w_path, &e))?;
         for (name, w) in weights.iter_mut() {
             *w = w.to_dtype(DType::F32).map_err(|e| load(&w_path, &e))?;
-            if w.rank() == 2 && name.ends_with(".weight") && !name.contains("embeddings") {
+            if is_linear_weight(name, w) {
                 *w = column_major(w).map_err(|e| load(&w_path, &e))?;
             }
         }

@@ -153,6 +153,28 @@ fn checkpoint_round_trip_is_bit_exact() {
 }
 
 #[test]
+fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
+    for attention in [Attention::Standard, Attention::ArFull, Attention::ArFullSq] {
+        let mut c = config("tiny.ron");
+        c.attention = attention;
+        let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+        let x = random_input(&c, 1, 6, 4);
+        m.model.forward(&x, true).unwrap();
+        let trained = m.model.forward(&x, false).unwrap();
+        let frozen = m.into_inference().unwrap().forward(&x, false).unwrap();
+        let d = (trained - frozen)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        assert!(d < 1e-5, "{attention:?}: {d}");
+    }
+}
+
+#[test]
 fn corrupt_or_mismatched_checkpoints_are_refused() {
     let c = config("tiny.ron");
     let dir = tempfile::tempdir().unwrap();

@@ -4,6 +4,7 @@
 //! shapes. Written atomically.
 
 use super::config::{ConfigError, ModelConfig};
+use super::layers::{column_major, is_linear_weight};
 use super::navone::NavOne;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
@@ -51,6 +52,30 @@ pub enum CheckpointError {
 pub struct Loaded {
     pub model: NavOne,
     pub vars: VarMap,
+}
+
+impl Loaded {
+    /// The model rebuilt for inference only: its tensors are copies, detached from the
+    /// variables, with every linear weight stored column-major (see [`column_major`]).
+    pub fn into_inference(self) -> Result<NavOne, CheckpointError> {
+        let config = self.model.config.clone();
+        let mut device = Device::Cpu;
+        let mut tensors = HashMap::new();
+        for (name, t) in named_tensors(&self.vars) {
+            device = t.device().clone();
+            let t = if is_linear_weight(&name, &t) {
+                column_major(&t)?
+            } else {
+                t.copy()?.detach()
+            };
+            tensors.insert(name, t);
+        }
+        drop(self);
+        Ok(NavOne::new(
+            &config,
+            VarBuilder::from_tensors(tensors, DType::F32, &device),
+        )?)
+    }
 }
 
 /// Builds a freshly initialised model.

@@ -45,6 +45,21 @@ impl Module for Linear {
     }
 }
 
+/// Whether the tensor `name` is a linear layer's `[out, in]` weight (embedding tables, which
+/// are looked up by row, are not).
+pub fn is_linear_weight(name: &str, t: &Tensor) -> bool {
+    t.rank() == 2 && name.ends_with(".weight") && !name.contains("embed")
+}
+
+/// The same `[out, in]` matrix stored column-major. A linear layer multiplies by its
+/// transpose, which is then a row-major `[in, out]` matrix: gemm reads it in place (a few
+/// rows, as in an instruction's tokens) or packs it by plain copies. A row-major weight is
+/// gathered column by column into gemm's packed layout on every call, which cost half of the
+/// text encoder's time and a seventh of the paper model's forward pass.
+pub fn column_major(w: &Tensor) -> Result<Tensor> {
+    w.t()?.contiguous()?.t()
+}
+
 /// Layer normalisation over the last dimension.
 pub struct LayerNorm {
     weight: Tensor,

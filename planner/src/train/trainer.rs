@@ -346,7 +346,7 @@ pub fn train(
         {
             save(&opt, LAST)?;
             let text = TextEncoder::load(text_dir, model_cfg.max_text_tokens, &device)?;
-            let model = checkpoint::load(&out.join(LAST), &device)?.model;
+            let model = checkpoint::load(&out.join(LAST), &device)?.into_inference()?;
             let mut planner = NavOnePlanner::new(model, text, device.clone())
                 .map_err(|e| TrainError::Resume(e.to_string()))?;
             let run = evaluate(
