@@ -165,82 +165,123 @@ pub fn pathfinding_astar(
     result.map(|(_, c)| c.0)
 }
 
+/// Evicts the caches: writes one byte per line of a buffer larger than L2 and the share of a
+/// shared L3 that one search could find warm.
+fn flush_caches(buffer: &mut [u8]) {
+    for (i, b) in buffer.iter_mut().step_by(64).enumerate() {
+        *b = b.wrapping_add(i as u8);
+    }
+    std::hint::black_box(&buffer);
+}
+
+/// The median time (ms) of `f` over `reps` calls.
+fn median_ms(reps: usize, mut before: impl FnMut(), mut f: impl FnMut()) -> f64 {
+    let times: Vec<f64> = (0..reps)
+        .map(|_| {
+            before();
+            let t0 = Instant::now();
+            f();
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    quantile(&times, 0.5)
+}
+
 /// Runs the comparison and returns the printed table; `Err` names a size whose costs
-/// disagree.
+/// disagree. Each case is timed twice:
+/// - *warm*: each implementation's repetitions in a block, after a warm-up, so that the
+///   grid and the search state stay in cache (replanning back to back);
+/// - *cold*: the two interleaved, with the caches flushed before every call (a planner
+///   node, whose network pass between two plans evicts the search's working set).
 pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<6} {:<10} {:>12} {:>12} {:>12} {:>8} {:>10} {:>10} {:>10} {:>12}",
+        "{:<6} {:<10} {:>10} {:>10} {:>7} {:>10} {:>10} {:>7} {:>8} {:>9} {:>10} {:>6}",
         "grid",
         "cost",
-        "ours med ms",
-        "ours p99",
-        "pathfd med",
+        "warm ours",
+        "pathfd",
+        "ratio",
+        "cold ours",
+        "pathfd",
         "ratio",
         "scan ms",
         "expanded",
         "ns/expand",
-        "cost equal"
+        "equal"
     );
+    let mut flush = vec![0u8; 64 << 20];
     for &n in sizes {
         let b = BenchGrid::building(n, 7);
         let g = b.grid();
         let mut ex = Extractor::new();
         for model in [CostModel::Geometric, CostModel::Paper] {
-            let mut ours = Vec::with_capacity(reps);
-            let mut theirs = Vec::with_capacity(reps);
             let mut out = crate::extract::Extraction::default();
-            // Each implementation runs its repetitions in a block, after one warm-up, so that
-            // each is measured in its steady state rather than in the other's cache wake.
-            ex.extract_into(&g, b.start, model, &mut out)
-                .map_err(|e| e.to_string())?;
-            for _ in 0..reps {
-                let t0 = Instant::now();
+            let mut plan = || {
                 ex.extract_into(&g, b.start, model, &mut out)
-                    .map_err(|e| e.to_string())?;
-                ours.push(t0.elapsed().as_secs_f64() * 1e3);
-            }
+                    .expect("the bench building plans")
+            };
+            plan();
+            let ours_warm = median_ms(reps, || {}, &mut plan);
+            drop(plan);
             let goal = (out.goal.0 as usize, out.goal.1 as usize);
-            let mut their_cost = pathfinding_astar(&g, b.start, goal, model);
+            let theirs_cost =
+                pathfinding_astar(&g, b.start, goal, model).ok_or("pathfinding found no path")?;
+            let theirs = || {
+                std::hint::black_box(pathfinding_astar(&g, b.start, goal, model));
+            };
+            let theirs_warm = median_ms(reps, || {}, theirs);
+            let (mut ours_cold, mut theirs_cold) = (Vec::new(), Vec::new());
             for _ in 0..reps {
-                let t0 = Instant::now();
-                their_cost = pathfinding_astar(&g, b.start, goal, model);
-                theirs.push(t0.elapsed().as_secs_f64() * 1e3);
+                ours_cold.push(median_ms(
+                    1,
+                    || flush_caches(&mut flush),
+                    || {
+                        ex.extract_into(&g, b.start, model, &mut out)
+                            .expect("the bench building plans");
+                    },
+                ));
+                theirs_cold.push(median_ms(1, || flush_caches(&mut flush), theirs));
             }
-            let theirs_cost = their_cost.ok_or("pathfinding found no path")?;
+            let (ours_cold, theirs_cold) = (quantile(&ours_cold, 0.5), quantile(&theirs_cold, 0.5));
             let equal = (out.total_cost - theirs_cost).abs() <= 1e-9 * theirs_cost.max(1.0);
-            let (om, tm) = (quantile(&ours, 0.5), quantile(&theirs, 0.5));
             // The part of a plan that any extractor pays: reading both probability maps once
             // (validation, maximum, argmax). The rest is the search.
-            let mut scans = Vec::with_capacity(reps);
-            for _ in 0..reps {
-                let t0 = Instant::now();
-                std::hint::black_box((
-                    crate::extract::scan(g.path_prob),
-                    crate::extract::scan(g.goal_prob),
-                ));
-                scans.push(t0.elapsed().as_secs_f64() * 1e3);
-            }
-            let scan_ms = quantile(&scans, 0.5);
+            let scan_ms = median_ms(
+                reps,
+                || {},
+                || {
+                    std::hint::black_box((
+                        crate::extract::scan(g.path_prob),
+                        crate::extract::scan(g.goal_prob),
+                    ));
+                },
+            );
             let _ = writeln!(
                 s,
-                "{:<6} {:<10} {:>12.3} {:>12.3} {:>12.3} {:>7.2}x {:>10.3} {:>10} {:>10.1} {:>12}",
+                "{:<6} {:<10} {:>10.3} {:>10.3} {:>6.2}x {:>10.3} {:>10.3} {:>6.2}x {:>8.3} {:>9} {:>10.1} {:>6}",
                 n,
                 model.name(),
-                om,
-                quantile(&ours, 0.99),
-                tm,
-                tm / om,
+                ours_warm,
+                theirs_warm,
+                theirs_warm / ours_warm,
+                ours_cold,
+                theirs_cold,
+                theirs_cold / ours_cold,
                 scan_ms,
                 out.expanded,
-                (om - scan_ms).max(0.0) * 1e6 / out.expanded.max(1) as f64,
-                if equal {
-                    "yes".to_string()
-                } else {
-                    format!("no ({:.3} vs {:.3})", out.total_cost, theirs_cost)
-                }
+                (ours_warm - scan_ms).max(0.0) * 1e6 / out.expanded.max(1) as f64,
+                if equal { "yes" } else { "no" }
             );
+            if !equal {
+                let _ = writeln!(
+                    s,
+                    "       {} costs: ours {:.3}, pathfinding {theirs_cost:.3}",
+                    model.name(),
+                    out.total_cost
+                );
+            }
             if model == CostModel::Geometric && !equal {
                 return Err(format!(
                     "{n}×{n}: geometric costs differ: ours {} vs pathfinding {theirs_cost}\n{s}",
