@@ -218,13 +218,14 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
         let mut ex = Extractor::new();
         for model in [CostModel::Geometric, CostModel::Paper] {
             let mut out = crate::extract::Extraction::default();
-            let mut plan = || {
-                ex.extract_into(&g, b.start, model, &mut out)
-                    .expect("the bench building plans")
+            let ours_warm = {
+                let mut plan = || {
+                    ex.extract_into(&g, b.start, model, &mut out)
+                        .expect("the bench building plans")
+                };
+                plan();
+                median_ms(reps, || {}, &mut plan)
             };
-            plan();
-            let ours_warm = median_ms(reps, || {}, &mut plan);
-            drop(plan);
             let goal = (out.goal.0 as usize, out.goal.1 as usize);
             let theirs_cost =
                 pathfinding_astar(&g, b.start, goal, model).ok_or("pathfinding found no path")?;

@@ -32,12 +32,20 @@ impl Module for Linear {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let dims = x.dims();
         let rows = dims[..dims.len() - 1].iter().product::<usize>();
-        let y = x
-            .reshape((rows, dims[dims.len() - 1]))?
-            .matmul(&self.weight.t()?)?;
-        let y = match &self.bias {
-            Some(b) => kernels::add_rows(&y, b)?,
-            None => y,
+        let x = x.reshape((rows, dims[dims.len() - 1]))?;
+        // Nothing to differentiate (a model rebuilt for inference): one fused gemm call.
+        let frozen = !self.weight.is_variable()
+            && !x.track_op()
+            && kernels::fast_path(&x)
+            && kernels::fast_path(&self.weight);
+        let y = if frozen {
+            kernels::frozen_linear(&x, &self.weight, self.bias.as_ref())?
+        } else {
+            let y = x.matmul(&self.weight.t()?)?;
+            match &self.bias {
+                Some(b) => kernels::add_rows(&y, b)?,
+                None => y,
+            }
         };
         let mut out = dims.to_vec();
         *out.last_mut().expect("rank ≥ 1") = self.weight.dim(0)?;
@@ -134,10 +142,17 @@ impl MultiHeadAttention {
         train: bool,
     ) -> Result<Tensor> {
         let (b, n, d) = x.dims3()?;
-        let q = self.split(&self.q.forward(x)?)?;
-        let k = self.split(&self.k.forward(kv)?)?;
-        let v = self.split(&self.v.forward(kv)?)?;
         let scale = 1.0 / ((d / self.heads) as f64).sqrt();
+        let (q, k, v) = (self.q.forward(x)?, self.k.forward(kv)?, self.v.forward(kv)?);
+        let frozen = !train
+            && [&q, &k, &v]
+                .iter()
+                .all(|t| !t.track_op() && kernels::fast_path(t));
+        if frozen {
+            let y = kernels::frozen_attention(&q, &k, &v, self.heads, scale, mask)?;
+            return self.out.forward(&y);
+        }
+        let (q, k, v) = (self.split(&q)?, self.split(&k)?, self.split(&v)?);
         let dropout =
             (train && self.dropout_p > 0.0).then(|| (self.dropout_p as f32, rand::random()));
         let y = kernels::attention(&q, &k, &v, scale, mask, dropout)?

@@ -70,6 +70,14 @@ pub fn gelu_erf(x: &Tensor) -> Result<Tensor> {
     }
 }
 
+/// Softmax of one row, in place.
+pub(super) fn softmax_in_place(row: &mut [f32]) {
+    let m = lanes_fold(row, f32::NEG_INFINITY, f32::max);
+    row.iter_mut().for_each(|v| *v = exp_f32(*v - m));
+    let inv = 1.0 / lanes_fold(row, 0.0, |a, b| a + b);
+    row.iter_mut().for_each(|v| *v *= inv);
+}
+
 pub(super) struct SoftmaxLastDim;
 
 impl CustomOp1 for SoftmaxLastDim {
@@ -81,15 +89,10 @@ impl CustomOp1 for SoftmaxLastDim {
         let x = f32_slice(s, l, self.name())?;
         let n = last_dim(l);
         let mut out = vec![0f32; x.len()];
-        let row = |(o, i): (&mut [f32], &[f32])| {
-            let m = lanes_fold(i, f32::NEG_INFINITY, f32::max);
-            for (o, &i) in o.iter_mut().zip(i) {
-                *o = exp_f32(i - m);
-            }
-            let inv = 1.0 / lanes_fold(o, 0.0, |a, b| a + b);
-            o.iter_mut().for_each(|o| *o *= inv);
-        };
-        rows(&mut out, x, n, row);
+        rows(&mut out, x, n, |(o, i)| {
+            o.copy_from_slice(i);
+            softmax_in_place(o);
+        });
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 

@@ -1,7 +1,7 @@
 //! Scaled dot-product attention as one graph node.
 
 use super::{
-    activation::{SoftmaxGrad, SoftmaxLastDim},
+    activation::{softmax_in_place, SoftmaxGrad, SoftmaxLastDim},
     f32_slice, fast_path,
 };
 use candle_core::{CpuStorage, CustomOp3, Device, Layout, Result, Shape, Tensor, D};
@@ -146,4 +146,171 @@ pub fn attention(
         };
         p.matmul(v)
     }
+}
+
+/// Multi-head attention for inference, on the projections as they come out of the linear
+/// layers (`[B, N, D]`, heads side by side in D): each (batch, head) pair reads its head's
+/// columns in place, scores a `[Nq, Nk]` matrix in a scratch buffer, and writes its output
+/// straight into its columns of the `[B, Nq, D]` result. The pairs run in parallel. The
+/// training path instead splits heads into `[B, H, N, d]` copies and merges them back.
+struct FrozenAttention {
+    heads: usize,
+    scale: f32,
+    /// Additive key mask, one `Nk` row per batch element (`[B, 1, 1, Nk]` flattened).
+    mask: Option<Vec<f32>>,
+}
+
+/// `c[m, n] = a[m, k] · b[k, n]` on one thread, `a` and `b` with explicit (row, column)
+/// strides, `c` with unit column stride and row stride `c_rs`.
+#[allow(clippy::too_many_arguments)]
+fn small_gemm(
+    (m, n, k): (usize, usize, usize),
+    c: *mut f32,
+    c_rs: usize,
+    a: *const f32,
+    (a_rs, a_cs): (usize, usize),
+    b: *const f32,
+    (b_rs, b_cs): (usize, usize),
+) {
+    // SAFETY: the callers pass pointers to buffers that hold every element these strides
+    // address (checked by their shapes).
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c,
+            1,
+            c_rs as isize,
+            false,
+            a,
+            a_cs as isize,
+            a_rs as isize,
+            b,
+            b_cs as isize,
+            b_rs as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        )
+    }
+}
+
+/// A pointer that may cross to rayon's threads: each (batch, head) task writes only its own
+/// columns of the output.
+#[derive(Clone, Copy)]
+struct OutPtr(*mut f32);
+unsafe impl Send for OutPtr {}
+unsafe impl Sync for OutPtr {}
+
+impl CustomOp3 for FrozenAttention {
+    fn name(&self) -> &'static str {
+        "navone-frozen-attention"
+    }
+
+    fn cpu_fwd(
+        &self,
+        qs: &CpuStorage,
+        ql: &Layout,
+        ks: &CpuStorage,
+        kl: &Layout,
+        vs: &CpuStorage,
+        vl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        use rayon::prelude::*;
+        let (q, k, v) = (
+            f32_slice(qs, ql, self.name())?,
+            f32_slice(ks, kl, self.name())?,
+            f32_slice(vs, vl, self.name())?,
+        );
+        let (b, nq, d) = ql.shape().dims3()?;
+        let (kb, nk, kd) = kl.shape().dims3()?;
+        if (kb, kd) != (b, d) || vl.shape() != kl.shape() || d % self.heads != 0 {
+            candle_core::bail!(
+                "{}: queries {:?}, keys {:?}, values {:?}, {} heads",
+                self.name(),
+                ql.shape(),
+                kl.shape(),
+                vl.shape(),
+                self.heads
+            )
+        }
+        if let Some(m) = &self.mask {
+            if m.len() != b * nk {
+                candle_core::bail!("{}: mask of {} for {b}×{nk} keys", self.name(), m.len())
+            }
+        }
+        let dh = d / self.heads;
+        let mut out = vec![0f32; b * nq * d];
+        let dst = OutPtr(out.as_mut_ptr());
+        // Scaling q first (Nq·dh values) costs less than scaling the scores (Nq·Nk).
+        let q: Vec<f32> = q.iter().map(|x| x * self.scale).collect();
+        (0..b * self.heads).into_par_iter().for_each_init(
+            || vec![0f32; nq * nk],
+            |scores, job| {
+                let (bi, h) = (job / self.heads, job % self.heads);
+                let col = h * dh;
+                let qh = q[bi * nq * d + col..].as_ptr();
+                let kh = k[bi * nk * d + col..].as_ptr();
+                let vh = v[bi * nk * d + col..].as_ptr();
+                // scores = q_h · k_hᵀ: k_hᵀ[i, j] = k[j, col + i].
+                small_gemm(
+                    (nq, nk, dh),
+                    scores.as_mut_ptr(),
+                    nk,
+                    qh,
+                    (d, 1),
+                    kh,
+                    (1, d),
+                );
+                let mask = self.mask.as_ref().map(|m| &m[bi * nk..(bi + 1) * nk]);
+                for row in scores.chunks_exact_mut(nk) {
+                    if let Some(m) = mask {
+                        row.iter_mut().zip(m).for_each(|(s, m)| *s += m);
+                    }
+                    softmax_in_place(row);
+                }
+                // out[b, :, col..col + dh] = P · v_h.
+                let o = dst;
+                small_gemm(
+                    (nq, dh, nk),
+                    // SAFETY: inside `out` (b·nq·d values); this task's columns only.
+                    unsafe { o.0.add(bi * nq * d + col) },
+                    d,
+                    scores.as_ptr(),
+                    (nk, 1),
+                    vh,
+                    (d, 1),
+                );
+            },
+        );
+        Ok((CpuStorage::F32(out), ql.shape().clone()))
+    }
+}
+
+/// Inference attention over `[B, N, D]` projections with `heads` heads (see
+/// [`FrozenAttention`]); `mask` additive, `[B, 1, 1, Nk]`. No backward pass: the caller uses
+/// it only where nothing needs a gradient.
+pub fn frozen_attention(
+    q: &Tensor,
+    k: &Tensor,
+    v: &Tensor,
+    heads: usize,
+    scale: f64,
+    mask: Option<&Tensor>,
+) -> Result<Tensor> {
+    let mask = match mask {
+        Some(m) => Some(m.flatten_all()?.to_vec1::<f32>()?),
+        None => None,
+    };
+    let op = FrozenAttention {
+        heads,
+        scale: scale as f32,
+        mask,
+    };
+    q.contiguous()?
+        .apply_op3_no_bwd(&k.contiguous()?, &v.contiguous()?, &op)
 }

@@ -12,14 +12,16 @@ mod activation;
 mod attention;
 mod broadcast;
 mod conv;
+mod linear;
 mod norm;
 #[cfg(test)]
 mod tests;
 
 pub use activation::{gelu_erf, softmax_last_dim};
-pub use attention::attention;
+pub use attention::{attention, frozen_attention};
 pub use broadcast::{add_channels, add_rows, mul_rows};
 pub use conv::conv_same;
+pub use linear::frozen_linear;
 pub use norm::{batch_norm_train, layer_norm};
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
@@ -51,7 +53,7 @@ fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
     }
 }
 
-fn fast_path(x: &Tensor) -> bool {
+pub(crate) fn fast_path(x: &Tensor) -> bool {
     matches!(x.device(), Device::Cpu) && x.dtype() == DType::F32
 }
 

@@ -191,3 +191,65 @@ fn broadcasts_layer_norm_batch_norm_and_attention_match_candle() {
     let numeric = (f(&vb) - f(v.as_tensor())) / eps;
     assert!((numeric - gv[5]).abs() < 1e-2, "{numeric} vs {}", gv[5]);
 }
+
+#[test]
+fn frozen_linear_matches_matmul_plus_bias_in_either_weight_layout() {
+    let dev = Device::Cpu;
+    // 300 rows: split between threads, the split uneven.
+    let x = Tensor::randn(0f32, 1.0, (300, 37), &dev).unwrap();
+    let w = Tensor::randn(0f32, 1.0, (19, 37), &dev).unwrap();
+    let b = Tensor::randn(0f32, 1.0, 19, &dev).unwrap();
+    let want = x
+        .matmul(&w.t().unwrap())
+        .unwrap()
+        .broadcast_add(&b)
+        .unwrap();
+    let column_major = crate::model::layers::column_major(&w).unwrap();
+    for w in [&w, &column_major] {
+        assert!(max_diff(&frozen_linear(&x, w, Some(&b)).unwrap(), &want) < 1e-4);
+    }
+    let no_bias = x.matmul(&w.t().unwrap()).unwrap();
+    assert!(max_diff(&frozen_linear(&x, &w, None).unwrap(), &no_bias) < 1e-4);
+    assert!(frozen_linear(&x, &w.t().unwrap(), None).is_err());
+}
+
+#[test]
+fn frozen_attention_matches_the_training_path_with_a_key_mask() {
+    let dev = Device::Cpu;
+    let (b, nq, nk, heads, d) = (2, 9, 7, 3, 12);
+    let q = Tensor::randn(0f32, 1.0, (b, nq, d), &dev).unwrap();
+    let k = Tensor::randn(0f32, 1.0, (b, nk, d), &dev).unwrap();
+    let v = Tensor::randn(0f32, 1.0, (b, nk, d), &dev).unwrap();
+    let keep = Tensor::new(
+        &[[1f32, 1., 1., 1., 1., 0., 0.], [1., 1., 1., 1., 1., 1., 1.]],
+        &dev,
+    )
+    .unwrap();
+    let mask = crate::model::layers::key_mask(&keep).unwrap();
+    let split = |t: &Tensor| {
+        let (b, n, _) = t.dims3().unwrap();
+        t.reshape((b, n, heads, d / heads))
+            .unwrap()
+            .transpose(1, 2)
+            .unwrap()
+            .contiguous()
+            .unwrap()
+    };
+    let scale = 0.37;
+    let want = attention(&split(&q), &split(&k), &split(&v), scale, Some(&mask), None)
+        .unwrap()
+        .transpose(1, 2)
+        .unwrap()
+        .reshape((b, nq, d))
+        .unwrap();
+    let got = frozen_attention(&q, &k, &v, heads, scale, Some(&mask)).unwrap();
+    assert!(max_diff(&got, &want) < 1e-5, "{}", max_diff(&got, &want));
+    let unmasked = attention(&split(&q), &split(&k), &split(&v), scale, None, None)
+        .unwrap()
+        .transpose(1, 2)
+        .unwrap()
+        .reshape((b, nq, d))
+        .unwrap();
+    let got = frozen_attention(&q, &k, &v, heads, scale, None).unwrap();
+    assert!(max_diff(&got, &unmasked) < 1e-5);
+}

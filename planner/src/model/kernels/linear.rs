@@ -1,0 +1,152 @@
+//! The inference linear layer `y = x·Wᵀ + b` as one gemm call: the bias is written into the
+//! output first and the product accumulated onto it, the weight is read in whatever layout it
+//! is stored (column-major for a model rebuilt for inference), and the rows are split between
+//! threads here rather than inside gemm. candle's matmul adds the bias as a second pass over
+//! the output and lets gemm split each product across threads, which for the paper model's
+//! `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
+
+use super::f32_slice;
+use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
+use rayon::prelude::*;
+
+/// Rows per thread below which a product stays on the calling thread.
+const ROWS_PER_THREAD: usize = 64;
+
+struct FrozenLinear;
+
+/// The raw slice of a 2-D f32 tensor (any strides) from its first element.
+fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [isize; 2])> {
+    let CpuStorage::F32(v) = s else {
+        bail!(
+            "{op}: expected f32, got {:?}",
+            candle_core::backend::BackendStorage::dtype(s)
+        )
+    };
+    let &[r, c] = l.stride() else {
+        bail!("{op}: expected a 2-D weight, got {:?}", l.shape())
+    };
+    Ok((&v[l.start_offset()..], [r as isize, c as isize]))
+}
+
+/// `out[rows, n] += x[rows, k] · w[n, k]ᵀ`, `w` with strides `ws` (row, column), the rows
+/// split evenly between the pool's threads when there are enough of them.
+fn gemm_rows(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
+    let rows = x.len() / k.max(1);
+    if rows == 0 || n == 0 {
+        return;
+    }
+    let threads = rayon::current_num_threads()
+        .min(rows / ROWS_PER_THREAD)
+        .max(1);
+    if threads > 1 {
+        let chunk = rows.div_ceil(threads);
+        out.par_chunks_mut(chunk * n)
+            .zip(x.par_chunks(chunk * k))
+            .for_each(|(o, x)| gemm_block(o, x, w, ws, k, n));
+    } else {
+        gemm_block(out, x, w, ws, k, n);
+    }
+}
+
+/// One thread's `out += x · wᵀ`.
+fn gemm_block(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
+    let rows = x.len() / k;
+    // SAFETY: `out` holds rows×n and `x` rows×k contiguous values; `w` holds the weight from
+    // its first element, and its strides address only elements of its own storage
+    // (candle's layout of an n×k tensor).
+    unsafe {
+        gemm::gemm(
+            rows,
+            n,
+            k,
+            out.as_mut_ptr(),
+            1,
+            n as isize,
+            true,
+            x.as_ptr(),
+            1,
+            k as isize,
+            // Wᵀ: row i (an input feature) is column i of W.
+            w.as_ptr(),
+            ws[0],
+            ws[1],
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        )
+    }
+}
+
+fn forward(
+    x: (&CpuStorage, &Layout),
+    w: (&CpuStorage, &Layout),
+    bias: Option<(&CpuStorage, &Layout)>,
+) -> Result<(CpuStorage, Shape)> {
+    const OP: &str = "navone-frozen-linear";
+    let xv = f32_slice(x.0, x.1, OP)?;
+    let (rows, k) = x.1.shape().dims2()?;
+    let (n, wk) = w.1.shape().dims2()?;
+    if wk != k {
+        bail!("{OP}: input has {k} features, the weight {wk}")
+    }
+    let (wv, ws) = strided(w.0, w.1, OP)?;
+    let mut out = vec![0f32; rows * n];
+    if let Some((bs, bl)) = bias {
+        let b = f32_slice(bs, bl, OP)?;
+        if b.len() != n {
+            bail!("{OP}: {n} outputs but {} biases", b.len())
+        }
+        for row in out.chunks_exact_mut(n) {
+            row.copy_from_slice(b);
+        }
+    }
+    gemm_rows(&mut out, xv, wv, ws, k, n);
+    Ok((CpuStorage::F32(out), Shape::from((rows, n))))
+}
+
+impl CustomOp2 for FrozenLinear {
+    fn name(&self) -> &'static str {
+        "navone-frozen-linear"
+    }
+
+    fn cpu_fwd(
+        &self,
+        xs: &CpuStorage,
+        xl: &Layout,
+        ws: &CpuStorage,
+        wl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        forward((xs, xl), (ws, wl), None)
+    }
+}
+
+impl CustomOp3 for FrozenLinear {
+    fn name(&self) -> &'static str {
+        "navone-frozen-linear"
+    }
+
+    fn cpu_fwd(
+        &self,
+        xs: &CpuStorage,
+        xl: &Layout,
+        ws: &CpuStorage,
+        wl: &Layout,
+        bs: &CpuStorage,
+        bl: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        forward((xs, xl), (ws, wl), Some((bs, bl)))
+    }
+}
+
+/// `x·Wᵀ + b` for `x` `[rows, in]` and `w` `[out, in]`, without a backward pass: for
+/// weights that do not train and inputs that need no gradient (the caller checks).
+pub fn frozen_linear(x: &Tensor, w: &Tensor, b: Option<&Tensor>) -> Result<Tensor> {
+    let x = x.contiguous()?;
+    match b {
+        Some(b) => x.apply_op3_no_bwd(w, &b.contiguous()?, &FrozenLinear),
+        None => x.apply_op2_no_bwd(w, &FrozenLinear),
+    }
+}
