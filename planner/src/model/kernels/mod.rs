@@ -67,14 +67,18 @@ fn exp_f32(x: f32) -> f32 {
     // Round to nearest by the 1.5·2²³ trick (`round()` is a library call that blocks
     // vectorisation).
     const MAGIC: f32 = 12_582_912.0;
-    let n = (t + MAGIC) - MAGIC;
+    let shifted = t + MAGIC;
+    let n = shifted - MAGIC;
     let f = t - n;
     let p = 1.0
         + f * (std::f32::consts::LN_2
             + f * (0.240_226_5
                 + f * (0.055_504_11
                     + f * (0.009_618_129 + f * (0.001_333_355 + f * 0.000_154_035)))));
-    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    // n sits in the low mantissa bits of `shifted`: integer ops only (a float-to-int `as`
+    // saturates, which keeps the loop scalar).
+    let n_int = shifted.to_bits().wrapping_sub(MAGIC.to_bits());
+    p * f32::from_bits(n_int.wrapping_add(127) << 23)
 }
 
 /// erf(x), Abramowitz & Stegun 7.1.26 (absolute error below 1.5e-7).
