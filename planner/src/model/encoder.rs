@@ -74,11 +74,12 @@ impl Encoder {
     }
 
     /// Depth-wise softmax mix of `sources` (each `[B, N, D]`) with query `q` (`[D]` or
-    /// `[N, D]`).
-    pub fn mix(sources: &[Tensor], q: &Tensor) -> Result<Tensor> {
-        let logits = sources
+    /// `[N, D]`); `keys` holds `RMSNorm` of each source, computed once per source rather than
+    /// once per mix that reads it.
+    pub fn mix(sources: &[Tensor], keys: &[Tensor], q: &Tensor) -> Result<Tensor> {
+        let logits = keys
             .iter()
-            .map(|v| kernels::mul_rows(&rms_normalise(v)?, q)?.sum_keepdim(D::Minus1))
+            .map(|k| kernels::mul_rows(k, q)?.sum_keepdim(D::Minus1))
             .collect::<Result<Vec<_>>>()?;
         // Softmax over the sources as a last-dimension softmax, then a running weighted sum
         // (candle reduces over a leading dimension slowly).
@@ -110,15 +111,18 @@ impl Encoder {
             None => Ok(self.queries[k].clone()),
         };
         let mut sources = vec![x.clone()];
+        let mut keys = vec![rms_normalise(x)?];
         for (l, layer) in self.layers.iter().enumerate() {
             let h = if l == 0 {
                 x.clone()
             } else {
-                Self::mix(&sources, &query(l - 1)?)?
+                Self::mix(&sources, &keys, &query(l - 1)?)?
             };
-            sources.push(layer.forward(&h, train)?);
+            let v = layer.forward(&h, train)?;
+            keys.push(rms_normalise(&v)?);
+            sources.push(v);
         }
-        let out = Self::mix(&sources, &query(self.layers.len() - 1)?)?;
+        let out = Self::mix(&sources, &keys, &query(self.layers.len() - 1)?)?;
         self.norm.forward(&out, train)
     }
 }
@@ -144,7 +148,13 @@ mod tests {
         let sources: Vec<Tensor> = (0..4)
             .map(|i| Tensor::randn(i as f32, 1.0, (2, 5, 8), &dev).unwrap())
             .collect();
-        let mixed = Encoder::mix(&sources, &Tensor::zeros(8, DType::F32, &dev).unwrap()).unwrap();
+        let keys: Vec<Tensor> = sources.iter().map(|v| rms_normalise(v).unwrap()).collect();
+        let mixed = Encoder::mix(
+            &sources,
+            &keys,
+            &Tensor::zeros(8, DType::F32, &dev).unwrap(),
+        )
+        .unwrap();
         let mean = (Tensor::stack(&sources, 0).unwrap().sum(0).unwrap() / 4.0).unwrap();
         assert!(max_diff(&mixed, &mean) < 1e-6);
     }

@@ -1,7 +1,7 @@
 //! The inference linear layer `y = x·Wᵀ + b` as one gemm call: the bias is written into the
 //! output first and the product accumulated onto it, the weight is read in whatever layout it
-//! is stored (column-major for a model rebuilt for inference), and the rows are split between
-//! threads here rather than inside gemm. candle's matmul adds the bias as a second pass over
+//! is stored (column-major for a model rebuilt for inference), and the output's columns are
+//! split between threads here rather than inside gemm. candle's matmul adds the bias as a second pass over
 //! the output and lets gemm split each product across threads, which for the paper model's
 //! `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
 
@@ -9,8 +9,8 @@ use super::f32_slice;
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
-/// Rows per thread below which a product stays on the calling thread.
-const ROWS_PER_THREAD: usize = 64;
+/// Multiply-adds per thread below which a product stays on the calling thread.
+const MACS_PER_THREAD: usize = 1 << 20;
 
 struct FrozenLinear;
 
@@ -28,56 +28,59 @@ fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [i
     Ok((&v[l.start_offset()..], [r as isize, c as isize]))
 }
 
-/// `out[rows, n] += x[rows, k] · w[n, k]ᵀ`, `w` with strides `ws` (row, column), the rows
-/// split evenly between the pool's threads when there are enough of them.
-fn gemm_rows(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
+/// The output pointer, shared by the threads that write disjoint column blocks of it.
+#[derive(Clone, Copy)]
+struct Out(*mut f32);
+unsafe impl Send for Out {}
+unsafe impl Sync for Out {}
+
+/// `out[rows, n] += x[rows, k] · w[n, k]ᵀ`, `w` with strides `ws` (row, column). With
+/// enough work the output's columns (the weight's rows) are split between the pool's
+/// threads: each packs only its share of the weight, where splitting the rows would have
+/// every thread pack all of it.
+fn gemm_split(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
     let rows = x.len() / k.max(1);
-    if rows == 0 || n == 0 {
+    if rows == 0 || n == 0 || k == 0 {
         return;
     }
     let threads = rayon::current_num_threads()
-        .min(rows / ROWS_PER_THREAD)
+        .min(rows * n * k / MACS_PER_THREAD)
+        .min(n / 16)
         .max(1);
-    if threads > 1 {
-        let chunk = rows.div_ceil(threads);
-        out.par_chunks_mut(chunk * n)
-            .zip(x.par_chunks(chunk * k))
-            .for_each(|(o, x)| gemm_block(o, x, w, ws, k, n));
-    } else {
-        gemm_block(out, x, w, ws, k, n);
-    }
-}
-
-/// One thread's `out += x · wᵀ`.
-fn gemm_block(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
-    let rows = x.len() / k;
-    // SAFETY: `out` holds rows×n and `x` rows×k contiguous values; `w` holds the weight from
-    // its first element, and its strides address only elements of its own storage
-    // (candle's layout of an n×k tensor).
-    unsafe {
-        gemm::gemm(
-            rows,
-            n,
-            k,
-            out.as_mut_ptr(),
-            1,
-            n as isize,
-            true,
-            x.as_ptr(),
-            1,
-            k as isize,
-            // Wᵀ: row i (an input feature) is column i of W.
-            w.as_ptr(),
-            ws[0],
-            ws[1],
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
+    // Column blocks of a multiple of 16 (one AVX-512 register of f32).
+    let block = n.div_ceil(threads).div_ceil(16) * 16;
+    let dst = Out(out.as_mut_ptr());
+    (0..n.div_ceil(block)).into_par_iter().for_each(|j| {
+        let (c0, c1) = (j * block, ((j + 1) * block).min(n));
+        // SAFETY: `out` holds rows×n values and `x` rows×k; this block writes columns
+        // c0..c1 only. `w` holds the weight from its first element and its strides address
+        // only its own elements (candle's layout of an n×k tensor); rows c0..c1 of it start
+        // at c0·ws[0].
+        unsafe {
+            gemm::gemm(
+                rows,
+                c1 - c0,
+                k,
+                { dst }.0.add(c0),
+                1,
+                n as isize,
+                true,
+                x.as_ptr(),
+                1,
+                k as isize,
+                // Wᵀ: row i (an input feature) is column i of W.
+                w.as_ptr().offset(c0 as isize * ws[0]),
+                ws[0],
+                ws[1],
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
+            )
+        }
+    });
 }
 
 fn forward(
@@ -103,7 +106,7 @@ fn forward(
             row.copy_from_slice(b);
         }
     }
-    gemm_rows(&mut out, xv, wv, ws, k, n);
+    gemm_split(&mut out, xv, wv, ws, k, n);
     Ok((CpuStorage::F32(out), Shape::from((rows, n))))
 }
 

@@ -195,10 +195,10 @@ fn broadcasts_layer_norm_batch_norm_and_attention_match_candle() {
 #[test]
 fn frozen_linear_matches_matmul_plus_bias_in_either_weight_layout() {
     let dev = Device::Cpu;
-    // 300 rows: split between threads, the split uneven.
-    let x = Tensor::randn(0f32, 1.0, (300, 37), &dev).unwrap();
-    let w = Tensor::randn(0f32, 1.0, (19, 37), &dev).unwrap();
-    let b = Tensor::randn(0f32, 1.0, 19, &dev).unwrap();
+    // Enough work to split 100 outputs between two threads, in uneven blocks (64 + 36).
+    let x = Tensor::randn(0f32, 1.0, (300, 97), &dev).unwrap();
+    let w = Tensor::randn(0f32, 1.0, (100, 97), &dev).unwrap();
+    let b = Tensor::randn(0f32, 1.0, 100, &dev).unwrap();
     let want = x
         .matmul(&w.t().unwrap())
         .unwrap()
