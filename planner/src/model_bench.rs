@@ -181,10 +181,19 @@ fn torch(
 pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     let config = ModelConfig::load(config_path)?;
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &Device::Cpu)?;
-    write_parity_files(&config, &text, dir)?;
+    let (_, loaded) = write_parity_files(&config, &text, dir)?;
     let r = torch("parity", dir, 2, 1, &[])?;
+    // Planners run the inference copy (fused kernels, column-major weights): the same
+    // function as the training path, which is what PyTorch was compared with.
+    let input = bench_input(&config, &text, 1)?;
+    let io = candle_core::safetensors::load(dir.join("io.safetensors"), &Device::Cpu)?;
+    let inference = loaded.into_inference()?.forward(&input, false)?;
+    let copy_diff = (inference - &io["logits"])?
+        .abs()?
+        .max_all()?
+        .to_scalar::<f32>()?;
     Ok(format!(
-        "{}: max |logit difference| candle vs PyTorch = {:.3e} (logits up to {:.3})\n",
+        "{}: max |logit difference| candle vs PyTorch = {:.3e} (logits up to {:.3}); planners' inference copy vs candle's training path = {copy_diff:.3e}\n",
         config_path.display(),
         r["max_abs_diff"].as_f64().unwrap_or(f64::NAN),
         r["logit_scale"].as_f64().unwrap_or(f64::NAN)
