@@ -3,6 +3,7 @@ weights (same tensor names and layouts), for two measurements:
 
     python3 bench/navone_torch.py parity DIR   # max |logits(torch) - logits(candle)|
     python3 bench/navone_torch.py time DIR --threads N --reps R   # median forward ms
+    python3 bench/navone_torch.py serve DIR --threads N   # per stdin line N: N timed forwards
     python3 bench/navone_torch.py train DIR --threads N --reps R --batch B   # training step
 
 DIR is written by `navone-planner bench parity|model`: model.safetensors (weights with the
@@ -176,7 +177,7 @@ def load(dir):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["parity", "time", "train"])
+    ap.add_argument("mode", choices=["parity", "time", "serve", "train"])
     ap.add_argument("dir")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--reps", type=int, default=20)
@@ -194,6 +195,20 @@ def main():
             out = forward(config, w, inp)
             diff = (out - io["logits"]).abs().max().item()
             json.dump({"max_abs_diff": diff, "logit_scale": io["logits"].abs().max().item()}, sys.stdout)
+        elif a.mode == "serve":
+            # Each stdin line N asks for a block: one warm-up forward, then N timed ones, back
+            # to back; their times (ms) go out on one line. The caller alternates these blocks
+            # with blocks of its own runs, so that both see the same machine load.
+            forward(config, w, inp)
+            print("ready", flush=True)
+            for line in sys.stdin:
+                forward(config, w, inp)
+                times = []
+                for _ in range(int(line)):
+                    t = time.perf_counter()
+                    forward(config, w, inp)
+                    times.append((time.perf_counter() - t) * 1e3)
+                print(" ".join(str(t) for t in times), flush=True)
         else:
             forward(config, w, inp)
             times = []

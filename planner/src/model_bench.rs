@@ -177,6 +177,78 @@ fn torch(
     Ok(serde_json::from_slice(&out.stdout)?)
 }
 
+/// `bench/navone_torch.py serve`: a PyTorch process that runs blocks of forward passes on
+/// request.
+struct TorchServer {
+    child: std::process::Child,
+    replies: std::io::BufReader<std::process::ChildStdout>,
+}
+
+impl TorchServer {
+    fn start(dir: &Path, threads: usize) -> Result<Self> {
+        use std::process::Stdio;
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py");
+        let mut child = Command::new("python3")
+            .arg(&script)
+            .arg("serve")
+            .arg(dir)
+            .args(["--threads", &threads.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)")?;
+        let stdout = child.stdout.take().context("python3's stdout")?;
+        let mut server = Self {
+            child,
+            replies: std::io::BufReader::new(stdout),
+        };
+        let line = server.reply()?;
+        if line != "ready" {
+            bail!("{} serve: expected ready, got {line:?}", script.display());
+        }
+        Ok(server)
+    }
+
+    fn reply(&mut self) -> Result<String> {
+        use std::io::BufRead;
+        let mut line = String::new();
+        if self.replies.read_line(&mut line)? == 0 {
+            let status = self.child.wait()?;
+            bail!("bench/navone_torch.py serve ended ({status}); its errors are above");
+        }
+        Ok(line.trim().to_owned())
+    }
+
+    /// A warm-up forward pass, then `n` timed ones back to back: their times in ms.
+    fn block(&mut self, n: usize) -> Result<Vec<f64>> {
+        use std::io::Write;
+        let stdin = self.child.stdin.as_mut().context("python3's stdin")?;
+        writeln!(stdin, "{n}")?;
+        stdin.flush()?;
+        let line = self.reply()?;
+        let times = line
+            .split_whitespace()
+            .map(str::parse)
+            .collect::<Result<Vec<f64>, _>>()
+            .with_context(|| format!("bench/navone_torch.py serve replied {line:?}"))?;
+        if times.len() != n {
+            bail!(
+                "bench/navone_torch.py serve sent {} times for {n}",
+                times.len()
+            );
+        }
+        Ok(times)
+    }
+}
+
+impl Drop for TorchServer {
+    fn drop(&mut self) {
+        // Closing stdin ends its loop.
+        drop(self.child.stdin.take());
+        let _ = self.child.wait();
+    }
+}
+
 /// `bench parity`: the largest logit difference between candle and PyTorch.
 pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     let config = ModelConfig::load(config_path)?;
@@ -280,11 +352,29 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     // whole model once more).
     let peak_from_here = navone_runtime::memory::reset_peak_rss();
     planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
+    // Blocks of plans alternate with blocks of PyTorch forward passes, each block after a
+    // warm-up run that is not counted: a change in the machine's load reaches both sides of
+    // the ratio, and each side runs warm, as it would alone.
+    let mut torch = if with_torch {
+        Some(TorchServer::start(&dir, threads)?)
+    } else {
+        None
+    };
+    const BLOCK: usize = 5;
     let mut runs: Vec<StageTimes> = Vec::new();
-    for _ in 0..reps {
-        planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
-        runs.push(planner.last_times);
+    let mut torch_ms = Vec::new();
+    for _ in 0..reps.div_ceil(BLOCK) {
+        for i in 0..=BLOCK {
+            planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
+            if i > 0 {
+                runs.push(planner.last_times);
+            }
+        }
+        if let Some(t) = &mut torch {
+            torch_ms.extend(t.block(BLOCK)?);
+        }
     }
+    let reps = runs.len();
     let med =
         |f: &dyn Fn(&StageTimes) -> f64| quantile(&runs.iter().map(f).collect::<Vec<_>>(), 0.5);
     let network = med(&|t| t.network_ms);
@@ -324,12 +414,10 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         let _ = writeln!(s, "  peak resident memory {what}: {mib:.0} MiB");
     }
     if with_torch {
-        let r = torch("time", &dir, threads, reps, &[])?;
-        let tm = r["median_ms"].as_f64().unwrap_or(f64::NAN);
+        let tm = quantile(&torch_ms, 0.5);
         let _ = writeln!(
             s,
-            "  PyTorch forward {tm:.2} ms ({} threads): candle / PyTorch = {:.2}",
-            r["threads"],
+            "  PyTorch forward {tm:.2} ms ({threads} threads, in blocks alternating with the plans'): candle / PyTorch = {:.2}",
             network / tm
         );
     }
