@@ -417,7 +417,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         let tm = quantile(&torch_ms, 0.5);
         let _ = writeln!(
             s,
-            "  PyTorch forward {tm:.2} ms ({threads} threads, in blocks alternating with the plans'): candle / PyTorch = {:.2}",
+            "  PyTorch forward {tm:.2} ms ({threads} threads, in blocks alternating with the plans): candle / PyTorch = {:.2}",
             network / tm
         );
     }
