@@ -168,9 +168,6 @@ fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError 
     }
 }
 
-/// Maps of at least this many cells (2 MiB of f32) are scanned on two threads.
-const PARALLEL_SCAN_CELLS: usize = 1 << 19;
-
 /// One pass over a probability map: whether every value is in [0, 1], the maximum and the
 /// index of its first occurrence. Blocks of 64 values are reduced in eight branch-free lanes
 /// (SIMD); only a block that raises the maximum is looked at again, so the pass runs at
@@ -335,17 +332,12 @@ impl Extractor {
                 });
             }
         }
-        // The two maps are read on two threads when each is larger than the L2 cache: the
-        // pass is memory-bound, and at 1024² it was a quarter of a plan.
-        let ((path_ok, p_max, _), (goal_ok, _, predicted)) = if w * h >= PARALLEL_SCAN_CELLS {
-            rayon::join(|| scan(grid.path_prob), || scan(grid.goal_prob))
-        } else {
-            (scan(grid.path_prob), scan(grid.goal_prob))
-        };
+        let (path_ok, p_max, _) = scan(grid.path_prob);
         if !path_ok {
             return Err(bad_probability("path probability", grid.path_prob, w));
         }
         // The argmax of the goal map (its first maximal cell) is the predicted goal.
+        let (goal_ok, _, predicted) = scan(grid.goal_prob);
         if !goal_ok {
             return Err(bad_probability("goal probability", grid.goal_prob, w));
         }
