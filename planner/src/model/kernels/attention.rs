@@ -2,7 +2,7 @@
 
 use super::{
     activation::{softmax_in_place, SoftmaxGrad, SoftmaxLastDim},
-    f32_slice, fast_path,
+    f32_slice, fast_path, gemm_one_thread, SharedOut,
 };
 use candle_core::{CpuStorage, CustomOp3, Device, Layout, Result, Shape, Tensor, D};
 
@@ -160,52 +160,6 @@ struct FrozenAttention {
     mask: Option<Vec<f32>>,
 }
 
-/// `c[m, n] = a[m, k] · b[k, n]` on one thread, `a` and `b` with explicit (row, column)
-/// strides, `c` with unit column stride and row stride `c_rs`.
-#[allow(clippy::too_many_arguments)]
-fn small_gemm(
-    (m, n, k): (usize, usize, usize),
-    c: *mut f32,
-    c_rs: usize,
-    a: *const f32,
-    (a_rs, a_cs): (usize, usize),
-    b: *const f32,
-    (b_rs, b_cs): (usize, usize),
-) {
-    // SAFETY: the callers pass pointers to buffers that hold every element these strides
-    // address (checked by their shapes).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c,
-            1,
-            c_rs as isize,
-            false,
-            a,
-            a_cs as isize,
-            a_rs as isize,
-            b,
-            b_cs as isize,
-            b_rs as isize,
-            0.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
-}
-
-/// A pointer that may cross to rayon's threads: each (batch, head) task writes only its own
-/// columns of the output.
-#[derive(Clone, Copy)]
-struct OutPtr(*mut f32);
-unsafe impl Send for OutPtr {}
-unsafe impl Sync for OutPtr {}
-
 impl CustomOp3 for FrozenAttention {
     fn name(&self) -> &'static str {
         "navone-frozen-attention"
@@ -245,7 +199,7 @@ impl CustomOp3 for FrozenAttention {
         }
         let dh = d / self.heads;
         let mut out = vec![0f32; b * nq * d];
-        let dst = OutPtr(out.as_mut_ptr());
+        let dst = SharedOut(out.as_mut_ptr());
         // Scaling q first (Nq·dh values) costs less than scaling the scores (Nq·Nk).
         let q: Vec<f32> = q.iter().map(|x| x * self.scale).collect();
         (0..b * self.heads).into_par_iter().for_each_init(
@@ -256,16 +210,19 @@ impl CustomOp3 for FrozenAttention {
                 let qh = q[bi * nq * d + col..].as_ptr();
                 let kh = k[bi * nk * d + col..].as_ptr();
                 let vh = v[bi * nk * d + col..].as_ptr();
-                // scores = q_h · k_hᵀ: k_hᵀ[i, j] = k[j, col + i].
-                small_gemm(
-                    (nq, nk, dh),
-                    scores.as_mut_ptr(),
-                    nk,
-                    qh,
-                    (d, 1),
-                    kh,
-                    (1, d),
-                );
+                let (nk_, d_) = (nk as isize, d as isize);
+                // SAFETY: q, k and v hold b·n·d values and these blocks stay inside them;
+                // `scores` holds nq·nk; this task writes only its head's columns of `out`
+                // (b·nq·d values).
+                unsafe {
+                    // scores = q_h · k_hᵀ: k_hᵀ[i, j] = k[j, col + i].
+                    gemm_one_thread(
+                        (nq, nk, dh),
+                        (scores.as_mut_ptr(), nk_, false),
+                        (qh, d_, 1),
+                        (kh, 1, d_),
+                    );
+                }
                 let mask = self.mask.as_ref().map(|m| &m[bi * nk..(bi + 1) * nk]);
                 for row in scores.chunks_exact_mut(nk) {
                     if let Some(m) = mask {
@@ -274,17 +231,15 @@ impl CustomOp3 for FrozenAttention {
                     softmax_in_place(row);
                 }
                 // out[b, :, col..col + dh] = P · v_h.
-                let o = dst;
-                small_gemm(
-                    (nq, dh, nk),
-                    // SAFETY: inside `out` (b·nq·d values); this task's columns only.
-                    unsafe { o.0.add(bi * nq * d + col) },
-                    d,
-                    scores.as_ptr(),
-                    (nk, 1),
-                    vh,
-                    (d, 1),
-                );
+                // SAFETY: as above.
+                unsafe {
+                    gemm_one_thread(
+                        (nq, dh, nk),
+                        ({ dst }.0.add(bi * nq * d + col), d_, false),
+                        (scores.as_ptr(), nk_, 1),
+                        (vh, d_, 1),
+                    );
+                }
             },
         );
         Ok((CpuStorage::F32(out), ql.shape().clone()))

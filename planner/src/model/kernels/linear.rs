@@ -5,7 +5,7 @@
 //! the output and lets gemm split each product across threads, which for the paper model's
 //! `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
 
-use super::f32_slice;
+use super::{f32_slice, gemm_one_thread, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
@@ -28,12 +28,6 @@ fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [i
     Ok((&v[l.start_offset()..], [r as isize, c as isize]))
 }
 
-/// The output pointer, shared by the threads that write disjoint column blocks of it.
-#[derive(Clone, Copy)]
-struct Out(*mut f32);
-unsafe impl Send for Out {}
-unsafe impl Sync for Out {}
-
 /// `out[rows, n] += x[rows, k] · w[n, k]ᵀ`, `w` with strides `ws` (row, column). With
 /// enough work the output's columns (the weight's rows) are split between the pool's
 /// threads: each packs only its share of the weight, where splitting the rows would have
@@ -49,35 +43,19 @@ fn gemm_split(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n
         .max(1);
     // Column blocks of a multiple of 16 (one AVX-512 register of f32).
     let block = n.div_ceil(threads).div_ceil(16) * 16;
-    let dst = Out(out.as_mut_ptr());
+    let dst = SharedOut(out.as_mut_ptr());
     (0..n.div_ceil(block)).into_par_iter().for_each(|j| {
         let (c0, c1) = (j * block, ((j + 1) * block).min(n));
         // SAFETY: `out` holds rows×n values and `x` rows×k; this block writes columns
         // c0..c1 only. `w` holds the weight from its first element and its strides address
         // only its own elements (candle's layout of an n×k tensor); rows c0..c1 of it start
-        // at c0·ws[0].
+        // at c0·ws[0]. Wᵀ's row i (an input feature) is column i of W.
         unsafe {
-            gemm::gemm(
-                rows,
-                c1 - c0,
-                k,
-                { dst }.0.add(c0),
-                1,
-                n as isize,
-                true,
-                x.as_ptr(),
-                1,
-                k as isize,
-                // Wᵀ: row i (an input feature) is column i of W.
-                w.as_ptr().offset(c0 as isize * ws[0]),
-                ws[0],
-                ws[1],
-                1.0,
-                1.0,
-                false,
-                false,
-                false,
-                gemm::Parallelism::None,
+            gemm_one_thread(
+                (rows, c1 - c0, k),
+                ({ dst }.0.add(c0), n as isize, true),
+                (x.as_ptr(), k as isize, 1),
+                (w.as_ptr().offset(c0 as isize * ws[0]), ws[1], ws[0]),
             )
         }
     });

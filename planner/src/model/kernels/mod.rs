@@ -37,6 +37,48 @@ pub fn on_workers<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::scope(|_| f())
 }
 
+/// A pointer to an output that rayon's threads write in disjoint parts.
+#[derive(Clone, Copy)]
+struct SharedOut(*mut f32);
+// SAFETY: each user hands every thread its own part of the buffer.
+unsafe impl Send for SharedOut {}
+unsafe impl Sync for SharedOut {}
+
+/// `c = a·b` (`accumulate`: `c += a·b`) on the calling thread, for `a` `[m, k]` and `b`
+/// `[k, n]` with (row, column) strides and `c` `[m, n]` with unit column stride and row
+/// stride `c_rs`.
+///
+/// # Safety
+/// Every element these shapes and strides address lies in the buffer behind its pointer.
+unsafe fn gemm_one_thread(
+    (m, n, k): (usize, usize, usize),
+    (c, c_rs, accumulate): (*mut f32, isize, bool),
+    (a, a_rs, a_cs): (*const f32, isize, isize),
+    (b, b_rs, b_cs): (*const f32, isize, isize),
+) {
+    gemm::gemm(
+        m,
+        n,
+        k,
+        c,
+        1,
+        c_rs,
+        accumulate,
+        a,
+        a_cs,
+        a_rs,
+        b,
+        b_cs,
+        b_rs,
+        if accumulate { 1.0 } else { 0.0 },
+        1.0,
+        false,
+        false,
+        false,
+        gemm::Parallelism::None,
+    )
+}
+
 /// Work below this many elements stays on the calling thread.
 const PARALLEL_MIN: usize = 1 << 15;
 
