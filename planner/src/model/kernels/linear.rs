@@ -1,9 +1,9 @@
 //! The inference linear layer `y = x·Wᵀ + b` as one gemm call: the bias is written into the
 //! output first and the product accumulated onto it, the weight is read in whatever layout it
 //! is stored (column-major for a model rebuilt for inference), and the output's columns are
-//! split between threads here rather than inside gemm. candle's matmul adds the bias as a second pass over
-//! the output and lets gemm split each product across threads, which for the paper model's
-//! `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
+//! split between threads here rather than inside gemm. candle's matmul adds the bias in a
+//! second pass over the output and lets gemm split each product across threads, which for
+//! the paper model's `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
 
 use super::{f32_slice, gemm_one_thread, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
