@@ -28,8 +28,13 @@ pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
     Ok(Linear::new(l.weight().clone(), l.bias().cloned()))
 }
 
-impl Module for Linear {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+impl Linear {
+    /// `GELU(forward(x))`, the activation fused into the product on the inference path.
+    pub fn forward_gelu(&self, x: &Tensor) -> Result<Tensor> {
+        self.apply(x, true)
+    }
+
+    fn apply(&self, x: &Tensor, gelu: bool) -> Result<Tensor> {
         let dims = x.dims();
         let rows = dims[..dims.len() - 1].iter().product::<usize>();
         let x = x.reshape((rows, dims[dims.len() - 1]))?;
@@ -39,17 +44,28 @@ impl Module for Linear {
             && kernels::fast_path(&x)
             && kernels::fast_path(&self.weight);
         let y = if frozen {
-            kernels::frozen_linear(&x, &self.weight, self.bias.as_ref())?
+            kernels::frozen_linear(&x, &self.weight, self.bias.as_ref(), gelu)?
         } else {
             let y = x.matmul(&self.weight.t()?)?;
-            match &self.bias {
+            let y = match &self.bias {
                 Some(b) => kernels::add_rows(&y, b)?,
                 None => y,
+            };
+            if gelu {
+                kernels::gelu_erf(&y)?
+            } else {
+                y
             }
         };
         let mut out = dims.to_vec();
         *out.last_mut().expect("rank ≥ 1") = self.weight.dim(0)?;
         y.reshape(out)
+    }
+}
+
+impl Module for Linear {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.apply(x, false)
     }
 }
 
@@ -177,7 +193,7 @@ impl Mlp {
     }
 
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.fc2.forward(&kernels::gelu_erf(&self.fc1.forward(x)?)?)
+        self.fc2.forward(&self.fc1.forward_gelu(x)?)
     }
 }
 

@@ -15,6 +15,12 @@ fn normal_cdf(x: f32) -> f32 {
     0.5 * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2))
 }
 
+/// The exact GELU of one value.
+#[inline(always)]
+pub(super) fn gelu(x: f32) -> f32 {
+    x * normal_cdf(x)
+}
+
 struct GeluErf;
 
 impl CustomOp1 for GeluErf {
@@ -24,7 +30,7 @@ impl CustomOp1 for GeluErf {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let x = f32_slice(s, l, self.name())?;
-        let y = map_f32(x, |x| x * normal_cdf(x));
+        let y = map_f32(x, gelu);
         Ok((CpuStorage::F32(y), l.shape().clone()))
     }
 

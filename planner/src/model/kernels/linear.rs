@@ -5,14 +5,18 @@
 //! second pass over the output and lets gemm split each product across threads, which for
 //! the paper model's `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
 
-use super::{f32_slice, gemm_one_thread, SharedOut};
+use super::{activation, f32_slice, gemm_one_thread, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
 /// Multiply-adds per thread below which a product stays on the calling thread.
 const MACS_PER_THREAD: usize = 1 << 20;
 
-struct FrozenLinear;
+/// With `gelu`, the exact GELU is applied to the output (the feed-forward block's first
+/// layer), block by block while each is still in cache.
+struct FrozenLinear {
+    gelu: bool,
+}
 
 /// The raw slice of a 2-D f32 tensor (any strides) from its first element.
 fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [isize; 2])> {
@@ -32,7 +36,13 @@ fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [i
 /// enough work the output's columns (the weight's rows) are split between the pool's
 /// threads: each packs only its share of the weight, where splitting the rows would have
 /// every thread pack all of it.
-fn gemm_split(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n: usize) {
+fn gemm_split(
+    out: &mut [f32],
+    x: &[f32],
+    (w, ws): (&[f32], [isize; 2]),
+    (k, n): (usize, usize),
+    gelu: bool,
+) {
     let rows = x.len() / k.max(1);
     if rows == 0 || n == 0 || k == 0 {
         return;
@@ -49,14 +59,21 @@ fn gemm_split(out: &mut [f32], x: &[f32], w: &[f32], ws: [isize; 2], k: usize, n
         // SAFETY: `out` holds rows×n values and `x` rows×k; this block writes columns
         // c0..c1 only. `w` holds the weight from its first element and its strides address
         // only its own elements (candle's layout of an n×k tensor); rows c0..c1 of it start
-        // at c0·ws[0]. Wᵀ's row i (an input feature) is column i of W.
+        // at c0·ws[0]. Wᵀ's row i (an input feature) is column i of W. The GELU pass reads
+        // and writes the same block.
         unsafe {
             gemm_one_thread(
                 (rows, c1 - c0, k),
                 ({ dst }.0.add(c0), n as isize, true),
                 (x.as_ptr(), k as isize, 1),
                 (w.as_ptr().offset(c0 as isize * ws[0]), ws[1], ws[0]),
-            )
+            );
+            if gelu {
+                for r in 0..rows {
+                    let row = std::slice::from_raw_parts_mut({ dst }.0.add(r * n + c0), c1 - c0);
+                    row.iter_mut().for_each(|v| *v = activation::gelu(*v));
+                }
+            }
         }
     });
 }
@@ -65,6 +82,7 @@ fn forward(
     x: (&CpuStorage, &Layout),
     w: (&CpuStorage, &Layout),
     bias: Option<(&CpuStorage, &Layout)>,
+    gelu: bool,
 ) -> Result<(CpuStorage, Shape)> {
     const OP: &str = "navone-frozen-linear";
     let xv = f32_slice(x.0, x.1, OP)?;
@@ -84,7 +102,7 @@ fn forward(
             row.copy_from_slice(b);
         }
     }
-    gemm_split(&mut out, xv, wv, ws, k, n);
+    gemm_split(&mut out, xv, (wv, ws), (k, n), gelu);
     Ok((CpuStorage::F32(out), Shape::from((rows, n))))
 }
 
@@ -100,7 +118,7 @@ impl CustomOp2 for FrozenLinear {
         ws: &CpuStorage,
         wl: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        forward((xs, xl), (ws, wl), None)
+        forward((xs, xl), (ws, wl), None, self.gelu)
     }
 }
 
@@ -118,16 +136,18 @@ impl CustomOp3 for FrozenLinear {
         bs: &CpuStorage,
         bl: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        forward((xs, xl), (ws, wl), Some((bs, bl)))
+        forward((xs, xl), (ws, wl), Some((bs, bl)), self.gelu)
     }
 }
 
-/// `x·Wᵀ + b` for `x` `[rows, in]` and `w` `[out, in]`, without a backward pass: for
-/// weights that do not train and inputs that need no gradient (the caller checks).
-pub fn frozen_linear(x: &Tensor, w: &Tensor, b: Option<&Tensor>) -> Result<Tensor> {
+/// `x·Wᵀ + b` for `x` `[rows, in]` and `w` `[out, in]`, followed by the exact GELU when
+/// `gelu`; without a backward pass: for weights that do not train and inputs that need no
+/// gradient (the caller checks).
+pub fn frozen_linear(x: &Tensor, w: &Tensor, b: Option<&Tensor>, gelu: bool) -> Result<Tensor> {
     let x = x.contiguous()?;
+    let op = FrozenLinear { gelu };
     match b {
-        Some(b) => x.apply_op3_no_bwd(w, &b.contiguous()?, &FrozenLinear),
-        None => x.apply_op2_no_bwd(w, &FrozenLinear),
+        Some(b) => x.apply_op3_no_bwd(w, &b.contiguous()?, &op),
+        None => x.apply_op2_no_bwd(w, &op),
     }
 }

@@ -193,7 +193,7 @@ fn broadcasts_layer_norm_batch_norm_and_attention_match_candle() {
 }
 
 #[test]
-fn frozen_linear_matches_matmul_plus_bias_in_either_weight_layout() {
+fn frozen_linear_matches_matmul_plus_bias_and_gelu_in_either_weight_layout() {
     let dev = Device::Cpu;
     // Enough work to split 100 outputs between two threads, in uneven blocks (64 + 36).
     let x = Tensor::randn(0f32, 1.0, (300, 97), &dev).unwrap();
@@ -206,11 +206,13 @@ fn frozen_linear_matches_matmul_plus_bias_in_either_weight_layout() {
         .unwrap();
     let column_major = crate::model::layers::column_major(&w).unwrap();
     for w in [&w, &column_major] {
-        assert!(max_diff(&frozen_linear(&x, w, Some(&b)).unwrap(), &want) < 1e-4);
+        assert!(max_diff(&frozen_linear(&x, w, Some(&b), false).unwrap(), &want) < 1e-4);
+        let fused = frozen_linear(&x, w, Some(&b), true).unwrap();
+        assert!(max_diff(&fused, &gelu_erf(&want).unwrap()) < 1e-4);
     }
     let no_bias = x.matmul(&w.t().unwrap()).unwrap();
-    assert!(max_diff(&frozen_linear(&x, &w, None).unwrap(), &no_bias) < 1e-4);
-    assert!(frozen_linear(&x, &w.t().unwrap(), None).is_err());
+    assert!(max_diff(&frozen_linear(&x, &w, None, false).unwrap(), &no_bias) < 1e-4);
+    assert!(frozen_linear(&x, &w.t().unwrap(), None, false).is_err());
 }
 
 #[test]
