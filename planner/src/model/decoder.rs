@@ -5,7 +5,7 @@
 //! keeps PyTorch's `ConvTranspose2d` layout `[C_in, C_out, 2, 2]`.
 
 use super::config::ModelConfig;
-use super::kernels::{add_channels, batch_norm_train, conv_same};
+use super::kernels::{add_channels, batch_norm_train, conv_same, fast_path, scatter_affine_relu};
 use candle_core::{Module, Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
 
@@ -97,13 +97,37 @@ impl BatchNorm2d {
             return Ok(y);
         }
         let r = |t: &Tensor| t.reshape((1, c, 1, 1));
+        let (scale, shift) = self.affine()?;
+        x.broadcast_mul(&r(&scale)?)?.broadcast_add(&r(&shift)?)
+    }
+
+    /// Inference BatchNorm as `y ↦ scale·y + shift` per channel.
+    fn affine(&self) -> Result<(Tensor, Tensor)> {
         let scale = (self.running_var.as_tensor() + BN_EPS)?
             .sqrt()?
             .recip()?
             .mul(&self.weight)?;
         let shift = (&self.bias - self.running_mean.as_tensor().mul(&scale)?)?;
-        x.broadcast_mul(&r(&scale)?)?.broadcast_add(&r(&shift)?)
+        Ok((scale, shift))
     }
+}
+
+/// One inference stage in two passes: the transposed convolution as a matmul on the
+/// channel-major input (no permute), then its taps scattered into the doubled grid with the
+/// bias, BatchNorm and ReLU applied on the way (separately, they were four more passes over
+/// the stage's output and two permuting copies).
+fn stage_inference(up: &Upsample2x, bn: &BatchNorm2d, x: &Tensor) -> Result<Tensor> {
+    let (b, c_in, h, w) = x.dims4()?;
+    let c = up.c_out;
+    // [4C, C_in] · [C_in, h·w] per batch element; the weight's [C_in, C, 2, 2] read transposed.
+    let taps = up.weight.reshape((c_in, c * 4))?.t()?;
+    let y = taps
+        .broadcast_left(b)?
+        .matmul(&x.reshape((b, c_in, h * w))?)?;
+    let (scale, shift) = bn.affine()?;
+    // max(0, scale·(y + bias) + shift)
+    let shift = ((&up.bias * &scale)? + shift)?;
+    scatter_affine_relu(&y, (h, w), scale.to_vec1()?, shift.to_vec1()?)
 }
 
 pub struct Decoder {
@@ -153,7 +177,12 @@ impl Decoder {
             .transpose(1, 2)?
             .reshape((b, d, self.side, self.side))?;
         for (up, bn) in &self.stages {
-            x = bn.forward(&up.forward(&x)?, train)?.relu()?;
+            let frozen = !train && !up.weight.is_variable() && !x.track_op() && fast_path(&x);
+            x = if frozen {
+                stage_inference(up, bn, &x)?
+            } else {
+                bn.forward(&up.forward(&x)?, train)?.relu()?
+            };
         }
         add_channels(&conv_same(&x, &self.head_weight)?, &self.head_bias)
     }

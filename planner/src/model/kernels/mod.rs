@@ -16,6 +16,7 @@ mod linear;
 mod norm;
 #[cfg(test)]
 mod tests;
+mod upsample;
 
 pub use activation::{gelu_erf, softmax_last_dim};
 pub use attention::{attention, frozen_attention};
@@ -23,6 +24,7 @@ pub use broadcast::{add_channels, add_rows, mul_rows};
 pub use conv::conv_same;
 pub use linear::frozen_linear;
 pub use norm::{batch_norm_train, layer_norm};
+pub use upsample::scatter_affine_relu;
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
 use rayon::prelude::*;
