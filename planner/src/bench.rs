@@ -174,16 +174,16 @@ fn flush_caches(buffer: &mut [u8]) {
     std::hint::black_box(&buffer);
 }
 
+/// The time (ms) of one call of `f`.
+fn time_ms(f: impl FnOnce()) -> f64 {
+    let t0 = Instant::now();
+    f();
+    t0.elapsed().as_secs_f64() * 1e3
+}
+
 /// The median time (ms) of `f` over `reps` calls.
-fn median_ms(reps: usize, mut before: impl FnMut(), mut f: impl FnMut()) -> f64 {
-    let times: Vec<f64> = (0..reps)
-        .map(|_| {
-            before();
-            let t0 = Instant::now();
-            f();
-            t0.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
+fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
+    let times: Vec<f64> = (0..reps).map(|_| time_ms(&mut f)).collect();
     quantile(&times, 0.5)
 }
 
@@ -224,7 +224,7 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
                         .expect("the bench building plans")
                 };
                 plan();
-                median_ms(reps, || {}, &mut plan)
+                median_ms(reps, &mut plan)
             };
             let goal = (out.goal.0 as usize, out.goal.1 as usize);
             let theirs_cost =
@@ -232,33 +232,27 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
             let theirs = || {
                 std::hint::black_box(pathfinding_astar(&g, b.start, goal, model));
             };
-            let theirs_warm = median_ms(reps, || {}, theirs);
+            let theirs_warm = median_ms(reps, theirs);
             let (mut ours_cold, mut theirs_cold) = (Vec::new(), Vec::new());
             for _ in 0..reps {
-                ours_cold.push(median_ms(
-                    1,
-                    || flush_caches(&mut flush),
-                    || {
-                        ex.extract_into(&g, b.start, model, &mut out)
-                            .expect("the bench building plans");
-                    },
-                ));
-                theirs_cold.push(median_ms(1, || flush_caches(&mut flush), theirs));
+                flush_caches(&mut flush);
+                ours_cold.push(time_ms(|| {
+                    ex.extract_into(&g, b.start, model, &mut out)
+                        .expect("the bench building plans");
+                }));
+                flush_caches(&mut flush);
+                theirs_cold.push(time_ms(theirs));
             }
             let (ours_cold, theirs_cold) = (quantile(&ours_cold, 0.5), quantile(&theirs_cold, 0.5));
             let equal = (out.total_cost - theirs_cost).abs() <= 1e-9 * theirs_cost.max(1.0);
             // The part of a plan that any extractor pays: reading both probability maps once
             // (validation, maximum, argmax). The rest is the search.
-            let scan_ms = median_ms(
-                reps,
-                || {},
-                || {
-                    std::hint::black_box((
-                        crate::extract::scan(g.path_prob),
-                        crate::extract::scan(g.goal_prob),
-                    ));
-                },
-            );
+            let scan_ms = median_ms(reps, || {
+                std::hint::black_box((
+                    crate::extract::scan(g.path_prob),
+                    crate::extract::scan(g.goal_prob),
+                ));
+            });
             let _ = writeln!(
                 s,
                 "{:<6} {:<10} {:>10.3} {:>10.3} {:>6.2}x {:>10.3} {:>10.3} {:>6.2}x {:>8.3} {:>9} {:>10.1} {:>6}",

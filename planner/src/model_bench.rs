@@ -13,7 +13,6 @@ use navone_planner::extract::CostModel;
 use navone_planner::infer::{NavOnePlanner, StageTimes};
 use navone_planner::inputs::{batch, pose_features, MapTensors};
 use navone_planner::model::checkpoint;
-use navone_planner::model::kernels::on_workers;
 use navone_planner::model::{ModelConfig, ModelInput};
 use navone_planner::text::{default_dir, TextEncoder};
 use navone_runtime::{MapMeta, Pose, TopDownMap};
@@ -149,6 +148,22 @@ fn write_parity_files(
     Ok((input.text.dim(1)?, m))
 }
 
+const NO_PYTHON: &str = "cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)";
+
+fn torch_script() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py")
+}
+
+/// `python3 bench/navone_torch.py MODE DIR --threads N`.
+fn torch_command(mode: &str, dir: &Path, threads: usize) -> Command {
+    let mut c = Command::new("python3");
+    c.arg(torch_script())
+        .arg(mode)
+        .arg(dir)
+        .args(["--threads", &threads.to_string()]);
+    c
+}
+
 /// Runs `bench/navone_torch.py MODE DIR` with the thread count, repetitions and `extra`
 /// arguments; returns the JSON it prints.
 fn torch(
@@ -158,19 +173,15 @@ fn torch(
     reps: usize,
     extra: &[&str],
 ) -> Result<serde_json::Value> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg(mode)
-        .arg(dir)
-        .args(["--threads", &threads.to_string(), "--reps", &reps.to_string()])
+    let out = torch_command(mode, dir, threads)
+        .args(["--reps", &reps.to_string()])
         .args(extra)
         .output()
-        .context("cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)")?;
+        .context(NO_PYTHON)?;
     if !out.status.success() {
         bail!(
             "{} {mode} failed:\n{}",
-            script.display(),
+            torch_script().display(),
             String::from_utf8_lossy(&out.stderr)
         );
     }
@@ -187,16 +198,11 @@ struct TorchServer {
 impl TorchServer {
     fn start(dir: &Path, threads: usize) -> Result<Self> {
         use std::process::Stdio;
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py");
-        let mut child = Command::new("python3")
-            .arg(&script)
-            .arg("serve")
-            .arg(dir)
-            .args(["--threads", &threads.to_string()])
+        let mut child = torch_command("serve", dir, threads)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
-            .context("cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)")?;
+            .context(NO_PYTHON)?;
         let stdout = child.stdout.take().context("python3's stdout")?;
         let mut server = Self {
             child,
@@ -204,7 +210,10 @@ impl TorchServer {
         };
         let line = server.reply()?;
         if line != "ready" {
-            bail!("{} serve: expected ready, got {line:?}", script.display());
+            bail!(
+                "{} serve: expected ready, got {line:?}",
+                torch_script().display()
+            );
         }
         Ok(server)
     }
@@ -272,23 +281,15 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     ))
 }
 
-/// The thread count candle uses (`RAYON_NUM_THREADS`, else every core).
+/// The thread count candle uses: rayon's global pool (`RAYON_NUM_THREADS`, else every core).
 fn threads() -> usize {
-    std::env::var("RAYON_NUM_THREADS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        })
+    rayon::current_num_threads()
 }
 
 /// `bench train`: the median time of one training step (forward in training mode, the
 /// objective, backward, clipping, AdamW) on a batch of `batch` copies of the bench input
 /// with random targets, here and in PyTorch with the same thread count.
 pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<String> {
-    use navone_planner::train::losses::objective;
     use navone_planner::train::optim::{trainable_vars, AdamW};
     let config = ModelConfig::load(config_path)?;
     let dev = Device::Cpu;
@@ -298,20 +299,19 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
     let (_, loaded) = write_parity_files(&config, &text, &dir)?;
     let input = bench_input(&config, &text, batch_size)?;
     let g = config.grid;
-    let targets: Vec<Tensor> = (0..4)
-        .map(|_| Tensor::rand(0f32, 1.0, (batch_size, 1, g, g), &dev))
-        .collect::<candle_core::Result<_>>()?;
+    let target = || Tensor::rand(0f32, 1.0, (batch_size, 1, g, g), &dev);
+    let targets = [target()?, target()?, target()?, target()?];
     let mut opt = AdamW::new(trainable_vars(&loaded.vars), 0.05)?;
     let mut step = || -> Result<f64> {
         let t0 = Instant::now();
-        on_workers(|| -> Result<()> {
-            let logits = loaded.model.forward(&input, true)?;
-            let terms = objective(&logits, &targets[0], &targets[1], &targets[2], &targets[3])?;
-            let mut grads = terms.total.backward()?;
-            opt.clip(&mut grads, 1.0)?;
-            opt.update(&grads, 1e-4)?;
-            Ok(())
-        })?;
+        navone_planner::train::trainer::step(
+            &loaded.model,
+            &mut opt,
+            &input,
+            targets.each_ref(),
+            1.0,
+            1e-4,
+        )?;
         Ok(t0.elapsed().as_secs_f64() * 1e3)
     };
     step()?;

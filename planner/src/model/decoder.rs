@@ -5,7 +5,7 @@
 //! keeps PyTorch's `ConvTranspose2d` layout `[C_in, C_out, 2, 2]`.
 
 use super::config::ModelConfig;
-use super::kernels::{add_channels, batch_norm_train, conv_same, fast_path, scatter_affine_relu};
+use super::kernels::{add_channels, batch_norm_train, conv_same, scatter_affine_relu, untracked};
 use candle_core::{Module, Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
 
@@ -177,8 +177,7 @@ impl Decoder {
             .transpose(1, 2)?
             .reshape((b, d, self.side, self.side))?;
         for (up, bn) in &self.stages {
-            let frozen = !train && !up.weight.is_variable() && !x.track_op() && fast_path(&x);
-            x = if frozen {
+            x = if !train && untracked(&[&x, &up.weight, &bn.weight]) {
                 stage_inference(up, bn, &x)?
             } else {
                 bn.forward(&up.forward(&x)?, train)?.relu()?

@@ -39,11 +39,7 @@ impl Linear {
         let rows = dims[..dims.len() - 1].iter().product::<usize>();
         let x = x.reshape((rows, dims[dims.len() - 1]))?;
         // Nothing to differentiate (a model rebuilt for inference): one fused gemm call.
-        let frozen = !self.weight.is_variable()
-            && !x.track_op()
-            && kernels::fast_path(&x)
-            && kernels::fast_path(&self.weight);
-        let y = if frozen {
+        let y = if kernels::untracked(&[&x, &self.weight]) {
             kernels::frozen_linear(&x, &self.weight, self.bias.as_ref(), gelu)?
         } else {
             let y = x.matmul(&self.weight.t()?)?;
@@ -160,11 +156,7 @@ impl MultiHeadAttention {
         let (b, n, d) = x.dims3()?;
         let scale = 1.0 / ((d / self.heads) as f64).sqrt();
         let (q, k, v) = (self.q.forward(x)?, self.k.forward(kv)?, self.v.forward(kv)?);
-        let frozen = !train
-            && [&q, &k, &v]
-                .iter()
-                .all(|t| !t.track_op() && kernels::fast_path(t));
-        if frozen {
+        if !train && kernels::untracked(&[&q, &k, &v]) {
             let y = kernels::frozen_attention(&q, &k, &v, self.heads, scale, mask)?;
             return self.out.forward(&y);
         }

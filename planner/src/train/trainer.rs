@@ -9,12 +9,12 @@ use crate::extract::CostModel;
 use crate::infer::NavOnePlanner;
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::kernels::on_workers;
-use crate::model::{ModelConfig, ModelInput};
+use crate::model::{ModelConfig, ModelInput, NavOne};
 use crate::noise::corrupt;
 use crate::text::TextEncoder;
 use crate::train::augment::{GridSample, Warp};
 use crate::train::data::{DataError, TrainData};
-use crate::train::losses::objective;
+use crate::train::losses::{objective, LossTerms};
 use crate::train::optim::{learning_rate, trainable_vars, AdamW};
 use candle_core::{DType, Device, Tensor};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -187,6 +187,27 @@ fn batch_input(
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Trains; `data_dir` in the project's layout, checkpoints into `out`.
+/// One optimisation step on a rayon worker: the forward pass in training mode, the
+/// objective against `[path, goal, start target, start mask]`, the backward pass, clipping
+/// at global norm `clip` and an AdamW update at learning rate `lr`. Returns the loss terms.
+pub fn step(
+    model: &NavOne,
+    opt: &mut AdamW,
+    input: &ModelInput,
+    [path, goal, start_t, start_m]: [&Tensor; 4],
+    clip: f64,
+    lr: f64,
+) -> Result<LossTerms, TrainError> {
+    on_workers(|| {
+        let logits = model.forward(input, true)?;
+        let terms = objective(&logits, path, goal, start_t, start_m)?;
+        let mut grads = terms.total.backward()?;
+        opt.clip(&mut grads, clip)?;
+        opt.update(&grads, lr)?;
+        Ok(terms)
+    })
+}
+
 pub fn train(
     cfg: &TrainConfig,
     data_dir: &Path,
@@ -305,14 +326,14 @@ pub fn train(
             let (input, [path, goal, start_t, start_m]) =
                 batch_input(&data, idx, rng, cfg.augment, cfg.noise, &device)?;
             let lr = learning_rate(opt.step, total, warmup, cfg.lr, cfg.min_lr);
-            let terms = on_workers(|| -> Result<_, TrainError> {
-                let logits = loaded.model.forward(&input, true)?;
-                let terms = objective(&logits, &path, &goal, &start_t, &start_m)?;
-                let mut grads = terms.total.backward()?;
-                opt.clip(&mut grads, cfg.clip_norm)?;
-                opt.update(&grads, lr)?;
-                Ok(terms)
-            })?;
+            let terms = step(
+                &loaded.model,
+                &mut opt,
+                &input,
+                [&path, &goal, &start_t, &start_m],
+                cfg.clip_norm,
+                lr,
+            )?;
             let loss = terms.total.to_scalar::<f32>()? as f64;
             losses.push(loss);
             let rate = (opt.step - first_step) as f64 * cfg.batch_size as f64

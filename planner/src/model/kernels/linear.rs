@@ -5,7 +5,7 @@
 //! second pass over the output and lets gemm split each product across threads, which for
 //! the paper model's `[256, 3072] · [3072, 768]` took twice as long on two threads as on one.
 
-use super::{activation, f32_slice, gemm_one_thread, SharedOut};
+use super::{activation, f32_slice, f32_storage, gemm_one_thread, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
@@ -20,12 +20,7 @@ struct FrozenLinear {
 
 /// The raw slice of a 2-D f32 tensor (any strides) from its first element.
 fn strided<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<(&'a [f32], [isize; 2])> {
-    let CpuStorage::F32(v) = s else {
-        bail!(
-            "{op}: expected f32, got {:?}",
-            candle_core::backend::BackendStorage::dtype(s)
-        )
-    };
+    let v = f32_storage(s, op)?;
     let &[r, c] = l.stride() else {
         bail!("{op}: expected a 2-D weight, got {:?}", l.shape())
     };

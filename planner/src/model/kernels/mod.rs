@@ -84,13 +84,20 @@ unsafe fn gemm_one_thread(
 /// Work below this many elements stays on the calling thread.
 const PARALLEL_MIN: usize = 1 << 15;
 
-fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
-    let CpuStorage::F32(v) = s else {
-        bail!(
+/// The whole f32 buffer of a storage.
+fn f32_storage<'a>(s: &'a CpuStorage, op: &str) -> Result<&'a [f32]> {
+    match s {
+        CpuStorage::F32(v) => Ok(v),
+        _ => bail!(
             "{op}: expected f32, got {:?}",
             candle_core::backend::BackendStorage::dtype(s)
-        )
-    };
+        ),
+    }
+}
+
+/// The values of a contiguous f32 tensor.
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
+    let v = f32_storage(s, op)?;
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&v[a..b]),
         None => bail!("{op}: expected a contiguous tensor"),
@@ -99,6 +106,13 @@ fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> Result<&'a [f32]> {
 
 pub(crate) fn fast_path(x: &Tensor) -> bool {
     matches!(x.device(), Device::Cpu) && x.dtype() == DType::F32
+}
+
+/// Whether nothing here needs a gradient (no variable, nothing computed from one) and all is
+/// on the CPU fast path: the case of a model rebuilt for inference, which the fused
+/// inference kernels (no backward pass) serve.
+pub(crate) fn untracked(ts: &[&Tensor]) -> bool {
+    ts.iter().all(|t| !t.track_op() && fast_path(t))
 }
 
 /// `e^x` for f32 in a form the compiler vectorises: `2^n · 2^f` with `n = round(x·log₂e)`,
