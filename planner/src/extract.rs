@@ -7,6 +7,7 @@
 //! cost: admissible and consistent, so its paths are optimal). The search runs on a reusable
 //! [`Extractor`] workspace: repeated plans on one map size allocate nothing.
 
+use crate::open_list::OpenList;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -116,10 +117,6 @@ struct Node {
     mark: u32,
 }
 
-/// Open-list entry: the f-score's bits (non-negative floats order like their bits) and the
-/// cell, in a min-heap with lazy deletion (stale entries are skipped when popped).
-type OpenEntry = std::cmp::Reverse<(u64, u32)>;
-
 const NEIGHBOURS: [(i64, i64); 8] = [
     (-1, 0),
     (1, 0),
@@ -147,6 +144,10 @@ pub struct Extractor {
     label: Vec<u32>,
     /// Distance of every cell to the nearest obstacle cell, in cells.
     clearance: Vec<f32>,
+    /// Cells that cost `C_OBS`: obstacles and, with an inflation, free cells too close to
+    /// one; computed for `blocked_inflation` whenever the map or the inflation changes.
+    blocked: Vec<bool>,
+    blocked_inflation: f32,
     /// Free cells closer than this to an obstacle (cells) cost `C_OBS` too: the robot's
     /// radius plus a margin, as a global planner's inflation layer. 0 (the default) is the
     /// paper's formulation; the runtime's planner node sets it for its robot (in metres,
@@ -155,7 +156,8 @@ pub struct Extractor {
     pub inflation_m: f64,
     queue: Vec<u32>,
     generation: u32,
-    open: std::collections::BinaryHeap<OpenEntry>,
+    /// Entries are pushed again when a cheaper way is found; stale ones are skipped.
+    open: OpenList,
 }
 
 fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError {
@@ -169,26 +171,28 @@ fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError 
 }
 
 /// One pass over a probability map: whether every value is in [0, 1], the maximum and the
-/// index of its first occurrence. Blocks of 64 values are reduced in eight branch-free lanes
-/// (SIMD); only a block that raises the maximum is looked at again, so the pass runs at
-/// memory bandwidth.
+/// index of its first occurrence. Blocks of 1024 values are reduced in sixteen lane-wise
+/// accumulators (a maximum and an out-of-range flag per lane, which compile to SIMD compares,
+/// maxima and ors); only a block that raises the maximum is looked at again, so the pass runs
+/// at memory bandwidth.
 pub(crate) fn scan(p: &[f32]) -> (bool, f32, usize) {
-    const BLOCK: usize = 64;
-    let in_range = |v: f32| (0.0..=1.0).contains(&v);
-    let (mut best, mut best_block, mut ok) = (f32::NEG_INFINITY, 0usize, true);
+    const LANES: usize = 16;
+    const BLOCK: usize = 1024;
+    let (mut best, mut best_block, mut bad) = (f32::NEG_INFINITY, 0usize, 0u32);
     let blocks = p.chunks_exact(BLOCK);
     let tail = blocks.remainder();
     for (j, block) in blocks.enumerate() {
-        let mut max = [f32::NEG_INFINITY; 8];
-        let mut good = [true; 8];
-        for lane in block.chunks_exact(8) {
-            for k in 0..8 {
+        let mut max = [f32::NEG_INFINITY; LANES];
+        let mut out = [0u32; LANES];
+        for lane in block.chunks_exact(LANES) {
+            for k in 0..LANES {
                 let v = lane[k];
-                good[k] &= in_range(v);
+                // NaN fails both comparisons, so it is flagged too.
+                out[k] |= u32::from(!(v >= 0.0 && v <= 1.0));
                 max[k] = if v > max[k] { v } else { max[k] };
             }
         }
-        ok &= good.iter().all(|&g| g);
+        bad |= out.iter().fold(0, |a, &b| a | b);
         let m = max
             .iter()
             .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
@@ -209,13 +213,41 @@ pub(crate) fn scan(p: &[f32]) -> (bool, f32, usize) {
         0
     };
     for (k, &v) in tail.iter().enumerate() {
-        ok &= in_range(v);
+        bad |= u32::from(!(0.0..=1.0).contains(&v));
         if v > best {
             best = v;
             at = base + k;
         }
     }
-    (ok, best, at)
+    (bad == 0, best, at)
+}
+
+/// `n` copies of `value` in memory that the kernel is asked to back with huge pages (on
+/// Linux; elsewhere a plain vector). The node array spans megabytes that a search visits
+/// sparsely, row above and row below, and with 4 KiB pages each of those rows is another
+/// TLB entry.
+fn huge_page_vec<T: Clone>(n: usize, value: T) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let start = v.as_ptr() as usize;
+        let end = start + n * std::mem::size_of::<T>();
+        let aligned = start.next_multiple_of(HUGE);
+        if aligned + HUGE <= end {
+            // SAFETY: advice on whole pages inside the vector's own allocation, which changes
+            // how they are backed and not what they hold; a refusal leaves 4 KiB pages.
+            unsafe {
+                libc::madvise(
+                    aligned as *mut libc::c_void,
+                    (end - aligned) / HUGE * HUGE,
+                    libc::MADV_HUGEPAGE,
+                );
+            }
+        }
+    }
+    v.resize(n, value);
+    v
 }
 
 impl Extractor {
@@ -228,8 +260,8 @@ impl Extractor {
         if self.width != w || self.height != h || self.nodes.len() != n {
             self.width = w;
             self.height = h;
-            self.nodes = vec![Node::default(); n];
-            self.open = std::collections::BinaryHeap::with_capacity(n);
+            self.nodes = huge_page_vec(n, Node::default());
+            self.open = OpenList::with_capacity(n);
             self.occ.clear();
             self.label = vec![0; n];
             self.queue = Vec::with_capacity(n);
@@ -240,14 +272,28 @@ impl Extractor {
             self.nodes.fill(Node::default());
             self.generation = 1;
         }
-        self.open.clear();
     }
 
-    /// Labels the 8-connected free components of `occ`, unless it is the map labelled last.
+    /// Labels the 8-connected free components of `occ` and measures its clearance, unless it
+    /// is the map labelled last; then marks the blocked cells, unless neither the map nor
+    /// the inflation changed.
     fn label_components(&mut self, occ: &[u8]) {
-        if self.occ.as_slice() == occ {
+        if self.occ.as_slice() != occ {
+            self.label_new_map(occ);
+        } else if self.blocked_inflation == self.inflation && self.blocked.len() == occ.len() {
             return;
         }
+        self.blocked.clear();
+        let inflation = self.inflation;
+        self.blocked.extend(
+            occ.iter()
+                .zip(&self.clearance)
+                .map(|(&o, &c)| o == 0 || c < inflation),
+        );
+        self.blocked_inflation = inflation;
+    }
+
+    fn label_new_map(&mut self, occ: &[u8]) {
         self.occ.clear();
         self.occ.extend_from_slice(occ);
         let (w, h) = (self.width, self.height);
@@ -346,7 +392,6 @@ impl Extractor {
         }
         self.prepare(w, h);
         self.label_components(grid.occ);
-        let gen = self.generation;
         let occ = grid.occ;
         let cell = |i: usize| ((i / w) as u32, (i % w) as u32);
         let nearest = |ok: &dyn Fn(usize) -> bool, from: usize| -> Option<usize> {
@@ -378,78 +423,10 @@ impl Extractor {
             nearest(&reachable, predicted).expect("the start's component holds the start")
         };
 
-        // A*. Cell costs are computed as cells are reached; the smallest possible cell cost
-        // 1 / (max P + ε) scales the geometric heuristic.
-        let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
-        let (gr, gc) = ((goal / w) as f64, (goal % w) as f64);
-        let heuristic = |i: usize| -> f64 {
-            let (dr, dc) = (((i / w) as f64 - gr).abs(), ((i % w) as f64 - gc).abs());
-            match model {
-                CostModel::Paper => (dr * dr + dc * dc).sqrt(),
-                CostModel::Geometric => (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min,
-            }
+        let expanded = match model {
+            CostModel::Paper => self.search::<Paper>(grid.path_prob, s, goal, p_max),
+            CostModel::Geometric => self.search::<Geometric>(grid.path_prob, s, goal, p_max),
         };
-        let cost = |v: usize| -> f64 {
-            if occ[v] == 0 || clearance[v] < inflation {
-                C_OBS as f64
-            } else {
-                (1.0 / (grid.path_prob[v] + EPSILON)) as f64
-            }
-        };
-        let (reached, closed) = (2 * gen, 2 * gen + 1);
-        self.nodes[s] = Node {
-            g: 0.0,
-            parent: s as u32,
-            mark: reached,
-        };
-        self.open
-            .push(std::cmp::Reverse((heuristic(s).to_bits(), s as u32)));
-        let mut expanded = 0;
-        while let Some(std::cmp::Reverse((_, u))) = self.open.pop() {
-            let u = u as usize;
-            if self.nodes[u].mark == closed {
-                continue; // a stale entry of a cell closed through a cheaper one
-            }
-            self.nodes[u].mark = closed;
-            expanded += 1;
-            if u == goal {
-                break;
-            }
-            let (r, c) = ((u / w) as i64, (u % w) as i64);
-            let interior = r > 0 && c > 0 && r < h as i64 - 1 && c < w as i64 - 1;
-            let gu = self.nodes[u].g;
-            for (dr, dc) in NEIGHBOURS {
-                let v = if interior {
-                    (u as i64 + dr * w as i64 + dc) as usize
-                } else {
-                    let (nr, nc) = (r + dr, c + dc);
-                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
-                        continue;
-                    }
-                    nr as usize * w + nc as usize
-                };
-                let node = self.nodes[v];
-                let m = node.mark;
-                if m == closed {
-                    continue;
-                }
-                let seen = m == reached;
-                let step = match model {
-                    CostModel::Geometric if dr != 0 && dc != 0 => cost(v) * SQRT2,
-                    _ => cost(v),
-                };
-                let ng = gu + step;
-                if !seen || ng < node.g {
-                    self.nodes[v] = Node {
-                        g: ng,
-                        parent: u as u32,
-                        mark: reached,
-                    };
-                    self.open
-                        .push(std::cmp::Reverse(((ng + heuristic(v)).to_bits(), v as u32)));
-                }
-            }
-        }
 
         // Every cell is reachable (C_obs is finite), so the goal was closed.
         out.path.clear();
@@ -476,6 +453,116 @@ impl Extractor {
         out.expanded = expanded;
         simplify_into(&out.path, grid.occ, &self.clearance, w, &mut out.waypoints);
         Ok(())
+    }
+
+    /// A* from `s` to `goal` under the cost model `M`; returns the number of cells expanded.
+    /// Cell costs are computed as cells are reached; the smallest possible cell cost
+    /// 1 / (max P + ε) scales the geometric heuristic.
+    fn search<M: Model>(&mut self, path_prob: &[f32], s: usize, goal: usize, p_max: f32) -> usize {
+        let (w, h) = (self.width, self.height);
+        let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
+        let (gr, gc) = ((goal / w) as f64, (goal % w) as f64);
+        let heuristic = |i: usize| -> f64 {
+            let (dr, dc) = (((i / w) as f64 - gr).abs(), ((i % w) as f64 - gc).abs());
+            M::heuristic(dr, dc, c_min)
+        };
+        let blocked = &self.blocked[..w * h];
+        let path_prob = &path_prob[..w * h];
+        let cost = |v: usize| -> f64 {
+            if blocked[v] {
+                C_OBS as f64
+            } else {
+                (1.0 / (path_prob[v] + EPSILON)) as f64
+            }
+        };
+        // Neighbour offsets of an interior cell, in the order of `NEIGHBOURS`.
+        let offsets = NEIGHBOURS.map(|(dr, dc)| dr as isize * w as isize + dc as isize);
+        let (reached, closed) = (2 * self.generation, 2 * self.generation + 1);
+        let nodes = &mut self.nodes[..w * h];
+        nodes[s] = Node {
+            g: 0.0,
+            parent: s as u32,
+            mark: reached,
+        };
+        self.open.reset(heuristic(s), c_min);
+        self.open.push(heuristic(s), s as u32);
+        let mut expanded = 0;
+        while let Some((_, u)) = self.open.pop() {
+            let u = u as usize;
+            if nodes[u].mark == closed {
+                continue; // a stale entry of a cell closed through a cheaper one
+            }
+            nodes[u].mark = closed;
+            expanded += 1;
+            if u == goal {
+                break;
+            }
+            let (r, c) = (u / w, u % w);
+            let interior = r > 0 && c > 0 && r + 1 < h && c + 1 < w;
+            let gu = nodes[u].g;
+            for (k, (dr, dc)) in NEIGHBOURS.into_iter().enumerate() {
+                let v = if interior {
+                    u.wrapping_add_signed(offsets[k])
+                } else {
+                    let (nr, nc) = (r as i64 + dr, c as i64 + dc);
+                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
+                        continue;
+                    }
+                    nr as usize * w + nc as usize
+                };
+                let node = nodes[v];
+                if node.mark == closed {
+                    continue;
+                }
+                let ng = gu + M::step(cost(v), k >= 4);
+                if node.mark != reached || ng < node.g {
+                    nodes[v] = Node {
+                        g: ng,
+                        parent: u as u32,
+                        mark: reached,
+                    };
+                    self.open.push(ng + heuristic(v), v as u32);
+                }
+            }
+        }
+        expanded
+    }
+}
+
+/// How a cost model prices a step and estimates the cost still to go.
+trait Model {
+    /// The cost of stepping onto a cell of cost `cost`, diagonally or not.
+    fn step(cost: f64, diagonal: bool) -> f64;
+    /// The estimate from a cell `dr` rows and `dc` columns from the goal.
+    fn heuristic(dr: f64, dc: f64, c_min: f64) -> f64;
+}
+
+/// `g(n') = g(n) + C(n')` with the Euclidean distance as the estimate (the paper).
+struct Paper;
+
+impl Model for Paper {
+    fn step(cost: f64, _diagonal: bool) -> f64 {
+        cost
+    }
+    fn heuristic(dr: f64, dc: f64, _c_min: f64) -> f64 {
+        (dr * dr + dc * dc).sqrt()
+    }
+}
+
+/// The cell cost times the step length, with the octile distance times the smallest cell
+/// cost as the estimate: admissible and consistent.
+struct Geometric;
+
+impl Model for Geometric {
+    fn step(cost: f64, diagonal: bool) -> f64 {
+        if diagonal {
+            cost * SQRT2
+        } else {
+            cost
+        }
+    }
+    fn heuristic(dr: f64, dc: f64, c_min: f64) -> f64 {
+        (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min
     }
 }
 

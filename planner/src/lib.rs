@@ -11,6 +11,7 @@ pub mod infer;
 pub mod inputs;
 pub mod model;
 pub mod noise;
+pub mod open_list;
 pub mod planner;
 pub mod prob_map;
 pub mod targets;
