@@ -171,55 +171,59 @@ fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError 
 }
 
 /// One pass over a probability map: whether every value is in [0, 1], the maximum and the
-/// index of its first occurrence. Blocks of 1024 values are reduced in sixteen lane-wise
-/// accumulators (a maximum and an out-of-range flag per lane, which compile to SIMD compares,
-/// maxima and ors); only a block that raises the maximum is looked at again, so the pass runs
-/// at memory bandwidth.
+/// index of its first occurrence.
+///
+/// It compares bit patterns: a non-negative float orders like its bits as an integer, and
+/// NaN, negative values and values above 1 all have bits above those of 1.0. So one lane-wise
+/// integer maximum per value (SIMD, sixteen lanes over blocks of 1024) gives both the check
+/// and the maximum, and the pass runs at memory bandwidth; only the block that holds the
+/// maximum is read again, for its position. A map that fails the check is looked at again
+/// with float comparisons, which accept -0.0.
 pub(crate) fn scan(p: &[f32]) -> (bool, f32, usize) {
+    const ONE: u32 = 0x3f80_0000;
     const LANES: usize = 16;
     const BLOCK: usize = 1024;
-    let (mut best, mut best_block, mut bad) = (f32::NEG_INFINITY, 0usize, 0u32);
+    let (mut best, mut best_start) = (0u32, 0usize);
     let blocks = p.chunks_exact(BLOCK);
     let tail = blocks.remainder();
     for (j, block) in blocks.enumerate() {
-        let mut max = [f32::NEG_INFINITY; LANES];
-        let mut out = [0u32; LANES];
+        let mut max = [0u32; LANES];
         for lane in block.chunks_exact(LANES) {
             for k in 0..LANES {
-                let v = lane[k];
-                // NaN fails both comparisons, so it is flagged too.
-                out[k] |= u32::from(!(v >= 0.0 && v <= 1.0));
-                max[k] = if v > max[k] { v } else { max[k] };
+                max[k] = max[k].max(lane[k].to_bits());
             }
         }
-        bad |= out.iter().fold(0, |a, &b| a | b);
-        let m = max
-            .iter()
-            .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
-        if m > best {
-            best = m;
-            best_block = j;
+        let m = max.into_iter().fold(0, u32::max);
+        if m > best || j == 0 {
+            (best, best_start) = (m, j * BLOCK);
         }
     }
     let base = p.len() - tail.len();
-    let mut at = if best > f32::NEG_INFINITY {
-        let start = best_block * BLOCK;
-        start
-            + p[start..start + BLOCK]
-                .iter()
-                .position(|&v| v == best)
-                .unwrap_or(0)
-    } else {
-        0
-    };
-    for (k, &v) in tail.iter().enumerate() {
-        bad |= u32::from(!(0.0..=1.0).contains(&v));
+    let tail_max = tail.iter().map(|v| v.to_bits()).fold(0, u32::max);
+    if tail_max > best || base == 0 {
+        (best, best_start) = (tail_max, base);
+    }
+    if best > ONE || p.is_empty() {
+        return scan_floats(p);
+    }
+    let at = best_start
+        + p[best_start..]
+            .iter()
+            .position(|v| v.to_bits() == best)
+            .unwrap_or(0);
+    (true, f32::from_bits(best), at)
+}
+
+/// [`scan`] with float comparisons, for the maps the bit check refuses.
+fn scan_floats(p: &[f32]) -> (bool, f32, usize) {
+    let ok = p.iter().all(|v| (0.0..=1.0).contains(v));
+    let (mut best, mut at) = (f32::NEG_INFINITY, 0);
+    for (i, &v) in p.iter().enumerate() {
         if v > best {
-            best = v;
-            at = base + k;
+            (best, at) = (v, i);
         }
     }
-    (bad == 0, best, at)
+    (ok, best, at)
 }
 
 /// `n` copies of `value` in memory that the kernel is asked to back with huge pages (on
@@ -872,6 +876,42 @@ mod tests {
         assert_eq!(e.path, vec![(3, 3)]);
         assert_eq!(e.total_cost, 0.0);
         assert_eq!(e.waypoints, vec![(3, 3)]);
+    }
+
+    /// The bit-pattern scan agrees with plain float comparisons on the check, the maximum
+    /// and the first position of the maximum, in blocks and in the tail, at the edges of
+    /// [0, 1] and past them.
+    #[test]
+    fn scan_matches_float_comparisons() {
+        let mut seed = 7u64;
+        for len in [1, 5, 1024, 3000, 4096] {
+            let base: Vec<f32> = (0..len).map(|_| lcg(&mut seed) * 0.5).collect();
+            for (at, v) in [
+                (None, 0.0),
+                (Some(len / 2), 1.0),
+                (Some(len - 1), 0.75),
+                (Some(len / 3), -0.0),
+                (Some(len / 3), f32::NAN),
+                (Some(len - 1), 1.000_000_1),
+                (Some(0), -1e-9),
+                (Some(len / 2), f32::INFINITY),
+            ] {
+                let mut p = base.clone();
+                if let Some(i) = at {
+                    p[i] = v;
+                    // A tie later on: the first occurrence must be reported.
+                    if v == 0.75 || v == 1.0 {
+                        p[len / 4] = v;
+                    }
+                }
+                let (ok, max, arg) = scan(&p);
+                let (fok, fmax, farg) = scan_floats(&p);
+                assert_eq!(ok, fok, "len {len}, {v} at {at:?}");
+                if ok {
+                    assert_eq!((max, arg), (fmax, farg), "len {len}, {v} at {at:?}");
+                }
+            }
+        }
     }
 
     #[test]
