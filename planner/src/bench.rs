@@ -107,7 +107,8 @@ pub fn pathfinding_astar(
 ) -> Option<f64> {
     let (w, h) = (g.width, g.height);
     // Costs as the extractor computes them: on the fly, with the smallest cell cost from one
-    // pass over the path map.
+    // pass over the path map. This side is given the goal and does no validation: it is the
+    // search alone, against the whole of an extraction on ours.
     let cost = |i: usize| {
         if g.occ[i] == 0 {
             crate::extract::C_OBS
@@ -115,8 +116,14 @@ pub fn pathfinding_astar(
             1.0 / (g.path_prob[i] + EPSILON)
         }
     };
-    let p_max = g.path_prob.iter().copied().fold(0.0f32, f32::max);
-    let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
+    // Only the geometric heuristic needs the smallest cell cost.
+    let c_min = match model {
+        CostModel::Geometric => {
+            let p_max = g.path_prob.iter().copied().fold(0.0f32, f32::max);
+            1.0 / (p_max as f64 + EPSILON as f64)
+        }
+        CostModel::Paper => 0.0,
+    };
     let (gr, gc) = (goal.0 as f64, goal.1 as f64);
     let s = start.0 as usize * w + start.1 as usize;
     let t = goal.0 * w + goal.1;
