@@ -59,23 +59,34 @@ impl Loaded {
     /// variables, with every linear weight stored column-major (see [`column_major`]).
     pub fn into_inference(self) -> Result<NavOne, CheckpointError> {
         let config = self.model.config.clone();
-        let mut device = Device::Cpu;
-        let mut tensors = HashMap::new();
-        for (name, t) in named_tensors(&self.vars) {
-            device = t.device().clone();
-            let t = if is_linear_weight(&name, &t) {
-                column_major(&t)?
-            } else {
-                t.copy()?.detach()
-            };
-            tensors.insert(name, t);
-        }
+        let tensors = inference_tensors(&self.vars)?;
+        let device = tensors
+            .values()
+            .next()
+            .map_or(Device::Cpu, |t| t.device().clone());
         drop(self);
         Ok(NavOne::new(
             &config,
             VarBuilder::from_tensors(tensors, DType::F32, &device),
         )?)
     }
+}
+
+/// Copies of the variables for a model that only infers: detached (so that nothing tracks
+/// ops, the fused inference kernels run and the variables can be freed), with every linear
+/// weight stored column-major (see [`column_major`]).
+pub fn inference_tensors(vars: &VarMap) -> candle_core::Result<HashMap<String, Tensor>> {
+    named_tensors(vars)
+        .into_iter()
+        .map(|(name, t)| {
+            let t = if is_linear_weight(&name, &t) {
+                column_major(&t)?
+            } else {
+                t.copy()?.detach()
+            };
+            Ok((name, t))
+        })
+        .collect()
 }
 
 /// Builds a freshly initialised model.

@@ -76,8 +76,11 @@ pub fn is_linear_weight(name: &str, t: &Tensor) -> bool {
 /// rows, as in an instruction's tokens) or packs it by plain copies. A row-major weight is
 /// gathered column by column into gemm's packed layout on every call, which cost half of the
 /// text encoder's time and a seventh of the paper model's forward pass.
+///
+/// The copy is detached: a variable's copy would otherwise record the transposes as ops of
+/// the variable, keeping the variable alive and every product on the tracked path.
 pub fn column_major(w: &Tensor) -> Result<Tensor> {
-    w.t()?.contiguous()?.t()
+    Ok(w.t()?.contiguous()?.t()?.detach())
 }
 
 /// Layer normalisation over the last dimension.
@@ -276,9 +279,21 @@ mod tests {
         let vars = VarMap::new();
         let vb = VarBuilder::from_varmap(&vars, DType::F32, &dev);
         let layer = EncoderLayer::new(32, 4, 2, 0.0, vb.pp("l")).unwrap();
+        // The copy a planner infers with: nothing in it tracks ops, so its layer runs the
+        // fused kernels (linear, attention) where the variables' layer runs candle's graph.
+        let tensors = crate::model::checkpoint::inference_tensors(&vars).unwrap();
+        assert!(tensors.values().all(|t| !t.track_op()));
+        let frozen = EncoderLayer::new(
+            32,
+            4,
+            2,
+            0.0,
+            VarBuilder::from_tensors(tensors, DType::F32, &dev).pp("l"),
+        )
+        .unwrap();
         let x = Tensor::randn(0f32, 1.0, (2, 9, 32), &dev).unwrap();
         let a = layer.forward(&x, true).unwrap();
-        let b = layer.forward(&x, false).unwrap();
+        let b = frozen.forward(&x, false).unwrap();
         let d = crate::model::max_diff(&a, &b);
         assert!(d < 1e-5, "{d}");
     }
