@@ -110,19 +110,31 @@ impl Encoder {
             Some(b) => b.broadcast_add(&self.queries[k]),
             None => Ok(self.queries[k].clone()),
         };
+        // Where nothing trains, one fused pass per mix, which needs no stored keys.
+        let fused = !train
+            && kernels::untracked(&[x])
+            && bias.as_ref().is_none_or(|b| !b.track_op())
+            && self.queries.iter().all(|q| !q.track_op());
         let mut sources = vec![x.clone()];
-        let mut keys = vec![rms_normalise(x)?];
+        let mut keys = Vec::new();
+        let mix = |sources: &[Tensor], keys: &mut Vec<Tensor>, q: Tensor| -> Result<Tensor> {
+            if fused {
+                return kernels::frozen_depth_mix(sources, &q);
+            }
+            for v in &sources[keys.len()..] {
+                keys.push(rms_normalise(v)?);
+            }
+            Self::mix(sources, keys, &q)
+        };
         for (l, layer) in self.layers.iter().enumerate() {
             let h = if l == 0 {
                 x.clone()
             } else {
-                Self::mix(&sources, &keys, &query(l - 1)?)?
+                mix(&sources, &mut keys, query(l - 1)?)?
             };
-            let v = layer.forward(&h, train)?;
-            keys.push(rms_normalise(&v)?);
-            sources.push(v);
+            sources.push(layer.forward(&h, train)?);
         }
-        let out = Self::mix(&sources, &keys, &query(self.layers.len() - 1)?)?;
+        let out = mix(&sources, &mut keys, query(self.layers.len() - 1)?)?;
         self.norm.forward(&out, train)
     }
 }

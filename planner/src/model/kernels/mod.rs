@@ -12,6 +12,7 @@ mod activation;
 mod attention;
 mod broadcast;
 mod conv;
+mod depth_mix;
 mod linear;
 mod norm;
 #[cfg(test)]
@@ -22,6 +23,7 @@ pub use activation::{gelu_erf, softmax_last_dim};
 pub use attention::{attention, frozen_attention};
 pub use broadcast::{add_channels, add_rows, mul_rows};
 pub use conv::conv_same;
+pub use depth_mix::frozen_depth_mix;
 pub use linear::frozen_linear;
 pub use norm::{batch_norm_train, layer_norm};
 pub use upsample::scatter_affine_relu;

@@ -255,3 +255,26 @@ fn frozen_attention_matches_the_training_path_with_a_key_mask() {
     let got = frozen_attention(&q, &k, &v, heads, scale, None).unwrap();
     assert!(max_diff(&got, &unmasked) < 1e-5);
 }
+
+#[test]
+fn frozen_depth_mix_matches_the_training_mix() {
+    use crate::model::encoder::Encoder;
+    use crate::model::layers::rms_normalise;
+    let dev = Device::Cpu;
+    // 21 features: lanes of 16 and a tail; 2×5 tokens: parallel blocks of 8 rows and a rest.
+    let (b, n, d) = (2, 5, 21);
+    let sources: Vec<Tensor> = (0..4)
+        .map(|i| (Tensor::randn(0f32, 1.0, (b, n, d), &dev).unwrap() * (1.0 + i as f64)).unwrap())
+        .collect();
+    let keys: Vec<Tensor> = sources.iter().map(|s| rms_normalise(s).unwrap()).collect();
+    for q in [
+        Tensor::randn(0f32, 1.0, d, &dev).unwrap(),
+        Tensor::randn(0f32, 1.0, (n, d), &dev).unwrap(),
+    ] {
+        let want = Encoder::mix(&sources, &keys, &q).unwrap();
+        let got = frozen_depth_mix(&sources, &q).unwrap();
+        assert!(max_diff(&got, &want) < 1e-5, "{}", max_diff(&got, &want));
+    }
+    let wrong = Tensor::zeros((n + 1, d), DType::F32, &dev).unwrap();
+    assert!(frozen_depth_mix(&sources, &wrong).is_err());
+}
