@@ -87,16 +87,21 @@ fn forward(
         bail!("{OP}: input has {k} features, the weight {wk}")
     }
     let (wv, ws) = strided(w.0, w.1, OP)?;
-    let mut out = vec![0f32; rows * n];
-    if let Some((bs, bl)) = bias {
-        let b = f32_slice(bs, bl, OP)?;
-        if b.len() != n {
-            bail!("{OP}: {n} outputs but {} biases", b.len())
+    // The output starts as the bias in every row (written once, not zeroed first).
+    let mut out = match bias {
+        Some((bs, bl)) => {
+            let b = f32_slice(bs, bl, OP)?;
+            if b.len() != n {
+                bail!("{OP}: {n} outputs but {} biases", b.len())
+            }
+            let mut out = Vec::with_capacity(rows * n);
+            for _ in 0..rows {
+                out.extend_from_slice(b);
+            }
+            out
         }
-        for row in out.chunks_exact_mut(n) {
-            row.copy_from_slice(b);
-        }
-    }
+        None => vec![0f32; rows * n],
+    };
     gemm_split(&mut out, xv, (wv, ws), (k, n), gelu);
     Ok((CpuStorage::F32(out), Shape::from((rows, n))))
 }
