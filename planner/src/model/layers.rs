@@ -1,6 +1,6 @@
 //! Transformer building blocks on the differentiable kernels of `kernels` (candle's own fused
-//! layer norm and softmax record no backward; its layer norm still serves inference off the
-//! CPU). A linear layer, layer norm, multi-head attention with a key mask and
+//! layer norm and softmax record no backward; its layer norm still serves inference, where
+//! `train == false`). A linear layer, layer norm, multi-head attention with a key mask and
 //! attention dropout, the feed-forward block, and the Pre-LN cross-attention and
 //! self-attention layers.
 
@@ -98,9 +98,7 @@ impl LayerNorm {
     }
 
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        // Ours on the CPU (it also runs faster than candle's there: rows in parallel), and
-        // wherever a gradient is needed.
-        if train || kernels::fast_path(x) {
+        if train {
             kernels::layer_norm(x, &self.weight, &self.bias, 1e-6)
         } else {
             candle_nn::ops::layer_norm(&x.contiguous()?, &self.weight, &self.bias, 1e-6)
