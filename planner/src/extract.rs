@@ -526,10 +526,29 @@ impl Extractor {
                         mark: reached,
                     };
                     self.open.push(ng + heuristic(v), v as u32);
+                    // Expanding v will read the rows above and below it, which the passes
+                    // over the probability maps have pushed out of the caches: ask for them
+                    // now, while v waits in the open list.
+                    for row in [v.wrapping_sub(w), v + w] {
+                        prefetch(nodes, row);
+                        prefetch(path_prob, row);
+                    }
                 }
             }
         }
         expanded
+    }
+}
+
+/// Asks the CPU to bring the cache line of `s[i]` closer; nothing when `i` is out of bounds
+/// or off x86-64. A hint only: it never faults and changes no value.
+#[inline(always)]
+fn prefetch<T>(s: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(x) = s.get(i) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch of an address inside `s`; it reads nothing architecturally.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
     }
 }
 
