@@ -195,28 +195,36 @@ fn median_ms(reps: usize, mut f: impl FnMut()) -> f64 {
 }
 
 /// Runs the comparison and returns the printed table; `Err` names a size whose costs
-/// disagree. Each case is timed twice:
-/// - *warm*: each implementation's repetitions in a block, after a warm-up, so that the
-///   grid and the search state stay in cache (replanning back to back);
-/// - *cold*: the two interleaved, with the caches flushed before every call (a planner
-///   node, whose network pass between two plans evicts the search's working set).
+/// disagree. Each case is timed three ways:
+/// - *extract*: a whole extraction here (both maps checked, the goal's argmax, the search,
+///   the path and its waypoints) against pathfinding's bare search, each side's repetitions
+///   in a block after a warm-up (replanning back to back);
+/// - *search*: the search alone on both sides, like for like, in blocks as well;
+/// - *cold*: the whole extraction against pathfinding's search, interleaved, with the caches
+///   flushed before every call (a planner node, whose network pass between two plans evicts
+///   the search's working set).
 pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<6} {:<10} {:>10} {:>10} {:>7} {:>10} {:>10} {:>7} {:>8} {:>9} {:>10} {:>6}",
+        "{:<6} {:<10} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>7} {:>9} {:>6}",
         "grid",
         "cost",
-        "warm ours",
+        "extract",
+        "search",
         "pathfd",
         "ratio",
-        "cold ours",
+        "search",
+        "cold ext",
         "pathfd",
         "ratio",
-        "scan ms",
         "expanded",
-        "ns/expand",
         "equal"
+    );
+    let _ = writeln!(
+        s,
+        "{:<6} {:<10} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>7} {:>9} {:>6}",
+        "", "", "ms", "ms", "ms", "extract", "ratio", "ms", "ms", "", "", ""
     );
     let mut flush = vec![0u8; 64 << 20];
     for &n in sizes {
@@ -234,6 +242,14 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
                 median_ms(reps, &mut plan)
             };
             let goal = (out.goal.0 as usize, out.goal.1 as usize);
+            let (s_cell, t_cell) = (
+                out.start.0 as usize * n + out.start.1 as usize,
+                goal.0 * n + goal.1,
+            );
+            let search_cost = ex.search_cost(&g, s_cell, t_cell, model);
+            let search_warm = median_ms(reps, || {
+                std::hint::black_box(ex.search_cost(&g, s_cell, t_cell, model));
+            });
             let theirs_cost =
                 pathfinding_astar(&g, b.start, goal, model).ok_or("pathfinding found no path")?;
             let theirs = || {
@@ -251,35 +267,28 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
                 theirs_cold.push(time_ms(theirs));
             }
             let (ours_cold, theirs_cold) = (quantile(&ours_cold, 0.5), quantile(&theirs_cold, 0.5));
-            let equal = (out.total_cost - theirs_cost).abs() <= 1e-9 * theirs_cost.max(1.0);
-            // The part of a plan that any extractor pays: reading both probability maps once
-            // (validation, maximum, argmax). The rest is the search.
-            let scan_ms = median_ms(reps, || {
-                std::hint::black_box((
-                    crate::extract::scan(g.path_prob),
-                    crate::extract::scan(g.goal_prob),
-                ));
-            });
+            let same = |a: f64| (a - theirs_cost).abs() <= 1e-9 * theirs_cost.max(1.0);
+            let equal = same(out.total_cost) && same(search_cost);
             let _ = writeln!(
                 s,
-                "{:<6} {:<10} {:>10.3} {:>10.3} {:>6.2}x {:>10.3} {:>10.3} {:>6.2}x {:>8.3} {:>9} {:>10.1} {:>6}",
+                "{:<6} {:<10} {:>8.3} {:>8.3} {:>8.3} {:>7.2}x {:>7.2}x {:>9.3} {:>8.3} {:>6.2}x {:>9} {:>6}",
                 n,
                 model.name(),
                 ours_warm,
+                search_warm,
                 theirs_warm,
                 theirs_warm / ours_warm,
+                theirs_warm / search_warm,
                 ours_cold,
                 theirs_cold,
                 theirs_cold / ours_cold,
-                scan_ms,
                 out.expanded,
-                (ours_warm - scan_ms).max(0.0) * 1e6 / out.expanded.max(1) as f64,
                 if equal { "yes" } else { "no" }
             );
             if !equal {
                 let _ = writeln!(
                     s,
-                    "       {} costs: ours {:.3}, pathfinding {theirs_cost:.3}",
+                    "       {} costs: ours {:.3} (search alone {search_cost:.3}), pathfinding {theirs_cost:.3}",
                     model.name(),
                     out.total_cost
                 );

@@ -459,6 +459,30 @@ impl Extractor {
         Ok(())
     }
 
+    /// The search alone, as the `pathfinding` side of `bench extract` runs it: from cell `s`
+    /// to cell `goal` on the grid's costs, without the checks of the maps, the goal's
+    /// argmax, snapping or the path's waypoints; returns the path cost. Only the geometric
+    /// heuristic reads the path map's maximum first (the paper model gets the bound 1,
+    /// which sizes the open list's window only).
+    pub(crate) fn search_cost(
+        &mut self,
+        grid: &Grid,
+        s: usize,
+        goal: usize,
+        model: CostModel,
+    ) -> f64 {
+        self.prepare(grid.width, grid.height);
+        self.label_components(grid.occ);
+        match model {
+            CostModel::Paper => self.search::<Paper>(grid.path_prob, s, goal, 1.0),
+            CostModel::Geometric => {
+                let (_, p_max, _) = scan(grid.path_prob);
+                self.search::<Geometric>(grid.path_prob, s, goal, p_max)
+            }
+        };
+        self.nodes[goal].g
+    }
+
     /// A* from `s` to `goal` under the cost model `M`; returns the number of cells expanded.
     /// Cell costs are computed as cells are reached; the smallest possible cell cost
     /// 1 / (max P + ε) scales the geometric heuristic.
