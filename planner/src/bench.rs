@@ -5,6 +5,8 @@
 
 use crate::eval::quantile;
 use crate::extract::{CostModel, Extractor, Grid, EPSILON};
+use image::{GrayImage, Luma, RgbImage};
+use navone_runtime::{MapMeta, TopDownMap};
 use ordered_float::OrderedFloat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,6 +30,32 @@ impl BenchGrid {
             goal_prob: &self.goal_prob,
             occ: &self.occ,
         }
+    }
+
+    /// The building as a top-down map of 0.05 m cells: its occupancy, floor and wall
+    /// semantics, and a colour gradient for RGB (what `bench model` plans on).
+    pub fn top_down_map(&self) -> TopDownMap {
+        let g = self.n as u32;
+        let occ = GrayImage::from_fn(g, g, |x, y| Luma([self.occ[(y * g + x) as usize]]));
+        let sem = GrayImage::from_fn(g, g, |x, y| {
+            Luma([if occ.get_pixel(x, y).0[0] == 255 {
+                2
+            } else {
+                1
+            }])
+        });
+        let rgb = RgbImage::from_fn(g, g, |x, y| {
+            image::Rgb([(x * 7 % 255) as u8, (y * 5 % 255) as u8, 128])
+        });
+        let meta = MapMeta {
+            meters_per_pixel: 0.05,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width: g,
+            height: g,
+            floor_y: 0.0,
+        };
+        TopDownMap::new(meta, rgb, sem, occ).expect("the bench map's layers share its size")
     }
 
     /// An `n`×`n` building: 6×6 rooms, walls n/128 thick, one door per wall.

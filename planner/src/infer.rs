@@ -9,7 +9,7 @@ use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::NavOne;
 use crate::noise::corrupt;
 use crate::planner::{Plan, PlanError, PlanRequest, Planner};
-use crate::text::{TextEncoder, TextError};
+use crate::text::{TextEncoder, TextError, TextFeatures};
 use candle_core::Device;
 use navone_runtime::{Pose, TopDownMap};
 use serde::Serialize;
@@ -63,6 +63,9 @@ pub struct NavOnePlanner {
     /// evaluation; 0 for none. The extractor still plans on the clean occupancy.
     pub noise: f64,
     noise_rng: rand_chacha::ChaCha8Rng,
+    /// The last instruction's token ids and features: a replan for the same instruction (the
+    /// runtime's network replans) skips the text encoder.
+    last_text: Option<(Vec<u32>, TextFeatures)>,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -85,6 +88,7 @@ impl NavOnePlanner {
             last_times: StageTimes::default(),
             noise: 0.0,
             noise_rng: rand::SeedableRng::seed_from_u64(0),
+            last_text: None,
         })
     }
 
@@ -98,7 +102,14 @@ impl NavOnePlanner {
         Self::new(model, text, device.clone())
     }
 
-    /// Plans on `map` from `start` for `instruction`.
+    /// Drops the cached features of the last instruction, so that the next plan encodes its
+    /// instruction again (what `bench model` times).
+    pub fn forget_text(&mut self) {
+        self.last_text = None;
+    }
+
+    /// Plans on `map` from `start` for `instruction`; the text encoder runs only when the
+    /// instruction differs from the last one's (`last_times.text_encoder_ms` is 0 otherwise).
     pub fn plan_map(
         &mut self,
         map: &TopDownMap,
@@ -138,17 +149,19 @@ impl NavOnePlanner {
         let t = Instant::now();
         let ids = self.text.token_ids(instruction).map_err(|e| wrap(&e))?;
         times.tokenize_ms = ms(t);
+        let text = match self.last_text.take() {
+            Some((last, features)) if last == ids => (last, features),
+            _ => {
+                let t = Instant::now();
+                let features = self.text.encode_ids(std::slice::from_ref(&ids));
+                times.text_encoder_ms = ms(t);
+                (ids, features.map_err(|e| wrap(&e))?)
+            }
+        };
+        let text = &self.last_text.insert(text).1;
         let t = Instant::now();
-        let text = self.text.encode_ids(&[ids]).map_err(|e| wrap(&e))?;
-        times.text_encoder_ms = ms(t);
-        let t = Instant::now();
-        let input = batch(
-            &[&maps],
-            &[pose_features(&grid, start)],
-            &text,
-            &self.device,
-        )
-        .map_err(|e| wrap(&e))?;
+        let input = batch(&[&maps], &[pose_features(&grid, start)], text, &self.device)
+            .map_err(|e| wrap(&e))?;
         let probs = (|| -> candle_core::Result<(Vec<f32>, Vec<f32>)> {
             let p = candle_nn::ops::sigmoid(&self.model.forward(&input, false)?)?.squeeze(0)?;
             Ok((
@@ -177,5 +190,47 @@ impl Planner for NavOnePlanner {
 
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
         self.plan_map(req.map, &req.start, req.instruction, cost)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::BenchGrid;
+    use crate::model::ModelConfig;
+    use crate::text::default_dir;
+
+    #[test]
+    fn a_repeated_instruction_reuses_its_features_and_a_new_one_is_encoded() {
+        let dev = Device::Cpu;
+        let c = ModelConfig::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
+        )
+        .unwrap();
+        let text = TextEncoder::load(&default_dir(), c.max_text_tokens, &dev).unwrap();
+        let model = checkpoint::init(&c, &dev)
+            .unwrap()
+            .into_inference()
+            .unwrap();
+        let mut planner = NavOnePlanner::new(model, text, dev).unwrap();
+        let map = BenchGrid::building(c.grid, 11).top_down_map();
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+        let plan = |p: &mut NavOnePlanner, instruction: &str| {
+            let plan = p.plan_map(&map, &start, instruction, CostModel::Paper);
+            (plan.unwrap().path_prob, p.last_times.text_encoder_ms)
+        };
+        let kitchen = "Walk down the hall and stop by the fridge in the kitchen.";
+        let bedroom = "Leave the office, turn right and wait beside the bed.";
+        let (first, ms) = plan(&mut planner, kitchen);
+        assert!(ms > 0.0, "the first instruction must be encoded");
+        let (again, ms) = plan(&mut planner, kitchen);
+        assert_eq!(ms, 0.0, "the same instruction must reuse its features");
+        assert_eq!(first, again);
+        let (other, ms) = plan(&mut planner, bedroom);
+        assert!(ms > 0.0, "a new instruction must be encoded");
+        assert_ne!(first, other, "the new instruction's features must be used");
+        planner.forget_text();
+        let (fresh, _) = plan(&mut planner, bedroom);
+        assert_eq!(other, fresh);
     }
 }

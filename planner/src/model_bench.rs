@@ -6,7 +6,6 @@
 
 use anyhow::{bail, Context, Result};
 use candle_core::{DType, Device, Tensor};
-use image::{GrayImage, Luma, RgbImage};
 use navone_planner::bench::BenchGrid;
 use navone_planner::eval::quantile;
 use navone_planner::extract::CostModel;
@@ -15,7 +14,7 @@ use navone_planner::inputs::{batch, pose_features, MapTensors};
 use navone_planner::model::checkpoint;
 use navone_planner::model::{ModelConfig, ModelInput};
 use navone_planner::text::{default_dir, TextEncoder};
-use navone_runtime::{MapMeta, Pose, TopDownMap};
+use navone_runtime::Pose;
 use std::fmt::Write;
 use std::path::Path;
 use std::process::Command;
@@ -57,32 +56,6 @@ pub fn matmul_rate() -> Result<f64> {
     Ok(2.0 * 1024.0 * 768.0 * 3072.0 / quantile(&times, 0.5) / 1e9)
 }
 
-/// A building-like map on the model grid, 0.05 m cells.
-fn bench_map(grid: usize) -> TopDownMap {
-    let b = BenchGrid::building(grid, 11);
-    let g = grid as u32;
-    let occ = GrayImage::from_fn(g, g, |x, y| Luma([b.occ[(y * g + x) as usize]]));
-    let sem = GrayImage::from_fn(g, g, |x, y| {
-        Luma([if occ.get_pixel(x, y).0[0] == 255 {
-            2
-        } else {
-            1
-        }])
-    });
-    let rgb = RgbImage::from_fn(g, g, |x, y| {
-        image::Rgb([(x * 7 % 255) as u8, (y * 5 % 255) as u8, 128])
-    });
-    let meta = MapMeta {
-        meters_per_pixel: 0.05,
-        origin_x: 0.0,
-        origin_z: 0.0,
-        width: g,
-        height: g,
-        floor_y: 0.0,
-    };
-    TopDownMap::new(meta, rgb, sem, occ).expect("valid bench map")
-}
-
 /// The start pose every bench plans from.
 fn bench_start() -> Pose {
     Pose::from_yaw(1.0, 0.0, 1.0, 0.7)
@@ -91,7 +64,7 @@ fn bench_start() -> Pose {
 /// `n` copies of the bench input (map, start, instruction) as one batch.
 fn bench_input(config: &ModelConfig, text: &TextEncoder, n: usize) -> Result<ModelInput> {
     let dev = Device::Cpu;
-    let map = bench_map(config.grid);
+    let map = BenchGrid::building(config.grid, 11).top_down_map();
     let maps = MapTensors::from_map(&map, &dev)?;
     let feats = text.encode(&vec![INSTRUCTION; n])?;
     Ok(batch(
@@ -346,7 +319,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     // The model the files were written from is the one timed: no second copy in memory.
     let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
     let mut planner = NavOnePlanner::new(loaded.into_inference()?, text, dev)?;
-    let map = bench_map(config.grid);
+    let map = BenchGrid::building(config.grid, 11).top_down_map();
     let start = bench_start();
     // Peak memory of inference: from here on (writing the comparison files serialised the
     // whole model once more).
