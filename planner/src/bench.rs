@@ -261,14 +261,13 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
         let mut ex = Extractor::new();
         for model in [CostModel::Geometric, CostModel::Paper] {
             let mut out = crate::extract::Extraction::default();
-            let ours_warm = {
-                let mut plan = || {
-                    ex.extract_into(&g, b.start, model, &mut out)
-                        .expect("the bench building plans")
-                };
-                plan();
-                median_ms(reps, &mut plan)
-            };
+            // The warm-up reports a failure; the timed repetitions plan the same case again.
+            ex.extract_into(&g, b.start, model, &mut out)
+                .map_err(|e| e.to_string())?;
+            let ours_warm = median_ms(reps, || {
+                ex.extract_into(&g, b.start, model, &mut out)
+                    .expect("planned in the warm-up");
+            });
             let goal = (out.goal.0 as usize, out.goal.1 as usize);
             let (s_cell, t_cell) = (
                 out.start.0 as usize * n + out.start.1 as usize,
@@ -289,7 +288,7 @@ pub fn run(sizes: &[usize], reps: usize) -> Result<String, String> {
                 flush_caches(&mut flush);
                 ours_cold.push(time_ms(|| {
                     ex.extract_into(&g, b.start, model, &mut out)
-                        .expect("the bench building plans");
+                        .expect("planned in the warm-up");
                 }));
                 flush_caches(&mut flush);
                 theirs_cold.push(time_ms(theirs));

@@ -942,7 +942,7 @@ mod tests {
                 let mut p = base.clone();
                 if let Some(i) = at {
                     p[i] = v;
-                    // A tie later on: the first occurrence must be reported.
+                    // A tie elsewhere: the first occurrence must be reported.
                     if v == 0.75 || v == 1.0 {
                         p[len / 4] = v;
                     }

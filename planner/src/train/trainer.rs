@@ -186,7 +186,6 @@ fn batch_input(
 /// Set by a Ctrl-C handler: the run writes its checkpoint after the current step and stops.
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Trains; `data_dir` in the project's layout, checkpoints into `out`.
 /// One optimisation step on a rayon worker: the forward pass in training mode, the
 /// objective against `[path, goal, start target, start mask]`, the backward pass, clipping
 /// at global norm `clip` and an AdamW update at learning rate `lr`. Returns the loss terms.
@@ -208,6 +207,7 @@ pub fn step(
     })
 }
 
+/// Trains; `data_dir` in the project's layout, checkpoints into `out`.
 pub fn train(
     cfg: &TrainConfig,
     data_dir: &Path,

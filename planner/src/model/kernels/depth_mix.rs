@@ -7,7 +7,7 @@
 //! the logits (the query product and the mean square, which gives `RMSNorm` without
 //! storing it) and once for the weighted sum.
 
-use super::f32_slice;
+use super::{activation::softmax_in_place, f32_slice};
 use candle_core::{bail, Result, Storage, Tensor};
 use rayon::prelude::*;
 
@@ -73,14 +73,8 @@ pub fn frozen_depth_mix(sources: &[Tensor], q: &Tensor) -> Result<Tensor> {
                     let (dot, squares) = dot_and_squares(q, &v[t * d..][..d]);
                     *w = dot / (squares / d as f32 + RMS_EPS).sqrt();
                 }
-                let max = weights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                let mut total = 0.0;
-                for w in weights.iter_mut() {
-                    *w = (*w - max).exp();
-                    total += *w;
-                }
+                softmax_in_place(&mut weights);
                 for (&w, v) in weights.iter().zip(&values) {
-                    let w = w / total;
                     for (o, &x) in row.iter_mut().zip(&v[t * d..][..d]) {
                         *o += w * x;
                     }

@@ -9,6 +9,8 @@ use super::{activation, f32_slice, f32_storage, gemm_one_thread, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
+const OP: &str = "navone-frozen-linear";
+
 /// Multiply-adds per thread below which a product stays on the calling thread.
 const MACS_PER_THREAD: usize = 1 << 20;
 
@@ -79,7 +81,6 @@ fn forward(
     bias: Option<(&CpuStorage, &Layout)>,
     gelu: bool,
 ) -> Result<(CpuStorage, Shape)> {
-    const OP: &str = "navone-frozen-linear";
     let xv = f32_slice(x.0, x.1, OP)?;
     let (rows, k) = x.1.shape().dims2()?;
     let (n, wk) = w.1.shape().dims2()?;
@@ -108,7 +109,7 @@ fn forward(
 
 impl CustomOp2 for FrozenLinear {
     fn name(&self) -> &'static str {
-        "navone-frozen-linear"
+        OP
     }
 
     fn cpu_fwd(
@@ -124,7 +125,7 @@ impl CustomOp2 for FrozenLinear {
 
 impl CustomOp3 for FrozenLinear {
     fn name(&self) -> &'static str {
-        "navone-frozen-linear"
+        OP
     }
 
     fn cpu_fwd(
