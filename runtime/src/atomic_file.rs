@@ -1,11 +1,13 @@
 //! Writes a file so that readers see either the old content or the whole new content: the
-//! bytes go to a temporary file beside the target, are synced, then renamed over it.
+//! bytes go to a temporary file beside the target (a name `tempfile` makes unique per
+//! process and per thread), are synced, then renamed over it. Every writer of the project
+//! goes through here: raw bytes, pretty JSON and PNG images.
 
 use std::fs;
 use std::io::{self, Write};
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically (temporary name in the same folder, then rename).
+/// Writes `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes))
 }
@@ -15,31 +17,50 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// whatever was at `path` stays untouched.
 pub fn write_atomic_with(
     path: &Path,
-    fill: impl FnOnce(&mut io::BufWriter<fs::File>) -> io::Result<()>,
+    fill: impl FnOnce(&mut io::BufWriter<&mut fs::File>) -> io::Result<()>,
 ) -> io::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path has no file name"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
-    let tmp = match dir {
-        Some(d) => d.join(&tmp_name),
-        None => tmp_name.into(),
-    };
-    let result = (|| {
-        let file = fs::File::create(&tmp)?;
-        let mut w = io::BufWriter::new(file);
+    let mut prefix = std::ffi::OsString::from(".");
+    prefix.push(name);
+    prefix.push(".");
+    // Dropped on any error below, which removes the temporary file.
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(".tmp")
+        .tempfile_in(dir)?;
+    {
+        let mut w = io::BufWriter::new(tmp.as_file_mut());
         fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        w.flush()?;
     }
-    result
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map(|_| ()).map_err(|e| e.error)
+}
+
+/// Writes `value` as pretty JSON to `path` atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> io::Result<()> {
+    write_atomic_with(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value).map_err(io::Error::other)
+    })
+}
+
+/// Writes an image as PNG to `path` atomically.
+pub fn write_png<P, C>(path: &Path, img: &image::ImageBuffer<P, C>) -> io::Result<()>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    write_atomic_with(path, |w| {
+        img.write_to(w, image::ImageFormat::Png)
+            .map_err(io::Error::other)
+    })
 }
 
 #[cfg(test)]
@@ -64,5 +85,25 @@ mod tests {
         );
         write_atomic(&p, b"new").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"new");
+    }
+
+    #[test]
+    fn writers_on_many_threads_never_leave_a_mixed_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("shared.json");
+        std::thread::scope(|s| {
+            for t in 0..8u8 {
+                let p = &p;
+                s.spawn(move || {
+                    for _ in 0..20 {
+                        write_json(p, &vec![t; 4096]).unwrap();
+                    }
+                });
+            }
+        });
+        let v: Vec<u8> = serde_json::from_slice(&fs::read(&p).unwrap()).unwrap();
+        assert_eq!(v.len(), 4096);
+        assert!(v.iter().all(|&x| x == v[0]), "bytes of two writers mixed");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

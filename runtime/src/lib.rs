@@ -1,10 +1,13 @@
-//! The NavOne foundation that every process links: the world-frame geometry, the top-down
-//! map and its scene folder, R2R-CE episode files, the MP3D-41 category table and the
-//! navigation metrics of the paper (§5.1).
+//! The NavOne ground that every process stands on: the world-frame geometry, the top-down
+//! map and its scene folder, R2R-CE episode files, the MP3D-41 category table, the
+//! navigation metrics of the paper (§5.1), the format of a loop's recording, and the IPC
+//! layer: message layouts, channels, the node harness and its workers. The supervisor that
+//! launches and watches the nodes is its own crate (`navone-supervisor`) on top of this one.
 
 pub mod alloc_count;
 pub mod atomic_file;
 pub mod categories;
+pub mod cli;
 pub mod dataset;
 pub mod episode;
 pub mod geometry;
@@ -13,10 +16,10 @@ pub mod logging;
 pub mod map;
 pub mod memory;
 pub mod metrics;
+pub mod recording;
 pub mod rgbd;
 pub mod ron_file;
 pub mod scene;
-pub mod supervisor;
 pub mod tum;
 pub mod unicycle;
 

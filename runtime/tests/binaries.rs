@@ -1,19 +1,7 @@
-//! The runtime's binaries from the outside: a missing launch config is named, and the IPC
-//! benchmark runs both transports between two processes and prints their ratio. (These
-//! tests also make `cargo test --workspace` build the binaries that `tests/` launches.)
+//! The IPC benchmark from the outside: it runs both transports between two processes and
+//! prints their ratio.
 
 use std::process::Command;
-
-#[test]
-fn the_supervisor_names_a_config_it_cannot_read() {
-    let out = Command::new(env!("CARGO_BIN_EXE_navone-supervisor"))
-        .arg("no/such/launch.ron")
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("cannot read no/such/launch.ron"), "{err}");
-}
 
 #[test]
 fn the_ipc_benchmark_measures_both_transports() {

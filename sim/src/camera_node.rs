@@ -1,95 +1,54 @@
-//! The simulated robot's camera as part of the sim node: a worker thread with its own
-//! iceoryx2 node renders the house from the robot's true pose (the newest one handed over;
-//! older ones are dropped while it renders) and publishes posed RGB-D + label frames on the
-//! loop's camera channel for the mapper.
+//! The simulated robot's camera, a worker of the sim node: it renders the house from the
+//! robot's true pose (the newest one offered; others are dropped while it renders) and
+//! publishes posed RGB-D + label frames on the loop's camera channel for the mapper.
 
 use crate::house::House;
 use crate::render::camera::{render, CameraRig, View};
 use crate::render::solid::Solid;
 use crate::render::CEILING_M;
 use anyhow::{Context, Result};
-use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use navone_runtime::ipc::messages::{frame_payload_len, now_s};
-use navone_runtime::ipc::{Bus, Names};
+use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Worker, WorkerContext};
 use navone_runtime::rgbd::FrameView;
 use navone_runtime::TopDownMap;
 use std::path::Path;
-use std::thread::JoinHandle;
 
-/// Hands robot poses `(x, z, yaw)` to the camera thread.
-pub struct CameraNode {
-    poses: Option<Sender<(f64, f64, f64)>>,
-    worker: Option<JoinHandle<Result<u64>>>,
-}
+/// A robot pose `(x, z, yaw)` to render from.
+pub type ViewPose = (f64, f64, f64);
 
-impl CameraNode {
-    /// Loads the house's geometry (`layout.ron` in `scene_dir`) and starts the worker.
-    pub fn start(
-        scene_dir: &Path,
-        map: &TopDownMap,
-        rig: CameraRig,
-        names: &Names,
-    ) -> Result<Self> {
-        let house = House::load_layout(scene_dir).with_context(|| {
-            format!(
-                "the camera needs {}/layout.ron (a generated house)",
-                scene_dir.display()
-            )
-        })?;
-        let solid = Solid::new(map.clone(), &house, CEILING_M);
-        let (tx, rx) = bounded(1);
-        let names = names.clone();
-        let worker = std::thread::Builder::new()
-            .name("sim-camera".into())
-            .spawn(move || run(solid, rig, &names, rx))
-            .context("starting the camera thread")?;
-        Ok(Self {
-            poses: Some(tx),
-            worker: Some(worker),
-        })
-    }
-
-    /// Offers the robot's current pose; dropped when the camera is still busy.
-    pub fn offer(&self, pose: (f64, f64, f64)) {
-        if let Some(tx) = &self.poses {
-            match tx.try_send(pose) {
-                Ok(()) | Err(TrySendError::Full(_)) => {}
-                Err(TrySendError::Disconnected(_)) => {
-                    tracing::warn!("sim: the camera thread has stopped")
-                }
-            }
-        }
-    }
-}
-
-impl Drop for CameraNode {
-    fn drop(&mut self) {
-        self.poses = None;
-        if let Some(w) = self.worker.take() {
-            match w.join() {
-                Ok(Ok(n)) => tracing::info!("sim: camera published {n} frames"),
-                Ok(Err(e)) => tracing::warn!("sim: camera: {e:#}"),
-                Err(_) => tracing::warn!("sim: the camera thread panicked"),
-            }
-        }
-    }
-}
-
-fn run(
-    solid: Solid,
+/// Loads the house's geometry (`layout.ron` in `scene_dir`) and starts the camera worker;
+/// offer it poses with [`Worker::offer`].
+pub fn start(
+    node: &NodeHarness,
+    scene_dir: &Path,
+    map: &TopDownMap,
     rig: CameraRig,
-    names: &Names,
-    poses: Receiver<(f64, f64, f64)>,
-) -> Result<u64> {
-    let bus = Bus::new(&format!("{}_sim_camera", names.namespace()))?;
+) -> Result<Worker<ViewPose>> {
+    let house = House::load_layout(scene_dir).with_context(|| {
+        format!(
+            "the camera needs {}/layout.ron (a generated house)",
+            scene_dir.display()
+        )
+    })?;
+    let solid = Solid::new(map.clone(), &house, CEILING_M);
+    Ok(spawn_worker(
+        node,
+        "camera",
+        Queue::Bounded(1),
+        move |ctx| run(ctx, solid, rig),
+    )?)
+}
+
+fn run(ctx: WorkerContext<ViewPose>, solid: Solid, rig: CameraRig) -> Result<()> {
     let cam = rig.intrinsics;
-    let tx = bus.frame_sender(
-        &names.camera(),
+    let tx = ctx.bus.frame_sender(
+        &ctx.names.camera(),
         frame_payload_len(cam.width, cam.height, true),
     )?;
+    ctx.ready();
     let mut view = View::new(&cam);
     let mut seq = 0;
-    while let Ok((x, z, yaw)) = poses.recv() {
+    while let Some((x, z, yaw)) = ctx.next() {
         let pose = rig.pose(x, z, yaw);
         render(&solid, &rig, &pose, &mut view);
         seq += 1;
@@ -105,5 +64,6 @@ fn run(
             tracing::warn!("sim: camera frame {seq} not sent: {e}");
         }
     }
-    Ok(seq)
+    tracing::info!("sim: camera published {seq} frames");
+    Ok(())
 }

@@ -153,7 +153,7 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
     let rx = bus.map_receiver(&names.map()).unwrap();
     let started = Instant::now();
     let map = loop {
-        if let Some((map, seq)) = rx.latest().unwrap() {
+        if let Some((map, seq)) = rx.latest().unwrap().map(Result::unwrap) {
             if seq >= 2 {
                 break map;
             }

@@ -377,6 +377,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         &self.listener
     }
 
+    /// The channel's service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     /// Consumes the pending wake-ups (so the `WaitSet` does not fire again) and calls `f` on
     /// every sample received since the last call, oldest first.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<(), IpcError> {
@@ -489,6 +494,11 @@ impl<H: Debug + ZeroCopySend + 'static> SliceReceiver<H> {
         &self.listener
     }
 
+    /// The channel's service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     /// Consumes the pending wake-ups and hands over every sample received since, oldest
     /// first.
     fn receive_each(
@@ -528,23 +538,14 @@ impl<H: Debug + ZeroCopySend + 'static> SliceReceiver<H> {
 }
 
 impl SliceReceiver<MapHeader> {
-    /// The newest map since the last call, decoded and validated, with its sequence number.
-    pub fn latest(&self) -> Result<Option<(TopDownMap, u64)>, MapReceiveError> {
-        match self
-            .peek_latest(|h, p| super::messages::read_map_payload(h, p).map(|m| (m, h.seq)))?
-        {
-            None => Ok(None),
-            Some(r) => Ok(Some(r?)),
-        }
+    /// The newest map since the last call, decoded and validated, with its sequence
+    /// number; a map that does not decode is returned as its error, for the node to reject.
+    #[allow(clippy::type_complexity)]
+    pub fn latest(
+        &self,
+    ) -> Result<Option<Result<(TopDownMap, u64), super::messages::MessageError>>, IpcError> {
+        self.peek_latest(|h, p| super::messages::read_map_payload(h, p).map(|m| (m, h.seq)))
     }
-}
-
-#[derive(Debug, Error)]
-pub enum MapReceiveError {
-    #[error(transparent)]
-    Ipc(#[from] IpcError),
-    #[error(transparent)]
-    Message(#[from] super::messages::MessageError),
 }
 
 /// Removes the shared-memory resources of every dead iceoryx2 node on this machine (a process

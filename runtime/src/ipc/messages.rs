@@ -62,12 +62,40 @@ pub fn now_s() -> f64 {
     now_ns() as f64 * 1e-9
 }
 
-/// Which frame a pose is expressed in.
-pub mod frame {
-    /// The map's world frame (what the planner and controller use).
-    pub const WORLD: u32 = 0;
-    /// Odometry: continuous but drifting.
-    pub const ODOM: u32 = 1;
+/// Defines a wire code: a `#[repr(transparent)]` `u32` newtype with named constants and a
+/// `name()`, so that a field of one code cannot be given a value of another while the
+/// message layout stays a plain `u32`. A value no constant names is `unknown`.
+macro_rules! wire_code {
+    ($(#[$doc:meta])* $ty:ident { $($(#[$cdoc:meta])* $c:ident = $v:literal => $s:literal),+ $(,)? }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+        #[repr(transparent)]
+        pub struct $ty(pub u32);
+
+        // SAFETY: a plain `u32` (repr(transparent)): no pointers, every bit pattern valid.
+        unsafe impl ZeroCopySend for $ty {}
+
+        impl $ty {
+            $($(#[$cdoc])* pub const $c: Self = Self($v);)+
+
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Self::$c => $s,)+
+                    _ => "unknown",
+                }
+            }
+        }
+    };
+}
+
+wire_code! {
+    /// Which frame a pose is expressed in.
+    PoseFrame {
+        /// The map's world frame (what the planner and controller use).
+        WORLD = 0 => "world",
+        /// Odometry: continuous but drifting.
+        ODOM = 1 => "odom",
+    }
 }
 
 /// A robot pose.
@@ -81,7 +109,7 @@ pub struct PoseMsg {
     pub position: [f64; 3],
     /// `[x, y, z, w]`.
     pub orientation: [f64; 4],
-    pub frame: u32,
+    pub frame: PoseFrame,
     pub _pad: u32,
 }
 
@@ -92,7 +120,7 @@ impl PoseMsg {
             seq,
             position: pose.position_xyz(),
             orientation: pose.rotation_xyzw(),
-            frame: frame::WORLD,
+            frame: PoseFrame::WORLD,
             _pad: 0,
         }
     }
@@ -103,18 +131,23 @@ impl PoseMsg {
     }
 }
 
-/// Which kind of planning produced a plan or a replan request asks for.
-pub mod plan_kind {
-    /// The network ran on the instruction, the map and the pose.
-    pub const NETWORK: u32 = 0;
-    /// A* re-ran from the current pose to the predicted goal on cached probability maps.
-    pub const REEXTRACT: u32 = 1;
+wire_code! {
+    /// Which kind of planning produced a plan or a replan request asks for.
+    PlanKind {
+        /// The network ran on the instruction, the map and the pose.
+        NETWORK = 0 => "network",
+        /// A* re-ran from the current pose to the predicted goal on cached probability maps.
+        REEXTRACT = 1 => "reextract",
+    }
+}
 
-    pub fn name(kind: u32) -> &'static str {
-        match kind {
-            NETWORK => "network",
-            REEXTRACT => "reextract",
-            _ => "unknown",
+impl PlanKind {
+    /// Of two requested kinds, the one that does more: the network wins.
+    pub fn stronger(self, other: Self) -> Self {
+        if self == Self::NETWORK || other == Self::NETWORK {
+            Self::NETWORK
+        } else {
+            self
         }
     }
 }
@@ -137,7 +170,7 @@ pub struct PlanMsg {
     pub goal: [f64; 3],
     /// Planning time, ms (network and extraction).
     pub plan_ms: f64,
-    pub kind: u32,
+    pub kind: PlanKind,
     pub len: u32,
     pub waypoints: [[f64; 2]; MAX_WAYPOINTS],
 }
@@ -158,7 +191,7 @@ impl PlanMsg {
             request_id: 0,
             goal: waypoints.last().copied().unwrap_or_default(),
             plan_ms: 0.0,
-            kind: plan_kind::NETWORK,
+            kind: PlanKind::NETWORK,
             len: waypoints.len() as u32,
             waypoints: [[0.0; 2]; MAX_WAYPOINTS],
         };
@@ -192,21 +225,13 @@ pub struct VelocityMsg {
     pub w: f64,
 }
 
-/// Controller states in [`ControllerStatusMsg::state`].
-pub mod controller_state {
-    pub const FOLLOWING: u32 = 0;
-    pub const REACHED: u32 = 1;
-    pub const BLOCKED: u32 = 2;
-    pub const STOPPED: u32 = 3;
-
-    pub fn name(state: u32) -> &'static str {
-        match state {
-            FOLLOWING => "following",
-            REACHED => "reached",
-            BLOCKED => "blocked",
-            STOPPED => "stopped",
-            _ => "unknown",
-        }
+wire_code! {
+    /// What the controller is doing ([`ControllerStatusMsg::state`]).
+    ControllerState {
+        FOLLOWING = 0 => "following",
+        REACHED = 1 => "reached",
+        BLOCKED = 2 => "blocked",
+        STOPPED = 3 => "stopped",
     }
 }
 
@@ -224,7 +249,7 @@ pub struct ControllerStatusMsg {
     /// Arc length of the plan covered, m.
     pub progress_m: f64,
     pub plan_length_m: f64,
-    pub state: u32,
+    pub state: ControllerState,
     /// Why it is blocked or stopped, as a short ASCII code (`no_plan`, `stale_pose`, …).
     pub reason: [u8; 24],
     pub _pad: u32,
@@ -281,26 +306,16 @@ impl InstructionMsg {
     }
 }
 
-/// Why a replan was asked for.
-pub mod replan_reason {
-    pub const CROSS_TRACK: u32 = 0;
-    pub const NO_PROGRESS: u32 = 1;
-    pub const BLOCKED: u32 = 2;
-    pub const MAP_UPDATE: u32 = 3;
-    pub const PERIODIC: u32 = 4;
-    /// Not a replan: the first plan for a new instruction.
-    pub const INSTRUCTION: u32 = 5;
-
-    pub fn name(reason: u32) -> &'static str {
-        match reason {
-            CROSS_TRACK => "cross_track",
-            NO_PROGRESS => "no_progress",
-            BLOCKED => "blocked",
-            MAP_UPDATE => "map_update",
-            PERIODIC => "periodic",
-            INSTRUCTION => "instruction",
-            _ => "unknown",
-        }
+wire_code! {
+    /// Why a plan was asked for ([`ReplanMsg::reason`]).
+    ReplanReason {
+        CROSS_TRACK = 0 => "cross_track",
+        NO_PROGRESS = 1 => "no_progress",
+        BLOCKED = 2 => "blocked",
+        MAP_UPDATE = 3 => "map_update",
+        PERIODIC = 4 => "periodic",
+        /// Not a replan: the first plan for a new instruction.
+        INSTRUCTION = 5 => "instruction",
     }
 }
 
@@ -312,18 +327,20 @@ pub struct ReplanMsg {
     pub stamp_ns: u64,
     pub id: u64,
     pub instruction_id: u64,
-    pub reason: u32,
-    /// The kind asked for ([`plan_kind`]); the planner runs the network anyway when the map
-    /// changed since its cached prediction.
-    pub kind: u32,
+    pub reason: ReplanReason,
+    /// The kind asked for; the planner runs the network anyway when the map changed since
+    /// its cached prediction.
+    pub kind: PlanKind,
 }
 
-/// Node life-cycle states in [`NodeStatusMsg::state`].
-pub mod node_state {
-    pub const STARTING: u32 = 0;
-    /// Has every input it needs and does its job.
-    pub const READY: u32 = 1;
-    pub const STOPPING: u32 = 2;
+wire_code! {
+    /// A node's life-cycle state ([`NodeStatusMsg::state`]).
+    NodeState {
+        STARTING = 0 => "starting",
+        /// Has every input it needs and does its job.
+        READY = 1 => "ready",
+        STOPPING = 2 => "stopping",
+    }
 }
 
 /// A node's heartbeat.
@@ -334,12 +351,12 @@ pub struct NodeStatusMsg {
     pub stamp_ns: u64,
     pub seq: u64,
     pub pid: u32,
-    pub state: u32,
+    pub state: NodeState,
     pub name: [u8; MAX_NODE_NAME],
 }
 
 impl NodeStatusMsg {
-    pub fn new(name: &str, state: u32, seq: u64) -> Result<Self, MessageError> {
+    pub fn new(name: &str, state: NodeState, seq: u64) -> Result<Self, MessageError> {
         if name.len() > MAX_NODE_NAME {
             return Err(MessageError::NodeNameTooLong { name: name.into() });
         }

@@ -1,9 +1,11 @@
 //! Inter-process communication over iceoryx2: the message layouts, the named channels of one
-//! loop and the harness every node process runs in.
+//! loop, the harness every node process runs in and the workers that take heavy work off its
+//! event loop.
 
 pub mod bus;
 pub mod messages;
 pub mod node;
+pub mod worker;
 
 /// The iceoryx2 crate, so that node binaries use the same version as the runtime.
 pub use iceoryx2;
@@ -12,4 +14,5 @@ pub use bus::{
     Bus, Channel, FrameReceiver, FrameSender, IpcError, MapReceiver, MapSender, Names, Receiver,
     Sender, SliceReceiver, SliceSender,
 };
-pub use node::{HeartbeatWatch, NodeHarness, HEARTBEAT_PERIOD};
+pub use node::{Ended, HeartbeatWatch, NodeHarness, NodeRole, Wake, Wakeup, HEARTBEAT_PERIOD};
+pub use worker::{spawn_worker, Next, Offer, Queue, Worker, WorkerContext, WorkerState};

@@ -1,77 +1,311 @@
-//! The harness every node process runs in: its iceoryx2 node, its heartbeat (published at
-//! [`HEARTBEAT_PERIOD`] from the node's `WaitSet` interval, with its life-cycle state) and a
-//! watch over other nodes' heartbeats. The `WaitSet` returns on SIGINT / SIGTERM, so a node's
-//! event loop ends cleanly and its ports are released on drop.
+//! The one shape of every process of a loop, the supervisor's included: a [`NodeHarness`]
+//! owns the process's iceoryx2 node, its heartbeat (published every [`HEARTBEAT_PERIOD`]
+//! with its life-cycle state), the `WaitSet` (which returns on SIGINT / SIGTERM, so a node
+//! ends cleanly and its ports are released on drop) and the policy for bad input. A node
+//! makes its ports from [`NodeHarness::bus`], attaches what should wake it
+//! ([`NodeHarness::wake_on`], [`NodeHarness::every`]) and hands [`NodeHarness::run`] a
+//! closure that is called on every wake-up:
+//!
+//! ```ignore
+//! let node = NodeHarness::new(NodeRole::CONTROLLER)?;
+//! let plan_rx = node.bus().receiver(&node.names().plan())?;
+//! let plan = node.wake_on(&plan_rx)?;
+//! let tick = node.every(period)?;
+//! node.run(|wake| {
+//!     if wake.fired(&tick) { /* control step */ }
+//!     Ok::<_, anyhow::Error>(())
+//! })?;
+//! ```
+//!
+//! Why a closure and not a task trait (as copper-rs's `CuTask`): the `WaitSet`'s guards
+//! borrow the ports they wake on, while the handler changes its state; a task object that
+//! owned both would borrow itself. Here the ports are the node's locals, shared by the guards
+//! and the closure, and the state is the closure's alone. Everything the harness offers
+//! takes `&self`, so the closure may call it too.
+//!
+//! The policy: an error the handler returns ends the loop and the node (a transport that
+//! fails is not something a node can go on without); a bad message is not an error but
+//! input: the handler passes it to [`NodeHarness::reject`], which counts it per channel and
+//! logs it at a limited rate, and the node goes on.
 
-use super::bus::{Bus, IpcError, Names, Receiver, Sender};
-use super::messages::{node_state, NodeStatusMsg};
+use super::bus::{Bus, IpcError, Names, Receiver, SliceReceiver};
+use super::messages::{NodeState, NodeStatusMsg};
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::{WaitSetAttachmentId, WaitSetGuard, WaitSetRunResult};
+use std::cell::{Cell, RefCell};
+use std::fmt::Display;
 use std::time::{Duration, Instant};
 
 /// How often a node says it is alive.
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// A channel's rejections are logged at most this often (the first one at once).
+const REJECT_LOG_PERIOD: Duration = Duration::from_secs(1);
+
+/// A process of the loop the runtime knows: the name its heartbeat goes by and the binary
+/// that runs it. A launch config that starts the binary under another name is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NodeRole {
+    pub name: &'static str,
+    pub binary: &'static str,
+}
+
+impl NodeRole {
+    pub const MAPPER: Self = Self::new("mapper", "navone-mapper");
+    pub const PLANNER: Self = Self::new("planner", "navone-planner");
+    pub const CONTROLLER: Self = Self::new("controller", "navone-controller");
+    pub const SIM: Self = Self::new("sim", "navone-sim");
+    pub const SUPERVISOR: Self = Self::new("supervisor", "navone-supervisor");
+    pub const ALL: [Self; 5] = [
+        Self::MAPPER,
+        Self::PLANNER,
+        Self::CONTROLLER,
+        Self::SIM,
+        Self::SUPERVISOR,
+    ];
+
+    const fn new(name: &'static str, binary: &'static str) -> Self {
+        Self { name, binary }
+    }
+
+    /// The role of a binary, by its file name (`{bin}/navone-planner` → planner).
+    pub fn of_command(command: &str) -> Option<Self> {
+        let file = command.rsplit('/').next()?;
+        Self::ALL.into_iter().find(|r| r.binary == file)
+    }
+}
+
+/// Something a node can wake on: a receiver's event listener.
+pub trait Wakes {
+    fn listener(&self) -> &Listener<ipc::Service>;
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Wakes for Receiver<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        Receiver::listener(self)
+    }
+}
+
+impl<H: std::fmt::Debug + ZeroCopySend + 'static> Wakes for SliceReceiver<H> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        SliceReceiver::listener(self)
+    }
+}
+
+/// An attachment of the node's `WaitSet`: a port it wakes on or an interval.
+pub struct Wakeup<'w, 'a>(WaitSetGuard<'w, 'a, ipc::Service>);
+
+/// One wake-up, as the handler sees it.
+pub struct Wake(WaitSetAttachmentId<ipc::Service>);
+
+impl Wake {
+    /// Whether this wake-up came from `w`.
+    pub fn fired(&self, w: &Wakeup<'_, '_>) -> bool {
+        self.0.has_event_from(&w.0)
+    }
+}
+
+/// Why [`NodeHarness::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ended {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// The handler called [`NodeHarness::stop`].
+    Stopped,
+}
+
+struct Rejections {
+    channel: String,
+    count: u64,
+    logged: Option<Instant>,
+}
 
 pub struct NodeHarness {
-    pub names: Names,
-    pub bus: Bus,
-    name: String,
-    heartbeat: Sender<NodeStatusMsg>,
-    seq: u64,
-    state: u32,
+    role: NodeRole,
+    names: Names,
+    bus: Bus,
+    heartbeat: super::bus::Sender<NodeStatusMsg>,
+    seq: Cell<u64>,
+    state: Cell<NodeState>,
+    stop: Cell<bool>,
+    rejections: RefCell<Vec<Rejections>>,
+    // Declared last: dropped after nothing can wake on it any more.
+    waitset: WaitSet<ipc::Service>,
+}
+
+fn waitset_err(what: &'static str, role: NodeRole, e: impl std::fmt::Debug) -> IpcError {
+    IpcError::Service {
+        what,
+        service: role.name.to_string(),
+        detail: format!("{e:?}"),
+    }
 }
 
 impl NodeHarness {
-    /// Joins the loop whose namespace `NAVONE_NAMESPACE` names, as node `name`.
-    pub fn new(name: &str) -> Result<Self, IpcError> {
-        let names = Names::from_env()?;
-        let bus = Bus::new(&format!("{}_{}", names.namespace(), name))?;
-        let heartbeat = bus.sender(&names.heartbeat(name))?;
-        let mut h = Self {
+    /// Joins the loop whose namespace `NAVONE_NAMESPACE` names, as `role`.
+    pub fn new(role: NodeRole) -> Result<Self, IpcError> {
+        Self::join(role, Names::from_env()?)
+    }
+
+    /// Joins the loop of `names` as `role`.
+    pub fn join(role: NodeRole, names: Names) -> Result<Self, IpcError> {
+        let bus = Bus::new(&format!("{}_{}", names.namespace(), role.name))?;
+        let heartbeat = bus.sender(&names.heartbeat(role.name))?;
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| waitset_err("waitset", role, e))?;
+        let node = Self {
+            role,
             names,
             bus,
-            name: name.to_string(),
             heartbeat,
-            seq: 0,
-            state: node_state::STARTING,
+            seq: Cell::new(0),
+            state: Cell::new(NodeState::STARTING),
+            stop: Cell::new(false),
+            rejections: RefCell::new(Vec::new()),
+            waitset,
         };
-        h.beat();
-        Ok(h)
+        node.beat();
+        Ok(node)
+    }
+
+    pub fn role(&self) -> NodeRole {
+        self.role
+    }
+
+    pub fn names(&self) -> &Names {
+        &self.names
+    }
+
+    /// The node's attachment to the loop, to make its ports with.
+    pub fn bus(&self) -> &Bus {
+        &self.bus
     }
 
     /// Publishes one heartbeat with the current state.
-    pub fn beat(&mut self) {
-        self.seq += 1;
-        if let Ok(msg) = NodeStatusMsg::new(&self.name, self.state, self.seq) {
-            if let Err(e) = self.heartbeat.send(msg) {
-                tracing::warn!("{}: heartbeat not sent: {e}", self.name);
+    pub fn beat(&self) {
+        self.seq.set(self.seq.get() + 1);
+        match NodeStatusMsg::new(self.role.name, self.state.get(), self.seq.get()) {
+            Ok(msg) => {
+                if let Err(e) = self.heartbeat.send(msg) {
+                    tracing::warn!("{}: heartbeat not sent: {e}", self.role.name);
+                }
             }
+            Err(e) => tracing::warn!("{}: {e}", self.role.name),
         }
     }
 
     /// Changes the life-cycle state and says so at once.
-    pub fn set_state(&mut self, state: u32) {
-        if state != self.state {
-            self.state = state;
+    pub fn set_state(&self, state: NodeState) {
+        if state != self.state.get() {
+            self.state.set(state);
             self.beat();
         }
     }
 
-    /// A `WaitSet` that ends its loop on SIGINT / SIGTERM.
-    pub fn waitset(&self) -> Result<WaitSet<ipc::Service>, IpcError> {
-        WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-            .create::<ipc::Service>()
-            .map_err(|e| IpcError::Service {
-                what: "waitset",
-                service: self.name.clone(),
-                detail: format!("{e:?}"),
-            })
+    pub fn state(&self) -> NodeState {
+        self.state.get()
+    }
+
+    /// Wakes the node whenever `port` receives a sample.
+    pub fn wake_on<'a>(&'a self, port: &'a impl Wakes) -> Result<Wakeup<'a, 'a>, IpcError> {
+        self.waitset
+            .attach_notification(port.listener())
+            .map(Wakeup)
+            .map_err(|e| waitset_err("waitset attachment", self.role, e))
+    }
+
+    /// Wakes the node every `period`.
+    pub fn every(&self, period: Duration) -> Result<Wakeup<'_, 'static>, IpcError> {
+        self.waitset
+            .attach_interval(period)
+            .map(Wakeup)
+            .map_err(|e| waitset_err("waitset interval", self.role, e))
+    }
+
+    /// Ends [`NodeHarness::run`] after the current wake-up.
+    pub fn stop(&self) {
+        self.stop.set(true);
+    }
+
+    /// Drops a bad message from `channel`: counts it, and logs `why` unless this channel's
+    /// last one was logged within the last second.
+    pub fn reject(&self, channel: &str, why: impl Display) {
+        let mut all = self.rejections.borrow_mut();
+        let i = match all.iter().position(|r| r.channel == channel) {
+            Some(i) => i,
+            None => {
+                all.push(Rejections {
+                    channel: channel.to_string(),
+                    count: 0,
+                    logged: None,
+                });
+                all.len() - 1
+            }
+        };
+        let r = &mut all[i];
+        r.count += 1;
+        if r.logged.is_none_or(|t| t.elapsed() >= REJECT_LOG_PERIOD) {
+            r.logged = Some(Instant::now());
+            tracing::warn!(
+                "{}: dropped a message from {channel} ({} so far): {why}",
+                self.role.name,
+                r.count
+            );
+        }
+    }
+
+    /// The message `decoded` holds, or `None` after rejecting it ([`NodeHarness::reject`]):
+    /// how a node takes a message that may not decode.
+    pub fn valid<T, E: Display>(&self, channel: &str, decoded: Result<T, E>) -> Option<T> {
+        decoded.map_err(|e| self.reject(channel, e)).ok()
+    }
+
+    /// Messages rejected so far, over all channels.
+    pub fn rejected(&self) -> u64 {
+        self.rejections.borrow().iter().map(|r| r.count).sum()
+    }
+
+    /// The event loop: beats on the heartbeat interval and calls `handler` on every wake-up
+    /// until SIGINT / SIGTERM, [`NodeHarness::stop`], or the handler's first error, which is
+    /// returned.
+    pub fn run<E: From<IpcError>>(
+        &self,
+        mut handler: impl FnMut(&Wake) -> Result<(), E>,
+    ) -> Result<Ended, E> {
+        let heartbeat = self.every(HEARTBEAT_PERIOD)?;
+        let mut failure = None;
+        let run = self.waitset.wait_and_process(|id| {
+            let wake = Wake(id);
+            if wake.fired(&heartbeat) {
+                self.beat();
+            }
+            if let Err(e) = handler(&wake) {
+                failure = Some(e);
+            }
+            if failure.is_some() || self.stop.get() {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        match run {
+            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+                Ok(Ended::Signal)
+            }
+            Ok(_) => Ok(Ended::Stopped),
+            Err(e) => Err(E::from(waitset_err("event loop", self.role, e))),
+        }
     }
 }
 
 impl Drop for NodeHarness {
     fn drop(&mut self) {
-        self.set_state(node_state::STOPPING);
+        self.set_state(NodeState::STOPPING);
     }
 }
 
@@ -99,10 +333,10 @@ impl HeartbeatWatch {
 
     /// Whether a beat with state `READY` came within `timeout`.
     pub fn ready(&self, timeout: Duration) -> bool {
-        matches!(self.last, Some((t, m)) if m.state == node_state::READY && t.elapsed() <= timeout)
+        matches!(self.last, Some((t, m)) if m.state == NodeState::READY && t.elapsed() <= timeout)
     }
 
-    /// The newest beat, its age and the pid it came from.
+    /// The newest beat and its age.
     pub fn last(&self) -> Option<(Duration, NodeStatusMsg)> {
         self.last.map(|(t, m)| (t.elapsed(), m))
     }
@@ -113,28 +347,17 @@ impl HeartbeatWatch {
     }
 }
 
-/// Runs a node's event loop: `f` on every wake-up until SIGINT / SIGTERM; the first error
-/// `f` returns stops the loop and is returned.
-pub fn run_event_loop<E: From<IpcError>>(
-    waitset: &WaitSet<ipc::Service>,
-    mut f: impl FnMut(WaitSetAttachmentId<ipc::Service>) -> Result<(), E>,
-) -> Result<(), E> {
-    let mut failure = None;
-    let run = waitset.wait_and_process(|id| match f(id) {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roles_are_found_by_the_binary_a_command_names() {
+        assert_eq!(
+            NodeRole::of_command("{bin}/navone-planner"),
+            Some(NodeRole::PLANNER)
+        );
+        assert_eq!(NodeRole::of_command("navone-sim"), Some(NodeRole::SIM));
+        assert_eq!(NodeRole::of_command("/usr/bin/my-driver"), None);
     }
-    run.map(|_| ()).map_err(|e| {
-        E::from(IpcError::Service {
-            what: "event loop",
-            service: String::new(),
-            detail: format!("{e:?}"),
-        })
-    })
 }

@@ -86,3 +86,26 @@ pub fn table(m: &[[f64; 4]; 4]) -> String {
     }
     s
 }
+
+#[derive(clap::Args)]
+pub struct AnalyzeArgs {
+    /// NavOne checkpoint.
+    #[arg(long, default_value = "models/navone-tiny.safetensors")]
+    checkpoint: std::path::PathBuf,
+    /// Dataset folder (navone-sim generate).
+    #[arg(long)]
+    data: std::path::PathBuf,
+    /// Split whose episodes are analysed.
+    #[arg(long, default_value = "val_seen")]
+    split: String,
+    /// Episodes to average over.
+    #[arg(long, default_value_t = 100)]
+    n: usize,
+}
+
+pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
+    let planner = navone_planner::PlannerKind::navone(&a.checkpoint)?;
+    let m = angle_matrix(&planner, &DatasetLayout::new(&a.data), &a.split, a.n.max(1))?;
+    print!("{}", table(&m));
+    Ok(())
+}

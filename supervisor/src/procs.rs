@@ -1,7 +1,7 @@
 //! The node processes: spawning with the loop's namespace and a log file, noticing exits,
 //! restarts with back-off per the node's policy, and a clean stop (SIGTERM, then SIGKILL).
 
-use super::config::{NodeConfig, Restart};
+use crate::config::{NodeConfig, Restart};
 use std::fs::{File, OpenOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -47,7 +47,7 @@ impl Proc {
         let child = Command::new(&self.cfg.command)
             .args(&self.cfg.args)
             .envs(&self.cfg.env)
-            .env(crate::ipc::bus::NAMESPACE_ENV, namespace)
+            .env(navone_runtime::ipc::bus::NAMESPACE_ENV, namespace)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
             .stderr(log)

@@ -1,11 +1,11 @@
 //! `navone-supervisor CONFIG.ron [--instruction TEXT] [--report FILE]`: launches the nodes a
 //! launch config names, runs the mission and prints its result.
 
-mod mission;
-
 use anyhow::{Context, Result};
 use clap::Parser;
-use navone_runtime::supervisor::config::LaunchConfig;
+use navone_runtime::atomic_file::write_json;
+use navone_supervisor::config::LaunchConfig;
+use navone_supervisor::mission;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -44,11 +44,8 @@ fn main() -> Result<()> {
     }
     let outcome = mission::run(&cli.config, cfg, cli.instruction)?;
     if let Some(path) = &cli.report {
-        navone_runtime::atomic_file::write_atomic(
-            path,
-            &serde_json::to_vec_pretty(&outcome.report)?,
-        )
-        .with_context(|| format!("cannot write {}", path.display()))?;
+        write_json(path, &outcome.report)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let r = &outcome.report;
     println!(
@@ -67,4 +64,12 @@ fn main() -> Result<()> {
         std::process::exit(1);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_argument_has_help() {
+        navone_runtime::cli::assert_documented(&<super::Cli as clap::CommandFactory>::command());
+    }
 }

@@ -5,7 +5,8 @@
 //! binaries), `{data}`, `{split}`, `{episode}` and `{scene}` (from the mission's episode) and
 //! `{out}` (the run's output folder).
 
-use crate::ron_file::{read_ron, RonFileError};
+use navone_runtime::ipc::NodeRole;
+use navone_runtime::ron_file::{read_ron, RonFileError};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -210,14 +211,23 @@ impl LaunchConfig {
             path: path.into(),
             problem,
         };
-        crate::ipc::Names::new(&self.namespace).map_err(|e| bad(format!("namespace: {e}")))?;
+        navone_runtime::ipc::Names::new(&self.namespace)
+            .map_err(|e| bad(format!("namespace: {e}")))?;
         if self.nodes.is_empty() {
             return Err(bad("nodes: expected at least one node".into()));
         }
         let mut seen = std::collections::BTreeSet::new();
-        for n in &self.nodes {
+        for (i, n) in self.nodes.iter().enumerate() {
             if !seen.insert(n.name.as_str()) {
                 return Err(bad(format!("nodes: the name {:?} is used twice", n.name)));
+            }
+            if let Some(role) = NodeRole::of_command(&n.command) {
+                if role.name != n.name {
+                    return Err(bad(format!(
+                        "nodes[{i}].name is {:?}, but {} announces itself as {:?} (its heartbeat would never be heard under {:?})",
+                        n.name, role.binary, role.name, n.name
+                    )));
+                }
             }
             if !(n.backoff_s.is_finite() && n.backoff_s >= 0.0) {
                 return Err(bad(format!(
@@ -319,6 +329,27 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("used twice"));
+    }
+
+    #[test]
+    fn a_node_named_otherwise_than_its_binary_announces_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.ron");
+        std::fs::write(
+            &p,
+            "(namespace: \"t\", out: \"o\", mission_timeout_s: 10.0, nodes: [(name: \"mapper\", command: \"{bin}/navone-mapper\"), (name: \"planr\", command: \"{bin}/navone-planner\"), (name: \"driver\", command: \"/opt/robot/driver\")])",
+        )
+        .unwrap();
+        let msg = LaunchConfig::load(&p).unwrap_err().to_string();
+        assert!(
+            msg.contains("nodes[1].name") && msg.contains("\"planner\""),
+            "{msg}"
+        );
+        let fixed = std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("planr", "planner");
+        std::fs::write(&p, fixed).unwrap();
+        LaunchConfig::load(&p).expect("a binary the runtime does not know may have any name");
     }
 
     #[test]

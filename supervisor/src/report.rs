@@ -2,8 +2,8 @@
 //! per-stage latencies and the driven path, as JSON; and a picture of the map with every
 //! plan and the driven trajectory.
 
-use crate::map::TopDownMap;
 use image::{Rgb, RgbImage};
+use navone_runtime::TopDownMap;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Serialize)]
@@ -27,7 +27,11 @@ pub struct ReplanRecord {
     pub trigger: &'static str,
     pub kind: &'static str,
     pub at_s: f64,
+    /// The controller's cross-track error when the request went out, m.
     pub cross_track_m: f64,
+    /// Where the robot was then, `(x, z)` from the pose channel (the supervisor's own view,
+    /// independent of the controller's).
+    pub robot_xz: Option<[f64; 2]>,
     /// What the controller said when the request went out (`no_progress`, …).
     pub controller_reason: String,
     /// The plan that answered it and the time from request to that plan reaching the
@@ -125,6 +129,30 @@ pub struct RunReport {
 }
 
 impl RunReport {
+    /// The report of a mission of `cfg` that has not started yet (aborted, no reason).
+    pub fn new(cfg: &crate::config::LaunchConfig, instruction: &str) -> Self {
+        Self {
+            result: "aborted",
+            reason: String::new(),
+            goal_distance_m: None,
+            namespace: cfg.namespace.clone(),
+            instruction: instruction.to_string(),
+            episode: cfg
+                .episode
+                .as_ref()
+                .map(|e| format!("{}/{}", e.split, e.id)),
+            duration_s: 0.0,
+            driven_length_m: 0.0,
+            collision_samples: 0,
+            plans: vec![],
+            replans: vec![],
+            restarts: vec![],
+            latencies: Latencies::default(),
+            cpu_percent: Default::default(),
+            driven_path: vec![],
+        }
+    }
+
     /// Fills the percentiles of `latencies` from the plan and replan records and the poses'
     /// ages (`first_plan_ms` is kept as measured).
     pub fn summarise(&mut self, pose_ages_ms: Vec<f64>) {

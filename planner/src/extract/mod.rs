@@ -7,21 +7,29 @@
 //! cost: admissible and consistent, so its paths are optimal). The search runs on a reusable
 //! [`Extractor`] workspace: repeated plans on one map size allocate nothing.
 
+mod scan;
+mod search;
+mod waypoints;
+
 use crate::open_list::OpenList;
+use scan::{bad_probability, scan};
+use search::huge_page_vec;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+pub use waypoints::{line_of_sight, simplify_into, SHORTCUT_CLEARANCE_CAP};
 
 /// Cost of an obstacle cell.
 pub const C_OBS: f32 = 1000.0;
 /// ε of `1 / (P_path + ε)`.
 pub const EPSILON: f32 = 0.01;
-const SQRT2: f64 = std::f64::consts::SQRT_2;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum CostModel {
+    /// `g(n') = g(n) + C(n')`, Euclidean heuristic: as published.
     #[default]
     Paper,
+    /// The cell cost times the step length, octile heuristic: optimal paths.
     Geometric,
 }
 
@@ -30,17 +38,6 @@ impl CostModel {
         match self {
             CostModel::Paper => "paper",
             CostModel::Geometric => "geometric",
-        }
-    }
-}
-
-impl std::str::FromStr for CostModel {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "paper" => Ok(CostModel::Paper),
-            "geometric" => Ok(CostModel::Geometric),
-            _ => Err(format!("cost model {s:?}: expected paper or geometric")),
         }
     }
 }
@@ -160,98 +157,48 @@ pub struct Extractor {
     open: OpenList,
 }
 
-fn bad_probability(what: &'static str, p: &[f32], width: usize) -> ExtractError {
-    let i = p.iter().position(|v| !(0.0..=1.0).contains(v)).unwrap_or(0);
-    ExtractError::BadProbability {
-        what,
-        row: i / width,
-        col: i % width,
-        value: p[i],
+/// Checks the grid's sizes, its probability maps and the start; returns the path map's
+/// maximum and the argmax of the goal map (its first maximal cell: the predicted goal).
+fn check(grid: &Grid, start: (i64, i64)) -> Result<(f32, usize), ExtractError> {
+    let (w, h) = (grid.width, grid.height);
+    if w == 0 || h == 0 {
+        return Err(ExtractError::Empty(w, h));
     }
+    for (what, len) in [
+        ("path map", grid.path_prob.len()),
+        ("goal map", grid.goal_prob.len()),
+        ("occupancy map", grid.occ.len()),
+    ] {
+        if len != w * h {
+            return Err(ExtractError::Size {
+                what,
+                found: len,
+                width: w,
+                height: h,
+            });
+        }
+    }
+    let (path_ok, p_max, _) = scan(grid.path_prob);
+    if !path_ok {
+        return Err(bad_probability("path probability", grid.path_prob, w));
+    }
+    let (goal_ok, _, predicted) = scan(grid.goal_prob);
+    if !goal_ok {
+        return Err(bad_probability("goal probability", grid.goal_prob, w));
+    }
+    if start.0 < 0 || start.1 < 0 || start.0 >= h as i64 || start.1 >= w as i64 {
+        return Err(ExtractError::StartOutside(start.0, start.1, w, h));
+    }
+    Ok((p_max, predicted))
 }
 
-/// One pass over a probability map: whether every value is in [0, 1], the maximum and the
-/// index of its first occurrence.
-///
-/// It compares bit patterns: a non-negative float orders like its bits as an integer, and
-/// NaN, negative values and values above 1 all have bits above those of 1.0. So one lane-wise
-/// integer maximum per value (SIMD, sixteen lanes over blocks of 1024) gives both the check
-/// and the maximum, and the pass runs at memory bandwidth; only the block that holds the
-/// maximum is read again, for its position. A map that fails the check is looked at again
-/// with float comparisons, which accept -0.0.
-pub(crate) fn scan(p: &[f32]) -> (bool, f32, usize) {
-    const ONE: u32 = 0x3f80_0000;
-    const LANES: usize = 16;
-    const BLOCK: usize = 1024;
-    let (mut best, mut best_start) = (0u32, 0usize);
-    let blocks = p.chunks_exact(BLOCK);
-    let tail = blocks.remainder();
-    for (j, block) in blocks.enumerate() {
-        let mut max = [0u32; LANES];
-        for lane in block.chunks_exact(LANES) {
-            for k in 0..LANES {
-                max[k] = max[k].max(lane[k].to_bits());
-            }
-        }
-        let m = max.into_iter().fold(0, u32::max);
-        if m > best || j == 0 {
-            (best, best_start) = (m, j * BLOCK);
-        }
-    }
-    let base = p.len() - tail.len();
-    let tail_max = tail.iter().map(|v| v.to_bits()).fold(0, u32::max);
-    if tail_max > best || base == 0 {
-        (best, best_start) = (tail_max, base);
-    }
-    if best > ONE || p.is_empty() {
-        return scan_floats(p);
-    }
-    let at = best_start
-        + p[best_start..]
-            .iter()
-            .position(|v| v.to_bits() == best)
-            .unwrap_or(0);
-    (true, f32::from_bits(best), at)
-}
-
-/// [`scan`] with float comparisons, for the maps the bit check refuses.
-fn scan_floats(p: &[f32]) -> (bool, f32, usize) {
-    let ok = p.iter().all(|v| (0.0..=1.0).contains(v));
-    let (mut best, mut at) = (f32::NEG_INFINITY, 0);
-    for (i, &v) in p.iter().enumerate() {
-        if v > best {
-            (best, at) = (v, i);
-        }
-    }
-    (ok, best, at)
-}
-
-/// `n` copies of `value` in memory that the kernel is asked to back with huge pages (on
-/// Linux; elsewhere a plain vector). The node array spans megabytes that a search visits
-/// sparsely, row above and row below, and with 4 KiB pages each of those rows is another
-/// TLB entry.
-fn huge_page_vec<T: Clone>(n: usize, value: T) -> Vec<T> {
-    let mut v = Vec::with_capacity(n);
-    #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        let start = v.as_ptr() as usize;
-        let end = start + n * std::mem::size_of::<T>();
-        let aligned = start.next_multiple_of(HUGE);
-        if aligned + HUGE <= end {
-            // SAFETY: advice on whole pages inside the vector's own allocation, which changes
-            // how they are backed and not what they hold; a refusal leaves 4 KiB pages.
-            unsafe {
-                libc::madvise(
-                    aligned as *mut libc::c_void,
-                    (end - aligned) / HUGE * HUGE,
-                    libc::MADV_HUGEPAGE,
-                );
-            }
-        }
-    }
-    v.resize(n, value);
-    v
+/// The cell nearest to `from` (Euclidean, the first of equals) for which `ok` holds.
+fn nearest(w: usize, h: usize, ok: impl Fn(usize) -> bool, from: usize) -> Option<usize> {
+    let (fr, fc) = ((from / w) as i64, (from % w) as i64);
+    (0..w * h).filter(|&i| ok(i)).min_by_key(|&i| {
+        let (r, c) = ((i / w) as i64, (i % w) as i64);
+        (r - fr).pow(2) + (c - fc).pow(2)
+    })
 }
 
 impl Extractor {
@@ -364,83 +311,16 @@ impl Extractor {
         model: CostModel,
         out: &mut Extraction,
     ) -> Result<(), ExtractError> {
+        let (p_max, predicted) = check(grid, start)?;
         let (w, h) = (grid.width, grid.height);
-        if w == 0 || h == 0 {
-            return Err(ExtractError::Empty(w, h));
-        }
-        for (what, len) in [
-            ("path map", grid.path_prob.len()),
-            ("goal map", grid.goal_prob.len()),
-            ("occupancy map", grid.occ.len()),
-        ] {
-            if len != w * h {
-                return Err(ExtractError::Size {
-                    what,
-                    found: len,
-                    width: w,
-                    height: h,
-                });
-            }
-        }
-        let (path_ok, p_max, _) = scan(grid.path_prob);
-        if !path_ok {
-            return Err(bad_probability("path probability", grid.path_prob, w));
-        }
-        // The argmax of the goal map (its first maximal cell) is the predicted goal.
-        let (goal_ok, _, predicted) = scan(grid.goal_prob);
-        if !goal_ok {
-            return Err(bad_probability("goal probability", grid.goal_prob, w));
-        }
-        if start.0 < 0 || start.1 < 0 || start.0 >= h as i64 || start.1 >= w as i64 {
-            return Err(ExtractError::StartOutside(start.0, start.1, w, h));
-        }
         self.prepare(w, h);
         self.label_components(grid.occ);
-        let occ = grid.occ;
-        let cell = |i: usize| ((i / w) as u32, (i % w) as u32);
-        let nearest = |ok: &dyn Fn(usize) -> bool, from: usize| -> Option<usize> {
-            let (fr, fc) = ((from / w) as i64, (from % w) as i64);
-            (0..w * h).filter(|&i| ok(i)).min_by_key(|&i| {
-                let (r, c) = ((i / w) as i64, (i % w) as i64);
-                (r - fr).pow(2) + (c - fc).pow(2)
-            })
-        };
         let requested_start = start.0 as usize * w + start.1 as usize;
-        let s = if occ[requested_start] != 0 {
-            requested_start
-        } else {
-            nearest(&|i| occ[i] != 0, requested_start).ok_or(ExtractError::NoFreeCell)?
-        };
-        // The goal must be reachable from the start and, with an inflation, keep the robot's
-        // clearance (a goal beside furniture is one the robot can never stop at).
-        let (label, clearance, inflation) = (&self.label, &self.clearance, self.inflation);
-        let reachable = |i: usize| label[i] == label[s];
-        let roomy = |i: usize| reachable(i) && clearance[i] >= inflation;
-        // Without an inflation `roomy` is `reachable`: one search either way.
-        let goal = if roomy(predicted) {
-            predicted
-        } else if let Some(g) = nearest(&roomy, predicted) {
-            g
-        } else if reachable(predicted) {
-            predicted
-        } else {
-            nearest(&reachable, predicted).expect("the start's component holds the start")
-        };
-
-        let expanded = match model {
-            CostModel::Paper => self.search::<Paper>(grid.path_prob, s, goal, p_max),
-            CostModel::Geometric => self.search::<Geometric>(grid.path_prob, s, goal, p_max),
-        };
-
-        // Every cell is reachable (C_obs is finite), so the goal was closed.
-        out.path.clear();
-        let mut i = goal;
-        out.path.push(cell(i));
-        while i != s {
-            i = self.nodes[i].parent as usize;
-            out.path.push(cell(i));
-        }
-        out.path.reverse();
+        let s = self.free_start(grid.occ, requested_start)?;
+        let goal = self.reachable_goal(s, predicted);
+        let expanded = self.search(model, grid.path_prob, s, goal, p_max);
+        let cell = |i: usize| ((i / w) as u32, (i % w) as u32);
+        self.trace_path(s, goal, w, &mut out.path);
         out.cost_model = model;
         out.total_cost = self.nodes[goal].g;
         out.predicted_goal = cell(predicted);
@@ -452,11 +332,53 @@ impl Extractor {
         out.obstacle_cells_crossed = out
             .path
             .iter()
-            .filter(|&&(r, c)| occ[r as usize * w + c as usize] == 0)
+            .filter(|&&(r, c)| grid.occ[r as usize * w + c as usize] == 0)
             .count();
         out.expanded = expanded;
         simplify_into(&out.path, grid.occ, &self.clearance, w, &mut out.waypoints);
         Ok(())
+    }
+
+    /// The requested start, or the free cell nearest to it.
+    fn free_start(&self, occ: &[u8], requested: usize) -> Result<usize, ExtractError> {
+        if occ[requested] != 0 {
+            return Ok(requested);
+        }
+        nearest(self.width, self.height, |i| occ[i] != 0, requested).ok_or(ExtractError::NoFreeCell)
+    }
+
+    /// The goal to plan to: the predicted cell if the robot can reach it and, with an
+    /// inflation, stop there with its clearance (a goal beside furniture is one it can never
+    /// stop at); else the nearest such cell; else the nearest reachable one.
+    fn reachable_goal(&self, s: usize, predicted: usize) -> usize {
+        let (label, clearance, inflation) = (&self.label, &self.clearance, self.inflation);
+        let reachable = |i: usize| label[i] == label[s];
+        let roomy = |i: usize| reachable(i) && clearance[i] >= inflation;
+        let near = |ok: &dyn Fn(usize) -> bool| nearest(self.width, self.height, ok, predicted);
+        // Without an inflation `roomy` is `reachable`: one search either way.
+        if roomy(predicted) {
+            predicted
+        } else if let Some(g) = near(&roomy) {
+            g
+        } else if reachable(predicted) {
+            predicted
+        } else {
+            near(&reachable).expect("the start's component holds the start")
+        }
+    }
+
+    /// The searched path from `s` to `goal`, start first, into `path`. Every cell is
+    /// reachable (C_obs is finite), so the goal was closed.
+    fn trace_path(&self, s: usize, goal: usize, w: usize, path: &mut Vec<Cell>) {
+        let cell = |i: usize| ((i / w) as u32, (i % w) as u32);
+        path.clear();
+        let mut i = goal;
+        path.push(cell(i));
+        while i != s {
+            i = self.nodes[i].parent as usize;
+            path.push(cell(i));
+        }
+        path.reverse();
     }
 
     /// The search alone, as the `pathfinding` side of `bench extract` runs it: from cell `s`
@@ -473,240 +395,20 @@ impl Extractor {
     ) -> f64 {
         self.prepare(grid.width, grid.height);
         self.label_components(grid.occ);
-        match model {
-            CostModel::Paper => self.search::<Paper>(grid.path_prob, s, goal, 1.0),
-            CostModel::Geometric => {
-                let (_, p_max, _) = scan(grid.path_prob);
-                self.search::<Geometric>(grid.path_prob, s, goal, p_max)
-            }
+        let p_max = match model {
+            CostModel::Paper => 1.0,
+            CostModel::Geometric => scan(grid.path_prob).1,
         };
+        self.search(model, grid.path_prob, s, goal, p_max);
         self.nodes[goal].g
-    }
-
-    /// A* from `s` to `goal` under the cost model `M`; returns the number of cells expanded.
-    /// Cell costs are computed as cells are reached; the smallest possible cell cost
-    /// 1 / (max P + ε) scales the geometric heuristic.
-    fn search<M: Model>(&mut self, path_prob: &[f32], s: usize, goal: usize, p_max: f32) -> usize {
-        let (w, h) = (self.width, self.height);
-        let c_min = 1.0 / (p_max as f64 + EPSILON as f64);
-        let (gr, gc) = ((goal / w) as f64, (goal % w) as f64);
-        let heuristic = |i: usize| -> f64 {
-            let (dr, dc) = (((i / w) as f64 - gr).abs(), ((i % w) as f64 - gc).abs());
-            M::heuristic(dr, dc, c_min)
-        };
-        let blocked = &self.blocked[..w * h];
-        let path_prob = &path_prob[..w * h];
-        let cost = |v: usize| -> f64 {
-            if blocked[v] {
-                C_OBS as f64
-            } else {
-                (1.0 / (path_prob[v] + EPSILON)) as f64
-            }
-        };
-        // Neighbour offsets of an interior cell, in the order of `NEIGHBOURS`.
-        let offsets = NEIGHBOURS.map(|(dr, dc)| dr as isize * w as isize + dc as isize);
-        let (reached, closed) = (2 * self.generation, 2 * self.generation + 1);
-        let nodes = &mut self.nodes[..w * h];
-        nodes[s] = Node {
-            g: 0.0,
-            parent: s as u32,
-            mark: reached,
-        };
-        self.open.reset(heuristic(s), c_min);
-        self.open.push(heuristic(s), s as u32);
-        let mut expanded = 0;
-        while let Some((_, u)) = self.open.pop() {
-            let u = u as usize;
-            if nodes[u].mark == closed {
-                continue; // a stale entry of a cell closed through a cheaper one
-            }
-            nodes[u].mark = closed;
-            expanded += 1;
-            if u == goal {
-                break;
-            }
-            let (r, c) = (u / w, u % w);
-            let interior = r > 0 && c > 0 && r + 1 < h && c + 1 < w;
-            let gu = nodes[u].g;
-            for (k, (dr, dc)) in NEIGHBOURS.into_iter().enumerate() {
-                let v = if interior {
-                    u.wrapping_add_signed(offsets[k])
-                } else {
-                    let (nr, nc) = (r as i64 + dr, c as i64 + dc);
-                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
-                        continue;
-                    }
-                    nr as usize * w + nc as usize
-                };
-                let node = nodes[v];
-                if node.mark == closed {
-                    continue;
-                }
-                let ng = gu + M::step(cost(v), k >= 4);
-                if node.mark != reached || ng < node.g {
-                    nodes[v] = Node {
-                        g: ng,
-                        parent: u as u32,
-                        mark: reached,
-                    };
-                    self.open.push(ng + heuristic(v), v as u32);
-                    // Expanding v will read the rows above and below it, which the passes
-                    // over the probability maps have pushed out of the caches: ask for them
-                    // now, while v waits in the open list.
-                    for row in [v.wrapping_sub(w), v + w] {
-                        prefetch(nodes, row);
-                        prefetch(path_prob, row);
-                    }
-                }
-            }
-        }
-        expanded
-    }
-}
-
-/// Asks the CPU to bring the cache line of `s[i]` closer; nothing when `i` is out of bounds
-/// or off x86-64. A hint only: it never faults and changes no value.
-#[inline(always)]
-fn prefetch<T>(s: &[T], i: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(x) = s.get(i) {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: a prefetch of an address inside `s`; it reads nothing architecturally.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
-    }
-}
-
-/// How a cost model prices a step and estimates the cost still to go.
-trait Model {
-    /// The cost of stepping onto a cell of cost `cost`, diagonally or not.
-    fn step(cost: f64, diagonal: bool) -> f64;
-    /// The estimate from a cell `dr` rows and `dc` columns from the goal.
-    fn heuristic(dr: f64, dc: f64, c_min: f64) -> f64;
-}
-
-/// `g(n') = g(n) + C(n')` with the Euclidean distance as the estimate (the paper).
-struct Paper;
-
-impl Model for Paper {
-    fn step(cost: f64, _diagonal: bool) -> f64 {
-        cost
-    }
-    fn heuristic(dr: f64, dc: f64, _c_min: f64) -> f64 {
-        (dr * dr + dc * dc).sqrt()
-    }
-}
-
-/// The cell cost times the step length, with the octile distance times the smallest cell
-/// cost as the estimate: admissible and consistent.
-struct Geometric;
-
-impl Model for Geometric {
-    fn step(cost: f64, diagonal: bool) -> f64 {
-        if diagonal {
-            cost * SQRT2
-        } else {
-            cost
-        }
-    }
-    fn heuristic(dr: f64, dc: f64, c_min: f64) -> f64 {
-        (dr.max(dc) + (SQRT2 - 1.0) * dr.min(dc)) * c_min
-    }
-}
-
-/// Whether the straight segment between two cells runs over free cells only (Bresenham).
-pub fn line_of_sight(a: Cell, b: Cell, occ: &[u8], width: usize) -> bool {
-    segment_all(a, b, |i| occ[i] != 0, width)
-}
-
-/// Whether `ok` holds for every cell of the straight segment between two cells (Bresenham).
-fn segment_all(a: Cell, b: Cell, ok: impl Fn(usize) -> bool, width: usize) -> bool {
-    let (mut r, mut c) = (a.0 as i64, a.1 as i64);
-    let (r1, c1) = (b.0 as i64, b.1 as i64);
-    let (dr, dc) = ((r1 - r).abs(), -(c1 - c).abs());
-    let (sr, sc) = (if r < r1 { 1 } else { -1 }, if c < c1 { 1 } else { -1 });
-    let mut err = dr + dc;
-    loop {
-        if !ok(r as usize * width + c as usize) {
-            return false;
-        }
-        if r == r1 && c == c1 {
-            return true;
-        }
-        let e2 = 2 * err;
-        if e2 >= dc {
-            err += dc;
-            r += sr;
-        }
-        if e2 <= dr {
-            err += dr;
-            c += sc;
-        }
-    }
-}
-
-/// The clearance (cells) a shortcut must keep is capped here: beyond it, a robot of any
-/// sensible size passes, and demanding more would keep needless waypoints in open rooms.
-pub const SHORTCUT_CLEARANCE_CAP: f32 = 8.0;
-
-/// Thins a cell path into waypoints: from each kept cell, a far later cell reachable by a
-/// straight shortcut over free cells that keeps at least the clearance of the path it
-/// replaces (capped at [`SHORTCUT_CLEARANCE_CAP`]), so that a shortcut never grazes a door
-/// jamb the search itself kept away from. Segments through obstacle cells keep every cell.
-///
-/// The shortcut's end is found by galloping (1, 2, 4, … cells ahead while the shortcut holds)
-/// and then bisecting between the last shortcut that held and the first that did not: about
-/// 2·log₂ L segment checks per waypoint rather than one per cell of the run, which on a long
-/// straight corridor was quadratic in its length.
-pub fn simplify_into(
-    path: &[Cell],
-    occ: &[u8],
-    clearance: &[f32],
-    width: usize,
-    out: &mut Vec<Cell>,
-) {
-    out.clear();
-    let Some(&first) = path.first() else { return };
-    out.push(first);
-    let at = |c: Cell| c.0 as usize * width + c.1 as usize;
-    // Whether the shortcut path[i] → path[j] keeps the least clearance of path[i..=j].
-    let holds = |i: usize, j: usize| {
-        let need = path[i..=j]
-            .iter()
-            .map(|&c| clearance[at(c)])
-            .fold(SHORTCUT_CLEARANCE_CAP, f32::min);
-        segment_all(
-            path[i],
-            path[j],
-            |k| occ[k] != 0 && clearance[k] >= need,
-            width,
-        )
-    };
-    let last = path.len() - 1;
-    let mut i = 0;
-    while i < last {
-        // path[i + 1] is always reachable (a step of the search); `bad` is the first end
-        // known not to hold, past the path until one fails. Gallop until then, then bisect.
-        let (mut good, mut bad, mut step) = (i + 1, last + 1, 1);
-        while good + 1 < bad {
-            let next = if bad > last {
-                (good + step).min(last)
-            } else {
-                good + (bad - good) / 2
-            };
-            if holds(i, next) {
-                good = next;
-                step *= 2;
-            } else {
-                bad = next;
-            }
-        }
-        out.push(path[good]);
-        i = good;
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::scan::scan_floats;
+    use super::search::SQRT2;
+    use super::waypoints::segment_all;
     use super::*;
 
     struct Case {

@@ -1,0 +1,199 @@
+//! `navone-controller serve`: the DWA controller as a node. It wakes on its control interval
+//! (never sleeps), reads the newest pose, takes in new plans and maps as they arrive, and
+//! publishes a velocity command and its status every step. It sends zero velocity while the
+//! pose or plan is stale, while there is no map or plan, and while the planner's heartbeat is
+//! missing (the planner is down: hold still until it is back).
+
+use anyhow::Result;
+use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
+use navone_controller::ControllerConfig;
+use navone_runtime::ipc::messages::{
+    now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanMsg, PoseMsg,
+    VelocityMsg, MAX_WAYPOINTS,
+};
+use navone_runtime::ipc::{HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver};
+use navone_runtime::unicycle::UnicycleState;
+use std::path::Path;
+use std::time::Duration;
+
+/// How long the planner may miss heartbeats before the robot is held still.
+const PLANNER_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// The node's channels.
+struct Ports {
+    pose: Receiver<PoseMsg>,
+    plan: Receiver<PlanMsg>,
+    map: SliceReceiver<MapHeader>,
+    cmd: Sender<VelocityMsg>,
+    status: Sender<ControllerStatusMsg>,
+}
+
+pub fn serve(config: &Path) -> Result<()> {
+    let cfg = ControllerConfig::load(config)?;
+    let node = NodeHarness::new(NodeRole::CONTROLLER)?;
+    let (bus, names) = (node.bus(), node.names());
+    let ports = Ports {
+        pose: bus.receiver(&names.pose())?,
+        plan: bus.receiver(&names.plan())?,
+        map: bus.map_receiver(&names.map())?,
+        cmd: bus.sender(&names.velocity())?,
+        status: bus.sender(&names.controller_status())?,
+    };
+    let planner = HeartbeatWatch::new(bus, names, NodeRole::PLANNER.name)?;
+    let mut ctl = ControlLoop::new(cfg, planner);
+    let tick = node.every(Duration::from_secs_f64(1.0 / cfg.rate_hz))?;
+    let _map = node.wake_on(&ports.map)?;
+    let _plan = node.wake_on(&ports.plan)?;
+    tracing::info!(
+        "controller: {} Hz on namespace {}",
+        cfg.rate_hz,
+        names.namespace()
+    );
+    let result = node.run(|wake| -> Result<()> {
+        // Samples come with a wake-up, or (history handed to a late subscriber) without
+        // one: look on every wake-up.
+        ctl.take_inputs(&node, &ports)?;
+        if wake.fired(&tick) {
+            ctl.step(&node, &ports)?;
+        }
+        Ok(())
+    });
+    // Leave the robot still whatever ended the loop.
+    let _ = ports.cmd.send(ctl.command(0.0, 0.0));
+    result?;
+    tracing::info!("controller: stopped");
+    Ok(())
+}
+
+/// The controller's state between wake-ups.
+struct ControlLoop {
+    dwa: Dwa,
+    planner: HeartbeatWatch,
+    waypoints: Vec<[f64; 3]>,
+    plan_id: u64,
+    seq: u64,
+    has_map: bool,
+    has_pose: bool,
+}
+
+impl ControlLoop {
+    fn new(cfg: ControllerConfig, planner: HeartbeatWatch) -> Self {
+        Self {
+            dwa: Dwa::new(cfg),
+            planner,
+            waypoints: Vec::with_capacity(MAX_WAYPOINTS),
+            plan_id: 0,
+            seq: 0,
+            has_map: false,
+            has_pose: false,
+        }
+    }
+
+    /// The next velocity command.
+    fn command(&mut self, v: f64, w: f64) -> VelocityMsg {
+        self.seq += 1;
+        VelocityMsg {
+            stamp_ns: now_ns(),
+            seq: self.seq,
+            v,
+            w,
+        }
+    }
+
+    fn take_inputs(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
+        if let Some(decoded) = ports.map.latest()? {
+            if let Some((map, seq)) = node.valid(ports.map.name(), decoded) {
+                self.dwa.set_map(&map);
+                self.has_map = true;
+                tracing::info!("controller: map {seq} ({}×{})", map.width(), map.height());
+            }
+        }
+        if let Some(plan) = ports.plan.latest()? {
+            self.take_plan(&plan);
+        }
+        Ok(())
+    }
+
+    fn take_plan(&mut self, plan: &PlanMsg) {
+        if plan.id == self.plan_id {
+            return;
+        }
+        plan.waypoints_xyz(&mut self.waypoints);
+        self.dwa.set_plan(&self.waypoints, now_s());
+        self.plan_id = plan.id;
+        tracing::info!(
+            "controller: plan {} ({} waypoints, {})",
+            plan.id,
+            plan.len,
+            plan.kind.name()
+        );
+    }
+
+    /// One control step: a command and a status out.
+    fn step(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
+        let now = now_s();
+        self.planner.poll()?;
+        if let Some(p) = ports.pose.latest()? {
+            if let Some(pose) = p.pose() {
+                let state = UnicycleState::from_pose(&pose);
+                self.dwa.update_pose(state, p.stamp_ns as f64 * 1e-9);
+                self.has_pose = true;
+            }
+        }
+        let mut status = ControllerStatusMsg {
+            stamp_ns: now_ns(),
+            seq: self.seq,
+            plan_id: self.plan_id,
+            ..Default::default()
+        };
+        let (v, w) = if self.planner.ready(PLANNER_TIMEOUT) {
+            // The plan stays valid while its planner is alive.
+            self.dwa.touch_plan(now);
+            let out = self.dwa.step(now);
+            describe(&out, &mut status);
+            (out.cmd.v, out.cmd.w)
+        } else {
+            self.dwa.update_velocity(0.0, 0.0);
+            status.state = ControllerState::STOPPED;
+            status.set_reason("planner_down");
+            (0.0, 0.0)
+        };
+        let cmd = self.command(v, w);
+        ports.cmd.send(cmd)?;
+        ports.status.send(status)?;
+        if self.has_map && self.has_pose {
+            node.set_state(NodeState::READY);
+        }
+        Ok(())
+    }
+}
+
+/// A step's outcome as the status message says it.
+fn describe(out: &StepOutput, status: &mut ControllerStatusMsg) {
+    let (state, reason) = match out.status {
+        Status::Following | Status::Rotating => (ControllerState::FOLLOWING, ""),
+        Status::Reached => (ControllerState::REACHED, ""),
+        Status::Blocked(why) => (
+            ControllerState::BLOCKED,
+            match why {
+                BlockReason::NoAdmissibleVelocity => "no_admissible_velocity",
+                BlockReason::NoProgress => "no_progress",
+                BlockReason::Oscillation => "oscillation",
+            },
+        ),
+        Status::Stopped(why) => (
+            ControllerState::STOPPED,
+            match why {
+                StopReason::NoMap => "no_map",
+                StopReason::NoPlan => "no_plan",
+                StopReason::StalePose => "stale_pose",
+                StopReason::StalePlan => "stale_plan",
+            },
+        ),
+    };
+    status.state = state;
+    status.set_reason(reason);
+    status.cross_track_m = out.cross_track;
+    status.progress_m = out.progress;
+    status.plan_length_m = out.plan_length;
+}

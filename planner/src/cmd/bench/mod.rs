@@ -1,0 +1,67 @@
+//! `navone-planner bench`: the extractor against the `pathfinding` crate, end-to-end
+//! planning against PyTorch, a training step against PyTorch, and logit parity.
+
+mod model;
+
+use anyhow::Result;
+use std::path::PathBuf;
+
+#[derive(clap::Subcommand)]
+pub enum BenchWhat {
+    /// This project's A* against the pathfinding crate's, on 256² and 1024² grids.
+    Extract {
+        /// Timed repetitions of each case.
+        #[arg(long, default_value_t = 31)]
+        reps: usize,
+    },
+    /// End-to-end planning by stage, FLOPs, memory, and the PyTorch forward (ratio).
+    Model {
+        /// Model config (configs/model/*.ron).
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        /// Timed plans.
+        #[arg(long, default_value_t = 20)]
+        reps: usize,
+        /// Skip the PyTorch comparison.
+        #[arg(long)]
+        no_torch: bool,
+    },
+    /// One training step here and in PyTorch (same network, batch, thread count): the ratio.
+    Train {
+        /// Model config (configs/model/*.ron).
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        /// Samples per step.
+        #[arg(long, default_value_t = 8)]
+        batch: usize,
+        /// Timed steps.
+        #[arg(long, default_value_t = 10)]
+        reps: usize,
+    },
+    /// Largest logit difference between candle and the PyTorch rebuild on the same weights.
+    Parity {
+        /// Model config (configs/model/*.ron).
+        #[arg(long, default_value = "configs/model/tiny.ron")]
+        model: PathBuf,
+        /// Folder for the weights and inputs both sides read.
+        #[arg(long, default_value = "target/parity")]
+        out: PathBuf,
+    },
+}
+
+pub fn run(what: BenchWhat) -> Result<()> {
+    let table = match what {
+        BenchWhat::Extract { reps } => {
+            navone_planner::bench::run(&[256, 1024], reps.max(1)).map_err(anyhow::Error::msg)?
+        }
+        BenchWhat::Model {
+            model,
+            reps,
+            no_torch,
+        } => model::model(&model, reps.max(1), !no_torch)?,
+        BenchWhat::Train { model, batch, reps } => model::train(&model, batch.max(1), reps.max(1))?,
+        BenchWhat::Parity { model, out } => model::parity(&model, &out)?,
+    };
+    print!("{table}");
+    Ok(())
+}

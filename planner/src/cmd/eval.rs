@@ -1,0 +1,98 @@
+//! `navone-planner eval`: a planner on every episode of a split, SR / SPL / TL / NE per cost
+//! model, and with `--noise` the network on noisy maps (the paper's Table 5 rows).
+
+use anyhow::{bail, Context, Result};
+use navone_planner::eval::{evaluate, table, Report};
+use navone_planner::{CostModel, PlannerKind};
+use navone_runtime::atomic_file::write_json;
+use navone_runtime::cli::number_list;
+use navone_runtime::DatasetLayout;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Dataset folder (navone-sim generate).
+    #[arg(long)]
+    data: PathBuf,
+    /// Split whose episodes are planned.
+    #[arg(long, default_value = "val_unseen")]
+    split: String,
+    /// The planner to evaluate.
+    #[arg(long, value_enum)]
+    planner: PlannerKind,
+    /// Cost models of the extractor, each run and reported (comma-separated).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "paper,geometric"
+    )]
+    cost: Vec<CostModel>,
+    /// Only the first N episodes.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Seed of the blind planner's draws.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Combined noise levels for extra navone rows (paper Table 5), e.g. 0.05,0.1,0.2,0.3.
+    #[arg(long, value_parser = noise_levels)]
+    noise: Option<Vec<f64>>,
+    /// NavOne checkpoint (for --planner navone).
+    #[arg(long, default_value = "models/navone-tiny.safetensors")]
+    checkpoint: PathBuf,
+    /// Write the first run's summary and episodes, and the other runs' summaries (JSON).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn noise_levels(text: &str) -> Result<Vec<f64>, String> {
+    let v = number_list::<f64>(text)?;
+    match v.iter().find(|p| !(0.0..=1.0).contains(*p)) {
+        Some(p) => Err(format!("level {p} is outside [0, 1]")),
+        None => Ok(v),
+    }
+}
+
+pub fn run(a: EvalArgs) -> Result<()> {
+    let layout = DatasetLayout::new(&a.data);
+    let levels = a.noise.unwrap_or_default();
+    if !levels.is_empty() && a.planner != PlannerKind::Navone {
+        bail!("--noise applies to --planner navone (it corrupts the network's input map)");
+    }
+    let mut planner = a.planner.load(&a.checkpoint, Some(&layout), a.seed)?;
+    let mut runs = Vec::new();
+    for &model in &a.cost {
+        runs.push(evaluate(
+            planner.as_mut(),
+            &layout,
+            &a.split,
+            model,
+            a.limit,
+            true,
+        )?);
+    }
+    // Table 5 rows: the same network with combined noise on its input map.
+    if !levels.is_empty() {
+        let mut noisy = PlannerKind::navone(&a.checkpoint)?;
+        for &p in &levels {
+            noisy.noise = p;
+            let mut run = evaluate(&mut noisy, &layout, &a.split, a.cost[0], a.limit, true)?;
+            run.summary.planner = format!("navone+{p}");
+            runs.push(run);
+        }
+    }
+    print!(
+        "{}",
+        table(&runs.iter().map(|r| &r.summary).collect::<Vec<_>>())
+    );
+    if let Some(out) = &a.out {
+        let report = Report {
+            summary: &runs[0].summary,
+            episodes: &runs[0].episodes,
+            other_runs: &runs[1..],
+        };
+        write_json(out, &report).with_context(|| format!("cannot write {}", out.display()))?;
+        println!("report written to {}", out.display());
+    }
+    Ok(())
+}

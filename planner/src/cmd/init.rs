@@ -1,0 +1,28 @@
+//! `navone-planner init`: a freshly initialised (untrained) checkpoint for a model config.
+
+use anyhow::Result;
+use candle_core::Device;
+use navone_planner::model::{checkpoint, ModelConfig};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct InitArgs {
+    /// Model config (configs/model/*.ron).
+    #[arg(long)]
+    model: PathBuf,
+    /// Where the checkpoint goes (.safetensors).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(a: InitArgs) -> Result<()> {
+    let config = ModelConfig::load(&a.model)?;
+    let m = checkpoint::init(&config, &Device::Cpu)?;
+    checkpoint::save(&m.vars, &config, &a.out)?;
+    println!(
+        "untrained {} checkpoint written to {}",
+        a.model.display(),
+        a.out.display()
+    );
+    Ok(())
+}

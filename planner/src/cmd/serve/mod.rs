@@ -1,0 +1,193 @@
+//! `navone-planner serve`: the planner as a node. The event loop keeps the newest pose and
+//! map, takes instructions and replan requests, and hands jobs to a worker that owns the
+//! planner, so that the node keeps its heartbeat while the network runs. The worker caches
+//! the last prediction (probability maps, the map they were made on): a `reextract` request
+//! on an unchanged map re-runs A* from the current pose to the predicted goal in
+//! milliseconds; anything else (a new instruction, a changed map, a `network` request) runs
+//! the network again. A restarted planner gets the current instruction from the channel's
+//! history and plans from wherever the robot is.
+
+mod worker;
+
+use anyhow::{bail, Result};
+use navone_planner::{CostModel, PlannerKind};
+use navone_runtime::ipc::messages::{
+    InstructionMsg, MapHeader, NodeState, PlanKind, PoseMsg, ReplanMsg, ReplanReason,
+};
+use navone_runtime::ipc::{NodeHarness, NodeRole, Receiver, SliceReceiver, Worker, WorkerState};
+use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
+use std::path::PathBuf;
+use std::sync::Arc;
+use worker::Job;
+
+#[derive(clap::Args)]
+pub struct ServeArgs {
+    /// The planner: the network, the oracle (plans on the episode's reference path) or blind.
+    #[arg(long, value_enum, default_value_t = PlannerKind::Navone)]
+    planner: PlannerKind,
+    /// NavOne checkpoint (for --planner navone).
+    #[arg(long, default_value = "models/navone-tiny.safetensors")]
+    checkpoint: PathBuf,
+    /// Dataset folder, for the oracle's episode and blind's path lengths.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Split of --episode.
+    #[arg(long, default_value = "val_unseen")]
+    split: String,
+    /// The episode the oracle plans on.
+    #[arg(long)]
+    episode: Option<String>,
+    /// Cost model of the extractor.
+    #[arg(long, value_enum, default_value_t = CostModel::Paper)]
+    cost: CostModel,
+    /// Keep paths this far from obstacles where the map allows, m (robot radius + margin).
+    #[arg(long, default_value_t = 0.28)]
+    inflation: f64,
+}
+
+impl ServeArgs {
+    /// The episode the arguments name, checked against what the planner needs.
+    fn episode(&self) -> Result<Option<Episode>> {
+        let episode = match (&self.data, &self.episode) {
+            (Some(d), Some(id)) => Some(DatasetLayout::new(d).episode(&self.split, id)?),
+            _ => None,
+        };
+        if self.planner == PlannerKind::Oracle && episode.is_none() {
+            bail!("--planner oracle needs --data DIR and --episode ID (it plans on the reference path)");
+        }
+        if self.planner == PlannerKind::Blind && self.data.is_none() {
+            bail!(
+                "--planner blind needs --data DIR (it draws path lengths from its training split)"
+            );
+        }
+        Ok(episode)
+    }
+}
+
+/// The node's channels. The pose is read when needed (on every wake-up), not woken for: at
+/// 50 Hz it would keep an idle planner busy.
+struct Ports {
+    instruction: Receiver<InstructionMsg>,
+    replan: Receiver<ReplanMsg>,
+    pose: Receiver<PoseMsg>,
+    map: SliceReceiver<MapHeader>,
+}
+
+/// A plan asked for and not yet handed to the worker.
+#[derive(Debug, Clone, Copy)]
+struct Request {
+    /// The replan request's id (0 for a new instruction).
+    id: u64,
+    reason: ReplanReason,
+    kind: PlanKind,
+}
+
+/// What the event loop keeps between wake-ups.
+#[derive(Default)]
+struct Inputs {
+    map: Option<(Arc<TopDownMap>, u64)>,
+    pose: Option<Pose>,
+    instruction: Option<(u64, Arc<str>)>,
+    /// A request that came before the map, pose or model were there.
+    pending: Option<Request>,
+}
+
+pub fn serve(args: ServeArgs) -> Result<()> {
+    let episode = args.episode()?;
+    let node = NodeHarness::new(NodeRole::PLANNER)?;
+    let (bus, names) = (node.bus(), node.names());
+    let ports = Ports {
+        instruction: bus.receiver(&names.instruction())?,
+        replan: bus.receiver(&names.replan())?,
+        pose: bus.receiver(&names.pose())?,
+        map: bus.map_receiver(&names.map())?,
+    };
+    let worker = worker::start(&node, args, episode)?;
+    let _instruction = node.wake_on(&ports.instruction)?;
+    let _replan = node.wake_on(&ports.replan)?;
+    let _map = node.wake_on(&ports.map)?;
+    let mut inputs = Inputs::default();
+    node.run(|_| -> Result<()> {
+        // Samples come with a wake-up, or (history handed to a late or restarted
+        // subscriber) without one: look at every channel on every wake-up.
+        inputs.take(&node, &ports)?;
+        match worker.state() {
+            WorkerState::Starting => Ok(()),
+            WorkerState::Ready => inputs.dispatch(&node, &worker),
+            WorkerState::Failed => bail!("the planner could not be loaded"),
+            WorkerState::Ended => bail!("the planner worker has stopped"),
+        }
+    })?;
+    Ok(())
+}
+
+impl Inputs {
+    fn take(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
+        if let Some(decoded) = ports.map.latest()? {
+            if let Some((m, seq)) = node.valid(ports.map.name(), decoded) {
+                tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
+                self.map = Some((Arc::new(m), seq));
+            }
+        }
+        if let Some(p) = ports.pose.latest()? {
+            self.pose = p.pose().or(self.pose);
+        }
+        if let Some(msg) = ports.instruction.latest()? {
+            self.take_instruction(node, ports, &msg);
+        }
+        ports.replan.drain(|r| {
+            if self.instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
+                // Merge with a request not yet handed out: the network wins.
+                let kind = self.pending.map_or(r.kind, |p| p.kind.stronger(r.kind));
+                self.pending = Some(Request {
+                    id: r.id,
+                    reason: r.reason,
+                    kind,
+                });
+            }
+        })?;
+        Ok(())
+    }
+
+    fn take_instruction(&mut self, node: &NodeHarness, ports: &Ports, msg: &InstructionMsg) {
+        if self.instruction.as_ref().map(|i| i.0) == Some(msg.id) {
+            return;
+        }
+        let Some(text) = node.valid(ports.instruction.name(), msg.text()) else {
+            return;
+        };
+        tracing::info!("planner: instruction {}: {text}", msg.id);
+        self.instruction = Some((msg.id, text.into()));
+        self.pending = Some(Request {
+            id: 0,
+            reason: ReplanReason::INSTRUCTION,
+            kind: PlanKind::NETWORK,
+        });
+    }
+
+    /// Once the map and the pose are there the node is ready, and a pending request goes to
+    /// the worker.
+    fn dispatch(&mut self, node: &NodeHarness, worker: &Worker<Job>) -> Result<()> {
+        let (Some((map, map_seq)), Some(pose)) = (&self.map, self.pose) else {
+            return Ok(());
+        };
+        node.set_state(NodeState::READY);
+        let (Some(request), Some((instruction_id, text))) = (self.pending, &self.instruction)
+        else {
+            return Ok(());
+        };
+        self.pending = None;
+        let job = Job {
+            instruction_id: *instruction_id,
+            text: text.clone(),
+            request,
+            map: map.clone(),
+            map_seq: *map_seq,
+            pose,
+        };
+        if !worker.send(job) {
+            bail!("the planner worker has stopped");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,116 @@
+//! `navone-sim serve`: the simulated robot as a node (`robot`), or a replay of recorded
+//! poses with their original timing (`replay`). With `--camera` the robot also renders and
+//! publishes camera frames from its true pose.
+
+mod replay;
+mod robot;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use navone_runtime::cli::numbers;
+use navone_runtime::{DatasetLayout, Pose, TopDownMap};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Dataset whose episode gives the house and the start pose.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Split of --episode.
+    #[arg(long, default_value = "val_unseen")]
+    split: String,
+    /// The episode whose house and start pose the robot takes.
+    #[arg(long)]
+    episode: Option<String>,
+    /// A scene folder (instead of --data/--episode), with --start.
+    #[arg(long, conflicts_with = "data")]
+    scene: Option<PathBuf>,
+    /// Start pose `x,z,yaw` (metres, radians) with --scene.
+    #[arg(long, allow_hyphen_values = true, value_parser = numbers::<f64, 3>)]
+    start: Option<[f64; 3]>,
+    /// Integration and pose rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rate: f64,
+    /// Footprint radius, m (for collision checks).
+    #[arg(long, default_value_t = 0.18)]
+    radius: f64,
+    /// Turn-rate bias, rad/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    yaw_drift: f64,
+    /// Relative forward-speed error.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    speed_scale: f64,
+    /// White noise on v, m/s (standard deviation).
+    #[arg(long, default_value_t = 0.0)]
+    noise_v: f64,
+    /// White noise on ω, rad/s (standard deviation).
+    #[arg(long, default_value_t = 0.0)]
+    noise_w: f64,
+    /// Push the robot sideways by up to `distance` metres (to the freer side, never into an
+    /// obstacle) `at` seconds after it starts moving: `at,distance` (repeatable).
+    #[arg(long, value_parser = numbers::<f64, 2>)]
+    push: Vec<[f64; 2]>,
+    /// Commands older than this are treated as zero, s.
+    #[arg(long, default_value_t = 0.5)]
+    cmd_timeout: f64,
+    /// Seed of the actuation noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Replay: publish the poses of a TUM trajectory (`timestamp tx ty tz qx qy qz qw`) or of
+    /// the `/pose` topic of a recording of this system (`.mcap`) with their original timing.
+    #[arg(long, conflicts_with_all = ["data", "scene"])]
+    replay: Option<PathBuf>,
+    /// Publish posed RGB-D + label frames of size `WxH` on the camera channel (for the
+    /// mapper's live mode); needs the house's layout.ron.
+    #[arg(long, value_parser = parse_size)]
+    camera: Option<(u32, u32)>,
+    /// Camera frame rate, Hz.
+    #[arg(long, default_value_t = 5.0)]
+    camera_hz: f64,
+    /// Camera height above the floor, m.
+    #[arg(long, default_value_t = 1.25)]
+    camera_height: f64,
+    /// Downward tilt of the camera, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    camera_pitch: f64,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT"))?;
+    match (w.parse::<u32>(), h.parse::<u32>()) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(format!("{s:?}: expected WIDTHxHEIGHT, both positive")),
+    }
+}
+
+pub fn run(args: ServeArgs) -> Result<()> {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        bail!("--rate {}: expected a positive number of Hz", args.rate);
+    }
+    match &args.replay {
+        Some(path) => replay::serve(path, args.rate),
+        None => robot::serve(&args),
+    }
+}
+
+/// The true map, the start pose and the scene folder they came from.
+fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose, PathBuf)> {
+    if let (Some(data), Some(id)) = (&args.data, &args.episode) {
+        let layout = DatasetLayout::new(data);
+        let ep = layout.episode(&args.split, id)?;
+        let dir = layout.scene_dir(&ep.scene_id);
+        let map = TopDownMap::load(&dir)?;
+        let start = ep
+            .start_pose()
+            .with_context(|| format!("episode {id}: degenerate start rotation"))?;
+        return Ok((map, start, dir));
+    }
+    if let (Some(scene), Some([x, z, yaw])) = (&args.scene, args.start) {
+        let map = TopDownMap::load(scene)?;
+        let start = Pose::from_yaw(x, map.meta.floor_y, z, yaw);
+        return Ok((map, start, scene.clone()));
+    }
+    bail!("give --data DIR --episode ID, --scene DIR --start X,Z,YAW, or --replay FILE")
+}

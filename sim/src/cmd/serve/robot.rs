@@ -1,0 +1,174 @@
+//! The simulated robot: on its interval it integrates the newest velocity command (zero when
+//! commands stop coming), checks collisions against the true map and publishes the pose; with
+//! a camera it offers the camera worker its pose at the camera's rate.
+
+use super::{world, ServeArgs};
+use anyhow::{bail, Result};
+use navone_runtime::ipc::messages::{now_ns, NodeState, PoseMsg, VelocityMsg};
+use navone_runtime::ipc::{NodeHarness, NodeRole, Offer, Receiver, Sender, Worker};
+use navone_runtime::rgbd::Intrinsics;
+use navone_runtime::TopDownMap;
+use navone_sim::camera_node::{self, ViewPose};
+use navone_sim::render::camera::CameraRig;
+use navone_sim::robot::{Drift, Push, Robot};
+use std::time::Duration;
+
+/// At rest the pose goes out at a fifth of the rate: enough for the controller's staleness
+/// check, little work for the loop while nothing changes.
+const REST_POSE_EVERY: u64 = 5;
+
+pub fn serve(args: &ServeArgs) -> Result<()> {
+    let (map, start, scene_dir) = world(args)?;
+    let node = NodeHarness::new(NodeRole::SIM)?;
+    let pose_tx = node.bus().sender(&node.names().pose())?;
+    let cmd_rx = node.bus().receiver(&node.names().velocity())?;
+    let camera = match args.camera {
+        Some(size) => Some(Camera::start(&node, &scene_dir, &map, size, args)?),
+        None => None,
+    };
+    let drift = Drift {
+        yaw_rate: args.yaw_drift,
+        speed_scale: args.speed_scale,
+        noise_v: args.noise_v,
+        noise_w: args.noise_w,
+    };
+    let pushes = args
+        .push
+        .iter()
+        .map(|&[at_s, distance]| Push { at_s, distance })
+        .collect();
+    let period = Duration::from_secs_f64(1.0 / args.rate);
+    let mut sim = SimLoop {
+        robot: Robot::new(&start, args.radius, drift, pushes, args.seed),
+        map,
+        camera,
+        cmd: (0.0, 0.0, 0),
+        cmd_timeout: args.cmd_timeout,
+        dt: period.as_secs_f64(),
+        in_collision: false,
+        ticks: 0,
+        seq: 0,
+    };
+    let tick = node.every(period)?;
+    tracing::info!(
+        "sim: robot at ({:.2}, {:.2}), {} Hz, namespace {}",
+        start.position.x,
+        start.position.z,
+        args.rate,
+        node.names().namespace()
+    );
+    node.set_state(NodeState::READY);
+    let result = node.run(|wake| -> Result<()> {
+        if wake.fired(&tick) {
+            sim.step(&cmd_rx, &pose_tx);
+        }
+        Ok(())
+    });
+    let r = &sim.robot;
+    tracing::info!(
+        "sim: stopped after {:.1} s, {:.2} m driven, {} steps in collision",
+        r.time,
+        r.driven_m,
+        r.collision_steps
+    );
+    result?;
+    Ok(())
+}
+
+/// The camera worker and when to offer it a view.
+struct Camera {
+    worker: Worker<ViewPose>,
+    /// A view every this many ticks while moving…
+    every: u64,
+    /// …and once a second at rest.
+    idle_every: u64,
+    /// The last view offered and the tick it was offered at.
+    last: Option<(ViewPose, u64)>,
+}
+
+impl Camera {
+    fn start(
+        node: &NodeHarness,
+        scene_dir: &std::path::Path,
+        map: &TopDownMap,
+        (w, h): (u32, u32),
+        args: &ServeArgs,
+    ) -> Result<Self> {
+        if !(args.camera_hz.is_finite() && args.camera_hz > 0.0) {
+            bail!("--camera-hz {}: expected a positive rate", args.camera_hz);
+        }
+        let rig = CameraRig {
+            intrinsics: Intrinsics::from_hfov(w, h, 90.0),
+            height_m: args.camera_height,
+            pitch_deg: args.camera_pitch,
+            max_range_m: 10.0,
+        };
+        Ok(Self {
+            worker: camera_node::start(node, scene_dir, map, rig)?,
+            every: (args.rate / args.camera_hz).round().max(1.0) as u64,
+            idle_every: args.rate.round().max(1.0) as u64,
+            last: None,
+        })
+    }
+
+    /// Offers the view at `tick` if it is due: on the camera's ticks, when the robot moved
+    /// or the last view is a second old.
+    fn maybe_offer(&mut self, view: ViewPose, tick: u64) {
+        let moved = self.last.is_none_or(|((x, z, yaw), _)| {
+            (view.0 - x).hypot(view.1 - z) > 0.01 || (view.2 - yaw).abs() > 0.01
+        });
+        let stale = self.last.is_some_and(|(_, t)| tick >= t + self.idle_every);
+        if tick.is_multiple_of(self.every) && (moved || stale) {
+            if self.worker.offer(view) == Offer::Gone {
+                tracing::warn!("sim: the camera thread has stopped");
+            }
+            self.last = Some((view, tick));
+        }
+    }
+}
+
+struct SimLoop {
+    robot: Robot,
+    map: TopDownMap,
+    camera: Option<Camera>,
+    /// The newest command: `v`, `w` and its stamp.
+    cmd: (f64, f64, u64),
+    cmd_timeout: f64,
+    dt: f64,
+    in_collision: bool,
+    ticks: u64,
+    seq: u64,
+}
+
+impl SimLoop {
+    fn step(&mut self, cmd_rx: &Receiver<VelocityMsg>, pose_tx: &Sender<PoseMsg>) {
+        if let Ok(Some(c)) = cmd_rx.latest() {
+            self.cmd = (c.v, c.w, c.stamp_ns);
+        }
+        let age = now_ns().saturating_sub(self.cmd.2) as f64 * 1e-9;
+        let (v, w) = if age <= self.cmd_timeout {
+            (self.cmd.0, self.cmd.1)
+        } else {
+            (0.0, 0.0)
+        };
+        let hit = self.robot.step(v, w, self.dt, &self.map);
+        if hit && !self.in_collision {
+            let s = &self.robot.state;
+            tracing::warn!("sim: collision at ({:.2}, {:.2})", s.x, s.z);
+        }
+        self.in_collision = hit;
+        if let Some(cam) = &mut self.camera {
+            let s = &self.robot.state;
+            cam.maybe_offer((s.x, s.z, s.yaw), self.ticks);
+        }
+        let still = v == 0.0 && w == 0.0;
+        self.ticks += 1;
+        if !still || self.ticks.is_multiple_of(REST_POSE_EVERY) {
+            self.seq += 1;
+            let msg = PoseMsg::new(&self.robot.pose(), self.seq, now_ns());
+            if let Err(e) = pose_tx.send(msg) {
+                tracing::warn!("sim: pose not sent: {e}");
+            }
+        }
+    }
+}

@@ -1,0 +1,91 @@
+//! The two checks of every tick: before the mission, whether every node is ready (then the
+//! instruction goes out) or the start-up has taken too long; during it, the timeout, an
+//! unanswered replan, the goal, and the replan rules.
+
+use super::rules::Situation;
+use super::{secs, Mission, Phase, REPLAN_TIMEOUT};
+use anyhow::Result;
+use navone_runtime::ipc::messages::ControllerState;
+use std::time::{Duration, Instant};
+
+impl Mission {
+    pub(super) fn check_startup(&mut self) -> Result<()> {
+        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
+        if self.watches.iter().all(|w| w.ready(timeout)) {
+            tracing::info!(
+                "all {} nodes ready after {:.1} s; instruction: {}",
+                self.procs.len(),
+                secs(self.launched),
+                self.instruction
+            );
+            self.phase = Phase::Running;
+            self.started = Instant::now();
+            self.cpu.start(&self.procs);
+            return self.send_instruction();
+        }
+        if secs(self.launched) > self.cfg.ready_timeout_s {
+            let waiting: Vec<&str> = self
+                .procs
+                .iter()
+                .zip(&self.watches)
+                .filter(|(_, w)| !w.ready(timeout))
+                .map(|(p, _)| p.cfg.name.as_str())
+                .collect();
+            let why = format!(
+                "not ready within {} s: {}",
+                self.cfg.ready_timeout_s,
+                waiting.join(", ")
+            );
+            self.end("aborted", why);
+        }
+        Ok(())
+    }
+
+    pub(super) fn check_mission(&mut self) -> Result<()> {
+        if self.t() > self.cfg.mission_timeout_s {
+            let d = self.goal_distance();
+            self.report.goal_distance_m = d;
+            let at = d.map_or(String::new(), |d| format!(", {d:.2} m from the goal"));
+            let why = format!("timed out after {} s{at}", self.cfg.mission_timeout_s);
+            self.end("failed", why);
+            return Ok(());
+        }
+        let outstanding = self.requests.outstanding;
+        if outstanding.is_some_and(|i| self.requests.asked[i].elapsed() > REPLAN_TIMEOUT) {
+            tracing::warn!("replan request unanswered; giving up on it");
+            self.requests.outstanding = None;
+        }
+        if self.requests.outstanding.is_some() {
+            return Ok(());
+        }
+        let Some(situation) = self.situation() else {
+            return Ok(());
+        };
+        if situation.status.state == ControllerState::REACHED {
+            self.finish_by_goal("the controller reached the plan's goal".into(), true);
+            return Ok(());
+        }
+        match self.rules.due(&situation, Instant::now()) {
+            Some(rule) => self.ask_replan(rule),
+            None => Ok(()),
+        }
+    }
+
+    /// The controller's status about the current plan; `None` before there is one, or while
+    /// the controller still reports on an older plan.
+    fn situation(&self) -> Option<Situation> {
+        let (status, plan) = (self.status?, self.plan?);
+        if status.plan_id != plan.id {
+            return None;
+        }
+        let map_changed = self
+            .map
+            .as_ref()
+            .is_some_and(|(_, seq)| *seq != self.map_seq_planned);
+        Some(Situation {
+            status,
+            plan_at: plan.at,
+            map_changed,
+        })
+    }
+}

@@ -1,0 +1,229 @@
+//! One mission: start the nodes, wait until each is ready, send the instruction, watch the
+//! loop (restarts, replan triggers, the result), stop everything and write the report.
+//! Everything happens in the supervisor's node event loop: it wakes on the channels' events
+//! and on a 20 Hz tick for timers; it never sleeps waiting for data.
+//!
+//! - `launch`: the config turned into running processes and the mission's state;
+//! - `observe`: what each channel's message does to that state (and the recording);
+//! - `supervise`: the processes: exits, restarts, hung nodes;
+//! - `checks`: the start-up check and the mission check (timeout, replans, the result);
+//! - `outputs`: stopping the nodes and writing the report, the picture and the recording.
+
+mod checks;
+mod cpu;
+mod launch;
+mod observe;
+mod outputs;
+mod rules;
+mod supervise;
+
+use crate::config::LaunchConfig;
+use crate::procs::Proc;
+use crate::record::Recorder;
+use crate::report::RunReport;
+use anyhow::Result;
+use navone_runtime::ipc::messages::{
+    ControllerStatusMsg, InstructionMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+};
+use navone_runtime::ipc::{Ended, HeartbeatWatch, MapReceiver, NodeHarness, Receiver, Sender};
+use navone_runtime::{TopDownMap, SUCCESS_DISTANCE_M};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+pub use outputs::Outcome;
+
+const TICK: Duration = Duration::from_millis(50);
+/// A replan request not answered within this is given up on.
+const REPLAN_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// The channels the supervisor listens to (kept apart from the mutable mission state, because
+/// the event loop's wake-ups borrow them).
+struct Inputs {
+    pose: Receiver<PoseMsg>,
+    plan: Receiver<PlanMsg>,
+    velocity: Receiver<VelocityMsg>,
+    status: Receiver<ControllerStatusMsg>,
+    map: MapReceiver,
+}
+
+#[derive(PartialEq)]
+enum Phase {
+    Starting,
+    Running,
+}
+
+/// The plan the controller should be following.
+#[derive(Clone, Copy)]
+struct CurrentPlan {
+    id: u64,
+    at: Instant,
+}
+
+/// The replan request not answered yet, and when each request went out.
+#[derive(Default)]
+struct Requests {
+    /// Index into the report's replans and `asked`.
+    outstanding: Option<usize>,
+    asked: Vec<Instant>,
+    next_id: u64,
+}
+
+struct Mission {
+    cfg: LaunchConfig,
+    procs: Vec<Proc>,
+    watches: Vec<HeartbeatWatch>,
+    instruction_tx: Sender<InstructionMsg>,
+    replan_tx: Sender<ReplanMsg>,
+    recorder: Option<Recorder>,
+    phase: Phase,
+    launched: Instant,
+    started: Instant,
+    instruction: String,
+    instruction_id: u64,
+    instruction_sent: Option<Instant>,
+    goal: Option<[f64; 3]>,
+    map: Option<(TopDownMap, u64)>,
+    map_seq_planned: u64,
+    pose: Option<PoseMsg>,
+    status: Option<ControllerStatusMsg>,
+    plan: Option<CurrentPlan>,
+    rules: rules::Rules,
+    requests: Requests,
+    result: Option<(&'static str, String)>,
+    report: RunReport,
+    pose_ages: Vec<f64>,
+    cpu: cpu::CpuMeter,
+}
+
+/// Runs the mission that `cfg` describes.
+pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
+    let prepared = launch::prepare(cfg_path, cfg, instruction)?;
+    let node = launch::join(&prepared.cfg)?;
+    let inputs = Inputs::new(&node)?;
+    let mut m = Mission::launch(&node, prepared)?;
+    match event_loop(&node, &inputs, &mut m) {
+        Ok(Ended::Signal) => m.end("aborted", "interrupted by a signal".into()),
+        Ok(Ended::Stopped) => {}
+        Err(e) => m.end("aborted", format!("{e:#}")),
+    }
+    m.conclude()
+}
+
+fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<Ended> {
+    let tick = node.every(TICK)?;
+    let pose = node.wake_on(&inputs.pose)?;
+    let plan = node.wake_on(&inputs.plan)?;
+    let velocity = node.wake_on(&inputs.velocity)?;
+    let status = node.wake_on(&inputs.status)?;
+    let map = node.wake_on(&inputs.map)?;
+    node.run(|wake| -> Result<()> {
+        if wake.fired(&pose) {
+            inputs.pose.drain(|p| m.on_pose(p))?;
+        }
+        if wake.fired(&velocity) {
+            inputs.velocity.drain(|v| m.on_velocity(v))?;
+        }
+        if wake.fired(&status) {
+            inputs.status.drain(|s| m.on_status(s))?;
+        }
+        if wake.fired(&plan) {
+            inputs.plan.drain(|p| m.on_plan(p))?;
+        }
+        if wake.fired(&map) {
+            if let Some(Err(e)) = inputs.map.peek_latest(|h, p| m.on_map(h, p))? {
+                node.reject(inputs.map.name(), e);
+            }
+        }
+        if wake.fired(&tick) {
+            m.tick()?;
+        }
+        if m.done() {
+            node.stop();
+        }
+        Ok(())
+    })
+}
+
+fn secs(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64()
+}
+
+impl Mission {
+    /// Seconds since the mission started.
+    fn t(&self) -> f64 {
+        secs(self.started)
+    }
+
+    fn tick(&mut self) -> Result<()> {
+        if self.result.is_some() {
+            // Idling after the result (the CPU check): nothing more to decide.
+            return Ok(());
+        }
+        for w in &mut self.watches {
+            w.poll()?;
+        }
+        self.instruction_tx.update_connections();
+        self.supervise()?;
+        if self.result.is_some() {
+            return Ok(());
+        }
+        match self.phase {
+            Phase::Starting => self.check_startup(),
+            Phase::Running => self.check_mission(),
+        }
+    }
+
+    fn end(&mut self, result: &'static str, reason: String) {
+        if self.result.is_some() {
+            return;
+        }
+        tracing::info!("mission {result}: {reason}");
+        self.result = Some((result, reason));
+        let idle = self.cfg.idle_check_s > 0.0 && self.phase == Phase::Running;
+        if idle {
+            tracing::info!("measuring idle CPU use for {} s", self.cfg.idle_check_s);
+        }
+        let t = self.t();
+        self.cpu
+            .mission_over(&self.procs, t, idle, &mut self.report.cpu_percent);
+    }
+
+    /// Whether the event loop may stop: a result is there and the idle window, if any, is over.
+    fn done(&mut self) -> bool {
+        self.result.is_some()
+            && self.cpu.idle_over(
+                &self.procs,
+                self.cfg.idle_check_s,
+                &mut self.report.cpu_percent,
+            )
+    }
+
+    /// The robot's distance to the episode's goal, where both are known.
+    fn goal_distance(&self) -> Option<f64> {
+        let (g, p) = (self.goal?, self.pose?);
+        Some((g[0] - p.position[0]).hypot(g[2] - p.position[2]))
+    }
+
+    /// Ends the mission by the robot's distance to the episode's goal; where no goal is
+    /// known, it is reached if the controller reached the plan's goal.
+    fn finish_by_goal(&mut self, why: String, plan_goal_reached: bool) {
+        match self.goal_distance() {
+            Some(d) => {
+                self.report.goal_distance_m = Some(d);
+                if d <= SUCCESS_DISTANCE_M {
+                    self.end(
+                        "reached",
+                        format!("{why}; {d:.2} m from the episode's goal"),
+                    );
+                } else {
+                    self.end(
+                        "failed",
+                        format!("{why}, but {d:.2} m from the episode's goal (success ≤ {SUCCESS_DISTANCE_M} m)"),
+                    );
+                }
+            }
+            None if self.goal.is_none() && plan_goal_reached => self.end("reached", why),
+            None => self.end("failed", why),
+        }
+    }
+}
