@@ -62,7 +62,79 @@ pub struct ControllerConfig {
     pub oscillation_window: f64,
     /// Turn-direction reversals within the window that count as oscillating.
     pub oscillation_flips: usize,
+    /// Progress over the last `oscillation_flips` reversals below which they count as
+    /// oscillating, m.
+    #[serde(default = "defaults::oscillation_progress")]
+    pub oscillation_progress: f64,
+    /// A reversal this recent (s) with less progress than `flip_recent_progress` (m) since
+    /// arms the oscillation critic.
+    #[serde(default = "defaults::flip_recent_s")]
+    pub flip_recent_s: f64,
+    #[serde(default = "defaults::flip_recent_progress")]
+    pub flip_recent_progress: f64,
+    /// Turn rates below this count as driving straight (no turn direction), rad/s.
+    #[serde(default = "defaults::turn_threshold")]
+    pub turn_threshold: f64,
+    /// The plan is searched for the robot and the arcs' ends from this far behind the
+    /// progress made, m.
+    #[serde(default = "defaults::plan_backtrack")]
+    pub plan_backtrack: f64,
+    /// …up to `lookahead` plus this for the robot…
+    #[serde(default = "defaults::robot_locate_margin")]
+    pub robot_locate_margin: f64,
+    /// …and up to `lookahead` plus this for the arcs' ends, m.
+    #[serde(default = "defaults::arc_locate_margin")]
+    pub arc_locate_margin: f64,
+    /// The obstacle critic watches the braking distance plus this, m.
+    #[serde(default = "defaults::watch_margin")]
+    pub watch_margin: f64,
+    /// An arc is admissible if the robot can stop this far before its first collision, m.
+    #[serde(default = "defaults::brake_margin")]
+    pub brake_margin: f64,
+    /// The path-alignment critic looks this far ahead of an arc's end, m.
+    #[serde(default = "defaults::align_ahead")]
+    pub align_ahead: f64,
+    /// Turning in place, the turn rate is this times the heading error (1/s).
+    #[serde(default = "defaults::rotate_gain")]
+    pub rotate_gain: f64,
     pub weights: Weights,
+}
+
+/// Defaults of the fields a config may leave out.
+mod defaults {
+    pub fn oscillation_progress() -> f64 {
+        0.3
+    }
+    pub fn flip_recent_s() -> f64 {
+        1.0
+    }
+    pub fn flip_recent_progress() -> f64 {
+        0.2
+    }
+    pub fn turn_threshold() -> f64 {
+        0.05
+    }
+    pub fn plan_backtrack() -> f64 {
+        0.2
+    }
+    pub fn robot_locate_margin() -> f64 {
+        1.0
+    }
+    pub fn arc_locate_margin() -> f64 {
+        1.5
+    }
+    pub fn watch_margin() -> f64 {
+        0.3
+    }
+    pub fn brake_margin() -> f64 {
+        0.02
+    }
+    pub fn align_ahead() -> f64 {
+        0.3
+    }
+    pub fn rotate_gain() -> f64 {
+        2.0
+    }
 }
 
 #[derive(Debug, Error)]
@@ -102,6 +174,17 @@ impl Default for ControllerConfig {
             progress_epsilon: 0.05,
             oscillation_window: 4.0,
             oscillation_flips: 6,
+            oscillation_progress: defaults::oscillation_progress(),
+            flip_recent_s: defaults::flip_recent_s(),
+            flip_recent_progress: defaults::flip_recent_progress(),
+            turn_threshold: defaults::turn_threshold(),
+            plan_backtrack: defaults::plan_backtrack(),
+            robot_locate_margin: defaults::robot_locate_margin(),
+            arc_locate_margin: defaults::arc_locate_margin(),
+            watch_margin: defaults::watch_margin(),
+            brake_margin: defaults::brake_margin(),
+            align_ahead: defaults::align_ahead(),
+            rotate_gain: defaults::rotate_gain(),
             weights: Weights {
                 obstacle: 0.05,
                 path_distance: 1.0,
@@ -145,6 +228,7 @@ impl ControllerConfig {
             ("stale_timeout", self.stale_timeout),
             ("blocked_time", self.blocked_time),
             ("oscillation_window", self.oscillation_window),
+            ("rotate_gain", self.rotate_gain),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -164,6 +248,23 @@ impl ControllerConfig {
                 self.v_min.to_string(),
                 "0 ≤ v_min < v_max (the controller does not reverse)",
             );
+        }
+        let non_negative = [
+            ("oscillation_progress", self.oscillation_progress),
+            ("flip_recent_s", self.flip_recent_s),
+            ("flip_recent_progress", self.flip_recent_progress),
+            ("turn_threshold", self.turn_threshold),
+            ("plan_backtrack", self.plan_backtrack),
+            ("robot_locate_margin", self.robot_locate_margin),
+            ("arc_locate_margin", self.arc_locate_margin),
+            ("watch_margin", self.watch_margin),
+            ("brake_margin", self.brake_margin),
+            ("align_ahead", self.align_ahead),
+        ];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v.to_string(), "a finite number ≥ 0");
+            }
         }
         if self.dt > self.sim_time {
             return bad("dt", self.dt.to_string(), "dt ≤ sim_time");

@@ -4,12 +4,14 @@
 //! limits, `V_d` the window reachable from the current velocity within one control period,
 //! `V_a` the velocities from which the robot can still brake before the first collision on
 //! the simulated arc. Every sample's arc is simulated with the shared unicycle for `sim_time`
-//! in steps of `dt` and scored by weighted critics; the cheapest wins. Around that: a
+//! in steps of `dt` and scored by the weighted critics of [`crate::critics`]; the cheapest
+//! wins. Around that: a
 //! look-ahead point on the plan, turning in place when the plan is behind, the goal
 //! tolerance, `blocked` on no admissible velocity, no progress or oscillation, and zero
 //! velocity on a missing map or plan or a stale pose or plan. `step` allocates nothing.
 
 use crate::config::ControllerConfig;
+use crate::critics::{self, turn_of, Arc, StepView, Weighted};
 use crate::field::ObstacleField;
 use crate::plan::PlanPath;
 use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
@@ -70,6 +72,7 @@ const FLIPS: usize = 32;
 
 pub struct Dwa {
     cfg: ControllerConfig,
+    critics: Vec<Weighted>,
     field: Option<ObstacleField>,
     plan: PlanPath,
     plan_stamp: Option<f64>,
@@ -89,6 +92,7 @@ pub struct Dwa {
 impl Dwa {
     pub fn new(cfg: ControllerConfig) -> Self {
         Self {
+            critics: critics::from_config(&cfg),
             cfg,
             field: None,
             plan: PlanPath::default(),
@@ -158,85 +162,135 @@ impl Dwa {
         }
     }
 
+    /// Holds the robot still and latches `status` (it holds until a new plan comes).
+    fn latch(&mut self, status: Status, cross_track: f64, arcs: usize) -> StepOutput {
+        self.latched = Some(status);
+        self.out(Command::default(), status, cross_track, arcs)
+    }
+
     /// One control step at time `now` (seconds, the clock of the pose and plan stamps).
     pub fn step(&mut self, now: f64) -> StepOutput {
-        let stop = Command::default();
-        let Some(field) = self.field.as_ref() else {
-            return self.out(stop, Status::Stopped(StopReason::NoMap), 0.0, 0);
+        let (pose, cross_track) = match self.preflight(now) {
+            Ok(v) => v,
+            Err(out) => return out,
         };
-        let Some(plan_stamp) = self.plan_stamp.filter(|_| !self.plan.is_empty()) else {
-            return self.out(stop, Status::Stopped(StopReason::NoPlan), 0.0, 0);
-        };
-        let Some((pose, _)) = self.pose.filter(|p| now - p.1 <= self.cfg.stale_timeout) else {
-            return self.out(stop, Status::Stopped(StopReason::StalePose), 0.0, 0);
-        };
-        if now - plan_stamp > self.cfg.stale_timeout {
-            return self.out(stop, Status::Stopped(StopReason::StalePlan), 0.0, 0);
-        }
         let c = self.cfg;
-        let pos = [pose.x, pose.z];
-        let (s, cross_track) =
-            self.plan
-                .locate(pos, (self.progress - 0.2).max(0.0), c.lookahead + 1.0);
-        self.progress = self.progress.max(s);
-        if let Some(status) = self.latched {
-            return self.out(stop, status, cross_track, 0);
-        }
         let goal = self.plan.goal();
-        let to_goal = (goal[0] - pos[0]).hypot(goal[1] - pos[1]);
+        let to_goal = (goal[0] - pose.x).hypot(goal[1] - pose.z);
         if to_goal < c.goal_tolerance {
-            self.latched = Some(Status::Reached);
-            return self.out(stop, Status::Reached, cross_track, 0);
+            return self.latch(Status::Reached, cross_track, 0);
         }
         if self.progress > self.progress_mark.0 + c.progress_epsilon {
             self.progress_mark = (self.progress, now);
         } else if now - self.progress_mark.1 > c.blocked_time {
-            let status = Status::Blocked(BlockReason::NoProgress);
-            self.latched = Some(status);
-            return self.out(stop, status, cross_track, 0);
+            return self.latch(Status::Blocked(BlockReason::NoProgress), cross_track, 0);
         }
+        if let Some(cmd) = self.rotation(&pose) {
+            return self.out(cmd, Status::Rotating, cross_track, 0);
+        }
+        let (best, arcs) = self.search(&pose, to_goal, now);
+        let Some(cmd) = best else {
+            let period = 1.0 / c.rate_hz;
+            let brake = Command {
+                v: (self.last.v - c.acc_lin * period).max(0.0),
+                w: 0.0,
+            };
+            let status = Status::Blocked(BlockReason::NoAdmissibleVelocity);
+            return self.out(brake, status, cross_track, arcs);
+        };
+        if self.oscillating(cmd, now) {
+            return self.latch(Status::Blocked(BlockReason::Oscillation), cross_track, arcs);
+        }
+        self.out(cmd, Status::Following, cross_track, arcs)
+    }
 
-        let period = 1.0 / c.rate_hz;
-        // Steering (and turning in place) aims at the look-ahead point; arcs are scored
-        // against a point beyond the farthest arc end, so that speed is never penalised for
-        // overshooting it.
+    /// What must hold before any motion: a map, a plan, a fresh pose and plan, and no latched
+    /// outcome. Locates the robot on the plan (progress only grows) and returns its pose and
+    /// its distance to the plan; otherwise the step's output.
+    fn preflight(&mut self, now: f64) -> Result<(UnicycleState, f64), StepOutput> {
+        let stop = Command::default();
+        let stopped = |s| Status::Stopped(s);
+        if self.field.is_none() {
+            return Err(self.out(stop, stopped(StopReason::NoMap), 0.0, 0));
+        }
+        let Some(plan_stamp) = self.plan_stamp.filter(|_| !self.plan.is_empty()) else {
+            return Err(self.out(stop, stopped(StopReason::NoPlan), 0.0, 0));
+        };
+        let c = self.cfg;
+        let Some((pose, _)) = self.pose.filter(|p| now - p.1 <= c.stale_timeout) else {
+            return Err(self.out(stop, stopped(StopReason::StalePose), 0.0, 0));
+        };
+        if now - plan_stamp > c.stale_timeout {
+            return Err(self.out(stop, stopped(StopReason::StalePlan), 0.0, 0));
+        }
+        let from = (self.progress - c.plan_backtrack).max(0.0);
+        let window = c.lookahead + c.robot_locate_margin;
+        let (s, cross_track) = self.plan.locate([pose.x, pose.z], from, window);
+        self.progress = self.progress.max(s);
+        match self.latched {
+            Some(status) => Err(self.out(stop, status, cross_track, 0)),
+            None => Ok((pose, cross_track)),
+        }
+    }
+
+    /// Turning in place while the look-ahead point is far off the heading (with
+    /// hysteresis): brake and turn towards it as fast as the window allows.
+    fn rotation(&mut self, pose: &UnicycleState) -> Option<Command> {
+        let c = self.cfg;
         let near = self.plan.point_at(self.progress + c.lookahead);
         let heading_error =
-            wrap_angle(yaw_of_direction(near[0] - pos[0], near[1] - pos[1]) - pose.yaw);
+            wrap_angle(yaw_of_direction(near[0] - pose.x, near[1] - pose.z) - pose.yaw);
         let limit = if self.rotating {
             c.rotate_exit_deg
         } else {
             c.rotate_enter_deg
         };
         self.rotating = heading_error.abs() > limit.to_radians();
-        let (v0, w0) = (self.last.v, self.last.w);
-        let w_lo = (w0 - c.acc_ang * period).max(-c.w_max);
-        let w_hi = (w0 + c.acc_ang * period).min(c.w_max);
-        if self.rotating {
-            // Brake and turn towards the plan, as fast as the window allows.
-            let w = (2.0 * heading_error).clamp(w_lo, w_hi);
-            let v = (v0 - c.acc_lin * period).max(0.0);
-            return self.out(Command { v, w }, Status::Rotating, cross_track, 0);
+        if !self.rotating {
+            return None;
         }
+        let period = 1.0 / c.rate_hz;
+        let (w_lo, w_hi) = self.turn_window();
+        Some(Command {
+            v: (self.last.v - c.acc_lin * period).max(0.0),
+            w: (c.rotate_gain * heading_error).clamp(w_lo, w_hi),
+        })
+    }
 
-        // V_s ∩ V_d, with speed capped so that the robot can stop at the goal.
+    /// The turn rates reachable from the last command within one control period.
+    fn turn_window(&self) -> (f64, f64) {
+        let c = self.cfg;
+        let period = 1.0 / c.rate_hz;
+        let w0 = self.last.w;
+        (
+            (w0 - c.acc_ang * period).max(-c.w_max),
+            (w0 + c.acc_ang * period).min(c.w_max),
+        )
+    }
+
+    /// Samples `V_s ∩ V_d` (speed capped so that the robot can stop at the goal), keeps the
+    /// admissible arcs and returns the cheapest by the critics, with the number of arcs.
+    fn search(&mut self, pose: &UnicycleState, to_goal: f64, now: f64) -> (Option<Command>, usize) {
+        let c = self.cfg;
+        let period = 1.0 / c.rate_hz;
         let v_cap = c.v_max.min((2.0 * c.acc_lin * to_goal).sqrt());
-        let v_lo = (v0 - c.acc_lin * period).max(c.v_min);
-        let v_hi = (v0 + c.acc_lin * period).min(v_cap).max(v_lo);
-        let steps = (c.sim_time / c.dt).round().max(1.0) as usize;
-        let window = c.lookahead + 1.5;
-        let from = (self.progress - 0.2).max(0.0);
-        let w8 = c.weights;
-        // The oscillation critic engages only after a recent reversal with little progress
-        // since (as Nav2's), so that a needed change of turn direction is not penalised.
-        let recent_flip = self.flip_count > 0 && {
-            let (t, p) = self.flips[(self.flip_count - 1) % FLIPS];
-            now - t < 1.0 && self.progress - p < 0.2
+        let v_lo = (self.last.v - c.acc_lin * period).max(c.v_min);
+        let v_hi = (self.last.v + c.acc_lin * period).min(v_cap).max(v_lo);
+        let (w_lo, w_hi) = self.turn_window();
+        let view = StepView {
+            plan: &self.plan,
+            from: (self.progress - c.plan_backtrack).max(0.0),
+            window: c.lookahead + c.arc_locate_margin,
+            last_turn: self.last_turn,
+            recent_flip: self.recent_flip(now),
         };
+        for k in &mut self.critics {
+            k.critic.prepare(&view);
+        }
+        let field = self.field.as_ref().expect("checked by preflight");
         // Collision means the footprint reaching an obstacle. A robot that already stands
         // closer than that (by the map's estimate) may still take arcs that do not go deeper.
-        let start_clear = field.clearance(pose.x, pose.z) - c.radius;
-        let lethal = start_clear.min(0.0) - 1e-3;
+        let lethal = (field.clearance(pose.x, pose.z) - c.radius).min(0.0) - 1e-3;
         let mut best: Option<(f64, Command)> = None;
         let mut arcs = 0;
         for i in 0..c.samples_v {
@@ -244,89 +298,99 @@ impl Dwa {
             for j in 0..c.samples_w {
                 let w = w_lo + (w_hi - w_lo) * j as f64 / (c.samples_w - 1) as f64;
                 arcs += 1;
-                // Simulate the arc. Its scored end is the last pose before a collision; the
-                // obstacle critic looks at the stretch the robot would cover before it could
-                // stop (plus 0.3 m), which is what this step commits it to.
-                let watch = v * v / (2.0 * c.acc_lin) + 0.3;
-                let mut pose_k = pose;
-                let mut state = pose;
-                let mut min_clear = f64::INFINITY;
-                let mut collision_at = f64::INFINITY;
-                for k in 1..=steps {
-                    pose_k = pose_k.step(v, w, c.dt);
-                    let travelled = v * c.dt * k as f64;
-                    let clear = field.clearance(pose_k.x, pose_k.z) - c.radius;
-                    if clear <= lethal {
-                        collision_at = travelled;
-                        break;
-                    }
-                    if travelled <= watch || k == 1 {
-                        min_clear = min_clear.min(clear);
-                    }
-                    state = pose_k;
-                }
-                // V_a: the robot can brake to a stop before the first collision on the arc.
-                if v * v / (2.0 * c.acc_lin) + 0.02 >= collision_at {
+                let Some(arc) = simulate(&c, field, &view, pose, lethal, (v, w)) else {
                     continue;
-                }
-                let end = [state.x, state.z];
-                let ahead = [
-                    state.x - state.yaw.sin() * 0.3,
-                    state.z - state.yaw.cos() * 0.3,
-                ];
-                let (end_s, end_off) = self.plan.locate(end, from, window);
-                // Steering aims at the look-ahead point seen from the arc's end.
-                let aim = self.plan.point_at(end_s + c.lookahead);
-                let to_aim = yaw_of_direction(aim[0] - end[0], aim[1] - end[1]);
-                let turn = if w.abs() > 0.05 { w.signum() } else { 0.0 };
-                let cost = w8.obstacle * (1.0 - min_clear / c.inflation).clamp(0.0, 1.0)
-                    + w8.path_distance * end_off
-                    + w8.path_alignment * self.plan.distance(ahead, from, window)
-                    + w8.goal_distance * (self.plan.length() - end_s)
-                    + w8.goal_alignment * wrap_angle(to_aim - state.yaw).abs()
-                        / std::f64::consts::PI
-                    + w8.forward * (c.v_max - v) / c.v_max
-                    + w8.oscillation
-                        * f64::from(recent_flip && turn != 0.0 && turn != self.last_turn);
+                };
+                let cost: f64 = self
+                    .critics
+                    .iter()
+                    .map(|k| k.weight * k.critic.score(&arc, &view))
+                    .sum();
                 if best.is_none_or(|b| cost < b.0) {
                     best = Some((cost, Command { v, w }));
                 }
             }
         }
-        let Some((_, cmd)) = best else {
-            let brake = Command {
-                v: (v0 - c.acc_lin * period).max(0.0),
-                w: 0.0,
-            };
-            return self.out(
-                brake,
-                Status::Blocked(BlockReason::NoAdmissibleVelocity),
-                cross_track,
-                arcs,
-            );
-        };
-        // Oscillation: many reversals of the turn direction with little progress.
-        let turn = if cmd.w.abs() > 0.05 {
-            cmd.w.signum()
-        } else {
-            0.0
-        };
-        if turn != 0.0 {
-            if self.last_turn != 0.0 && turn != self.last_turn {
-                self.flips[self.flip_count % FLIPS] = (now, self.progress);
-                self.flip_count += 1;
-                let n = c.oscillation_flips.min(FLIPS);
-                if self.flip_count >= n {
-                    let oldest = self.flips[(self.flip_count - n) % FLIPS];
-                    if now - oldest.0 < c.oscillation_window && self.progress - oldest.1 < 0.3 {
-                        let status = Status::Blocked(BlockReason::Oscillation);
-                        self.latched = Some(status);
-                        return self.out(Command::default(), status, cross_track, arcs);
-                    }
+        (best.map(|b| b.1), arcs)
+    }
+
+    /// Whether the last turn-direction reversal was recent, with little progress since.
+    fn recent_flip(&self, now: f64) -> bool {
+        self.flip_count > 0 && {
+            let (t, p) = self.flips[(self.flip_count - 1) % FLIPS];
+            now - t < self.cfg.flip_recent_s && self.progress - p < self.cfg.flip_recent_progress
+        }
+    }
+
+    /// Records a reversal of the turn direction by `cmd`; whether the robot now oscillates
+    /// (many reversals within the window with little progress).
+    fn oscillating(&mut self, cmd: Command, now: f64) -> bool {
+        let c = self.cfg;
+        let turn = turn_of(cmd.w, c.turn_threshold);
+        if turn == 0.0 {
+            return false;
+        }
+        if self.last_turn != 0.0 && turn != self.last_turn {
+            self.flips[self.flip_count % FLIPS] = (now, self.progress);
+            self.flip_count += 1;
+            let n = c.oscillation_flips.min(FLIPS);
+            if self.flip_count >= n {
+                let oldest = self.flips[(self.flip_count - n) % FLIPS];
+                if now - oldest.0 < c.oscillation_window
+                    && self.progress - oldest.1 < c.oscillation_progress
+                {
+                    // Latched with the turn direction it had before this reversal.
+                    return true;
                 }
             }
-            self.last_turn = turn;
         }
-        self.out(cmd, Status::Following, cross_track, arcs)
+        self.last_turn = turn;
+        false
     }
+}
+
+/// Simulates the arc `(v, w)` from `pose` for `sim_time`; a clearance at or below `lethal`
+/// is a collision. Its end is the last pose before a collision; the obstacle critic looks at
+/// the stretch the robot would cover before it could stop (plus `watch_margin`), which is
+/// what this step commits it to. `None` when the arc is not admissible (`V_a`: the robot
+/// cannot brake before its first collision).
+fn simulate(
+    c: &ControllerConfig,
+    field: &ObstacleField,
+    view: &StepView,
+    pose: &UnicycleState,
+    lethal: f64,
+    (v, w): (f64, f64),
+) -> Option<Arc> {
+    let steps = (c.sim_time / c.dt).round().max(1.0) as usize;
+    let braking = v * v / (2.0 * c.acc_lin);
+    let watch = braking + c.watch_margin;
+    let (mut pose_k, mut end) = (*pose, *pose);
+    let mut min_clearance = f64::INFINITY;
+    let mut collision_at = f64::INFINITY;
+    for k in 1..=steps {
+        pose_k = pose_k.step(v, w, c.dt);
+        let travelled = v * c.dt * k as f64;
+        let clear = field.clearance(pose_k.x, pose_k.z) - c.radius;
+        if clear <= lethal {
+            collision_at = travelled;
+            break;
+        }
+        if travelled <= watch || k == 1 {
+            min_clearance = min_clearance.min(clear);
+        }
+        end = pose_k;
+    }
+    if braking + c.brake_margin >= collision_at {
+        return None;
+    }
+    let (end_s, end_offset) = view.plan.locate([end.x, end.z], view.from, view.window);
+    Some(Arc {
+        v,
+        w,
+        end,
+        min_clearance,
+        end_s,
+        end_offset,
+    })
 }

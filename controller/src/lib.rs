@@ -2,6 +2,7 @@
 //! frame of `navone-runtime`, and offline driving of a simulated unicycle along plans.
 
 pub mod config;
+pub mod critics;
 pub mod dwa;
 pub mod field;
 pub mod follow;

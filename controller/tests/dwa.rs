@@ -1,7 +1,7 @@
 //! The DWA controller on hand-made maps: what a robot relies on it for.
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
-use navone_controller::follow::{drive, footprint_collides};
+use navone_controller::follow::drive;
 use navone_controller::{ControllerConfig, Dwa, Status, StopReason};
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{MapMeta, Pose, TopDownMap};
@@ -82,10 +82,31 @@ fn ninety_degree_turn_through_a_door() {
         d.status, d.final_goal_distance
     );
     assert_eq!(d.collision_steps, 0);
-    assert!(d
+    // Measured from the geometry, not by the check `drive` counts with: wherever the robot
+    // is level with the wall (z in [2.9, 3.1]) its footprint lies inside the door's
+    // x ∈ [2.0, 2.8], and it did go through.
+    let r = cfg().radius;
+    let in_wall: Vec<&[f64; 2]> = d
         .trajectory
         .iter()
-        .all(|p| !footprint_collides(&m, p[0], p[1], 0.18)));
+        .filter(|p| (2.9 - r..=3.1 + r).contains(&p[1]))
+        .collect();
+    assert!(!in_wall.is_empty(), "the robot never reached the door");
+    for p in in_wall {
+        let dz = if p[1] < 2.9 {
+            2.9 - p[1]
+        } else {
+            (p[1] - 3.1).max(0.0)
+        };
+        // Within the radius of the wall band, the footprint clears the jambs' corners.
+        let reach = (r * r - dz * dz).max(0.0).sqrt();
+        assert!(
+            p[0] - reach >= 2.0 && p[0] + reach <= 2.8,
+            "footprint at ({:.3}, {:.3}) overlaps a jamb",
+            p[0],
+            p[1]
+        );
+    }
 }
 
 #[test]

@@ -37,6 +37,57 @@ const EMPTY: Column = Column {
     obstacle: false,
 };
 
+/// The voxel lattice anchored at the grid anchor, seen through `align` (raw → floor at
+/// Y = 0).
+struct Lattice<'a> {
+    align: &'a Isometry3<f64>,
+    anchor: (f64, f64),
+    voxel: f64,
+}
+
+impl Lattice<'_> {
+    /// The aligned centre of voxel `i`.
+    fn centre(&self, i: [i64; 3]) -> Point3<f64> {
+        let ((ax, az), v) = (self.anchor, self.voxel);
+        let p = Point3::new(
+            ax + (i[0] as f64 + 0.5) * v,
+            (i[1] as f64 + 0.5) * v,
+            az + (i[2] as f64 + 0.5) * v,
+        );
+        self.align * p
+    }
+
+    /// Column `(c, r)` of an aligned point.
+    fn col_of(&self, x: f64, z: f64) -> (i64, i64) {
+        let ((ax, az), v) = (self.anchor, self.voxel);
+        (((x - ax) / v).floor() as i64, ((z - az) / v).floor() as i64)
+    }
+
+    /// The columns a disc of `radius` around `(x, z)` spans: `(c0, r0), (c1, r1)`.
+    fn disc(&self, (x, z): (f64, f64), radius: f64) -> ((i64, i64), (i64, i64)) {
+        (
+            self.col_of(x - radius, z - radius),
+            self.col_of(x + radius, z + radius),
+        )
+    }
+}
+
+/// The columns of the output's extent: `cw × ch` from column `(c0, r0)`, whole blocks of `k`
+/// columns per output cell.
+struct Columns {
+    cols: Vec<Column>,
+    c0: i64,
+    r0: i64,
+    cw: i64,
+    k: i64,
+}
+
+impl Columns {
+    fn at(&mut self, c: i64, r: i64) -> &mut Column {
+        &mut self.cols[((r - self.r0) * self.cw + (c - self.c0)) as usize]
+    }
+}
+
 /// Projects the voxels (in their raw frame) through `align` (raw → floor at Y = 0); `None`
 /// when no voxel falls in the band. Unobserved columns within `cfg.footprint_radius_m` of a
 /// camera's ground point (`cameras`, raw frame) are floor: the robot stood there.
@@ -46,32 +97,11 @@ pub fn project(
     cfg: &MapperConfig,
     cameras: &[Vector3<f64>],
 ) -> Option<Projection> {
-    let v = cfg.voxel_m;
-    let (ax, az) = cfg.grid_anchor;
-    let (lo, hi) = cfg.band;
-    let centre = |i: [i64; 3]| {
-        let p = Point3::new(
-            ax + (i[0] as f64 + 0.5) * v,
-            (i[1] as f64 + 0.5) * v,
-            az + (i[2] as f64 + 0.5) * v,
-        );
-        align * p
+    let lattice = Lattice {
+        align,
+        anchor: cfg.grid_anchor,
+        voxel: cfg.voxel_m,
     };
-    // Column index of an aligned point, on the voxel lattice anchored at the grid anchor.
-    let col_of = |x: f64, z: f64| (((x - ax) / v).floor() as i64, ((z - az) / v).floor() as i64);
-    let mut min = (i64::MAX, i64::MAX);
-    let mut max = (i64::MIN, i64::MIN);
-    grid.for_each(|i, _| {
-        let p = centre(i);
-        if p.y >= lo && p.y <= hi {
-            let (c, r) = col_of(p.x, p.z);
-            min = (min.0.min(c), min.1.min(r));
-            max = (max.0.max(c), max.1.max(r));
-        }
-    });
-    if min.0 > max.0 {
-        return None;
-    }
     let footprint = cfg.footprint_radius_m;
     let feet: Vec<(f64, f64)> = if footprint > 0.0 {
         cameras
@@ -84,30 +114,78 @@ pub fn project(
     } else {
         Vec::new()
     };
-    for &(x, z) in &feet {
-        let (a, b) = col_of(x - footprint, z - footprint);
-        let (c, d) = col_of(x + footprint, z + footprint);
+    let mut columns = columns(grid, &lattice, cfg, &feet)?;
+    fill_columns(grid, &lattice, cfg, &mut columns);
+    mark_feet(&lattice, footprint, &feet, &mut columns);
+    let (w, h, rgb, sem, occ, observed) = cells(&columns);
+    let meta = MapMeta {
+        meters_per_pixel: cfg.output_m,
+        origin_x: cfg.grid_anchor.0 + columns.c0 as f64 * cfg.voxel_m,
+        origin_z: cfg.grid_anchor.1 + columns.r0 as f64 * cfg.voxel_m,
+        width: w,
+        height: h,
+        floor_y: 0.0,
+    };
+    let map = TopDownMap::new(meta, rgb, sem, occ).ok()?;
+    Some(Projection { map, observed })
+}
+
+/// Empty columns over the extent of the band's voxels and the cameras' footprints, aligned
+/// to whole output cells; `None` when no voxel falls in the band.
+fn columns(
+    grid: &VoxelGrid,
+    lattice: &Lattice,
+    cfg: &MapperConfig,
+    feet: &[(f64, f64)],
+) -> Option<Columns> {
+    let (lo, hi) = cfg.band;
+    let mut min = (i64::MAX, i64::MAX);
+    let mut max = (i64::MIN, i64::MIN);
+    grid.for_each(|i, _| {
+        let p = lattice.centre(i);
+        if p.y >= lo && p.y <= hi {
+            let (c, r) = lattice.col_of(p.x, p.z);
+            min = (min.0.min(c), min.1.min(r));
+            max = (max.0.max(c), max.1.max(r));
+        }
+    });
+    if min.0 > max.0 {
+        return None;
+    }
+    for &foot in feet {
+        let ((a, b), (c, d)) = lattice.disc(foot, cfg.footprint_radius_m);
         min = (min.0.min(a), min.1.min(b));
         max = (max.0.max(c), max.1.max(d));
     }
-    // Output cells are whole blocks of `k` columns, aligned to the anchor.
     let k = cfg.ratio() as i64;
     let c0 = min.0.div_euclid(k) * k;
     let r0 = min.1.div_euclid(k) * k;
     let out_w = (max.0.div_euclid(k) * k - c0) / k + 1;
     let out_h = (max.1.div_euclid(k) * k - r0) / k + 1;
     let (cw, ch) = (out_w * k, out_h * k);
-    let mut cols = vec![EMPTY; (cw * ch) as usize];
+    Some(Columns {
+        cols: vec![EMPTY; (cw * ch) as usize],
+        c0,
+        r0,
+        cw,
+        k,
+    })
+}
+
+/// Each column keeps the top-most voxel of the band, and whether it holds floor and
+/// anything up to the robot's height.
+fn fill_columns(grid: &VoxelGrid, lattice: &Lattice, cfg: &MapperConfig, columns: &mut Columns) {
+    let (lo, hi) = cfg.band;
     let floor_tol = cfg.floor_tolerance_m;
     grid.for_each(|i, vox| {
-        let p = centre(i);
+        let p = lattice.centre(i);
         // Floor voxels are exempt from the count: with multiview depth they come from the
         // floor plane, not from matching.
         if p.y < lo || p.y > hi || (vox.count < cfg.min_voxel_points && vox.label != FLOOR) {
             return;
         }
-        let (c, r) = col_of(p.x, p.z);
-        let col = &mut cols[((r - r0) * cw + (c - c0)) as usize];
+        let (c, r) = lattice.col_of(p.x, p.z);
+        let col = columns.at(c, r);
         let y = p.y as f32;
         if y > col.top {
             col.top = y;
@@ -120,13 +198,17 @@ pub fn project(
             col.obstacle = true;
         }
     });
-    for &(x, z) in &feet {
-        let (a, b) = col_of(x - footprint, z - footprint);
-        let (c, d) = col_of(x + footprint, z + footprint);
+}
+
+/// Unobserved columns within `footprint` of a camera's ground point become floor.
+fn mark_feet(lattice: &Lattice, footprint: f64, feet: &[(f64, f64)], columns: &mut Columns) {
+    let ((ax, az), v) = (lattice.anchor, lattice.voxel);
+    for &(x, z) in feet {
+        let ((a, b), (c, d)) = lattice.disc((x, z), footprint);
         for r in b..=d {
             for cc in a..=c {
                 let (cx, cz) = (ax + (cc as f64 + 0.5) * v, az + (r as f64 + 0.5) * v);
-                let col = &mut cols[((r - r0) * cw + (cc - c0)) as usize];
+                let col = columns.at(cc, r);
                 if (cx - x).hypot(cz - z) <= footprint && col.top == f32::NEG_INFINITY {
                     *col = Column {
                         top: 0.0,
@@ -139,68 +221,75 @@ pub fn project(
             }
         }
     }
+}
+
+/// The output layers: each cell the mean colour and the majority label of its observed
+/// columns (without labels, floor if most columns hold floor and nothing above it); free
+/// iff floor. Returns the size, the three layers and which cells were observed.
+fn cells(columns: &Columns) -> (u32, u32, RgbImage, GrayImage, GrayImage, Vec<bool>) {
+    let (k, cw) = (columns.k, columns.cw);
+    let (out_w, out_h) = (cw / k, columns.cols.len() as i64 / cw / k);
     let (w, h) = (out_w as u32, out_h as u32);
     let mut rgb = RgbImage::new(w, h);
     let mut sem = GrayImage::new(w, h);
     let mut occ = GrayImage::from_pixel(w, h, Luma([OCC_OBSTACLE]));
     let mut observed = vec![false; (w * h) as usize];
-    let mut votes = [0u32; NUM_CATEGORIES];
     for orow in 0..out_h {
         for ocol in 0..out_w {
-            let mut sum = [0u32; 3];
-            let (mut n, mut floor_only) = (0u32, 0u32);
-            votes.fill(0);
-            let mut labelled = 0u32;
-            for dr in 0..k {
-                let base = ((orow * k + dr) * cw + ocol * k) as usize;
-                for col in &cols[base..base + k as usize] {
-                    if col.top == f32::NEG_INFINITY {
-                        continue;
-                    }
-                    n += 1;
-                    for (s, c) in sum.iter_mut().zip(col.rgb) {
-                        *s += c as u32;
-                    }
-                    floor_only += (col.floor && !col.obstacle) as u32;
-                    if (col.label as usize) < NUM_CATEGORIES {
-                        votes[col.label as usize] += 1;
-                        labelled += 1;
-                    }
-                }
-            }
-            if n == 0 {
+            let Some((mean, class)) = cell(columns, orow, ocol) else {
                 continue;
-            }
+            };
             let (x, y) = (ocol as u32, orow as u32);
             observed[(orow * out_w + ocol) as usize] = true;
-            rgb.put_pixel(x, y, Rgb(sum.map(|s| ((s + n / 2) / n) as u8)));
-            let class = if labelled > 0 {
-                // Ties go to the lower id, deterministically.
-                let (best, _) = votes
-                    .iter()
-                    .enumerate()
-                    .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
-                    .expect("41 categories");
-                best as u8
-            } else if 2 * floor_only > n {
-                FLOOR
-            } else {
-                VOID
-            };
+            rgb.put_pixel(x, y, Rgb(mean));
             sem.put_pixel(x, y, Luma([class]));
             if class == FLOOR {
                 occ.put_pixel(x, y, Luma([OCC_FREE]));
             }
         }
     }
-    let meta = MapMeta {
-        meters_per_pixel: cfg.output_m,
-        origin_x: ax + c0 as f64 * v,
-        origin_z: az + r0 as f64 * v,
-        width: w,
-        height: h,
-        floor_y: 0.0,
+    (w, h, rgb, sem, occ, observed)
+}
+
+/// The mean colour and the class of output cell `(orow, ocol)`; `None` when none of its
+/// columns saw anything.
+fn cell(columns: &Columns, orow: i64, ocol: i64) -> Option<([u8; 3], u8)> {
+    let (k, cw) = (columns.k, columns.cw);
+    let mut sum = [0u32; 3];
+    let (mut n, mut floor_only, mut labelled) = (0u32, 0u32, 0u32);
+    let mut votes = [0u32; NUM_CATEGORIES];
+    for dr in 0..k {
+        let base = ((orow * k + dr) * cw + ocol * k) as usize;
+        for col in &columns.cols[base..base + k as usize] {
+            if col.top == f32::NEG_INFINITY {
+                continue;
+            }
+            n += 1;
+            for (s, c) in sum.iter_mut().zip(col.rgb) {
+                *s += c as u32;
+            }
+            floor_only += (col.floor && !col.obstacle) as u32;
+            if (col.label as usize) < NUM_CATEGORIES {
+                votes[col.label as usize] += 1;
+                labelled += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    let class = if labelled > 0 {
+        // Ties go to the lower id, deterministically.
+        let (best, _) = votes
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
+            .expect("41 categories");
+        best as u8
+    } else if 2 * floor_only > n {
+        FLOOR
+    } else {
+        VOID
     };
-    let map = TopDownMap::new(meta, rgb, sem, occ).ok()?;
-    Some(Projection { map, observed })
+    Some((sum.map(|s| ((s + n / 2) / n) as u8), class))
 }

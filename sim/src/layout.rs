@@ -237,14 +237,40 @@ fn find(parent: &mut [usize], i: usize) -> usize {
 /// Draws a floor plan with `n_rooms` rooms (4..=12, the hallway counted). `None` when the
 /// cut could not connect every room; the caller draws again.
 pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
+    let (short, long, tiles) = cut_tiles(rng, n_rooms)?;
+    let flip = rng.random_bool(0.5);
+    let place = |r: Rect| {
+        let r = if flip { transpose(r) } else { r };
+        Rect::new(r.r0 + MARGIN, r.c0 + MARGIN, r.r1 + MARGIN, r.c1 + MARGIN)
+    };
+    let house = place(Rect::new(0, 0, short, long));
+    let rooms = name_rooms(rng, &tiles, place);
+    let doors = place_doors(rng, &rooms)?;
+    let windows = place_windows(rng, &rooms, &house);
+    Some(FloorPlan {
+        width: house.c1 + MARGIN,
+        height: house.r1 + MARGIN,
+        house,
+        rooms,
+        doors,
+        windows,
+    })
+}
+
+/// Rectangles of a cut house, each marked whether it is the hallway.
+type Tiles = Vec<(Rect, bool)>;
+
+/// The house's size (short and long side, pixels) and its tiles in the canonical frame (the
+/// long axis along columns), each marked whether it is the hallway. From 7 rooms (half the
+/// time at 6) a hallway runs along the long axis and the rooms on either side open onto it.
+fn cut_tiles(rng: &mut impl Rng, n_rooms: usize) -> Option<(i32, i32, Tiles)> {
     let hallway = n_rooms >= 7 || (n_rooms == 6 && rng.random_bool(0.5));
     let area = n_rooms as f64 * rng.random_range(12.0..19.0);
     let aspect: f64 = rng.random_range(1.0..1.7);
     let long_m = (area * aspect).sqrt().clamp(8.0, 30.0);
     let short_m = (area / long_m).clamp(8.0, 30.0);
     let (long, short) = (px(long_m), px(short_m));
-    // Canonical frame: the long axis runs along columns; transposed at the end half the time.
-    let mut tiles: Vec<(Rect, bool)> = Vec::new();
+    let mut tiles: Tiles = Vec::new();
     if hallway {
         let hw = px(rng.random_range(1.2..1.6));
         let hr = ((short as f64 * rng.random_range(0.4..0.6)) as i32 - hw / 2)
@@ -272,15 +298,16 @@ pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
         });
         tiles.extend(pieces.into_iter().map(|r| (r, false)));
     }
-    if tiles.len() < 4 {
-        return None;
-    }
-    let flip = rng.random_bool(0.5);
-    let place = |r: Rect| {
-        let r = if flip { transpose(r) } else { r };
-        Rect::new(r.r0 + MARGIN, r.c0 + MARGIN, r.r1 + MARGIN, r.c1 + MARGIN)
-    };
-    let house = place(Rect::new(0, 0, short, long));
+    (tiles.len() >= 4).then_some((short, long, tiles))
+}
+
+/// The rooms of the tiles, placed in the house: kinds drawn for the ordinary tiles by their
+/// areas, ids in reading order.
+fn name_rooms(
+    rng: &mut impl Rng,
+    tiles: &[(Rect, bool)],
+    place: impl Fn(Rect) -> Rect,
+) -> Vec<Room> {
     let others: Vec<usize> = (0..tiles.len()).filter(|&i| !tiles[i].1).collect();
     let areas: Vec<f64> = others
         .iter()
@@ -308,9 +335,21 @@ pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
     for (i, r) in rooms.iter_mut().enumerate() {
         r.id = i;
     }
+    rooms
+}
 
-    // Doors: every hallway wall first (rooms open onto it), then a random spanning tree
-    // with the living room as the hub, then a few loops between ordinary rooms.
+/// Bathrooms, closets and laundry rooms open onto one room only.
+fn private(k: RoomKind) -> bool {
+    matches!(
+        k,
+        RoomKind::Bathroom | RoomKind::Closet | RoomKind::LaundryRoom
+    )
+}
+
+/// Doors: every hallway wall first (rooms open onto it), then a random spanning tree with
+/// the living room as the hub, then a few loops between ordinary rooms. `None` when some
+/// room stays unconnected.
+fn place_doors(rng: &mut impl Rng, rooms: &[Room]) -> Option<Vec<Door>> {
     let n = rooms.len();
     let mut candidates = Vec::new();
     for a in 0..n {
@@ -328,22 +367,14 @@ pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
     }
     candidates.sort_by_key(|c| (c.0, c.1));
     let mut parent: Vec<usize> = (0..n).collect();
-    let private = |k: RoomKind| {
-        matches!(
-            k,
-            RoomKind::Bathroom | RoomKind::Closet | RoomKind::LaundryRoom
-        )
-    };
     let mut doors = Vec::new();
     for &(prio, _, a, b, (horizontal, line, lo, hi)) in &candidates {
         let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        let ordinary = !private(rooms[a].kind) && !private(rooms[b].kind);
         let hall = prio == 0 && !(private(rooms[a].kind) && private(rooms[b].kind));
         let spanning = ra != rb;
-        let extra = !spanning
-            && !private(rooms[a].kind)
-            && !private(rooms[b].kind)
-            && rng.random_bool(0.25);
-        let hall_extra = hall && !spanning && !private(rooms[a].kind) && !private(rooms[b].kind);
+        let extra = !spanning && ordinary && rng.random_bool(0.25);
+        let hall_extra = hall && !spanning && ordinary;
         if !(spanning || extra || hall_extra) {
             continue;
         }
@@ -362,13 +393,15 @@ pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
         });
     }
     let root = find(&mut parent, 0);
-    if (0..n).any(|i| find(&mut parent, i) != root) {
-        return None;
-    }
+    (0..n)
+        .all(|i| find(&mut parent, i) == root)
+        .then_some(doors)
+}
 
-    // Windows in outer walls, away from corners.
+/// Windows in outer walls, away from corners.
+fn place_windows(rng: &mut impl Rng, rooms: &[Room], house: &Rect) -> Vec<Window> {
     let mut windows = Vec::new();
-    for room in &rooms {
+    for room in rooms {
         let r = room.rect;
         let sides = [
             (r.r0 == house.r0, true, r.r0, r.c0, r.c1),
@@ -397,14 +430,7 @@ pub fn generate_plan(rng: &mut impl Rng, n_rooms: usize) -> Option<FloorPlan> {
             });
         }
     }
-    Some(FloorPlan {
-        width: house.c1 + MARGIN,
-        height: house.r1 + MARGIN,
-        house,
-        rooms,
-        doors,
-        windows,
-    })
+    windows
 }
 
 #[cfg(test)]

@@ -87,6 +87,28 @@ fn show(out: &Output) -> String {
     )
 }
 
+/// Distance from `p` to a polyline of `[x, z]` JSON points.
+fn distance_to_polyline(p: [f64; 2], pts: &[Value]) -> f64 {
+    let pt = |v: &Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
+    let seg = |a: [f64; 2], b: [f64; 2]| {
+        let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = dx * dx + dz * dz;
+        let t = if len2 > 0.0 {
+            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dz)
+    };
+    match pts {
+        [one] => seg(pt(one), pt(one)),
+        _ => pts
+            .windows(2)
+            .map(|w| seg(pt(&w[0]), pt(&w[1])))
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
 fn assert_reached(r: &Value, what: &str) {
     assert_eq!(r["result"], "reached", "{what}: {}", r["reason"]);
     assert!(r["goal_distance_m"].as_f64().unwrap() <= 3.0);
@@ -150,7 +172,23 @@ fn a_push_off_the_path_fires_the_cross_track_trigger_and_the_goal_is_still_reach
         !answered.is_empty(),
         "no answered cross-track replan: {replans:?}"
     );
-    assert!(answered[0]["cross_track_m"].as_f64().unwrap() > 0.25);
+    // Measured here, not taken from the controller: where the supervisor saw the robot when
+    // it asked, against the plan it was following then.
+    let plans = r["plans"].as_array().unwrap();
+    for rp in &answered {
+        let at = rp["at_s"].as_f64().unwrap();
+        let followed = plans
+            .iter()
+            .rev()
+            .find(|p| p["at_s"].as_f64().unwrap() <= at)
+            .expect("a plan before the replan");
+        let xz = rp["robot_xz"].as_array().expect("robot position recorded");
+        let d = distance_to_polyline(
+            [xz[0].as_f64().unwrap(), xz[1].as_f64().unwrap()],
+            followed["waypoints"].as_array().unwrap(),
+        );
+        assert!(d > 0.25, "replan {} asked {d:.3} m from the plan", rp["id"]);
+    }
     let kinds: Vec<&str> = r["plans"]
         .as_array()
         .unwrap()

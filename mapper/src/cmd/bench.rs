@@ -24,6 +24,7 @@ pub struct BenchArgs {
     /// Frames integrated per round.
     #[arg(long, default_value_t = 60)]
     frames: usize,
+    /// Rounds of integration; the median round is reported.
     #[arg(long, default_value_t = 5)]
     rounds: usize,
     /// Side of the square floor of the memory part, m.
@@ -101,23 +102,36 @@ pub fn run(a: BenchArgs) -> Result<()> {
         a.frames > 0 && a.rounds > 0,
         "--frames and --rounds must be positive"
     );
-    println!("part 1: a {0} m × {0} m floor at 1 cm", a.floor_m);
-    let mut chunked = VoxelGrid::default();
-    let base = rss_mib().unwrap_or(0.0);
-    let resettable = reset_peak_rss();
-    let t = Instant::now();
-    let obs = floor_rows(a.floor_m, |row| chunked.add_batch(row));
-    let chunked_s = t.elapsed().as_secs_f64();
-    let chunked_peak = peak_rss_mib().unwrap_or(0.0) - base;
-    let (chunked_heap, voxels) = (chunked.heap_bytes(), chunked.len());
-    drop(chunked);
-    let mut plain = PlainGrid::default();
+    memory(a.floor_m);
+    println!("part 2: integrating frames of {}", a.seq.display());
+    let seq = Sequence::open(&a.seq, Association::default())?;
+    integration(&seq, a.frames, a.rounds)?;
+    stereo(&seq, a.rounds)
+}
+
+/// Time and peak memory of filling a structure with the synthetic floor.
+fn fill(side_m: f64, mut add: impl FnMut(&[Observation])) -> (usize, f64, f64) {
     let base = rss_mib().unwrap_or(0.0);
     reset_peak_rss();
     let t = Instant::now();
-    floor_rows(a.floor_m, |row| plain.add_batch(row));
-    let plain_s = t.elapsed().as_secs_f64();
-    let plain_peak = peak_rss_mib().unwrap_or(0.0) - base;
+    let obs = floor_rows(side_m, |row| add(row));
+    (
+        obs,
+        t.elapsed().as_secs_f64(),
+        peak_rss_mib().unwrap_or(0.0) - base,
+    )
+}
+
+/// Part 1: the synthetic floor into the chunked grid and into one hash map.
+fn memory(floor_m: f64) {
+    println!("part 1: a {0} m × {0} m floor at 1 cm", floor_m);
+    let resettable = reset_peak_rss();
+    let mut chunked = VoxelGrid::default();
+    let (obs, chunked_s, chunked_peak) = fill(floor_m, |row| chunked.add_batch(row));
+    let (chunked_heap, voxels) = (chunked.heap_bytes(), chunked.len());
+    drop(chunked);
+    let mut plain = PlainGrid::default();
+    let (_, plain_s, plain_peak) = fill(floor_m, |row| plain.add_batch(row));
     let plain_heap = plain.heap_bytes();
     drop(plain);
     let mib = |b: usize| b as f64 / (1u64 << 20) as f64;
@@ -126,20 +140,22 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "  {:<28} {:>10} {:>14} {:>10}",
         "", "table MiB", "peak RSS MiB", "seconds"
     );
-    println!(
-        "  {:<28} {:>10.0} {:>14.0} {:>10.2}",
-        "chunked (this mapper)",
-        mib(chunked_heap),
-        chunked_peak,
-        chunked_s
-    );
-    println!(
-        "  {:<28} {:>10.0} {:>14.0} {:>10.2}",
-        "one FxHashMap<[i64; 3], _>",
-        mib(plain_heap),
-        plain_peak,
-        plain_s
-    );
+    for (name, heap, peak, secs) in [
+        (
+            "chunked (this mapper)",
+            chunked_heap,
+            chunked_peak,
+            chunked_s,
+        ),
+        (
+            "one FxHashMap<[i64; 3], _>",
+            plain_heap,
+            plain_peak,
+            plain_s,
+        ),
+    ] {
+        println!("  {name:<28} {:>10.0} {peak:>14.0} {secs:>10.2}", mib(heap));
+    }
     println!(
         "  plain / chunked: memory {:.2}×, time {:.2}×{}",
         plain_peak / chunked_peak.max(1e-9),
@@ -150,54 +166,74 @@ pub fn run(a: BenchArgs) -> Result<()> {
             " (peak RSS could not be reset: figures are cumulative)"
         }
     );
+}
 
-    println!("part 2: integrating frames of {}", a.seq.display());
-    let seq = Sequence::open(&a.seq, Association::default())?;
-    let n = a.frames.min(seq.frames.len());
-    let frames: Vec<RgbdFrame> = (0..n).map(|i| seq.load(i)).collect::<Result<_, _>>()?;
-    let refs: Vec<FrameView> = frames.iter().map(|f| f.view(&seq.camera)).collect();
-    let (mut full, mut observe, mut ins_chunked, mut ins_plain) = (vec![], vec![], vec![], vec![]);
-    let mut per_frame_obs = 0;
-    for _ in 0..a.rounds {
-        let mut mapper = Mapper::new(MapperConfig::default())?;
-        let t = Instant::now();
-        for f in &refs {
-            mapper.integrate(f)?;
-        }
-        full.push(t.elapsed().as_secs_f64() / n as f64);
-        // The same observations, into each structure on its own.
-        let mut probe = Mapper::new(MapperConfig::default())?;
-        let mut all: Vec<Vec<Observation>> = Vec::with_capacity(n);
-        let t = Instant::now();
-        for f in &refs {
-            all.push(probe.observe(f)?.to_vec());
-        }
-        observe.push(t.elapsed().as_secs_f64() / n as f64);
-        per_frame_obs = all.iter().map(Vec::len).sum::<usize>() / n;
-        let mut g = VoxelGrid::default();
-        let t = Instant::now();
-        for o in &all {
-            g.add_batch(o);
-        }
-        ins_chunked.push(t.elapsed().as_secs_f64() / n as f64);
-        let mut p = PlainGrid::default();
-        let t = Instant::now();
-        for o in &all {
-            p.add_batch(o);
-        }
-        ins_plain.push(t.elapsed().as_secs_f64() / n as f64);
-        black_box((g.len(), p.0.len()));
+/// Seconds per frame of one round: the whole integration, the back-projection alone, and
+/// the insertion of the same observations into each structure.
+struct Round {
+    full: f64,
+    observe: f64,
+    chunked: f64,
+    plain: f64,
+    observations: usize,
+}
+
+fn round(refs: &[FrameView]) -> Result<Round> {
+    let n = refs.len() as f64;
+    let mut mapper = Mapper::new(MapperConfig::default())?;
+    let t = Instant::now();
+    for f in refs {
+        mapper.integrate(f)?;
     }
-    let (full, observe, ic, ip) = (
-        median(&mut full),
-        median(&mut observe),
-        median(&mut ins_chunked),
-        median(&mut ins_plain),
-    );
+    let full = t.elapsed().as_secs_f64() / n;
+    // The same observations, into each structure on its own.
+    let mut probe = Mapper::new(MapperConfig::default())?;
+    let mut all: Vec<Vec<Observation>> = Vec::with_capacity(refs.len());
+    let t = Instant::now();
+    for f in refs {
+        all.push(probe.observe(f)?.to_vec());
+    }
+    let observe = t.elapsed().as_secs_f64() / n;
+    let mut g = VoxelGrid::default();
+    let t = Instant::now();
+    for o in &all {
+        g.add_batch(o);
+    }
+    let chunked = t.elapsed().as_secs_f64() / n;
+    let mut p = PlainGrid::default();
+    let t = Instant::now();
+    for o in &all {
+        p.add_batch(o);
+    }
+    let plain = t.elapsed().as_secs_f64() / n;
+    black_box((g.len(), p.0.len()));
+    let observations = all.iter().map(Vec::len).sum::<usize>() / refs.len();
+    Ok(Round {
+        full,
+        observe,
+        chunked,
+        plain,
+        observations,
+    })
+}
+
+/// Part 2: integrating rendered frames, with the memory-bandwidth floor beside it.
+fn integration(seq: &Sequence, frames: usize, rounds: usize) -> Result<()> {
+    let n = frames.min(seq.frames.len());
+    let loaded: Vec<RgbdFrame> = (0..n).map(|i| seq.load(i)).collect::<Result<_, _>>()?;
+    let refs: Vec<FrameView> = loaded.iter().map(|f| f.view(&seq.camera)).collect();
+    let runs = (0..rounds)
+        .map(|_| round(&refs))
+        .collect::<Result<Vec<_>>>()?;
+    let med = |f: fn(&Round) -> f64| median(&mut runs.iter().map(f).collect::<Vec<_>>());
+    let (full, observe) = (med(|r| r.full), med(|r| r.observe));
+    let (ic, ip) = (med(|r| r.chunked), med(|r| r.plain));
     let cam = seq.camera;
     println!(
-        "  {n} frames of {}×{}, {per_frame_obs} observations per frame, {} rounds (medians)",
-        cam.width, cam.height, a.rounds
+        "  {n} frames of {}×{}, {} observations per frame, {rounds} rounds (medians)",
+        cam.width,
+        cam.height,
+        runs.last().map_or(0, |r| r.observations)
     );
     println!(
         "  integrate (this mapper): {:.2} ms/frame = {:.1} frames/s",
@@ -224,7 +260,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         bw,
         full * 1e3 / floor_ms
     );
-    stereo(&seq, a.rounds)
+    Ok(())
 }
 
 /// Part 3: plane-sweep stereo with the default settings on the sequence's first key frames

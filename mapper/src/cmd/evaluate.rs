@@ -9,6 +9,7 @@ use anyhow::{bail, ensure, Context, Result};
 use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
 use navone_mapper::score::{score, Score};
+use navone_runtime::atomic_file::write_json;
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -16,13 +17,17 @@ use std::process::Command;
 
 #[derive(clap::Args)]
 pub struct EvaluateArgs {
+    /// Dataset folder (navone-sim generate).
     #[arg(long)]
     data: PathBuf,
+    /// Split whose houses are mapped.
     #[arg(long, default_value = "val_unseen")]
     split: String,
     /// Number of houses (the split's first, by scene id).
     #[arg(long, default_value_t = 10)]
     n: usize,
+    /// Depth source: the renders' depth (sensor), or multiview stereo, which maps every house
+    /// both ways, side by side.
     #[arg(long, value_enum, default_value = "sensor")]
     depth: DepthSource,
     /// The JSON report.
@@ -35,10 +40,13 @@ pub struct EvaluateArgs {
     /// Mapper settings (RON).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Render width, pixels.
     #[arg(long, default_value_t = 640)]
     width: u32,
+    /// Render height, pixels.
     #[arg(long, default_value_t = 480)]
     height: u32,
+    /// Stop each render after this many frames.
     #[arg(long, default_value_t = 4000)]
     max_frames: usize,
 }
@@ -200,15 +208,7 @@ fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<()> 
     Ok(())
 }
 
-pub fn run(a: EvaluateArgs) -> Result<()> {
-    let layout = DatasetLayout::new(&a.data);
-    let scenes = scenes_of(&layout, &a.split, a.n)?;
-    let work = a
-        .work
-        .clone()
-        .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
-    let mut houses: Vec<House> = Vec::new();
-    let both = a.depth == DepthSource::Multiview;
+fn print_header(both: bool) {
     if both {
         println!(
             "{:<12} {:>7} {:>17} {:>17} {:>17} {:>11}",
@@ -224,78 +224,58 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             "house", "frames", "free IoU", "sem acc", "coverage", "frames/s"
         );
     }
-    for scene in &scenes {
-        let truth = TopDownMap::load(&layout.scene_dir(scene))?;
-        let seq = work.join(scene).join("seq");
-        render(&a.data, scene, &seq, &a)?;
-        let (sensor, frames) = map_house(
-            &seq,
-            &truth,
-            &a,
-            DepthSource::Sensor,
-            &work.join(scene).join("map"),
-        )?;
-        let house = if both {
-            let (mv, _) = map_house(
-                &seq,
-                &truth,
-                &a,
-                DepthSource::Multiview,
-                &work.join(scene).join("map-multiview"),
-            )?;
-            let (s, m) = (&sensor.score, &mv.score);
-            println!(
-                "{scene:<12} {frames:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
-                s.free_iou,
-                m.free_iou,
-                s.semantic_accuracy,
-                m.semantic_accuracy,
-                s.coverage,
-                m.coverage,
-                mv.median_abs_depth_error_m.unwrap_or(f64::NAN)
-            );
-            House {
-                scene: scene.clone(),
-                frames,
-                result: mv,
-                sensor: Some(sensor),
-            }
-        } else {
-            let s = &sensor.score;
-            println!(
-                "{scene:<12} {frames:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
-                s.free_iou, s.semantic_accuracy, s.coverage, sensor.frames_per_second
-            );
-            House {
-                scene: scene.clone(),
-                frames,
-                result: sensor,
-                sensor: None,
-            }
-        };
-        houses.push(house);
-    }
-    let mut summary = summarise(houses.iter().map(|h| (&h.result, h.frames)));
-    if both {
-        let sensor = summarise(
-            houses
-                .iter()
-                .filter_map(|h| h.sensor.as_ref().map(|s| (s, h.frames))),
-        );
+}
+
+/// Renders, maps and scores one house (both ways with multiview depth) and prints its row.
+fn evaluate_house(
+    a: &EvaluateArgs,
+    layout: &DatasetLayout,
+    work: &Path,
+    scene: &str,
+) -> Result<House> {
+    let truth = TopDownMap::load(&layout.scene_dir(scene))?;
+    let seq = work.join(scene).join("seq");
+    render(&a.data, scene, &seq, a)?;
+    let map_dir = work.join(scene).join("map");
+    let (sensor, frames) = map_house(&seq, &truth, a, DepthSource::Sensor, &map_dir)?;
+    if a.depth != DepthSource::Multiview {
+        let s = &sensor.score;
         println!(
-            "{:<12} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
-            "mean",
-            "",
-            sensor.free_iou,
-            summary.free_iou,
-            sensor.semantic_accuracy,
-            summary.semantic_accuracy,
-            sensor.coverage,
-            summary.coverage,
-            summary.median_abs_depth_error_m.unwrap_or(f64::NAN)
+            "{scene:<12} {frames:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
+            s.free_iou, s.semantic_accuracy, s.coverage, sensor.frames_per_second
         );
-        summary.sensor = Some(Box::new(sensor));
-    } else {
+        return Ok(House {
+            scene: scene.to_string(),
+            frames,
+            result: sensor,
+            sensor: None,
+        });
+    }
+    let mv_dir = work.join(scene).join("map-multiview");
+    let (mv, _) = map_house(&seq, &truth, a, DepthSource::Multiview, &mv_dir)?;
+    let (s, m) = (&sensor.score, &mv.score);
+    println!(
+        "{scene:<12} {frames:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
+        s.free_iou,
+        m.free_iou,
+        s.semantic_accuracy,
+        m.semantic_accuracy,
+        s.coverage,
+        m.coverage,
+        mv.median_abs_depth_error_m.unwrap_or(f64::NAN)
+    );
+    Ok(House {
+        scene: scene.to_string(),
+        frames,
+        result: mv,
+        sensor: Some(sensor),
+    })
+}
+
+/// The summary over the houses, printed as the table's last row.
+fn summary_row(houses: &[House], both: bool) -> Summary {
+    let mut summary = summarise(houses.iter().map(|h| (&h.result, h.frames)));
+    if !both {
         println!(
             "{:<12} {:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
             "mean",
@@ -305,15 +285,49 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             summary.coverage,
             summary.frames_per_second
         );
+        return summary;
     }
+    let sensor = summarise(
+        houses
+            .iter()
+            .filter_map(|h| h.sensor.as_ref().map(|s| (s, h.frames))),
+    );
+    println!(
+        "{:<12} {:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
+        "mean",
+        "",
+        sensor.free_iou,
+        summary.free_iou,
+        sensor.semantic_accuracy,
+        summary.semantic_accuracy,
+        sensor.coverage,
+        summary.coverage,
+        summary.median_abs_depth_error_m.unwrap_or(f64::NAN)
+    );
+    summary.sensor = Some(Box::new(sensor));
+    summary
+}
+
+pub fn run(a: EvaluateArgs) -> Result<()> {
+    let layout = DatasetLayout::new(&a.data);
+    let scenes = scenes_of(&layout, &a.split, a.n)?;
+    let work = a
+        .work
+        .clone()
+        .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
+    let both = a.depth == DepthSource::Multiview;
+    print_header(both);
+    let houses = scenes
+        .iter()
+        .map(|scene| evaluate_house(&a, &layout, &work, scene))
+        .collect::<Result<Vec<_>>>()?;
     let report = Report {
         split: a.split.clone(),
         depth: a.depth,
-        summary,
+        summary: summary_row(&houses, both),
         houses,
     };
-    navone_runtime::atomic_file::write_atomic(&a.out, &serde_json::to_vec_pretty(&report)?)
-        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    write_json(&a.out, &report).with_context(|| format!("cannot write {}", a.out.display()))?;
     println!("report -> {}", a.out.display());
     Ok(())
 }

@@ -82,164 +82,240 @@ fn sample(img: &[f32], w: usize, h: usize, x: f32, y: f32) -> Option<f32> {
     Some(a * (1.0 - fy) + b * fy)
 }
 
+/// Inverse depth of hypothesis `k` of `cfg.hypotheses`, uniform from `1 / max_depth` to
+/// `1 / min_depth`.
+fn plane_inv_depth(cfg: &StereoConfig, k: usize) -> f64 {
+    let (a, b) = (1.0 / cfg.max_depth_m, 1.0 / cfg.min_depth_m);
+    a + (b - a) * k as f64 / (cfg.hypotheses - 1) as f64
+}
+
+/// The cost volume of one estimate: per hypothesis and pixel the summed cost over the
+/// neighbours and how many saw it, each neighbour's own best hypothesis, the key frame's
+/// window statistics, and scratch buffers (all `w × h`).
+struct Volume {
+    w: usize,
+    h: usize,
+    /// Window radius and area, pixels.
+    r: usize,
+    area: f32,
+    s_i: Vec<f32>,
+    s_ii: Vec<f32>,
+    volume: Vec<f32>,
+    counts: Vec<u8>,
+    own_best: Vec<Vec<(f32, u16)>>,
+    tmp: Vec<f32>,
+    warped: Vec<f32>,
+    valid: Vec<f32>,
+    /// Box sums of the warped image, its square, its product with the key, and validity.
+    s_w: Vec<f32>,
+    s_ww: Vec<f32>,
+    s_iw: Vec<f32>,
+    s_v: Vec<f32>,
+    ww: Vec<f32>,
+    iw: Vec<f32>,
+}
+
+impl Volume {
+    fn new(cfg: &StereoConfig, key: &DepthView, neighbours: usize) -> Self {
+        let (w, h) = (key.camera.width as usize, key.camera.height as usize);
+        let (n, d, r) = (w * h, cfg.hypotheses, cfg.window_radius);
+        let zeros = || vec![0f32; n];
+        let mut v = Self {
+            w,
+            h,
+            r,
+            area: ((2 * r + 1) * (2 * r + 1)) as f32,
+            s_i: zeros(),
+            s_ii: zeros(),
+            volume: vec![f32::INFINITY; d * n],
+            counts: vec![0u8; d * n],
+            own_best: vec![vec![(f32::INFINITY, 0); n]; neighbours],
+            tmp: zeros(),
+            warped: zeros(),
+            valid: zeros(),
+            s_w: zeros(),
+            s_ww: zeros(),
+            s_iw: zeros(),
+            s_v: zeros(),
+            ww: zeros(),
+            iw: zeros(),
+        };
+        box_sum(key.gray, w, h, r, &mut v.tmp, &mut v.s_i);
+        let sq: Vec<f32> = key.gray.iter().map(|v| v * v).collect();
+        box_sum(&sq, w, h, r, &mut v.tmp, &mut v.s_ii);
+        v
+    }
+
+    /// Warps neighbour `nb` into the key frame by the homography of the plane at inverse
+    /// depth `q`: `p = A·(x, y, 1) + b·q` in the neighbour's pixels.
+    fn warp(&mut self, nb: &DepthView, a32: &Matrix3<f32>, b32: &Vector3<f32>, q: f32) {
+        let w = self.w;
+        let (nw, nh) = (nb.camera.width as usize, nb.camera.height as usize);
+        self.warped
+            .par_chunks_mut(w)
+            .zip(self.valid.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(y, (wr, vr))| {
+                for x in 0..w {
+                    let p = a32 * Vector3::new(x as f32, y as f32, 1.0) + b32 * q;
+                    let s = if p.z > 1e-6 {
+                        sample(nb.gray, nw, nh, p.x / p.z, p.y / p.z)
+                    } else {
+                        None
+                    };
+                    wr[x] = s.unwrap_or(0.0);
+                    vr[x] = s.is_some() as u8 as f32;
+                }
+            });
+    }
+
+    /// Adds the ZNCC cost of the warped neighbour `j` under hypothesis `k` to the volume,
+    /// where the whole window landed inside the neighbour and both windows have texture.
+    fn score(&mut self, key: &DepthView, cfg: &StereoConfig, j: usize, k: usize) {
+        let (w, h, r, area) = (self.w, self.h, self.r, self.area);
+        let n = w * h;
+        self.ww
+            .par_iter_mut()
+            .zip(self.iw.par_iter_mut())
+            .zip(self.warped.par_iter().zip(key.gray.par_iter()))
+            .for_each(|((a, b), (&wv, &iv))| {
+                *a = wv * wv;
+                *b = wv * iv;
+            });
+        box_sum(&self.warped, w, h, r, &mut self.tmp, &mut self.s_w);
+        box_sum(&self.ww, w, h, r, &mut self.tmp, &mut self.s_ww);
+        box_sum(&self.iw, w, h, r, &mut self.tmp, &mut self.s_iw);
+        box_sum(&self.valid, w, h, r, &mut self.tmp, &mut self.s_v);
+        let vol = &mut self.volume[k * n..(k + 1) * n];
+        let cnt = &mut self.counts[k * n..(k + 1) * n];
+        let best = &mut self.own_best[j];
+        let min_var = cfg.min_texture * cfg.min_texture;
+        let (s_i, s_ii, s_w, s_ww, s_iw, s_v) = (
+            &self.s_i, &self.s_ii, &self.s_w, &self.s_ww, &self.s_iw, &self.s_v,
+        );
+        vol.par_iter_mut()
+            .zip(cnt.par_iter_mut())
+            .zip(best.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((v, c), b))| {
+                // The whole window must land inside the neighbour.
+                if s_v[i] < area - 0.5 {
+                    return;
+                }
+                let (mi, mw) = (s_i[i] / area, s_w[i] / area);
+                let vi = s_ii[i] / area - mi * mi;
+                let vw = s_ww[i] / area - mw * mw;
+                if vi < min_var || vw < min_var {
+                    return;
+                }
+                let zncc = (s_iw[i] / area - mi * mw) / (vi * vw).sqrt();
+                let cost = 1.0 - zncc.clamp(-1.0, 1.0);
+                *v = if *c == 0 { cost } else { *v + cost };
+                *c += 1;
+                if cost < b.0 {
+                    *b = (cost, k as u16);
+                }
+            });
+    }
+
+    /// The depth of pixel `i`: the best mean cost over all neighbours, kept when the window
+    /// has texture, the cost is low and distinct from the best away from it, and the
+    /// neighbours' own minima agree; refined by a parabola through the neighbours' costs.
+    fn depth(&self, cfg: &StereoConfig, m: u8, i: usize) -> Option<f32> {
+        let (n, d, area) = (self.w * self.h, cfg.hypotheses, self.area);
+        let min_var = cfg.min_texture * cfg.min_texture;
+        let vi = self.s_ii[i] / area - (self.s_i[i] / area).powi(2);
+        if vi < min_var {
+            return None;
+        }
+        // Mean over neighbours; a hypothesis must be seen by all of them.
+        let cost = |k: usize| {
+            if self.counts[k * n + i] == m {
+                self.volume[k * n + i] / m as f32
+            } else {
+                f32::INFINITY
+            }
+        };
+        let (kb, cb) = (0..d)
+            .map(|k| (k, cost(k)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("at least one hypothesis");
+        if cb.is_nan() || cb > cfg.max_cost || kb == 0 || kb + 1 == d {
+            return None;
+        }
+        let second = (0..d)
+            .filter(|&k| k + 2 < kb || k > kb + 2)
+            .map(cost)
+            .fold(f32::INFINITY, f32::min);
+        if cb > cfg.distinctness * second {
+            return None;
+        }
+        // The neighbours' own minima agree with the joint one.
+        let agree = self
+            .own_best
+            .iter()
+            .all(|b| (b[i].1 as i64 - kb as i64).abs() <= cfg.agreement as i64);
+        if !agree {
+            return None;
+        }
+        let (c0, c2) = (cost(kb - 1), cost(kb + 1));
+        let denom = c0 - 2.0 * cb + c2;
+        let shift = if denom.is_finite() && denom > 1e-9 {
+            (0.5 * (c0 - c2) / denom).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
+        let (a, b) = (
+            plane_inv_depth(cfg, kb) as f32,
+            plane_inv_depth(cfg, kb + 1) as f32,
+        );
+        Some(1.0 / (a + (b - a) * shift))
+    }
+}
+
+/// The homography parts mapping key pixels into neighbour `nb`'s: `A = K·R_nk·K⁻¹` and
+/// `b = K·t_nk`, so a key pixel on the plane at inverse depth `q` lands at `A·x + b·q`.
+fn homography(key: &DepthView, nb: &DepthView) -> (Matrix3<f32>, Vector3<f32>) {
+    let cam = key.camera;
+    let k_mat = Matrix3::new(cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0);
+    let k_inv = k_mat.try_inverse().expect("positive focal lengths");
+    let r_wk = key.pose.rotation.to_rotation_matrix();
+    let r_wn = nb.pose.rotation.to_rotation_matrix();
+    let r_nk = r_wn.inverse() * r_wk;
+    let t_nk = r_wn.inverse() * (key.pose.position - nb.pose.position);
+    let a_mat = k_mat * r_nk.matrix() * k_inv;
+    let b: Vector3<f64> = k_mat * t_nk;
+    (a_mat.cast::<f32>(), b.cast::<f32>())
+}
+
 impl DepthEstimator for PlaneSweep {
     fn estimate(&mut self, key: &DepthView, neighbours: &[DepthView], out: &mut [f32]) {
-        let cfg = &self.cfg;
-        let cam = key.camera;
-        let (w, h) = (cam.width as usize, cam.height as usize);
-        let n = w * h;
         out.fill(0.0);
         self.last = SweepStats::default();
         if neighbours.is_empty() {
             return;
         }
-        let r = cfg.window_radius;
-        let area = ((2 * r + 1) * (2 * r + 1)) as f32;
-        let mut tmp = vec![0f32; n];
-        // Window statistics of the key frame.
-        let mut s_i = vec![0f32; n];
-        let mut s_ii = vec![0f32; n];
-        box_sum(key.gray, w, h, r, &mut tmp, &mut s_i);
-        let sq: Vec<f32> = key.gray.iter().map(|v| v * v).collect();
-        box_sum(&sq, w, h, r, &mut tmp, &mut s_ii);
-        let d = cfg.hypotheses;
-        let inv = |k: usize| {
-            let (a, b) = (1.0 / cfg.max_depth_m, 1.0 / cfg.min_depth_m);
-            a + (b - a) * k as f64 / (d - 1) as f64
-        };
-        let k_mat = Matrix3::new(cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0);
-        let k_inv = k_mat.try_inverse().expect("positive focal lengths");
-        // Mean cost per hypothesis (the volume), and each neighbour's own best hypothesis.
-        let mut volume = vec![f32::INFINITY; d * n];
-        let mut counts = vec![0u8; d * n];
-        let mut own_best: Vec<Vec<(f32, u16)>> =
-            vec![vec![(f32::INFINITY, 0); n]; neighbours.len()];
-        let mut warped = vec![0f32; n];
-        let mut valid = vec![0f32; n];
-        let (mut s_w, mut s_ww, mut s_iw, mut s_v) =
-            (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-        let (mut ww, mut iw) = (vec![0f32; n], vec![0f32; n]);
+        let cfg = &self.cfg;
+        let mut v = Volume::new(cfg, key, neighbours.len());
         let mut evaluations = 0u64;
         for (j, nb) in neighbours.iter().enumerate() {
-            // Key camera → neighbour camera.
-            let r_wk = key.pose.rotation.to_rotation_matrix();
-            let r_wn = nb.pose.rotation.to_rotation_matrix();
-            let r_nk = r_wn.inverse() * r_wk;
-            let t_nk = r_wn.inverse() * (key.pose.position - nb.pose.position);
-            let a_mat = k_mat * r_nk.matrix() * k_inv;
-            let b: Vector3<f64> = k_mat * t_nk;
-            let a32 = a_mat.cast::<f32>();
-            let b32 = b.cast::<f32>();
-            let (nw, nh) = (nb.camera.width as usize, nb.camera.height as usize);
-            for k in 0..d {
-                let q = inv(k) as f32;
-                warped
-                    .par_chunks_mut(w)
-                    .zip(valid.par_chunks_mut(w))
-                    .enumerate()
-                    .for_each(|(y, (wr, vr))| {
-                        for x in 0..w {
-                            let p = a32 * Vector3::new(x as f32, y as f32, 1.0) + b32 * q;
-                            let s = if p.z > 1e-6 {
-                                sample(nb.gray, nw, nh, p.x / p.z, p.y / p.z)
-                            } else {
-                                None
-                            };
-                            wr[x] = s.unwrap_or(0.0);
-                            vr[x] = s.is_some() as u8 as f32;
-                        }
-                    });
-                ww.par_iter_mut()
-                    .zip(iw.par_iter_mut())
-                    .zip(warped.par_iter().zip(key.gray.par_iter()))
-                    .for_each(|((a, b), (&wv, &iv))| {
-                        *a = wv * wv;
-                        *b = wv * iv;
-                    });
-                box_sum(&warped, w, h, r, &mut tmp, &mut s_w);
-                box_sum(&ww, w, h, r, &mut tmp, &mut s_ww);
-                box_sum(&iw, w, h, r, &mut tmp, &mut s_iw);
-                box_sum(&valid, w, h, r, &mut tmp, &mut s_v);
-                let vol = &mut volume[k * n..(k + 1) * n];
-                let cnt = &mut counts[k * n..(k + 1) * n];
-                let best = &mut own_best[j];
-                let min_var = cfg.min_texture * cfg.min_texture;
-                vol.par_iter_mut()
-                    .zip(cnt.par_iter_mut())
-                    .zip(best.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, ((v, c), b))| {
-                        // The whole window must land inside the neighbour.
-                        if s_v[i] < area - 0.5 {
-                            return;
-                        }
-                        let (mi, mw) = (s_i[i] / area, s_w[i] / area);
-                        let vi = s_ii[i] / area - mi * mi;
-                        let vw = s_ww[i] / area - mw * mw;
-                        if vi < min_var || vw < min_var {
-                            return;
-                        }
-                        let zncc = (s_iw[i] / area - mi * mw) / (vi * vw).sqrt();
-                        let cost = 1.0 - zncc.clamp(-1.0, 1.0);
-                        *v = if *c == 0 { cost } else { *v + cost };
-                        *c += 1;
-                        if cost < b.0 {
-                            *b = (cost, k as u16);
-                        }
-                    });
-                evaluations += n as u64;
+            let (a32, b32) = homography(key, nb);
+            for k in 0..cfg.hypotheses {
+                v.warp(nb, &a32, &b32, plane_inv_depth(cfg, k) as f32);
+                v.score(key, cfg, j, k);
+                evaluations += (v.w * v.h) as u64;
             }
         }
         let m = neighbours.len() as u8;
-        let min_var = cfg.min_texture * cfg.min_texture;
         let kept: usize = out
             .par_iter_mut()
             .enumerate()
-            .map(|(i, o)| {
-                let vi = s_ii[i] / area - (s_i[i] / area).powi(2);
-                if vi < min_var {
-                    return 0;
+            .map(|(i, o)| match v.depth(cfg, m, i) {
+                Some(d) => {
+                    *o = d;
+                    1
                 }
-                // Mean over neighbours; a hypothesis must be seen by all of them.
-                let cost = |k: usize| {
-                    if counts[k * n + i] == m {
-                        volume[k * n + i] / m as f32
-                    } else {
-                        f32::INFINITY
-                    }
-                };
-                let (kb, cb) = (0..d)
-                    .map(|k| (k, cost(k)))
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .expect("at least one hypothesis");
-                if cb.is_nan() || cb > cfg.max_cost || kb == 0 || kb + 1 == d {
-                    return 0;
-                }
-                let second = (0..d)
-                    .filter(|&k| k + 2 < kb || k > kb + 2)
-                    .map(cost)
-                    .fold(f32::INFINITY, f32::min);
-                if cb > cfg.distinctness * second {
-                    return 0;
-                }
-                // The neighbours' own minima agree with the joint one.
-                let agree = own_best
-                    .iter()
-                    .all(|b| (b[i].1 as i64 - kb as i64).abs() <= cfg.agreement as i64);
-                if !agree {
-                    return 0;
-                }
-                let (c0, c2) = (cost(kb - 1), cost(kb + 1));
-                let denom = c0 - 2.0 * cb + c2;
-                let shift = if denom.is_finite() && denom > 1e-9 {
-                    (0.5 * (c0 - c2) / denom).clamp(-0.5, 0.5)
-                } else {
-                    0.0
-                };
-                let (a, b) = (inv(kb) as f32, inv(kb + 1) as f32);
-                let q = a + (b - a) * shift;
-                *o = 1.0 / q;
-                1
+                None => 0,
             })
             .sum();
         self.last = SweepStats { evaluations, kept };

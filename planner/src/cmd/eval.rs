@@ -35,7 +35,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Combined noise levels for extra navone rows (paper Table 5), e.g. 0.05,0.1,0.2,0.3.
-    #[arg(long, value_parser = noise_levels)]
+    #[arg(long, value_name = "LEVELS", value_parser = noise_levels)]
     noise: Option<Vec<f64>>,
     /// NavOne checkpoint (for --planner navone).
     #[arg(long, default_value = "models/navone-tiny.safetensors")]

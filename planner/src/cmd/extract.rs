@@ -20,7 +20,7 @@ pub struct ExtractArgs {
     #[arg(long)]
     occ: PathBuf,
     /// Start cell as ROW,COL.
-    #[arg(long, value_parser = numbers::<i64, 2>)]
+    #[arg(long, value_name = "ROW,COL", value_parser = numbers::<i64, 2>)]
     start: [i64; 2],
     /// Cost model of the search.
     #[arg(long, value_enum, default_value_t = CostModel::Paper)]

@@ -17,7 +17,7 @@ pub struct PlanArgs {
     #[arg(long)]
     instruction: String,
     /// Start as X,Z,YAW (metres, metres, radians about +Y).
-    #[arg(long, allow_hyphen_values = true, value_parser = numbers::<f64, 3>)]
+    #[arg(long, value_name = "X,Z,YAW", allow_hyphen_values = true, value_parser = numbers::<f64, 3>)]
     start: [f64; 3],
     /// NavOne checkpoint.
     #[arg(long, default_value = "models/navone-tiny.safetensors")]

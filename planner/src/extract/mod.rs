@@ -508,6 +508,7 @@ mod tests {
     fn geometric_cost_equals_brute_force_dijkstra() {
         let mut seed = 17u64;
         let mut ex = Extractor::new();
+        let mut compared = 0;
         for trial in 0..25 {
             let (w, h) = (5 + trial % 7, 4 + trial % 5);
             let mut case = Case::open(w, h);
@@ -525,6 +526,11 @@ mod tests {
                 .extract(&case.grid(), (0, 0), CostModel::Geometric)
                 .unwrap();
             if e.goal_snapped {
+                // The goal cell is free: snapped only when walls cut it off from the start.
+                assert_ne!(
+                    ex.label[s], ex.label[t],
+                    "trial {trial}: a reachable goal was snapped"
+                );
                 continue;
             }
             let want = dijkstra(&case, s, t);
@@ -533,7 +539,9 @@ mod tests {
                 "trial {trial}: {} vs {want}",
                 e.total_cost
             );
+            compared += 1;
         }
+        assert!(compared >= 20, "only {compared} of 25 trials compared");
     }
 
     fn assert_connected(path: &[Cell]) {
@@ -589,13 +597,45 @@ mod tests {
             "nearest outside: {:?}",
             e.goal
         );
-        // Goal on an obstacle.
+        // Goal on an obstacle: the nearest free cell, the first of the four at distance 1
+        // in row-major order.
         let case = Case::open(10, 10).goal_at(5, 5).wall([(5, 5)]);
         let e = Extractor::new()
             .extract(&case.grid(), (0, 0), CostModel::Paper)
             .unwrap();
-        assert!(e.goal_snapped && e.goal != (5, 5));
+        assert!(e.goal_snapped);
+        assert_eq!(e.goal, (4, 5));
+        assert_eq!(*e.path.last().unwrap(), (4, 5));
         assert_eq!(e.obstacle_cells_crossed, 0);
+    }
+
+    #[test]
+    fn a_changed_map_of_the_same_size_is_planned_on_afresh() {
+        // A wall with a gap at the bottom, then the same size with the gap moved to the top:
+        // a reused workspace must plan on the new map exactly as a fresh one does.
+        let first = Case::open(30, 20)
+            .goal_at(10, 25)
+            .wall((0..16).map(|r| (r, 15)));
+        let second = Case::open(30, 20)
+            .goal_at(10, 25)
+            .wall((4..20).map(|r| (r, 15)));
+        let mut reused = Extractor::new();
+        reused.inflation = 1.0;
+        for model in [CostModel::Paper, CostModel::Geometric] {
+            reused.extract(&first.grid(), (10, 2), model).unwrap();
+            let got = reused.extract(&second.grid(), (10, 2), model).unwrap();
+            let mut fresh = Extractor::new();
+            fresh.inflation = 1.0;
+            let want = fresh.extract(&second.grid(), (10, 2), model).unwrap();
+            assert_eq!(got, want, "{model:?}");
+            assert_eq!(got.obstacle_cells_crossed, 0);
+            // Through the new gap (rows 0..4), not the old one.
+            assert!(
+                got.path.iter().any(|&(r, c)| c == 15 && r < 4),
+                "{:?}",
+                got.path
+            );
+        }
     }
 
     #[test]

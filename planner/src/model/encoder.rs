@@ -171,6 +171,29 @@ mod tests {
         assert!(max_diff(&mixed, &mean) < 1e-6);
     }
 
+    /// Sets every variable whose name ends with one of `suffixes` to zero.
+    fn zero(vars: &VarMap, suffixes: &[&str]) {
+        for (name, var) in vars.data().lock().unwrap().iter() {
+            if suffixes.iter().any(|s| name.ends_with(s)) {
+                var.set(&var.as_tensor().zeros_like().unwrap()).unwrap();
+            }
+        }
+    }
+
+    /// A ramp over the features, `b_k = k / dim` (not constant: a layer norm removes a
+    /// constant shift).
+    fn ramp(dim: usize) -> Tensor {
+        (Tensor::arange(0f32, dim as f32, &Device::Cpu).unwrap() / dim as f64).unwrap()
+    }
+
+    /// Adds [`ramp`] to layer `l`'s attention output bias.
+    fn nudge(vars: &VarMap, l: usize) {
+        let data = vars.data().lock().unwrap();
+        let var = &data[&format!("layers.{l}.attn.out.bias")];
+        let dim = var.as_tensor().dims1().unwrap();
+        var.set(&(var.as_tensor() + ramp(dim)).unwrap()).unwrap();
+    }
+
     #[test]
     fn standard_is_a_plain_residual_chain_and_ar_starts_uniform() {
         let dev = Device::Cpu;
@@ -179,15 +202,39 @@ mod tests {
         let pos = Tensor::randn(0f32, 0.02, (c.tokens(), c.dim), &dev).unwrap();
         let vars = VarMap::new();
         let enc = Encoder::new(&c, VarBuilder::from_varmap(&vars, DType::F32, &dev)).unwrap();
-        let mut h = x.clone();
-        for l in &enc.layers {
-            h = l.forward(&h, false).unwrap();
+        let out = enc.forward(&x, &pos, false).unwrap();
+        // Every layer feeds the next and counts: nudging the first layer moves the output.
+        let first = VarMap::new();
+        let enc1 = Encoder::new(&c, VarBuilder::from_varmap(&first, DType::F32, &dev)).unwrap();
+        for (name, var) in first.data().lock().unwrap().iter() {
+            var.set(vars.data().lock().unwrap()[name].as_tensor())
+                .unwrap();
         }
-        let chain = enc.norm.forward(&h, false).unwrap();
-        assert_eq!(
-            max_diff(&enc.forward(&x, &pos, false).unwrap(), &chain),
-            0.0
+        nudge(&first, 0);
+        assert!(max_diff(&enc1.forward(&x, &pos, false).unwrap(), &out) > 1e-3);
+        // With every block's residual branches zeroed (attention output and second MLP
+        // projection), each Pre-LN block is the identity, so the chain returns LN(x).
+        zero(
+            &vars,
+            &[
+                "attn.out.weight",
+                "attn.out.bias",
+                "mlp.fc2.weight",
+                "mlp.fc2.bias",
+            ],
         );
+        let identity = enc.forward(&x, &pos, false).unwrap();
+        let want = enc.norm.forward(&x, false).unwrap();
+        assert!(max_diff(&identity, &want) < 1e-5);
+        // One non-zero branch at the last layer: LN(x + b) for its output bias b.
+        nudge(&vars, c.encoder_layers - 1);
+        let shifted = enc.forward(&x, &pos, false).unwrap();
+        let want = enc
+            .norm
+            .forward(&x.broadcast_add(&ramp(c.dim)).unwrap(), false)
+            .unwrap();
+        assert!(max_diff(&shifted, &want) < 1e-4);
+        assert!(max_diff(&shifted, &identity) > 1e-2, "the branch counts");
 
         // The same layers connected by Full Attention Residuals at initialisation: every layer
         // reads the mean of all earlier sources, and the output is LN of the mean of all.
@@ -195,9 +242,9 @@ mod tests {
             let c = config(attention);
             let vars_ar = VarMap::new();
             let ar = Encoder::new(&c, VarBuilder::from_varmap(&vars_ar, DType::F32, &dev)).unwrap();
-            // Copy the layer weights so that only the connection differs.
+            // Copy the (random) layer weights so that only the connection differs.
             for (name, var) in vars_ar.data().lock().unwrap().iter() {
-                if let Some(v) = vars.data().lock().unwrap().get(name) {
+                if let Some(v) = first.data().lock().unwrap().get(name) {
                     var.set(v.as_tensor()).unwrap();
                 }
             }

@@ -136,6 +136,28 @@ mod tests {
         assert!((got - want).abs() < 1e-6, "{got} vs {want}");
     }
 
+    /// Mean of `sqrt(gx² + gy²)` with zero padding, by plain loops.
+    fn sobel_magnitude_mean(v: &[f32], h: usize, w: usize) -> f64 {
+        let at = |r: i64, c: i64| -> f64 {
+            if r < 0 || c < 0 || r >= h as i64 || c >= w as i64 {
+                0.0
+            } else {
+                v[r as usize * w + c as usize] as f64
+            }
+        };
+        let mut sum = 0.0;
+        for r in 0..h as i64 {
+            for c in 0..w as i64 {
+                let gx = (at(r - 1, c + 1) + 2.0 * at(r, c + 1) + at(r + 1, c + 1))
+                    - (at(r - 1, c - 1) + 2.0 * at(r, c - 1) + at(r + 1, c - 1));
+                let gy = (at(r + 1, c - 1) + 2.0 * at(r + 1, c) + at(r + 1, c + 1))
+                    - (at(r - 1, c - 1) + 2.0 * at(r - 1, c) + at(r - 1, c + 1));
+                sum += (gx * gx + gy * gy + 1e-8).sqrt();
+            }
+        }
+        sum / (h * w) as f64
+    }
+
     #[test]
     fn sobel_gradient_of_a_ramp() {
         // p = column / 4 on a 3×5 map: interior cells have gx = 8·(1/4) = 2, gy = 0.
@@ -150,9 +172,12 @@ mod tests {
         let gx = conv_same(&p, &sobel_x).unwrap();
         let mid: Vec<f32> = gx.flatten_all().unwrap().to_vec1().unwrap();
         assert!((mid[7] - 2.0).abs() < 1e-6);
-        // The whole mean includes the zero-padded border; check it against a direct sum.
+        // The whole mean includes the zero-padded border: against a direct sum of both
+        // Sobel terms over the padded map (2.27; the x term alone would give 1.67).
         let got = s(gradient_loss(&p).unwrap());
-        assert!(got > 0.5 && got < 2.5, "{got}");
+        let want = sobel_magnitude_mean(&v, 3, 5);
+        assert!((got as f64 - want).abs() < 1e-5, "{got} vs {want}");
+        assert!((want - 2.27).abs() < 0.01, "{want}");
         assert!(s(gradient_loss(&t(&[0.0; 25], (1, 1, 5, 5))).unwrap()) < 1e-3);
     }
 

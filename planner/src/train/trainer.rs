@@ -215,208 +215,298 @@ pub fn train(
     resume: bool,
     text_dir: &Path,
 ) -> Result<TrainSummary, TrainError> {
-    let device = Device::Cpu;
-    let model_cfg = ModelConfig::load(&cfg.model)?;
-    let layout = DatasetLayout::new(data_dir);
-    // Validation data is checked up front too: a broken file stops the run before it starts.
-    navone_runtime::EpisodeFile::read(&layout.episodes_file("val_seen"))
-        .map_err(DataError::from)?;
-    let text = TextEncoder::load(text_dir, model_cfg.max_text_tokens, &device)?;
-    let data = TrainData::load(
-        &layout,
-        "train",
-        model_cfg.grid,
-        cfg.path_sigma,
-        cfg.goal_sigma,
-        &text,
-    )?;
-    std::fs::create_dir_all(out).map_err(|source| TrainError::Write {
-        path: out.to_owned(),
-        source,
-    })?;
-
-    let loaded = if resume {
-        checkpoint::load(&out.join(LAST), &device)?
-    } else if let Some(init) = &cfg.init {
-        let l = checkpoint::load(init, &device)?;
-        if l.model.config != model_cfg {
-            return Err(TrainError::Resume(format!(
-                "{} was made for another model config than {}",
-                init.display(),
-                cfg.model.display()
-            )));
+    let mut run = Run::start(cfg, data_dir, out, resume, text_dir)?;
+    while run.opt.step < run.total {
+        run.epoch()?;
+        if run.stop() {
+            break;
         }
-        l
-    } else {
-        checkpoint::init(&model_cfg, &device)?
-    };
-    let mut opt = AdamW::new(trainable_vars(&loaded.vars), cfg.weight_decay)?;
-    if resume {
-        let path = out.join(OPTIMISER);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| TrainError::Resume(format!("{}: {e}", path.display())))?;
-        let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes)
-            .map_err(|e| TrainError::Resume(format!("{}: {e}", path.display())))?;
-        let step: usize = meta
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get("step"))
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| TrainError::Resume(format!("{} has no step", path.display())))?;
-        let state = candle_core::safetensors::load_buffer(&bytes, &device)?;
-        opt.restore(&state, step)
-            .map_err(|e| TrainError::Resume(format!("{}: {e}", path.display())))?;
+    }
+    run.finish()
+}
+
+/// One training run: the data, the model and its optimiser, and what it has seen so far.
+struct Run<'a> {
+    cfg: &'a TrainConfig,
+    model_cfg: ModelConfig,
+    out: &'a Path,
+    text_dir: &'a Path,
+    layout: DatasetLayout,
+    device: Device,
+    data: TrainData,
+    loaded: checkpoint::Loaded,
+    opt: AdamW,
+    /// Steps per epoch, in all, and of warm-up.
+    per_epoch: usize,
+    total: usize,
+    warmup: usize,
+    bar: ProgressBar,
+    started: Instant,
+    first_step: usize,
+    losses: Vec<f64>,
+    best: Option<f64>,
+}
+
+impl<'a> Run<'a> {
+    fn start(
+        cfg: &'a TrainConfig,
+        data_dir: &Path,
+        out: &'a Path,
+        resume: bool,
+        text_dir: &'a Path,
+    ) -> Result<Self, TrainError> {
+        let device = Device::Cpu;
+        let model_cfg = ModelConfig::load(&cfg.model)?;
+        let layout = DatasetLayout::new(data_dir);
+        // Validation data is checked up front too: a broken file stops the run before it
+        // starts.
+        navone_runtime::EpisodeFile::read(&layout.episodes_file("val_seen"))
+            .map_err(DataError::from)?;
+        let text = TextEncoder::load(text_dir, model_cfg.max_text_tokens, &device)?;
+        let data = TrainData::load(
+            &layout,
+            "train",
+            model_cfg.grid,
+            cfg.path_sigma,
+            cfg.goal_sigma,
+            &text,
+        )?;
+        std::fs::create_dir_all(out).map_err(|source| TrainError::Write {
+            path: out.to_owned(),
+            source,
+        })?;
+        let loaded = start_weights(cfg, &model_cfg, out, resume, &device)?;
+        let mut opt = AdamW::new(trainable_vars(&loaded.vars), cfg.weight_decay)?;
+        if resume {
+            restore_optimiser(&mut opt, &out.join(OPTIMISER), &device)?;
+        }
+        let n = data.samples.len();
+        let per_epoch = n.div_ceil(cfg.batch_size);
+        let total = per_epoch * cfg.epochs;
+        let bar = ProgressBar::new(total as u64).with_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_position(opt.step as u64);
+        Ok(Self {
+            warmup: ((total as f64) * cfg.warmup_fraction).round() as usize,
+            first_step: opt.step,
+            cfg,
+            model_cfg,
+            out,
+            text_dir,
+            layout,
+            device,
+            data,
+            loaded,
+            opt,
+            per_epoch,
+            total,
+            bar,
+            started: Instant::now(),
+            losses: Vec::new(),
+            best: None,
+        })
     }
 
-    let n = data.samples.len();
-    let per_epoch = n.div_ceil(cfg.batch_size);
-    let total = per_epoch * cfg.epochs;
-    let warmup = ((total as f64) * cfg.warmup_fraction).round() as usize;
-    let bar = ProgressBar::new(total as u64).with_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_position(opt.step as u64);
-    let save = |opt: &AdamW, name: &str| -> Result<(), TrainError> {
-        let bytes =
-            checkpoint::to_bytes(&loaded.vars, &model_cfg, &[("step", opt.step.to_string())])?;
-        let path = out.join(name);
-        navone_runtime::atomic_file::write_atomic(&path, &bytes).map_err(|source| {
-            TrainError::Write {
-                path: path.clone(),
-                source,
-            }
-        })?;
-        let state = opt.state();
-        let meta = HashMap::from([("step".to_owned(), opt.step.to_string())]);
-        let bytes = safetensors::serialize(state.iter().map(|(k, t)| (k.as_str(), t)), Some(meta))
-            .map_err(|e| TrainError::Resume(e.to_string()))?;
-        let path = out.join(OPTIMISER);
-        navone_runtime::atomic_file::write_atomic(&path, &bytes)
-            .map_err(|source| TrainError::Write { path, source })
-    };
-    let started = Instant::now();
-    let first_step = opt.step;
-    // The time budget, the step limit and Ctrl-C end a run early, with a checkpoint.
-    let stop = |opt: &AdamW| {
-        (cfg.max_minutes > 0.0 && started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0)
-            || (cfg.stop_after_steps > 0 && opt.step >= cfg.stop_after_steps)
+    /// The time budget, the step limit and Ctrl-C end a run early, with a checkpoint.
+    fn stop(&self) -> bool {
+        let cfg = self.cfg;
+        (cfg.max_minutes > 0.0 && self.started.elapsed().as_secs_f64() > cfg.max_minutes * 60.0)
+            || (cfg.stop_after_steps > 0 && self.opt.step >= cfg.stop_after_steps)
             || INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
-    };
-    let mut losses = Vec::new();
-    let mut best: Option<f64> = None;
-    while opt.step < total {
-        let epoch = opt.step / per_epoch;
+    }
+
+    /// The rest of the current epoch, then validation when it is due.
+    fn epoch(&mut self) -> Result<(), TrainError> {
+        let (cfg, n) = (self.cfg, self.data.samples.len());
+        let epoch = self.opt.step / self.per_epoch;
         // The order of an epoch depends only on the seed and the epoch: a resumed run sees
         // the batches the uninterrupted one would have.
         let mut order: Vec<usize> = (0..n).collect();
         order.shuffle(&mut ChaCha8Rng::seed_from_u64(
             cfg.seed.wrapping_add(epoch as u64),
         ));
-        let within = opt.step % per_epoch;
-        for b in within..per_epoch {
+        let within = self.opt.step % self.per_epoch;
+        for b in within..self.per_epoch {
             let idx = &order[b * cfg.batch_size..((b + 1) * cfg.batch_size).min(n)];
-            // Augmentation draws from a generator seeded by the step, so a resumed run
-            // augments as the uninterrupted one would.
-            let mut aug = ChaCha8Rng::seed_from_u64(
-                cfg.seed ^ (opt.step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-            );
-            let rng = (cfg.augment || cfg.noise > 0.0).then_some(&mut aug);
-            let (input, [path, goal, start_t, start_m]) =
-                batch_input(&data, idx, rng, cfg.augment, cfg.noise, &device)?;
-            let lr = learning_rate(opt.step, total, warmup, cfg.lr, cfg.min_lr);
-            let terms = step(
-                &loaded.model,
-                &mut opt,
-                &input,
-                [&path, &goal, &start_t, &start_m],
-                cfg.clip_norm,
-                lr,
-            )?;
-            let loss = terms.total.to_scalar::<f32>()? as f64;
-            losses.push(loss);
-            let rate = (opt.step - first_step) as f64 * cfg.batch_size as f64
-                / started.elapsed().as_secs_f64();
-            let v = |t: &Tensor| t.to_scalar::<f32>().unwrap_or(f32::NAN);
-            let message = format!(
-                "loss {loss:.4} (path {:.4} goal {:.4} grad {:.3} start {:.3} erosion {:.4}) lr {lr:.2e} {rate:.1} samples/s",
-                v(&terms.path),
-                v(&terms.goal),
-                v(&terms.grad),
-                v(&terms.start),
-                v(&terms.erosion)
-            );
-            // Without a terminal the bar is hidden: a log line every 50 steps instead.
-            if bar.is_hidden() && opt.step % 50 == 0 {
-                tracing::info!("step {}/{total}: {message}", opt.step);
-            }
-            bar.set_message(message);
-            bar.set_position(opt.step as u64);
-            if opt.step % cfg.checkpoint_every.max(1) == 0 {
-                save(&opt, LAST)?;
-            }
-            if stop(&opt) || opt.step >= total {
+            self.one_step(idx)?;
+            if self.stop() || self.opt.step >= self.total {
                 break;
             }
         }
-        let epoch_done = opt.step % per_epoch == 0 || opt.step >= total;
+        let epoch_done =
+            self.opt.step.is_multiple_of(self.per_epoch) || self.opt.step >= self.total;
         if epoch_done
             && cfg.val_every_epochs > 0
-            && (opt.step / per_epoch) % cfg.val_every_epochs == 0
+            && (self.opt.step / self.per_epoch).is_multiple_of(cfg.val_every_epochs)
         {
-            save(&opt, LAST)?;
-            let text = TextEncoder::load(text_dir, model_cfg.max_text_tokens, &device)?;
-            let model = checkpoint::load(&out.join(LAST), &device)?.into_inference()?;
-            let mut planner = NavOnePlanner::new(model, text, device.clone())
-                .map_err(|e| TrainError::Resume(e.to_string()))?;
-            let run = evaluate(
-                &mut planner,
-                &layout,
-                "val_seen",
-                CostModel::Paper,
-                Some(cfg.val_episodes),
-                false,
-            )?;
-            let line = format!(
-                "step {}: val_seen SR {:.3} SPL {:.3} over {} episodes",
-                opt.step, run.summary.sr, run.summary.spl, run.summary.episodes
-            );
-            if bar.is_hidden() {
-                tracing::info!("{line}");
-            } else {
-                bar.println(line);
-            }
-            if best.is_none_or(|b| run.summary.sr > b) {
-                best = Some(run.summary.sr);
-                std::fs::copy(out.join(LAST), out.join(BEST)).map_err(|source| {
-                    TrainError::Write {
-                        path: out.join(BEST),
-                        source,
-                    }
-                })?;
-            }
+            self.validate()?;
         }
-        if stop(&opt) {
-            break;
-        }
+        Ok(())
     }
-    save(&opt, LAST)?;
-    bar.finish();
-    let summary = TrainSummary {
-        steps: opt.step,
-        last_loss: losses.last().copied().unwrap_or(f64::NAN),
-        best_val_sr: best,
-        samples_per_s: (opt.step - first_step) as f64 * cfg.batch_size as f64
-            / started.elapsed().as_secs_f64(),
-        losses,
+
+    /// One optimisation step on the samples `idx`, shown on the bar, with a checkpoint when
+    /// one is due.
+    fn one_step(&mut self, idx: &[usize]) -> Result<(), TrainError> {
+        let cfg = self.cfg;
+        // Augmentation draws from a generator seeded by the step, so a resumed run augments
+        // as the uninterrupted one would.
+        let mut aug = ChaCha8Rng::seed_from_u64(
+            cfg.seed ^ (self.opt.step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        );
+        let rng = (cfg.augment || cfg.noise > 0.0).then_some(&mut aug);
+        let (input, [path, goal, start_t, start_m]) =
+            batch_input(&self.data, idx, rng, cfg.augment, cfg.noise, &self.device)?;
+        let lr = learning_rate(self.opt.step, self.total, self.warmup, cfg.lr, cfg.min_lr);
+        let terms = step(
+            &self.loaded.model,
+            &mut self.opt,
+            &input,
+            [&path, &goal, &start_t, &start_m],
+            cfg.clip_norm,
+            lr,
+        )?;
+        let loss = terms.total.to_scalar::<f32>()? as f64;
+        self.losses.push(loss);
+        let rate = (self.opt.step - self.first_step) as f64 * cfg.batch_size as f64
+            / self.started.elapsed().as_secs_f64();
+        let v = |t: &Tensor| t.to_scalar::<f32>().unwrap_or(f32::NAN);
+        let message = format!(
+            "loss {loss:.4} (path {:.4} goal {:.4} grad {:.3} start {:.3} erosion {:.4}) lr {lr:.2e} {rate:.1} samples/s",
+            v(&terms.path),
+            v(&terms.goal),
+            v(&terms.grad),
+            v(&terms.start),
+            v(&terms.erosion)
+        );
+        // Without a terminal the bar is hidden: a log line every 50 steps instead.
+        if self.bar.is_hidden() && self.opt.step.is_multiple_of(50) {
+            tracing::info!("step {}/{}: {message}", self.opt.step, self.total);
+        }
+        self.bar.set_message(message);
+        self.bar.set_position(self.opt.step as u64);
+        if self.opt.step.is_multiple_of(cfg.checkpoint_every.max(1)) {
+            self.save(LAST)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the model as `name` and the optimiser's state, both with the step.
+    fn save(&self, name: &str) -> Result<(), TrainError> {
+        let step = self.opt.step.to_string();
+        let bytes = checkpoint::to_bytes(
+            &self.loaded.vars,
+            &self.model_cfg,
+            &[("step", step.clone())],
+        )?;
+        write(&self.out.join(name), &bytes)?;
+        let state = self.opt.state();
+        let meta = HashMap::from([("step".to_owned(), step)]);
+        let bytes = safetensors::serialize(state.iter().map(|(k, t)| (k.as_str(), t)), Some(meta))
+            .map_err(|e| TrainError::Resume(e.to_string()))?;
+        write(&self.out.join(OPTIMISER), &bytes)
+    }
+
+    /// `val_seen` SR of the current weights; the best checkpoint so far is kept.
+    fn validate(&mut self) -> Result<(), TrainError> {
+        self.save(LAST)?;
+        let text = TextEncoder::load(self.text_dir, self.model_cfg.max_text_tokens, &self.device)?;
+        let model = checkpoint::load(&self.out.join(LAST), &self.device)?.into_inference()?;
+        let mut planner = NavOnePlanner::new(model, text, self.device.clone())
+            .map_err(|e| TrainError::Resume(e.to_string()))?;
+        let run = evaluate(
+            &mut planner,
+            &self.layout,
+            "val_seen",
+            CostModel::Paper,
+            Some(self.cfg.val_episodes),
+            false,
+        )?;
+        let line = format!(
+            "step {}: val_seen SR {:.3} SPL {:.3} over {} episodes",
+            self.opt.step, run.summary.sr, run.summary.spl, run.summary.episodes
+        );
+        if self.bar.is_hidden() {
+            tracing::info!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+        if self.best.is_none_or(|b| run.summary.sr > b) {
+            self.best = Some(run.summary.sr);
+            let best = self.out.join(BEST);
+            std::fs::copy(self.out.join(LAST), &best)
+                .map_err(|source| TrainError::Write { path: best, source })?;
+        }
+        Ok(())
+    }
+
+    /// The last checkpoint and the run's summary (also written as `summary.json`).
+    fn finish(self) -> Result<TrainSummary, TrainError> {
+        self.save(LAST)?;
+        self.bar.finish();
+        let summary = TrainSummary {
+            steps: self.opt.step,
+            last_loss: self.losses.last().copied().unwrap_or(f64::NAN),
+            best_val_sr: self.best,
+            samples_per_s: (self.opt.step - self.first_step) as f64 * self.cfg.batch_size as f64
+                / self.started.elapsed().as_secs_f64(),
+            losses: self.losses,
+        };
+        let path = self.out.join("summary.json");
+        navone_runtime::atomic_file::write_json(&path, &summary)
+            .map_err(|source| TrainError::Write { path, source })?;
+        Ok(summary)
+    }
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    navone_runtime::atomic_file::write_atomic(path, bytes).map_err(|source| TrainError::Write {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// The weights a run starts from: the last checkpoint when resuming, the config's `init`
+/// (which must be of the same model config), or a fresh initialisation.
+fn start_weights(
+    cfg: &TrainConfig,
+    model_cfg: &ModelConfig,
+    out: &Path,
+    resume: bool,
+    device: &Device,
+) -> Result<checkpoint::Loaded, TrainError> {
+    if resume {
+        return Ok(checkpoint::load(&out.join(LAST), device)?);
+    }
+    let Some(init) = &cfg.init else {
+        return Ok(checkpoint::init(model_cfg, device)?);
     };
-    let path = out.join("summary.json");
-    let text =
-        serde_json::to_vec_pretty(&summary).map_err(|e| TrainError::Resume(e.to_string()))?;
-    navone_runtime::atomic_file::write_atomic(&path, &text)
-        .map_err(|source| TrainError::Write { path, source })?;
-    Ok(summary)
+    let l = checkpoint::load(init, device)?;
+    if &l.model.config != model_cfg {
+        return Err(TrainError::Resume(format!(
+            "{} was made for another model config than {}",
+            init.display(),
+            cfg.model.display()
+        )));
+    }
+    Ok(l)
+}
+
+/// Restores the optimiser's moments and step from `path`.
+fn restore_optimiser(opt: &mut AdamW, path: &Path, device: &Device) -> Result<(), TrainError> {
+    let fail = |e: &dyn std::fmt::Display| TrainError::Resume(format!("{}: {e}", path.display()));
+    let bytes = std::fs::read(path).map_err(|e| fail(&e))?;
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| fail(&e))?;
+    let step: usize = meta
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("step"))
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| TrainError::Resume(format!("{} has no step", path.display())))?;
+    let state = candle_core::safetensors::load_buffer(&bytes, device)?;
+    opt.restore(&state, step).map_err(|e| fail(&e))
 }
 
 impl TrainConfig {

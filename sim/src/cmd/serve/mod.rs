@@ -26,7 +26,7 @@ pub struct ServeArgs {
     #[arg(long, conflicts_with = "data")]
     scene: Option<PathBuf>,
     /// Start pose `x,z,yaw` (metres, radians) with --scene.
-    #[arg(long, allow_hyphen_values = true, value_parser = numbers::<f64, 3>)]
+    #[arg(long, value_name = "X,Z,YAW", allow_hyphen_values = true, value_parser = numbers::<f64, 3>)]
     start: Option<[f64; 3]>,
     /// Integration and pose rate, Hz.
     #[arg(long, default_value_t = 50.0)]
@@ -48,7 +48,7 @@ pub struct ServeArgs {
     noise_w: f64,
     /// Push the robot sideways by up to `distance` metres (to the freer side, never into an
     /// obstacle) `at` seconds after it starts moving: `at,distance` (repeatable).
-    #[arg(long, value_parser = numbers::<f64, 2>)]
+    #[arg(long, value_name = "AT,DISTANCE", value_parser = numbers::<f64, 2>)]
     push: Vec<[f64; 2]>,
     /// Commands older than this are treated as zero, s.
     #[arg(long, default_value_t = 0.5)]
