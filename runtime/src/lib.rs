@@ -16,6 +16,7 @@ pub mod logging;
 pub mod map;
 pub mod memory;
 pub mod metrics;
+pub mod raster;
 pub mod recording;
 pub mod rgbd;
 pub mod ron_file;

@@ -3,8 +3,8 @@
 //! serves many starts), line of sight, and thinning a pixel path into R2R-style waypoints.
 
 use image::{GrayImage, Luma};
-use imageproc::drawing::BresenhamLineIter;
 use navone_runtime::map::OCC_FREE;
+use navone_runtime::raster::segment;
 use navone_runtime::TopDownMap;
 use std::collections::HashMap;
 
@@ -115,7 +115,7 @@ impl Tree {
 
 /// Cells on the straight segment between two cells (Bresenham, both ends included).
 pub fn line_cells(a: Cell, b: Cell) -> impl Iterator<Item = Cell> {
-    BresenhamLineIter::new((a.1 as f32, a.0 as f32), (b.1 as f32, b.0 as f32)).map(|(c, r)| (r, c))
+    segment((a.0 as i64, a.1 as i64), (b.0 as i64, b.1 as i64)).map(|(r, c)| (r as i32, c as i32))
 }
 
 /// Whether every cell of the segment satisfies `ok`.

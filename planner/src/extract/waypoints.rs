@@ -1,36 +1,18 @@
 //! Thinning a cell path into line-of-sight waypoints that keep the path's clearance.
 
 use super::Cell;
+use navone_runtime::raster::segment;
 
-/// Whether the straight segment between two cells runs over free cells only (Bresenham).
+/// Whether the straight segment between two cells runs over free cells only.
 pub fn line_of_sight(a: Cell, b: Cell, occ: &[u8], width: usize) -> bool {
     segment_all(a, b, |i| occ[i] != 0, width)
 }
 
-/// Whether `ok` holds for every cell of the straight segment between two cells (Bresenham).
+/// Whether `ok` holds for every cell (by row-major index) of the straight segment between
+/// two cells.
 pub(super) fn segment_all(a: Cell, b: Cell, ok: impl Fn(usize) -> bool, width: usize) -> bool {
-    let (mut r, mut c) = (a.0 as i64, a.1 as i64);
-    let (r1, c1) = (b.0 as i64, b.1 as i64);
-    let (dr, dc) = ((r1 - r).abs(), -(c1 - c).abs());
-    let (sr, sc) = (if r < r1 { 1 } else { -1 }, if c < c1 { 1 } else { -1 });
-    let mut err = dr + dc;
-    loop {
-        if !ok(r as usize * width + c as usize) {
-            return false;
-        }
-        if r == r1 && c == c1 {
-            return true;
-        }
-        let e2 = 2 * err;
-        if e2 >= dc {
-            err += dc;
-            r += sr;
-        }
-        if e2 <= dr {
-            err += dr;
-            c += sc;
-        }
-    }
+    segment((a.0 as i64, a.1 as i64), (b.0 as i64, b.1 as i64))
+        .all(|(r, c)| ok(r as usize * width + c as usize))
 }
 
 /// The clearance (cells) a shortcut must keep is capped here: beyond it, a robot of any
