@@ -1,5 +1,7 @@
 //! The DWA local controller that drives the robot along NavOne's waypoints in the world
-//! frame of `navone-runtime`, and offline driving of a simulated unicycle along plans.
+//! frame of `navone-runtime` (its critics one module each under `critics`), and offline
+//! driving of a simulated unicycle along plans. The `navone-controller` binary adds the
+//! controller node and the command line.
 
 pub mod config;
 pub mod critics;

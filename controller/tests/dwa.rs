@@ -63,31 +63,32 @@ fn two_rooms() -> TopDownMap {
 #[test]
 fn ninety_degree_turn_through_a_door() {
     let m = two_rooms();
-    // From the left of the upper room along +X, turn 90° down through the door, on down.
-    let plan = [
-        [0.5, 0.0, 1.5],
-        [2.4, 0.0, 1.5],
-        [2.4, 0.0, 3.0],
-        [2.4, 0.0, 5.0],
-    ];
-    let d = drive(
-        &mut Dwa::new(cfg()),
-        &m,
-        &plan,
-        &facing(0.5, 1.5, -FRAC_PI_2),
-    );
-    assert!(
-        d.reached,
-        "{:?} {:.2} m from the goal",
-        d.status, d.final_goal_distance
-    );
-    assert_eq!(d.collision_steps, 0);
-    // Measured from the geometry, not by the check `drive` counts with: wherever the robot
-    // is level with the wall (z in [2.9, 3.1]) its footprint lies inside the door's
-    // x ∈ [2.0, 2.8], and it did go through.
-    let r = cfg().radius;
-    let in_wall: Vec<&[f64; 2]> = d
-        .trajectory
+    // From the top left of the upper room along +X, turn 90° down through the door, on down:
+    // once through its middle (x = 2.4), once along a plan that hugs its left jamb
+    // (x = 2.15, closer than the radius), which the robot must not follow into the wall.
+    for x in [2.4, 2.15] {
+        let plan = [[0.5, 0.0, 0.6], [x, 0.0, 0.6], [x, 0.0, 3.0], [x, 0.0, 5.0]];
+        let d = drive(
+            &mut Dwa::new(cfg()),
+            &m,
+            &plan,
+            &facing(0.5, 0.6, -FRAC_PI_2),
+        );
+        assert!(
+            d.reached,
+            "plan at x = {x}: {:?} {:.2} m from the goal",
+            d.status, d.final_goal_distance
+        );
+        assert_eq!(d.collision_steps, 0);
+        assert_clears_the_door(&d.trajectory, cfg().radius);
+    }
+}
+
+/// Measured from the geometry, not by the check `drive` counts with: wherever the robot is
+/// level with the wall (z in [2.9, 3.1], within its radius) its footprint lies inside the
+/// door's x ∈ [2.0, 2.8], and it did go through.
+fn assert_clears_the_door(trajectory: &[[f64; 2]], r: f64) {
+    let in_wall: Vec<&[f64; 2]> = trajectory
         .iter()
         .filter(|p| (2.9 - r..=3.1 + r).contains(&p[1]))
         .collect();
