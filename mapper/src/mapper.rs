@@ -145,7 +145,9 @@ impl Mapper {
         }
         let rot = f.pose.rotation.to_rotation_matrix();
         let m = rot.matrix().cast::<f32>();
+        let m = glam::Mat3A::from_cols_slice(m.as_slice());
         let t = f.pose.position.cast::<f32>();
+        let t = glam::Vec3A::new(t.x, t.y, t.z);
         let cfg = &self.cfg;
         let (lo, hi) = (cfg.min_depth_m as f32, cfg.max_depth_m as f32);
         let ceiling = t.y + cfg.max_above_camera_m as f32;
@@ -158,7 +160,7 @@ impl Mapper {
             if !(d >= lo && d <= hi) {
                 continue;
             }
-            let pc = Vector3::new(ray[0] * d, ray[1] * d, d);
+            let pc = glam::Vec3A::new(ray[0] * d, ray[1] * d, d);
             let p = m * pc + t;
             if p.y > ceiling {
                 continue;

@@ -150,6 +150,8 @@ impl Volume {
     /// depth `q`: `p = A·(x, y, 1) + b·q` in the neighbour's pixels.
     fn warp(&mut self, nb: &DepthView, a32: &Matrix3<f32>, b32: &Vector3<f32>, q: f32) {
         let w = self.w;
+        let a32 = glam::Mat3A::from_cols_slice(a32.as_slice());
+        let b32 = glam::Vec3A::new(b32.x, b32.y, b32.z);
         let (nw, nh) = (nb.camera.width as usize, nb.camera.height as usize);
         self.warped
             .par_chunks_mut(w)
@@ -157,7 +159,7 @@ impl Volume {
             .enumerate()
             .for_each(|(y, (wr, vr))| {
                 for x in 0..w {
-                    let p = a32 * Vector3::new(x as f32, y as f32, 1.0) + b32 * q;
+                    let p = a32 * glam::Vec3A::new(x as f32, y as f32, 1.0) + b32 * q;
                     let s = if p.z > 1e-6 {
                         sample(nb.gray, nw, nh, p.x / p.z, p.y / p.z)
                     } else {
