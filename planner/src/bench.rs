@@ -160,31 +160,22 @@ pub fn pathfinding_astar(
         |&u| {
             let (r, c) = ((u / w) as i64, (u % w) as i64);
             let cost = &cost;
-            [
-                (-1i64, 0i64),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ]
-            .into_iter()
-            .filter_map(move |(dr, dc)| {
-                let (nr, nc) = (r + dr, c + dc);
-                if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
-                    return None;
-                }
-                let v = nr as usize * w + nc as usize;
-                let step = match model {
-                    CostModel::Geometric if dr != 0 && dc != 0 => {
-                        cost(v) as f64 * std::f64::consts::SQRT_2
+            navone_runtime::raster::NEIGHBOURS_8
+                .into_iter()
+                .filter_map(move |(dr, dc)| {
+                    let (nr, nc) = (r + dr, c + dc);
+                    if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
+                        return None;
                     }
-                    _ => cost(v) as f64,
-                };
-                Some((v, OrderedFloat(step)))
-            })
+                    let v = nr as usize * w + nc as usize;
+                    let step = match model {
+                        CostModel::Geometric if dr != 0 && dc != 0 => {
+                            cost(v) as f64 * std::f64::consts::SQRT_2
+                        }
+                        _ => cost(v) as f64,
+                    };
+                    Some((v, OrderedFloat(step)))
+                })
         },
         |&u| {
             let (dr, dc) = (((u / w) as f64 - gr).abs(), ((u % w) as f64 - gc).abs());

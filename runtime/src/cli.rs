@@ -1,8 +1,40 @@
 //! Command-line helpers every binary shares: the one parser of comma-separated numbers
 //! (`X,Z,YAW`, `ROW,COL`, `AT,DISTANCE`, a list of noise levels), usable as a clap
-//! `value_parser`, and the check that every argument of a command line has a help line.
+//! `value_parser`, the arguments that name an episode, and the check that every argument
+//! of a command line has a help line.
 
+use crate::{DatasetLayout, Episode, EpisodeError};
+use std::path::PathBuf;
 use std::str::FromStr;
+
+/// `--data DIR [--split S] --episode ID`: an episode of a dataset, for the nodes that take
+/// one (the simulated robot's house and start, the oracle's reference path).
+#[derive(clap::Args, Debug, Clone)]
+pub struct EpisodeArgs {
+    /// Dataset folder (navone-sim generate).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Split of --episode.
+    #[arg(long, default_value = "val_unseen")]
+    pub split: String,
+    /// Episode id.
+    #[arg(long)]
+    pub episode: Option<String>,
+}
+
+impl EpisodeArgs {
+    /// The dataset and the episode, when both are given.
+    pub fn load(&self) -> Result<Option<(DatasetLayout, Episode)>, EpisodeError> {
+        match (&self.data, &self.episode) {
+            (Some(d), Some(id)) => {
+                let layout = DatasetLayout::new(d);
+                let ep = layout.episode(&self.split, id)?;
+                Ok(Some((layout, ep)))
+            }
+            _ => Ok(None),
+        }
+    }
+}
 
 /// A number a command line may carry; floats must be finite.
 pub trait Number: FromStr + Copy {

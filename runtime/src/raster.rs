@@ -1,5 +1,19 @@
-//! The cells of a straight segment on a grid, the one line-of-sight routine of the project
-//! (the dataset's waypoint thinning and the extractor's shortcuts both use it).
+//! Grid moves shared by every search and raster walk of the project: the 8-neighbourhood in
+//! its one order, and the cells of a straight segment, the one line-of-sight routine (the
+//! dataset's waypoint thinning and the extractor's shortcuts both use it).
+
+/// The 8 neighbours of a cell as `(row, col)` offsets: the 4 sides, then the diagonals.
+/// Searches expand them in this order, which decides between paths of equal cost.
+pub const NEIGHBOURS_8: [(i64, i64); 8] = [
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (-1, 1),
+    (1, -1),
+    (1, 1),
+];
 
 /// The cells `(row, col)` of the segment between two cells, both ends included: Bresenham's
 /// walk along the major axis, from the end with the smaller major coordinate, with the

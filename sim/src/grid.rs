@@ -4,7 +4,7 @@
 
 use image::{GrayImage, Luma};
 use navone_runtime::map::OCC_FREE;
-use navone_runtime::raster::segment;
+use navone_runtime::raster::{segment, NEIGHBOURS_8};
 use navone_runtime::TopDownMap;
 use std::collections::HashMap;
 
@@ -66,16 +66,7 @@ impl Tree {
         let ok = |c: Cell| clear.at(c) >= min_clear;
         let parents = pathfinding::directed::dijkstra::dijkstra_all(&goal, |&(r, c)| {
             let mut next = Vec::with_capacity(8);
-            for (dr, dc) in [
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ] {
+            for (dr, dc) in NEIGHBOURS_8.map(|(r, c)| (r as i32, c as i32)) {
                 let n = (r + dr, c + dc);
                 // Diagonal steps only where both side cells are passable (no corner cutting).
                 let diag = dr != 0 && dc != 0;

@@ -12,6 +12,7 @@ mod search;
 mod waypoints;
 
 use crate::open_list::OpenList;
+use navone_runtime::raster::NEIGHBOURS_8 as NEIGHBOURS;
 use scan::{bad_probability, scan};
 use search::huge_page_vec;
 use serde::{Deserialize, Serialize};
@@ -113,17 +114,6 @@ struct Node {
     parent: u32,
     mark: u32,
 }
-
-const NEIGHBOURS: [(i64, i64); 8] = [
-    (-1, 0),
-    (1, 0),
-    (0, -1),
-    (0, 1),
-    (-1, -1),
-    (-1, 1),
-    (1, -1),
-    (1, 1),
-];
 
 /// The reusable search workspace. It keeps the free-space components of the last occupancy
 /// map it saw, so that replanning on an unchanged map costs one comparison of the map, two

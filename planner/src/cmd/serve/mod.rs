@@ -11,11 +11,12 @@ mod worker;
 
 use anyhow::{bail, Result};
 use navone_planner::{CostModel, PlannerKind};
+use navone_runtime::cli::EpisodeArgs;
 use navone_runtime::ipc::messages::{
     InstructionMsg, MapHeader, NodeState, PlanKind, PoseMsg, ReplanMsg, ReplanReason,
 };
 use navone_runtime::ipc::{NodeHarness, NodeRole, Receiver, SliceReceiver, Worker, WorkerState};
-use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
+use navone_runtime::{Episode, Pose, TopDownMap};
 use std::path::PathBuf;
 use std::sync::Arc;
 use worker::Job;
@@ -28,15 +29,9 @@ pub struct ServeArgs {
     /// NavOne checkpoint (for --planner navone).
     #[arg(long, default_value = "models/navone-tiny.safetensors")]
     checkpoint: PathBuf,
-    /// Dataset folder, for the oracle's episode and blind's path lengths.
-    #[arg(long)]
-    data: Option<PathBuf>,
-    /// Split of --episode.
-    #[arg(long, default_value = "val_unseen")]
-    split: String,
-    /// The episode the oracle plans on.
-    #[arg(long)]
-    episode: Option<String>,
+    /// The episode the oracle plans on (and blind's dataset).
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// Cost model of the extractor.
     #[arg(long, value_enum, default_value_t = CostModel::Paper)]
     cost: CostModel,
@@ -48,14 +43,11 @@ pub struct ServeArgs {
 impl ServeArgs {
     /// The episode the arguments name, checked against what the planner needs.
     fn episode(&self) -> Result<Option<Episode>> {
-        let episode = match (&self.data, &self.episode) {
-            (Some(d), Some(id)) => Some(DatasetLayout::new(d).episode(&self.split, id)?),
-            _ => None,
-        };
+        let episode = self.episode.load()?.map(|(_, e)| e);
         if self.planner == PlannerKind::Oracle && episode.is_none() {
             bail!("--planner oracle needs --data DIR and --episode ID (it plans on the reference path)");
         }
-        if self.planner == PlannerKind::Blind && self.data.is_none() {
+        if self.planner == PlannerKind::Blind && self.episode.data.is_none() {
             bail!(
                 "--planner blind needs --data DIR (it draws path lengths from its training split)"
             );

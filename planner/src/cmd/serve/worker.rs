@@ -64,7 +64,7 @@ pub fn start(node: &NodeHarness, args: ServeArgs, episode: Option<Episode>) -> R
 impl Planning {
     fn load(ctx: &WorkerContext<Job>, args: ServeArgs, episode: Option<Episode>) -> Result<Self> {
         let started = Instant::now();
-        let layout = args.data.as_deref().map(DatasetLayout::new);
+        let layout = args.episode.data.as_deref().map(DatasetLayout::new);
         let mut planner = args
             .planner
             .load(&args.checkpoint, layout.as_ref(), 0)

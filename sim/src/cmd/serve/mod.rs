@@ -7,21 +7,15 @@ mod robot;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use navone_runtime::cli::numbers;
-use navone_runtime::{DatasetLayout, Pose, TopDownMap};
+use navone_runtime::cli::{numbers, EpisodeArgs};
+use navone_runtime::{Pose, TopDownMap};
 use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct ServeArgs {
-    /// Dataset whose episode gives the house and the start pose.
-    #[arg(long)]
-    data: Option<PathBuf>,
-    /// Split of --episode.
-    #[arg(long, default_value = "val_unseen")]
-    split: String,
     /// The episode whose house and start pose the robot takes.
-    #[arg(long)]
-    episode: Option<String>,
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// A scene folder (instead of --data/--episode), with --start.
     #[arg(long, conflicts_with = "data")]
     scene: Option<PathBuf>,
@@ -97,14 +91,12 @@ pub fn run(args: ServeArgs) -> Result<()> {
 
 /// The true map, the start pose and the scene folder they came from.
 fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose, PathBuf)> {
-    if let (Some(data), Some(id)) = (&args.data, &args.episode) {
-        let layout = DatasetLayout::new(data);
-        let ep = layout.episode(&args.split, id)?;
+    if let Some((layout, ep)) = args.episode.load()? {
         let dir = layout.scene_dir(&ep.scene_id);
         let map = TopDownMap::load(&dir)?;
         let start = ep
             .start_pose()
-            .with_context(|| format!("episode {id}: degenerate start rotation"))?;
+            .with_context(|| format!("episode {}: degenerate start rotation", ep.episode_id))?;
         return Ok((map, start, dir));
     }
     if let (Some(scene), Some([x, z, yaw])) = (&args.scene, args.start) {
