@@ -50,6 +50,10 @@ pub struct ControllerConfig {
     pub goal_tolerance: f64,
     /// Pose or plan older than this stops the robot, s.
     pub stale_timeout: f64,
+    /// Each velocity command holds for this long (its deadline); a robot that hears no
+    /// newer one stops then, s.
+    #[serde(default = "defaults::command_ttl")]
+    pub command_ttl: f64,
     /// Turn in place when the look-ahead point is more than this far off the heading.
     pub rotate_enter_deg: f64,
     /// …until it is within this.
@@ -102,6 +106,9 @@ pub struct ControllerConfig {
 
 /// Defaults of the fields a config may leave out.
 mod defaults {
+    pub fn command_ttl() -> f64 {
+        0.3
+    }
     pub fn oscillation_progress() -> f64 {
         0.3
     }
@@ -168,6 +175,7 @@ impl Default for ControllerConfig {
             lookahead: 0.6,
             goal_tolerance: 0.25,
             stale_timeout: 0.5,
+            command_ttl: defaults::command_ttl(),
             rotate_enter_deg: 60.0,
             rotate_exit_deg: 20.0,
             blocked_time: 5.0,
@@ -226,6 +234,7 @@ impl ControllerConfig {
             ("dt", self.dt),
             ("goal_tolerance", self.goal_tolerance),
             ("stale_timeout", self.stale_timeout),
+            ("command_ttl", self.command_ttl),
             ("blocked_time", self.blocked_time),
             ("oscillation_window", self.oscillation_window),
             ("rotate_gain", self.rotate_gain),

@@ -1,9 +1,9 @@
 //! `navone-controller`: drive a simulated robot along episodes' reference paths with the DWA
 //! controller, run as the controller node of the loop, and benchmark its control step.
 
-use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 mod cmd;
 
@@ -32,13 +32,13 @@ enum Command {
     Bench(cmd::bench::BenchArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     navone_runtime::logging::init();
-    match Cli::parse().command {
+    navone_runtime::exit::code(match Cli::parse().command {
         Command::Follow(a) => cmd::follow::run(a),
         Command::Serve { config } => cmd::serve::serve(&config),
         Command::Bench(a) => cmd::bench::run(a),
-    }
+    })
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! cloud, `evaluate` renders, maps and scores generated houses, `bench` measures the voxel
 //! grid, `serve` is the mapper node of the loop.
 
-use anyhow::Result;
+use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
@@ -27,14 +27,14 @@ enum Command {
     Serve(cmd::serve::ServeArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     navone_runtime::logging::init();
-    match Cli::parse().command {
+    navone_runtime::exit::code(match Cli::parse().command {
         Command::Build(a) => cmd::build::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Serve(a) => cmd::serve::run(a),
-    }
+    })
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 mod cmd;
 mod malloc;
 
-use anyhow::Result;
+use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -43,10 +43,10 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     malloc::keep_freed_pages();
     navone_runtime::logging::init();
-    match Cli::parse().command {
+    navone_runtime::exit::code(match Cli::parse().command {
         Command::Extract(a) => cmd::extract::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Train(a) => cmd::train::run(a),
@@ -56,7 +56,7 @@ fn main() -> Result<()> {
         Command::Plan(a) => cmd::plan::run(a),
         Command::Serve(a) => cmd::serve::serve(a),
         Command::Bench { what } => cmd::bench::run(what),
-    }
+    })
 }
 
 #[cfg(test)]

@@ -29,10 +29,12 @@ pub fn write_atomic_with(
     let mut prefix = std::ffi::OsString::from(".");
     prefix.push(name);
     prefix.push(".");
-    // Dropped on any error below, which removes the temporary file.
+    // Dropped on any error below, which removes the temporary file. Created with the mode a
+    // plain create would give (0666 less the umask), not tempfile's owner-only default.
     let mut tmp = tempfile::Builder::new()
         .prefix(&prefix)
         .suffix(".tmp")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
         .tempfile_in(dir)?;
     {
         let mut w = io::BufWriter::new(tmp.as_file_mut());
@@ -85,6 +87,12 @@ mod tests {
         );
         write_atomic(&p, b"new").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"new");
+        assert_eq!(fs::read(&p).unwrap(), b"new");
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |p: &Path| fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        let plain = dir.path().join("plain.txt");
+        fs::File::create(&plain).unwrap();
+        assert_eq!(mode(&p), mode(&plain), "the mode a plain create gives");
     }
 
     #[test]

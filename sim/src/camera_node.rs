@@ -41,10 +41,9 @@ pub fn start(
 
 fn run(ctx: WorkerContext<ViewPose>, solid: Solid, rig: CameraRig) -> Result<()> {
     let cam = rig.intrinsics;
-    let tx = ctx.bus.frame_sender(
-        &ctx.names.camera(),
-        frame_payload_len(cam.width, cam.height, true),
-    )?;
+    let bytes = frame_payload_len(cam.width, cam.height, true)
+        .with_context(|| format!("a {}×{} camera is too large", cam.width, cam.height))?;
+    let tx = ctx.bus.frame_sender(&ctx.names.camera(), bytes)?;
     ctx.ready();
     let mut view = View::new(&cam);
     let mut seq = 0;

@@ -3,7 +3,7 @@
 
 mod cmd;
 
-use anyhow::Result;
+use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -32,15 +32,15 @@ enum Command {
     Stats(cmd::stats::StatsArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     navone_runtime::logging::init();
-    match Cli::parse().command {
+    navone_runtime::exit::code(match Cli::parse().command {
         Command::Generate(a) => cmd::generate::run(a),
         Command::Show(a) => cmd::show::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::Serve(a) => cmd::serve::run(a),
         Command::Stats(a) => cmd::stats::run(a),
-    }
+    })
 }
 
 #[cfg(test)]

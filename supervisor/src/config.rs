@@ -71,6 +71,11 @@ impl NodeConfig {
                 "{left:?} names a variable that is not set (known: bin, out, and data, split, episode, scene with an episode)"
             ));
         }
+        for w in self.args.windows(2) {
+            if PATH_FLAGS.contains(&w[0].as_str()) && !Path::new(&w[1]).exists() {
+                return Err(format!("{} {}: no such file or folder", w[0], w[1]));
+            }
+        }
         let path = resolve_command(&self.command).ok_or_else(|| {
             format!(
                 "command {:?} is not an executable file (build the workspace with `cargo build --release`, or fix the path)",
@@ -81,6 +86,16 @@ impl NodeConfig {
         Ok(())
     }
 }
+
+/// Node arguments whose value names a file or folder that must exist before launch.
+const PATH_FLAGS: [&str; 6] = [
+    "--scene",
+    "--config",
+    "--checkpoint",
+    "--data",
+    "--replay",
+    "--seq",
+];
 
 fn default_restart() -> Restart {
     Restart::OnFailure
@@ -171,9 +186,14 @@ pub struct LaunchConfig {
     /// Every node must say `ready` within this, s.
     #[serde(default = "default_ready_timeout")]
     pub ready_timeout_s: f64,
-    /// A running node whose heartbeat stops this long is killed and restarted, s.
+    /// A running node whose heartbeat stops this long is killed and restarted, s (the robot
+    /// holds still as soon as a heartbeat is 0.3 s late).
     #[serde(default = "default_heartbeat_timeout")]
     pub heartbeat_timeout_s: f64,
+    /// A node whose worker has been busy on one job this long (a plan that never comes back)
+    /// is hung: it is killed and restarted, s.
+    #[serde(default = "default_plan_timeout")]
+    pub plan_timeout_s: f64,
     /// Robot radius for the collision count of the driven path, m.
     #[serde(default = "default_radius")]
     pub robot_radius: f64,
@@ -193,6 +213,9 @@ fn default_ready_timeout() -> f64 {
 }
 fn default_heartbeat_timeout() -> f64 {
     2.0
+}
+fn default_plan_timeout() -> f64 {
+    15.0
 }
 fn default_radius() -> f64 {
     0.18
@@ -240,6 +263,7 @@ impl LaunchConfig {
             ("mission_timeout_s", self.mission_timeout_s),
             ("ready_timeout_s", self.ready_timeout_s),
             ("heartbeat_timeout_s", self.heartbeat_timeout_s),
+            ("plan_timeout_s", self.plan_timeout_s),
             ("robot_radius", self.robot_radius),
         ] {
             if !(v.is_finite() && v > 0.0) {

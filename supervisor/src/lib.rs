@@ -4,6 +4,7 @@
 //! `navone-runtime` and talks to them only over the loop's channels.
 
 pub mod config;
+pub mod lock;
 pub mod mission;
 pub mod procs;
 pub mod record;

@@ -1,22 +1,33 @@
 //! `navone-supervisor CONFIG.ron [--instruction TEXT] [--report FILE]`: launches the nodes a
-//! launch config names, runs the mission and prints its result.
+//! launch config names, runs the mission and prints its result; `navone-supervisor recover
+//! FILE.mcap` rewrites a recording cut off by a crash. Exit codes:
+//! [`navone_runtime::exit`] (0 reached, 1 failed, 2 aborted, 3 namespace in use, 78 bad
+//! configuration).
 
 use anyhow::{Context, Result};
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use navone_runtime::atomic_file::write_json;
+use navone_runtime::exit;
 use navone_supervisor::config::LaunchConfig;
-use navone_supervisor::mission;
+use navone_supervisor::lock::LockError;
+use navone_supervisor::mission::{self, Outcome};
+use navone_supervisor::record;
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(
     name = "navone-supervisor",
     version,
-    about = "Launches and watches the NavOne nodes and runs one mission"
+    about = "Launches and watches the NavOne nodes and runs one mission",
+    args_conflicts_with_subcommands = true
 )]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// Launch config (configs/sim.ron, configs/replay.ron, configs/robot.ron).
-    config: PathBuf,
+    #[arg(required = true)]
+    config: Option<PathBuf>,
     /// Instruction; overrides the config's and the episode's.
     #[arg(long)]
     instruction: Option<String>,
@@ -31,18 +42,62 @@ struct Cli {
     namespace: Option<String>,
 }
 
-fn main() -> Result<()> {
+#[derive(Subcommand)]
+enum Command {
+    /// Rewrite a recording that a crash cut off, with its index (everything up to the cut).
+    Recover {
+        /// The `.mcap` file; it is replaced atomically.
+        file: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
     navone_runtime::logging::init();
     let cli = Cli::parse();
-    let mut cfg = LaunchConfig::load(&cli.config)?;
-    if let Some(out) = cli.out {
-        cfg.out = out;
+    if let Some(Command::Recover { file }) = &cli.command {
+        return exit::code(recover(file));
     }
-    if let Some(ns) = cli.namespace {
-        navone_runtime::ipc::Names::new(&ns)?;
-        cfg.namespace = ns;
+    match run(&cli) {
+        Ok(outcome) => ExitCode::from(result_code(&outcome)),
+        Err(e) if e.chain().any(|c| c.is::<LockError>()) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(exit::REFUSED)
+        }
+        Err(e) => exit::code(Err(e)),
     }
-    let outcome = mission::run(&cli.config, cfg, cli.instruction)?;
+}
+
+fn recover(file: &std::path::Path) -> Result<()> {
+    let r = record::recover(file)?;
+    println!(
+        "{}: {} messages and {} attachments kept, index written",
+        file.display(),
+        r.messages,
+        r.attachments
+    );
+    Ok(())
+}
+
+fn result_code(o: &Outcome) -> u8 {
+    match o.report.result {
+        "reached" => exit::DONE,
+        "failed" => exit::FAILED,
+        _ if o.config_problem => exit::CONFIG,
+        _ => exit::ABORTED,
+    }
+}
+
+fn run(cli: &Cli) -> Result<Outcome> {
+    let path = cli.config.as_ref().expect("clap requires the config");
+    let mut cfg = LaunchConfig::load(path).map_err(exit::misconfigured)?;
+    if let Some(out) = &cli.out {
+        cfg.out = out.clone();
+    }
+    if let Some(ns) = &cli.namespace {
+        navone_runtime::ipc::Names::new(ns).map_err(exit::misconfigured)?;
+        cfg.namespace = ns.clone();
+    }
+    let outcome = mission::run(path, cfg, cli.instruction.clone())?;
     if let Some(path) = &cli.report {
         write_json(path, &outcome.report)
             .with_context(|| format!("cannot write {}", path.display()))?;
@@ -56,14 +111,11 @@ fn main() -> Result<()> {
         r.driven_length_m,
         r.plans.len(),
         r.replans.len(),
-        r.restarts.len(),
+        r.restarts,
         r.collision_samples,
         outcome.report_path.display()
     );
-    if r.result != "reached" {
-        std::process::exit(1);
-    }
-    Ok(())
+    Ok(outcome)
 }
 
 #[cfg(test)]

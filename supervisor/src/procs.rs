@@ -1,5 +1,9 @@
 //! The node processes: spawning with the loop's namespace and a log file, noticing exits,
 //! restarts with back-off per the node's policy, and a clean stop (SIGTERM, then SIGKILL).
+//! Every node is started with `PR_SET_PDEATHSIG`: if the supervisor dies, even by SIGKILL,
+//! the kernel sends each node SIGTERM (the controller's way out sends zero velocity). A node
+//! that exits with the configuration code ([`navone_runtime::exit::CONFIG`]) is never
+//! restarted: the same configuration would fail the same way.
 
 use crate::config::{NodeConfig, Restart};
 use std::fs::{File, OpenOptions};
@@ -24,6 +28,8 @@ pub enum Exit {
     WillRestart(ExitStatus),
     /// It exited and will not be restarted (policy or too many restarts).
     Final(ExitStatus),
+    /// It refused its configuration ([`navone_runtime::exit::CONFIG`]): never restarted.
+    Misconfigured(ExitStatus),
 }
 
 impl Proc {
@@ -39,19 +45,22 @@ impl Proc {
         }
     }
 
-    pub fn spawn(&mut self, namespace: &str) -> std::io::Result<()> {
+    /// Starts the node on `namespace` with `extra_env` beside its own environment.
+    pub fn spawn(&mut self, namespace: &str, extra_env: &[(&str, String)]) -> std::io::Result<()> {
         let log: File = OpenOptions::new()
             .create(true)
             .append(true)
             .open(&self.log)?;
-        let child = Command::new(&self.cfg.command)
-            .args(&self.cfg.args)
+        let mut cmd = Command::new(&self.cfg.command);
+        cmd.args(&self.cfg.args)
             .envs(&self.cfg.env)
+            .envs(extra_env.iter().map(|(k, v)| (k, v)))
             .env(navone_runtime::ipc::bus::NAMESPACE_ENV, namespace)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
-            .stderr(log)
-            .spawn()?;
+            .stderr(log);
+        die_with_parent(&mut cmd);
+        let child = cmd.spawn()?;
         tracing::info!("{}: started (pid {})", self.cfg.name, child.id());
         self.child = Some(child);
         self.spawned_at = Instant::now();
@@ -84,6 +93,9 @@ impl Proc {
     pub fn poll(&mut self) -> Option<Exit> {
         let status = self.child.as_mut()?.try_wait().ok()??;
         self.child = None;
+        if status.code() == Some(navone_runtime::exit::CONFIG as i32) {
+            return Some(Exit::Misconfigured(status));
+        }
         let wanted = match self.cfg.restart {
             Restart::Never => false,
             Restart::OnFailure => !status.success(),
@@ -129,6 +141,40 @@ impl Proc {
             }
         }
     }
+}
+
+/// Asks the kernel to send the child SIGTERM when the supervisor dies (the thread that
+/// spawns it is the supervisor's main thread, which lives as long as the process); a child
+/// whose parent already died between fork and exec exits at once.
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid is async-signal-safe.
+    let parent = unsafe { libc::getpid() };
+    // SAFETY: the closure runs in the child between fork and exec and calls only prctl,
+    // getppid and _exit, which are async-signal-safe.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != parent {
+                libc::_exit(0);
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The last non-empty lines of a node's log: what it said as it exited.
+pub fn last_words(log: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let tail: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .rev()
+        .take(lines)
+        .collect();
+    tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
 }
 
 impl Drop for Proc {

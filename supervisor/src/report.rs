@@ -43,17 +43,42 @@ pub struct ReplanRecord {
     pub controller_ms: Option<f64>,
 }
 
+/// A node lost during the mission: from when it was found lost to when it said `ready`
+/// again, with how the robot was held meanwhile.
 #[derive(Debug, Clone, Serialize)]
-pub struct RestartRecord {
+pub struct OutageRecord {
     pub node: String,
+    /// When it was found lost, s since the mission started.
     pub at_s: f64,
-    pub exit: String,
+    /// How: `exited (signal: 9 (SIGKILL))`, `heartbeat lost`, `worker busy for 16.0 s`.
+    pub cause: String,
+    /// Whether its process was restarted.
+    pub restarted: bool,
     /// When the node said `ready` again.
     pub ready_again_s: Option<f64>,
-    /// Time from the exit to the first zero velocity command, s.
+    /// From the loss to the robot held still, s: the first command with both speeds zero,
+    /// or, when the controller itself is down, the deadline of its last command.
     pub held_after_s: Option<f64>,
-    /// Largest speed commanded after the robot was held and before the node was back, m/s.
+    /// Largest forward speed and turn rate commanded after the robot was held and before
+    /// the node was back (m/s, rad/s).
     pub max_speed_while_down: f64,
+    pub max_turn_while_down: f64,
+}
+
+/// Messages a node rejected, in all and per channel.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Rejected {
+    pub total: u64,
+    pub by_channel: std::collections::BTreeMap<String, u64>,
+}
+
+/// Whether the recording holds the whole run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RecordingStatus {
+    pub path: Option<String>,
+    pub complete: bool,
+    /// Why it stopped early (a full disk, …).
+    pub error: Option<String>,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -105,7 +130,8 @@ pub struct CpuUse {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
-    /// `reached`, `failed` or `aborted`.
+    /// `reached`, `failed` or `aborted`; `running` in the snapshots written during the
+    /// mission.
     pub result: &'static str,
     pub reason: String,
     /// Final distance to the episode's goal, where the goal is known.
@@ -119,7 +145,12 @@ pub struct RunReport {
     pub collision_samples: usize,
     pub plans: Vec<PlanRecord>,
     pub replans: Vec<ReplanRecord>,
-    pub restarts: Vec<RestartRecord>,
+    /// Node processes started again after an exit.
+    pub restarts: usize,
+    pub outages: Vec<OutageRecord>,
+    /// Per node (the supervisor included), the messages it dropped as invalid.
+    pub rejected_messages: std::collections::BTreeMap<String, Rejected>,
+    pub recording: RecordingStatus,
     pub latencies: Latencies,
     /// Each node's CPU use during the mission and, with `idle_check_s`, while idle after
     /// it, in % of one core.
@@ -132,7 +163,7 @@ impl RunReport {
     /// The report of a mission of `cfg` that has not started yet (aborted, no reason).
     pub fn new(cfg: &crate::config::LaunchConfig, instruction: &str) -> Self {
         Self {
-            result: "aborted",
+            result: "running",
             reason: String::new(),
             goal_distance_m: None,
             namespace: cfg.namespace.clone(),
@@ -146,7 +177,10 @@ impl RunReport {
             collision_samples: 0,
             plans: vec![],
             replans: vec![],
-            restarts: vec![],
+            restarts: 0,
+            outages: vec![],
+            rejected_messages: Default::default(),
+            recording: RecordingStatus::default(),
             latencies: Latencies::default(),
             cpu_percent: Default::default(),
             driven_path: vec![],

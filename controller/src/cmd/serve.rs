@@ -1,23 +1,27 @@
 //! `navone-controller serve`: the DWA controller as a node. It wakes on its control interval
 //! (never sleeps), reads the newest pose, takes in new plans and maps as they arrive, and
-//! publishes a velocity command and its status every step. It sends zero velocity while the
-//! pose or plan is stale, while there is no map or plan, and while the planner's heartbeat is
-//! missing (the planner is down: hold still until it is back).
+//! publishes a velocity command (which holds until its deadline, `command_ttl` ahead) and
+//! its status every step. It sends zero velocity while the pose or plan is stale, while
+//! there is no map or plan, while the planner's heartbeat is missing, and unless the
+//! supervisor says the loop is whole (`ready`): a node down, a supervisor holding or gone
+//! all hold the robot still. Whatever ends the node (a signal, an error, a panic unwinding,
+//! a lost supervisor) ends with a zero command.
 
 use anyhow::Result;
+use navone_runtime::exit::misconfigured;
 use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
 use navone_controller::ControllerConfig;
 use navone_runtime::ipc::messages::{
     now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanMsg, PoseMsg,
     VelocityMsg, MAX_WAYPOINTS,
 };
-use navone_runtime::ipc::{HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver};
+use navone_runtime::ipc::{
+    HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision,
+    HOLD_AFTER,
+};
 use navone_runtime::unicycle::UnicycleState;
 use std::path::Path;
 use std::time::Duration;
-
-/// How long the planner may miss heartbeats before the robot is held still.
-const PLANNER_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// The node's channels.
 struct Ports {
@@ -29,7 +33,7 @@ struct Ports {
 }
 
 pub fn serve(config: &Path) -> Result<()> {
-    let cfg = ControllerConfig::load(config)?;
+    let cfg = ControllerConfig::load(config).map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::CONTROLLER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {
@@ -89,14 +93,16 @@ impl ControlLoop {
         }
     }
 
-    /// The next velocity command.
+    /// The next velocity command, holding for `command_ttl`.
     fn command(&mut self, v: f64, w: f64) -> VelocityMsg {
         self.seq += 1;
+        let now = now_ns();
         VelocityMsg {
-            stamp_ns: now_ns(),
+            stamp_ns: now,
             seq: self.seq,
             v,
             w,
+            deadline_ns: now + (self.dwa.config().command_ttl * 1e9) as u64,
         }
     }
 
@@ -108,7 +114,7 @@ impl ControlLoop {
                 tracing::info!("controller: map {seq} ({}×{})", map.width(), map.height());
             }
         }
-        if let Some(plan) = ports.plan.latest()? {
+        if let Some(plan) = node.latest(&ports.plan)? {
             self.take_plan(&plan);
         }
         Ok(())
@@ -133,7 +139,7 @@ impl ControlLoop {
     fn step(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
         let now = now_s();
         self.planner.poll()?;
-        if let Some(p) = ports.pose.latest()? {
+        if let Some(p) = node.latest(&ports.pose)? {
             if let Some(pose) = p.pose() {
                 let state = UnicycleState::from_pose(&pose);
                 self.dwa.update_pose(state, p.stamp_ns as f64 * 1e-9);
@@ -146,17 +152,20 @@ impl ControlLoop {
             plan_id: self.plan_id,
             ..Default::default()
         };
-        let (v, w) = if self.planner.ready(PLANNER_TIMEOUT) {
-            // The plan stays valid while its planner is alive.
-            self.dwa.touch_plan(now);
-            let out = self.dwa.step(now);
-            describe(&out, &mut status);
-            (out.cmd.v, out.cmd.w)
-        } else {
-            self.dwa.update_velocity(0.0, 0.0);
-            status.state = ControllerState::STOPPED;
-            status.set_reason("planner_down");
-            (0.0, 0.0)
+        let (v, w) = match self.hold_reason(node) {
+            None => {
+                // The plan stays valid while its planner is alive.
+                self.dwa.touch_plan(now);
+                let out = self.dwa.step(now);
+                describe(&out, &mut status);
+                (out.cmd.v, out.cmd.w)
+            }
+            Some(reason) => {
+                self.dwa.update_velocity(0.0, 0.0);
+                status.state = ControllerState::STOPPED;
+                status.set_reason(reason);
+                (0.0, 0.0)
+            }
         };
         let cmd = self.command(v, w);
         ports.cmd.send(cmd)?;
@@ -165,6 +174,18 @@ impl ControlLoop {
             node.set_state(NodeState::READY);
         }
         Ok(())
+    }
+
+    /// Why the robot must hold still now, if it must: the supervisor does not say the loop
+    /// is whole, or the planner's heartbeat is missing.
+    fn hold_reason(&self, node: &NodeHarness) -> Option<&'static str> {
+        match node.supervision() {
+            Supervision::Ready if self.planner.ready(HOLD_AFTER) => None,
+            Supervision::Ready => Some("planner_down"),
+            Supervision::Holding => Some("supervisor_holding"),
+            Supervision::Lost => Some("supervisor_lost"),
+            Supervision::Absent => Some("no_supervisor"),
+        }
     }
 }
 

@@ -4,8 +4,9 @@
 //! frames as they arrive (in a worker, so the heartbeat never waits for a snapshot) and
 //! publishes the map as it grows.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use navone_mapper::{Mapper, MapperConfig};
+use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
 use navone_runtime::ipc::{
     spawn_worker, MapSender, Next, NodeHarness, NodeRole, Offer, Queue, Worker, WorkerContext,
@@ -41,11 +42,11 @@ pub fn run(a: ServeArgs) -> Result<()> {
         return serve_scene(scene, a.watch);
     }
     let mut config = match &a.config {
-        Some(p) => MapperConfig::load(p)?,
+        Some(p) => MapperConfig::load(p).map_err(misconfigured)?,
         None => MapperConfig::default(),
     };
     config.footprint_radius_m = a.footprint;
-    config.validate()?;
+    config.validate().map_err(misconfigured)?;
     serve_frames(config, a.publish_period)
 }
 
@@ -62,12 +63,10 @@ fn stamp(dir: &Path) -> Option<SystemTime> {
 }
 
 fn serve_scene(scene: &Path, watch: f64) -> Result<()> {
-    let map = TopDownMap::load(scene)?;
+    let map = TopDownMap::load(scene).map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::MAPPER)?;
-    let tx = node.bus().map_sender(
-        &node.names().map(),
-        map_payload_len(map.width(), map.height()),
-    )?;
+    let bytes = map_payload_len(map.width(), map.height()).context("map too large to send")?;
+    let tx = node.keep_latest(node.bus().map_sender(&node.names().map(), bytes)?);
     let mut seq = 1u64;
     tx.send(&map, seq)?;
     let mut last_stamp = stamp(scene);
@@ -81,8 +80,6 @@ fn serve_scene(scene: &Path, watch: f64) -> Result<()> {
     node.set_state(NodeState::READY);
     let check = node.every(Duration::from_secs_f64(watch.max(0.05)))?;
     node.run(|wake| -> Result<()> {
-        // Hands the current map to subscribers that connected since.
-        tx.update_connections();
         let changed = wake
             .fired(&check)
             .then(|| stamp(scene))
@@ -143,9 +140,8 @@ fn serve_frames(config: MapperConfig, publish_period: f64) -> Result<()> {
 /// The mapping worker: integrates frames as they come and publishes the map when it has
 /// changed, at most once per `period`.
 fn integrate(ctx: WorkerContext<CameraFrame>, mut mapper: Mapper, period: Duration) -> Result<()> {
-    let map_tx = ctx
-        .bus
-        .map_sender(&ctx.names.map(), map_payload_len(512, 512))?;
+    let bytes = map_payload_len(512, 512).expect("a map within the limits");
+    let map_tx = ctx.keep_latest(ctx.bus.map_sender(&ctx.names.map(), bytes)?);
     ctx.ready();
     let (mut seq, mut pending, mut last) = (0u64, false, Instant::now());
     loop {

@@ -21,6 +21,9 @@ use thiserror::Error;
 
 /// Environment variable that carries the namespace from the supervisor to its nodes.
 pub const NAMESPACE_ENV: &str = "NAVONE_NAMESPACE";
+/// Environment variable in which the supervisor hands a restarted node the robot's last
+/// pose, `x,y,z,qx,qy,qz,qw` (the simulated robot resumes there instead of at its start).
+pub const RESUME_POSE_ENV: &str = "NAVONE_RESUME_POSE";
 /// The namespace when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
 
@@ -334,6 +337,26 @@ impl Bus {
     }
 }
 
+/// A publisher whose last sample must reach subscribers that connect later (a restarted
+/// node, a viewer attached mid-run): iceoryx2 hands them its history only when the publisher
+/// updates its connections, which the harness does on every heartbeat for the senders it
+/// keeps ([`crate::ipc::NodeHarness::keep_latest`]).
+pub trait Latest {
+    fn update_connections(&self);
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Latest for Sender<T> {
+    fn update_connections(&self) {
+        Sender::update_connections(self)
+    }
+}
+
+impl<H: Debug + ZeroCopySend + Default + 'static> Latest for SliceSender<H> {
+    fn update_connections(&self) {
+        SliceSender::update_connections(self)
+    }
+}
+
 /// Publishes `T` and wakes the receivers.
 pub struct Sender<T: Debug + ZeroCopySend + Copy + 'static> {
     publisher: Publisher<ipc::Service, T, ()>,
@@ -463,7 +486,10 @@ impl SliceSender<MapHeader> {
     pub fn send_stamped(&self, map: &TopDownMap, seq: u64, stamp_ns: u64) -> Result<(), IpcError> {
         let mut header = MapHeader::new(&map.meta, seq);
         header.stamp_ns = stamp_ns;
-        self.send_with(header, header.payload_len(), |bytes| {
+        let len = header
+            .payload_len()
+            .ok_or_else(|| err("map size", &self.name, (map.width(), map.height())))?;
+        self.send_with(header, len, |bytes| {
             super::messages::write_map_payload(map, bytes)
         })
     }
@@ -473,7 +499,10 @@ impl SliceSender<FrameHeader> {
     /// Writes a camera frame into a loaned sample and notifies.
     pub fn send_frame(&self, frame: &FrameView, seq: u64) -> Result<(), IpcError> {
         let header = FrameHeader::new(frame, seq);
-        self.send_with(header, header.payload_len(), |bytes| {
+        let len = header
+            .payload_len()
+            .ok_or_else(|| err("frame size", &self.name, (header.width, header.height)))?;
+        self.send_with(header, len, |bytes| {
             super::messages::write_frame_payload(frame, bytes)
         })
     }
@@ -589,6 +618,7 @@ mod tests {
             seq: 1,
             v: 0.5,
             w: -0.1,
+            deadline_ns: 2,
         })
         .unwrap();
         let woke = rx

@@ -11,8 +11,11 @@ pub mod worker;
 pub use iceoryx2;
 
 pub use bus::{
-    Bus, Channel, FrameReceiver, FrameSender, IpcError, MapReceiver, MapSender, Names, Receiver,
-    Sender, SliceReceiver, SliceSender,
+    Bus, Channel, FrameReceiver, FrameSender, IpcError, Latest, MapReceiver, MapSender, Names,
+    Receiver, Sender, SliceReceiver, SliceSender,
 };
-pub use node::{Ended, HeartbeatWatch, NodeHarness, NodeRole, Wake, Wakeup, HEARTBEAT_PERIOD};
+pub use node::{
+    Ended, HeartbeatWatch, NodeHarness, NodeRole, Supervision, Wake, Wakeup, HEARTBEAT_PERIOD,
+    HOLD_AFTER, ORPHAN_EXIT,
+};
 pub use worker::{spawn_worker, Next, Offer, Queue, Worker, WorkerContext, WorkerState};

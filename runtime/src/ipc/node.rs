@@ -25,11 +25,25 @@
 //!
 //! The policy: an error the handler returns ends the loop and the node (a transport that
 //! fails is not something a node can go on without); a bad message is not an error but
-//! input: the handler passes it to [`NodeHarness::reject`], which counts it per channel and
-//! logs it at a limited rate, and the node goes on.
+//! input: [`NodeHarness::take`] and [`NodeHarness::latest`] validate every sample
+//! ([`Validate`]) and pass the bad ones to [`NodeHarness::reject`], which counts them per
+//! channel (the counts travel in the heartbeat) and logs them at a limited rate, and the
+//! node goes on.
+//!
+//! Supervision: every node but the supervisor follows the supervisor's heartbeat
+//! ([`NodeHarness::supervision`]); the controller moves the robot only while it says
+//! `ready`, and a node whose supervisor has been gone for [`ORPHAN_EXIT`] ends itself
+//! (on a robot a node may have been started by another launcher, so it cannot rely on dying
+//! with its parent). Latest-value senders ([`NodeHarness::keep_latest`]) reach late
+//! subscribers within a heartbeat period.
 
-use super::bus::{Bus, IpcError, Names, Receiver, SliceReceiver};
-use super::messages::{NodeState, NodeStatusMsg};
+use super::bus::{Bus, IpcError, Latest, Names, Receiver, SliceReceiver};
+use super::messages::{
+    now_ns, NodeState, NodeStatusMsg, RejectCount, Validate, MAX_CHANNEL_NAME,
+};
+use super::worker::Health;
+use std::rc::Rc;
+use std::sync::Arc;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::{WaitSetAttachmentId, WaitSetGuard, WaitSetRunResult};
@@ -39,6 +53,11 @@ use std::time::{Duration, Instant};
 
 /// How often a node says it is alive.
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// A node (the supervisor included) whose heartbeat is missing this long counts as lost:
+/// the robot holds still.
+pub const HOLD_AFTER: Duration = Duration::from_millis(300);
+/// A node whose supervisor has been lost this long ends itself.
+pub const ORPHAN_EXIT: Duration = Duration::from_millis(1000);
 /// A channel's rejections are logged at most this often (the first one at once).
 const REJECT_LOG_PERIOD: Duration = Duration::from_secs(1);
 
@@ -112,6 +131,21 @@ pub enum Ended {
     Signal,
     /// The handler called [`NodeHarness::stop`].
     Stopped,
+    /// The supervisor, once seen, has been gone for [`ORPHAN_EXIT`].
+    Orphaned,
+}
+
+/// What a node knows of its supervisor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Supervision {
+    /// No supervisor heartbeat seen yet (or this is the supervisor).
+    Absent,
+    /// The supervisor says the loop is whole and the mission runs.
+    Ready,
+    /// The supervisor is there but holds the robot (starting, a node down, stopping).
+    Holding,
+    /// The supervisor's heartbeat stopped.
+    Lost,
 }
 
 struct Rejections {
@@ -129,6 +163,12 @@ pub struct NodeHarness {
     state: Cell<NodeState>,
     stop: Cell<bool>,
     rejections: RefCell<Vec<Rejections>>,
+    latest: RefCell<Vec<Rc<dyn Latest>>>,
+    workers: RefCell<Vec<Arc<Health>>>,
+    /// The supervisor's heartbeat (not for the supervisor itself), and since when it has
+    /// been lost.
+    supervisor: Option<RefCell<HeartbeatWatch>>,
+    orphaned_since: Cell<Option<Instant>>,
     // Declared last: dropped after nothing can wake on it any more.
     waitset: WaitSet<ipc::Service>,
 }
@@ -155,6 +195,14 @@ impl NodeHarness {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc::Service>()
             .map_err(|e| waitset_err("waitset", role, e))?;
+        let supervisor = match role == NodeRole::SUPERVISOR {
+            true => None,
+            false => Some(RefCell::new(HeartbeatWatch::new(
+                &bus,
+                &names,
+                NodeRole::SUPERVISOR.name,
+            )?)),
+        };
         let node = Self {
             role,
             names,
@@ -164,6 +212,10 @@ impl NodeHarness {
             state: Cell::new(NodeState::STARTING),
             stop: Cell::new(false),
             rejections: RefCell::new(Vec::new()),
+            latest: RefCell::new(Vec::new()),
+            workers: RefCell::new(Vec::new()),
+            supervisor,
+            orphaned_since: Cell::new(None),
             waitset,
         };
         node.beat();
@@ -183,16 +235,34 @@ impl NodeHarness {
         &self.bus
     }
 
-    /// Publishes one heartbeat with the current state.
+    /// Publishes one heartbeat with the current state, the rejection counts and the
+    /// workers' busy time.
     pub fn beat(&self) {
         self.seq.set(self.seq.get() + 1);
-        match NodeStatusMsg::new(self.role.name, self.state.get(), self.seq.get()) {
-            Ok(msg) => {
-                if let Err(e) = self.heartbeat.send(msg) {
-                    tracing::warn!("{}: heartbeat not sent: {e}", self.role.name);
-                }
-            }
-            Err(e) => tracing::warn!("{}: {e}", self.role.name),
+        let mut msg = match NodeStatusMsg::new(self.role.name, self.state.get(), self.seq.get()) {
+            Ok(m) => m,
+            Err(e) => return tracing::warn!("{}: {e}", self.role.name),
+        };
+        let rejections = self.rejections.borrow();
+        msg.rejected = rejections.iter().map(|r| r.count).sum();
+        for (slot, r) in msg.rejected_by.iter_mut().zip(rejections.iter()) {
+            *slot = RejectCount {
+                count: r.count,
+                channel: [0; MAX_CHANNEL_NAME],
+            };
+            let n = r.channel.len().min(MAX_CHANNEL_NAME);
+            slot.channel[..n].copy_from_slice(&r.channel.as_bytes()[..n]);
+        }
+        msg.busy_since_ns = self
+            .workers
+            .borrow()
+            .iter()
+            .map(|h| h.busy_since_ns())
+            .filter(|&t| t != 0)
+            .min()
+            .unwrap_or(0);
+        if let Err(e) = self.heartbeat.send(msg) {
+            tracing::warn!("{}: heartbeat not sent: {e}", self.role.name);
         }
     }
 
@@ -232,6 +302,8 @@ impl NodeHarness {
     /// Drops a bad message from `channel`: counts it, and logs `why` unless this channel's
     /// last one was logged within the last second.
     pub fn reject(&self, channel: &str, why: impl Display) {
+        // The topic of a service name `navone/<namespace>/<topic>`.
+        let channel = channel.splitn(3, '/').nth(2).unwrap_or(channel);
         let mut all = self.rejections.borrow_mut();
         let i = match all.iter().position(|r| r.channel == channel) {
             Some(i) => i,
@@ -267,6 +339,76 @@ impl NodeHarness {
         self.rejections.borrow().iter().map(|r| r.count).sum()
     }
 
+    /// Every valid sample `rx` received since the last call, oldest first; the invalid ones
+    /// are rejected.
+    pub fn take<T: Validate + std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        rx: &Receiver<T>,
+        mut f: impl FnMut(&T),
+    ) -> Result<(), IpcError> {
+        let now = now_ns();
+        rx.drain(|m| match m.validate(now) {
+            Ok(()) => f(m),
+            Err(e) => self.reject(rx.name(), e),
+        })
+    }
+
+    /// The newest valid sample `rx` received since the last call.
+    pub fn latest<T: Validate + std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        rx: &Receiver<T>,
+    ) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        self.take(rx, |m| last = Some(*m))?;
+        Ok(last)
+    }
+
+    /// Keeps `sender`'s last sample reaching subscribers that connect later.
+    pub fn keep_latest<S: Latest + 'static>(&self, sender: S) -> Rc<S> {
+        let s = Rc::new(sender);
+        self.latest.borrow_mut().push(s.clone());
+        s
+    }
+
+    pub(crate) fn watch_worker(&self, health: Arc<Health>) {
+        self.workers.borrow_mut().push(health);
+    }
+
+    /// What the node knows of its supervisor now.
+    pub fn supervision(&self) -> Supervision {
+        let Some(watch) = &self.supervisor else {
+            return Supervision::Absent;
+        };
+        let mut watch = watch.borrow_mut();
+        if watch.poll().is_err() {
+            return Supervision::Lost;
+        }
+        match watch.last() {
+            None => Supervision::Absent,
+            Some((age, m)) if age > HOLD_AFTER || m.state == NodeState::STOPPING => {
+                Supervision::Lost
+            }
+            Some((_, m)) if m.state == NodeState::READY => Supervision::Ready,
+            Some(_) => Supervision::Holding,
+        }
+    }
+
+    /// On every heartbeat: the kept senders reach late subscribers, and a supervisor lost
+    /// for [`ORPHAN_EXIT`] ends the loop.
+    fn on_heartbeat(&self) -> bool {
+        self.beat();
+        for s in self.latest.borrow().iter() {
+            s.update_connections();
+        }
+        if self.supervision() != Supervision::Lost {
+            self.orphaned_since.set(None);
+            return false;
+        }
+        let since = self.orphaned_since.get().unwrap_or_else(Instant::now);
+        self.orphaned_since.set(Some(since));
+        since.elapsed() >= ORPHAN_EXIT
+    }
+
     /// The event loop: beats on the heartbeat interval and calls `handler` on every wake-up
     /// until SIGINT / SIGTERM, [`NodeHarness::stop`], or the handler's first error, which is
     /// returned.
@@ -276,10 +418,12 @@ impl NodeHarness {
     ) -> Result<Ended, E> {
         let heartbeat = self.every(HEARTBEAT_PERIOD)?;
         let mut failure = None;
+        let mut orphaned = false;
         let run = self.waitset.wait_and_process(|id| {
             let wake = Wake(id);
-            if wake.fired(&heartbeat) {
-                self.beat();
+            if wake.fired(&heartbeat) && self.on_heartbeat() {
+                orphaned = true;
+                return CallbackProgression::Stop;
             }
             if let Err(e) = handler(&wake) {
                 failure = Some(e);
@@ -292,6 +436,13 @@ impl NodeHarness {
         });
         if let Some(e) = failure {
             return Err(e);
+        }
+        if orphaned {
+            tracing::warn!(
+                "{}: the supervisor's heartbeat is gone; stopping",
+                self.role.name
+            );
+            return Ok(Ended::Orphaned);
         }
         match run {
             Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
@@ -323,9 +474,17 @@ impl HeartbeatWatch {
         })
     }
 
-    /// Takes in the beats received since the last call.
+    /// Takes in the beats received since the last call (a beat that does not validate is
+    /// ignored).
     pub fn poll(&mut self) -> Result<(), IpcError> {
-        if let Some(msg) = self.rx.latest()? {
+        let now = now_ns();
+        let mut newest = None;
+        self.rx.drain(|m| {
+            if m.validate(now).is_ok() {
+                newest = Some(*m);
+            }
+        })?;
+        if let Some(msg) = newest {
             self.last = Some((Instant::now(), msg));
         }
         Ok(())

@@ -2,17 +2,22 @@
 //! node (an iceoryx2 node belongs to the thread that made it) and a job queue, so that the
 //! event loop keeps its heartbeat and its inputs while the network runs, a map is projected
 //! or a frame is rendered. The worker says when it is ready (its model loaded), and while it
-//! works on a job it is `busy` since that job came, which the node can report and watch.
+//! works on a job it is `busy` since that job came: the node's heartbeat carries that, so
+//! the supervisor can tell a worker that hangs from one that works. A worker's latest-value
+//! senders ([`WorkerContext::keep_latest`]) reach late subscribers while it waits for jobs.
 //! Dropping the [`Worker`] closes its queue, waits for the thread and logs how it ended.
 
-use super::bus::{Bus, IpcError, Names};
-use super::node::NodeHarness;
+use super::bus::{Bus, IpcError, Latest, Names};
+use super::node::{NodeHarness, HEARTBEAT_PERIOD};
+use std::cell::RefCell;
+use std::rc::Rc;
 use crossbeam_channel::{RecvTimeoutError, TrySendError};
 use std::fmt::Display;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use crate::clock::monotonic_ns;
+use std::time::Duration;
 
 /// How many jobs may wait for the worker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,22 +56,27 @@ const READY: u8 = 1;
 const FAILED: u8 = 2;
 const ENDED: u8 = 3;
 
-/// State shared between a worker and its node.
-struct Health {
+/// State shared between a worker and its node (and the node's heartbeat).
+pub(crate) struct Health {
     state: AtomicU8,
-    /// Nanoseconds since `epoch` at which the current job came, plus one; 0 while idle.
+    /// Why the worker failed, once it has.
+    failure: std::sync::Mutex<Option<String>>,
+    /// `CLOCK_MONOTONIC` at which the current job came, ns; 0 while idle.
     busy_since: AtomicU64,
-    epoch: Instant,
 }
 
 impl Health {
     fn mark_busy(&self) {
-        let ns = self.epoch.elapsed().as_nanos() as u64;
-        self.busy_since.store(ns + 1, Ordering::Release);
+        self.busy_since.store(monotonic_ns().max(1), Ordering::Release);
     }
 
     fn mark_idle(&self) {
         self.busy_since.store(0, Ordering::Release);
+    }
+
+    /// When the current job came (`CLOCK_MONOTONIC`, ns); 0 while idle.
+    pub(crate) fn busy_since_ns(&self) -> u64 {
+        self.busy_since.load(Ordering::Acquire)
     }
 }
 
@@ -84,6 +94,7 @@ pub struct WorkerContext<J> {
     pub names: Names,
     jobs: crossbeam_channel::Receiver<J>,
     health: Arc<Health>,
+    latest: RefCell<Vec<Rc<dyn Latest>>>,
 }
 
 /// The outcome of waiting for a job with a timeout.
@@ -101,25 +112,53 @@ impl<J> WorkerContext<J> {
         self.health.state.store(READY, Ordering::Release);
     }
 
+    /// Keeps `sender`'s last sample reaching late subscribers while the worker waits.
+    pub fn keep_latest<S: Latest + 'static>(&self, sender: S) -> Rc<S> {
+        let s = Rc::new(sender);
+        self.latest.borrow_mut().push(s.clone());
+        s
+    }
+
+    /// Waits for a job for at most `timeout` (for ever with `None`), idle meanwhile, and
+    /// refreshes the kept senders every heartbeat period while it waits.
+    fn wait(&self, timeout: Option<Duration>) -> Next<J> {
+        self.health.mark_idle();
+        let until = timeout.map(|t| std::time::Instant::now() + t);
+        loop {
+            let slice = match until {
+                Some(u) => u.saturating_duration_since(std::time::Instant::now()),
+                None => HEARTBEAT_PERIOD,
+            }
+            .min(HEARTBEAT_PERIOD);
+            match self.jobs.recv_timeout(slice) {
+                Ok(job) => {
+                    self.health.mark_busy();
+                    return Next::Job(job);
+                }
+                Err(RecvTimeoutError::Disconnected) => return Next::Closed,
+                Err(RecvTimeoutError::Timeout) => {
+                    for s in self.latest.borrow().iter() {
+                        s.update_connections();
+                    }
+                    if until.is_some_and(|u| std::time::Instant::now() >= u) {
+                        return Next::Timeout;
+                    }
+                }
+            }
+        }
+    }
+
     /// Waits for the next job (idle meanwhile); `None` once the node closed the queue.
     pub fn next(&self) -> Option<J> {
-        self.health.mark_idle();
-        let job = self.jobs.recv().ok()?;
-        self.health.mark_busy();
-        Some(job)
+        match self.wait(None) {
+            Next::Job(j) => Some(j),
+            _ => None,
+        }
     }
 
     /// Waits at most `timeout` for the next job (idle meanwhile).
     pub fn next_within(&self, timeout: Duration) -> Next<J> {
-        self.health.mark_idle();
-        match self.jobs.recv_timeout(timeout) {
-            Ok(job) => {
-                self.health.mark_busy();
-                Next::Job(job)
-            }
-            Err(RecvTimeoutError::Timeout) => Next::Timeout,
-            Err(RecvTimeoutError::Disconnected) => Next::Closed,
-        }
+        self.wait(Some(timeout))
     }
 
     /// A job that is already waiting, without waiting (to fold queued jobs into one).
@@ -148,9 +187,10 @@ where
     };
     let health = Arc::new(Health {
         state: AtomicU8::new(STARTING),
+        failure: std::sync::Mutex::new(None),
         busy_since: AtomicU64::new(0),
-        epoch: Instant::now(),
     });
+    node.watch_worker(health.clone());
     let full_name = format!("{}: {name}", node.role().name);
     let bus_name = format!("{}_{}_{name}", node.names().namespace(), node.role().name);
     let names = node.names().clone();
@@ -167,6 +207,7 @@ where
                         names,
                         jobs: rx,
                         health: shared.clone(),
+                        latest: RefCell::new(Vec::new()),
                     };
                     body(ctx).map_err(|e| format!("{e:#}"))
                 });
@@ -175,6 +216,9 @@ where
                 Ok(()) => shared.state.store(ENDED, Ordering::Release),
                 Err(e) => {
                     tracing::error!("{label}: {e}");
+                    if let Ok(mut f) = shared.failure.lock() {
+                        *f = Some(e);
+                    }
                     shared.state.store(FAILED, Ordering::Release);
                 }
             }
@@ -207,13 +251,15 @@ impl<J> Worker<J> {
         }
     }
 
+    /// Why the worker failed (its body's error), once it has.
+    pub fn failure(&self) -> Option<String> {
+        self.health.failure.lock().ok()?.clone()
+    }
+
     /// How long the current job has been running; `None` while idle.
     pub fn busy_for(&self) -> Option<Duration> {
-        let since = self.health.busy_since.load(Ordering::Acquire);
-        (since != 0).then(|| {
-            let now = self.health.epoch.elapsed().as_nanos() as u64;
-            Duration::from_nanos(now.saturating_sub(since - 1))
-        })
+        let since = self.health.busy_since_ns();
+        (since != 0).then(|| Duration::from_nanos(monotonic_ns().saturating_sub(since)))
     }
 
     /// Queues a job, waiting for room in a bounded queue; `false` once the worker stopped.

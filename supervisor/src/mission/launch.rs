@@ -118,7 +118,7 @@ impl Mission {
             .map(|n| Proc::new(n.clone(), &logs))
             .collect();
         for proc in &mut procs {
-            proc.spawn(&cfg.namespace).with_context(|| {
+            proc.spawn(&cfg.namespace, &[]).with_context(|| {
                 format!("cannot start node {} ({})", proc.cfg.name, proc.cfg.command)
             })?;
         }
@@ -127,7 +127,7 @@ impl Mission {
             report: RunReport::new(&cfg, &p.instruction),
             procs,
             watches,
-            instruction_tx: bus.sender(&names.instruction())?,
+            instruction_tx: node.keep_latest(bus.sender(&names.instruction())?),
             replan_tx: bus.sender(&names.replan())?,
             recorder,
             phase: Phase::Starting,
@@ -148,8 +148,13 @@ impl Mission {
                 ..Requests::default()
             },
             result: None,
+            config_problem: false,
             pose_ages: vec![],
             cpu: Default::default(),
+            down: vec![None; cfg.nodes.len()],
+            last_cmd: None,
+            snapshot_at: now,
+            flushed_at: now,
             cfg,
         })
     }

@@ -1,7 +1,11 @@
 //! One mission: start the nodes, wait until each is ready, send the instruction, watch the
-//! loop (restarts, replan triggers, the result), stop everything and write the report.
-//! Everything happens in the supervisor's node event loop: it wakes on the channels' events
-//! and on a 20 Hz tick for timers; it never sleeps waiting for data.
+//! loop (outages and restarts, replan triggers, the result), stop everything and write the
+//! report. Everything happens in the supervisor's node event loop: it wakes on the channels'
+//! events and on a 20 Hz tick for timers; it never sleeps waiting for data. Its heartbeat
+//! says `ready` only while the mission runs and every node is up: the controller moves the
+//! robot only then. The report is refreshed every [`SNAPSHOT_PERIOD`] and written on every
+//! way out that can run code (the result, a signal, an error, a panic), and the recording
+//! closes a chunk every second, so a SIGKILL loses at most that.
 //!
 //! - `launch`: the config turned into running processes and the mission's state;
 //! - `observe`: what each channel's message does to that state (and the recording);
@@ -18,14 +22,19 @@ mod rules;
 mod supervise;
 
 use crate::config::LaunchConfig;
+use crate::lock::NamespaceLock;
 use crate::procs::Proc;
 use crate::record::Recorder;
 use crate::report::RunReport;
 use anyhow::Result;
 use navone_runtime::ipc::messages::{
-    ControllerStatusMsg, InstructionMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+    ControllerStatusMsg, InstructionMsg, NodeState, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
+    VelocityMsg,
 };
-use navone_runtime::ipc::{Ended, HeartbeatWatch, MapReceiver, NodeHarness, Receiver, Sender};
+use navone_runtime::ipc::{
+    Ended, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
+};
+use std::rc::Rc;
 use navone_runtime::{TopDownMap, SUCCESS_DISTANCE_M};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -33,6 +42,10 @@ use std::time::{Duration, Instant};
 pub use outputs::Outcome;
 
 const TICK: Duration = Duration::from_millis(50);
+/// How often `report.json` is rewritten during the mission.
+const SNAPSHOT_PERIOD: Duration = Duration::from_secs(2);
+/// How often the recording closes its chunk (what a crash can lose at most).
+const RECORDING_FLUSH: Duration = Duration::from_secs(1);
 /// A replan request not answered within this is given up on.
 const REPLAN_TIMEOUT: Duration = Duration::from_secs(20);
 
@@ -72,7 +85,8 @@ struct Mission {
     cfg: LaunchConfig,
     procs: Vec<Proc>,
     watches: Vec<HeartbeatWatch>,
-    instruction_tx: Sender<InstructionMsg>,
+    /// Kept latest: a restarted planner gets the instruction from the channel's history.
+    instruction_tx: Rc<Sender<InstructionMsg>>,
     replan_tx: Sender<ReplanMsg>,
     recorder: Option<Recorder>,
     phase: Phase,
@@ -90,23 +104,48 @@ struct Mission {
     rules: rules::Rules,
     requests: Requests,
     result: Option<(&'static str, String)>,
+    /// A node refused its configuration (the supervisor exits with the configuration code).
+    config_problem: bool,
     report: RunReport,
     pose_ages: Vec<f64>,
     cpu: cpu::CpuMeter,
+    /// Per node, the open outage (index into the report's outages).
+    down: Vec<Option<usize>>,
+    last_cmd: Option<VelocityMsg>,
+    /// When the report was last written and the recording last flushed.
+    snapshot_at: Instant,
+    flushed_at: Instant,
 }
 
-/// Runs the mission that `cfg` describes.
+/// Runs the mission that `cfg` describes; refused when another supervisor holds the
+/// namespace.
 pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
-    let prepared = launch::prepare(cfg_path, cfg, instruction)?;
+    let prepared = launch::prepare(cfg_path, cfg, instruction)
+        .map_err(navone_runtime::exit::misconfigured)?;
+    let _lock = NamespaceLock::acquire(&prepared.cfg.namespace)?;
     let node = launch::join(&prepared.cfg)?;
     let inputs = Inputs::new(&node)?;
     let mut m = Mission::launch(&node, prepared)?;
-    match event_loop(&node, &inputs, &mut m) {
-        Ok(Ended::Signal) => m.end("aborted", "interrupted by a signal".into()),
-        Ok(Ended::Stopped) => {}
-        Err(e) => m.end("aborted", format!("{e:#}")),
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        event_loop(&node, &inputs, &mut m)
+    }));
+    match ran {
+        Ok(Ok(Ended::Signal)) => m.end("aborted", "interrupted by a signal".into()),
+        Ok(Ok(Ended::Stopped | Ended::Orphaned)) => {}
+        Ok(Err(e)) => m.end("aborted", format!("{e:#}")),
+        Err(panic) => m.end("aborted", format!("the supervisor panicked: {}", panic_text(&panic))),
     }
+    node.set_state(NodeState::STOPPING);
+    m.note_rejections(&node);
     m.conclude()
+}
+
+fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
 }
 
 fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<Ended> {
@@ -118,16 +157,16 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
     let map = node.wake_on(&inputs.map)?;
     node.run(|wake| -> Result<()> {
         if wake.fired(&pose) {
-            inputs.pose.drain(|p| m.on_pose(p))?;
+            node.take(&inputs.pose, |p| m.on_pose(p))?;
         }
         if wake.fired(&velocity) {
-            inputs.velocity.drain(|v| m.on_velocity(v))?;
+            node.take(&inputs.velocity, |v| m.on_velocity(v))?;
         }
         if wake.fired(&status) {
-            inputs.status.drain(|s| m.on_status(s))?;
+            node.take(&inputs.status, |s| m.on_status(s))?;
         }
         if wake.fired(&plan) {
-            inputs.plan.drain(|p| m.on_plan(p))?;
+            node.take(&inputs.plan, |p| m.on_plan(p))?;
         }
         if wake.fired(&map) {
             if let Some(Err(e)) = inputs.map.peek_latest(|h, p| m.on_map(h, p))? {
@@ -136,7 +175,9 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
         }
         if wake.fired(&tick) {
             m.tick()?;
+            m.keep_safe(node);
         }
+        node.set_state(m.supervisor_state());
         if m.done() {
             node.stop();
         }
@@ -162,7 +203,6 @@ impl Mission {
         for w in &mut self.watches {
             w.poll()?;
         }
-        self.instruction_tx.update_connections();
         self.supervise()?;
         if self.result.is_some() {
             return Ok(());
@@ -170,6 +210,56 @@ impl Mission {
         match self.phase {
             Phase::Starting => self.check_startup(),
             Phase::Running => self.check_mission(),
+        }
+    }
+
+    /// What the supervisor's heartbeat says: `ready` (the robot may move) only while the
+    /// mission runs and every node is up.
+    fn supervisor_state(&self) -> NodeState {
+        if self.phase == Phase::Running && self.result.is_none() && self.loop_whole() {
+            NodeState::READY
+        } else {
+            NodeState::HOLDING
+        }
+    }
+
+    /// On every tick: the recording closes its chunk every second, and the report is
+    /// rewritten every few seconds, so that a SIGKILL loses little.
+    fn keep_safe(&mut self, node: &NodeHarness) {
+        if self.flushed_at.elapsed() >= RECORDING_FLUSH {
+            self.flushed_at = Instant::now();
+            if let Some(r) = self.recorder.as_mut() {
+                r.flush();
+            }
+        }
+        if self.snapshot_at.elapsed() >= SNAPSHOT_PERIOD {
+            self.snapshot_at = Instant::now();
+            self.note_rejections(node);
+            self.snapshot();
+        }
+    }
+
+    /// The messages each node (and the supervisor) rejected, from their latest heartbeats.
+    fn note_rejections(&mut self, node: &NodeHarness) {
+        let mut out = std::collections::BTreeMap::new();
+        for (p, w) in self.procs.iter().zip(&self.watches) {
+            if let Some((_, beat)) = w.last() {
+                out.insert(p.cfg.name.clone(), rejected_of(&beat));
+            }
+        }
+        if node.rejected() > 0 {
+            let own = crate::report::Rejected {
+                total: node.rejected(),
+                ..Default::default()
+            };
+            out.insert(NodeRole::SUPERVISOR.name.to_string(), own);
+        }
+        // A node's counts restart with its process: keep the largest seen.
+        for (name, r) in out {
+            let kept = self.report.rejected_messages.entry(name).or_default();
+            if r.total >= kept.total {
+                *kept = r;
+            }
         }
     }
 
@@ -225,5 +315,18 @@ impl Mission {
             None if self.goal.is_none() && plan_goal_reached => self.end("reached", why),
             None => self.end("failed", why),
         }
+    }
+}
+
+/// A heartbeat's rejection counts as the report holds them.
+fn rejected_of(beat: &NodeStatusMsg) -> crate::report::Rejected {
+    crate::report::Rejected {
+        total: beat.rejected,
+        by_channel: beat
+            .rejected_by
+            .iter()
+            .filter(|r| r.count > 0)
+            .map(|r| (r.channel().to_string(), r.count))
+            .collect(),
     }
 }

@@ -12,7 +12,7 @@ use navone_runtime::ipc::messages::{
 };
 use navone_runtime::ipc::{IpcError, NodeHarness};
 use navone_runtime::map::footprint_collides;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// The driven path keeps a point every this many metres.
 const PATH_STEP_M: f64 = 0.02;
@@ -63,27 +63,17 @@ impl Mission {
         if let Some(r) = self.recorder.as_mut() {
             r.velocity(m);
         }
+        self.last_cmd = Some(*m);
         let now = self.t();
-        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
-        for down in self
-            .report
-            .restarts
-            .iter_mut()
-            .filter(|d| d.ready_again_s.is_none())
-        {
-            // The controller resumes on the node's `ready` heartbeat, which is therefore
-            // already here when the first resumed command is: look before counting it.
-            if let Some(i) = self.procs.iter().position(|p| p.cfg.name == down.node) {
-                let _ = self.watches[i].poll();
-                if super::supervise::back(&self.watches[i], &self.procs[i], timeout) {
-                    down.ready_again_s = Some(now);
-                    continue;
+        let still = m.v == 0.0 && m.w == 0.0;
+        for k in self.down.iter().flatten() {
+            let o = &mut self.report.outages[*k];
+            match o.held_after_s {
+                None if still => o.held_after_s = Some(now - o.at_s),
+                Some(_) => {
+                    o.max_speed_while_down = o.max_speed_while_down.max(m.v.abs());
+                    o.max_turn_while_down = o.max_turn_while_down.max(m.w.abs());
                 }
-            }
-            let still = m.v == 0.0 && m.w == 0.0;
-            match down.held_after_s {
-                None if still => down.held_after_s = Some(now - down.at_s),
-                Some(_) => down.max_speed_while_down = down.max_speed_while_down.max(m.v.abs()),
                 None => {}
             }
         }

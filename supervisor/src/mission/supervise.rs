@@ -1,16 +1,22 @@
-//! The processes: an exit is restarted per the node's policy (with back-off) or ends the
-//! mission; a running node whose heartbeat stopped is killed (its policy restarts it); a
-//! restarted node that says `ready` again closes its restart record.
+//! The processes. A node is lost when it exits, when its heartbeat is [`HOLD_AFTER`] late,
+//! or when its worker has been busy on one job for `plan_timeout_s`; from then on the
+//! supervisor says `holding` and the robot holds still, until the node says `ready` again.
+//! An exit is restarted per the node's policy (with back-off, the robot's last pose handed
+//! over) or ends the mission; a node that refused its configuration ends it at once with its
+//! own message; a node whose heartbeat stays missing for `heartbeat_timeout_s`, or whose
+//! worker hangs, is killed and its policy restarts it.
 
 use super::Mission;
-use crate::procs::{Exit, Proc};
-use crate::report::RestartRecord;
+use crate::procs::{last_words, Exit, Proc};
+use crate::report::OutageRecord;
 use anyhow::{Context, Result};
-use navone_runtime::ipc::bus::remove_dead_nodes;
-use navone_runtime::ipc::HeartbeatWatch;
+use navone_runtime::ipc::bus::{remove_dead_nodes, RESUME_POSE_ENV};
+use navone_runtime::ipc::messages::now_ns;
+use navone_runtime::ipc::{HeartbeatWatch, NodeRole, HOLD_AFTER};
 use std::time::{Duration, Instant};
 
-/// A node is killed as hung only once it has run this long (a fresh one is still loading).
+/// A node is watched for lost heartbeats and hangs only once it has run this long (a fresh
+/// one is still loading).
 const HUNG_GRACE_S: f64 = 10.0;
 
 /// Whether a node's current process says `ready` (a beat the process sent before it died
@@ -20,55 +26,90 @@ pub(super) fn back(watch: &HeartbeatWatch, proc: &Proc, timeout: Duration) -> bo
 }
 
 impl Mission {
-    /// Looks after every process once; stops early when a final exit ended the mission.
+    /// Looks after every process once; stops early when an exit ended the mission.
     pub(super) fn supervise(&mut self) -> Result<()> {
         for i in 0..self.procs.len() {
             if self.on_exit(i) {
                 return Ok(());
             }
             self.restart_if_due(i)?;
-            self.kill_if_hung(i);
+            self.check_liveness(i);
             self.note_if_back(i);
         }
         Ok(())
     }
 
+    /// Opens an outage of node `i` (unless one is open) or adds `cause` to it.
+    fn lost(&mut self, i: usize, cause: String) {
+        if let Some(k) = self.down[i] {
+            let o = &mut self.report.outages[k];
+            if !o.cause.contains(&cause) {
+                o.cause = format!("{}; {cause}", o.cause);
+            }
+            return;
+        }
+        let name = self.procs[i].cfg.name.clone();
+        tracing::warn!("{name}: lost ({cause}); holding the robot");
+        let at = self.t();
+        // With the controller down no command comes: its last one holds until its deadline.
+        let held = (name == NodeRole::CONTROLLER.name).then(|| match self.last_cmd {
+            Some(c) if c.v != 0.0 || c.w != 0.0 => {
+                c.deadline_ns.saturating_sub(now_ns()) as f64 * 1e-9
+            }
+            _ => 0.0,
+        });
+        self.report.outages.push(OutageRecord {
+            node: name,
+            at_s: at,
+            cause,
+            restarted: false,
+            ready_again_s: None,
+            held_after_s: held,
+            max_speed_while_down: 0.0,
+            max_turn_while_down: 0.0,
+        });
+        self.down[i] = Some(self.report.outages.len() - 1);
+    }
+
     /// Handles node `i`'s exit, if it exited; `true` when that ended the mission.
     fn on_exit(&mut self, i: usize) -> bool {
-        match self.procs[i].poll() {
-            Some(Exit::WillRestart(status)) => {
-                let name = self.procs[i].cfg.name.clone();
-                tracing::warn!("{name}: exited ({status}); restarting");
-                self.watches[i].reset();
-                self.report.restarts.push(RestartRecord {
-                    node: name,
-                    at_s: self.t(),
-                    exit: status.to_string(),
-                    ready_again_s: None,
-                    held_after_s: None,
-                    max_speed_while_down: 0.0,
-                });
-                false
+        let Some(exit) = self.procs[i].poll() else {
+            return false;
+        };
+        let status = match &exit {
+            Exit::WillRestart(s) | Exit::Final(s) | Exit::Misconfigured(s) => *s,
+        };
+        self.watches[i].reset();
+        self.lost(i, format!("exited ({status})"));
+        let p = &self.procs[i];
+        match exit {
+            Exit::WillRestart(_) => return false,
+            Exit::Misconfigured(_) => {
+                let why = format!(
+                    "node {} refused its configuration: {}",
+                    p.cfg.name,
+                    last_words(&p.log, 1)
+                );
+                self.config_problem = true;
+                self.end("aborted", why);
             }
-            Some(Exit::Final(status)) => {
-                let p = &self.procs[i];
-                if p.cfg.ends_mission && status.success() {
-                    self.finish_by_goal(format!("{} finished", p.cfg.name), false);
-                } else {
-                    let why = format!(
-                        "node {} exited ({status}) and is not restarted ({} restarts of {} allowed, policy {:?}); see {}",
-                        p.cfg.name,
-                        p.restarts,
-                        p.cfg.max_restarts,
-                        p.cfg.restart,
-                        p.log.display()
-                    );
-                    self.end("aborted", why);
-                }
-                true
+            Exit::Final(_) if p.cfg.ends_mission && status.success() => {
+                let why = format!("{} finished", p.cfg.name);
+                self.finish_by_goal(why, false);
             }
-            None => false,
+            Exit::Final(_) => {
+                let why = format!(
+                    "node {} exited ({status}) and is not restarted ({} restarts of {} allowed, policy {:?}); see {}",
+                    p.cfg.name,
+                    p.restarts,
+                    p.cfg.max_restarts,
+                    p.cfg.restart,
+                    p.log.display()
+                );
+                self.end("aborted", why);
+            }
         }
+        true
     }
 
     fn restart_if_due(&mut self, i: usize) -> Result<()> {
@@ -84,37 +125,72 @@ impl Mission {
             p.restarts,
             p.cfg.max_restarts
         );
-        p.spawn(&self.cfg.namespace)
-            .with_context(|| format!("restarting {}", p.cfg.name))
+        let resume: Vec<(&str, String)> = self
+            .pose
+            .map(|m| {
+                let [x, y, z] = m.position;
+                let [qx, qy, qz, qw] = m.orientation;
+                (RESUME_POSE_ENV, format!("{x},{y},{z},{qx},{qy},{qz},{qw}"))
+            })
+            .into_iter()
+            .collect();
+        p.spawn(&self.cfg.namespace, &resume)
+            .with_context(|| format!("restarting {}", p.cfg.name))?;
+        self.report.restarts += 1;
+        if let Some(k) = self.down[i] {
+            self.report.outages[k].restarted = true;
+        }
+        Ok(())
     }
 
-    /// A running node whose heartbeat stopped is hung: kill it, the policy restarts it.
-    fn kill_if_hung(&mut self, i: usize) {
-        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
-        let p = &mut self.procs[i];
-        let hung = p.running()
-            && p.spawned_at.elapsed().as_secs_f64() > self.cfg.ready_timeout_s.min(HUNG_GRACE_S)
-            && self.watches[i].last().is_some_and(|(age, _)| age > timeout);
-        if hung {
-            tracing::warn!("{}: heartbeat lost; killing it", p.cfg.name);
-            p.kill();
+    /// A running node whose heartbeat is late is lost (the robot holds); one whose heartbeat
+    /// stays missing, or whose worker has been busy on one job too long, is hung: it is
+    /// killed and its policy restarts it.
+    fn check_liveness(&mut self, i: usize) {
+        let p = &self.procs[i];
+        if !p.running() || p.spawned_at.elapsed().as_secs_f64() <= self.cfg.ready_timeout_s.min(HUNG_GRACE_S)
+        {
+            return;
+        }
+        let Some((age, beat)) = self.watches[i].last() else {
+            return;
+        };
+        let busy_s = match beat.busy_since_ns {
+            0 => 0.0,
+            t => now_ns().saturating_sub(t) as f64 * 1e-9,
+        };
+        let hung = if busy_s > self.cfg.plan_timeout_s {
+            Some(format!("worker busy for {busy_s:.1} s"))
+        } else if age.as_secs_f64() > self.cfg.heartbeat_timeout_s {
+            Some(format!("no heartbeat for {:.1} s", age.as_secs_f64()))
+        } else {
+            None
+        };
+        if age > HOLD_AFTER {
+            self.lost(i, "heartbeat lost".into());
+        }
+        if let Some(why) = hung {
+            tracing::warn!("{}: hung ({why}); killing it", self.procs[i].cfg.name);
+            self.lost(i, why);
+            self.procs[i].kill();
         }
     }
 
     fn note_if_back(&mut self, i: usize) {
-        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
+        let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s).min(HOLD_AFTER);
         if !back(&self.watches[i], &self.procs[i], timeout) {
             return;
         }
-        let t = self.t();
-        let name = &self.procs[i].cfg.name;
-        for r in self
-            .report
-            .restarts
-            .iter_mut()
-            .filter(|r| &r.node == name && r.ready_again_s.is_none())
-        {
-            r.ready_again_s = Some(t);
+        if let Some(k) = self.down[i].take() {
+            let t = self.t();
+            let o = &mut self.report.outages[k];
+            o.ready_again_s = Some(t);
+            tracing::info!("{}: back after {:.2} s", o.node, t - o.at_s);
         }
+    }
+
+    /// Whether every node is up: no outage open and every process running.
+    pub(super) fn loop_whole(&self) -> bool {
+        self.down.iter().all(Option::is_none) && self.procs.iter().all(Proc::running)
     }
 }

@@ -12,6 +12,7 @@ mod worker;
 use anyhow::{bail, Result};
 use navone_planner::{CostModel, PlannerKind};
 use navone_runtime::cli::EpisodeArgs;
+use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{
     InstructionMsg, MapHeader, NodeState, PlanKind, PoseMsg, ReplanMsg, ReplanReason,
 };
@@ -85,7 +86,7 @@ struct Inputs {
 }
 
 pub fn serve(args: ServeArgs) -> Result<()> {
-    let episode = args.episode()?;
+    let episode = args.episode().map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::PLANNER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {
@@ -106,7 +107,9 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         match worker.state() {
             WorkerState::Starting => Ok(()),
             WorkerState::Ready => inputs.dispatch(&node, &worker),
-            WorkerState::Failed => bail!("the planner could not be loaded"),
+            WorkerState::Failed => Err(misconfigured(
+                worker.failure().unwrap_or_else(|| "the planner could not be loaded".into()),
+            )),
             WorkerState::Ended => bail!("the planner worker has stopped"),
         }
     })?;
@@ -121,13 +124,13 @@ impl Inputs {
                 self.map = Some((Arc::new(m), seq));
             }
         }
-        if let Some(p) = ports.pose.latest()? {
+        if let Some(p) = node.latest(&ports.pose)? {
             self.pose = p.pose().or(self.pose);
         }
-        if let Some(msg) = ports.instruction.latest()? {
-            self.take_instruction(node, ports, &msg);
+        if let Some(msg) = node.latest(&ports.instruction)? {
+            self.take_instruction(&msg);
         }
-        ports.replan.drain(|r| {
+        node.take(&ports.replan, |r| {
             if self.instruction.as_ref().map(|i| i.0) == Some(r.instruction_id) {
                 // Merge with a request not yet handed out: the network wins.
                 let kind = self.pending.map_or(r.kind, |p| p.kind.stronger(r.kind));
@@ -141,11 +144,12 @@ impl Inputs {
         Ok(())
     }
 
-    fn take_instruction(&mut self, node: &NodeHarness, ports: &Ports, msg: &InstructionMsg) {
+    /// A validated instruction: a new one asks for a network plan.
+    fn take_instruction(&mut self, msg: &InstructionMsg) {
         if self.instruction.as_ref().map(|i| i.0) == Some(msg.id) {
             return;
         }
-        let Some(text) = node.valid(ports.instruction.name(), msg.text()) else {
+        let Ok(text) = msg.text() else {
             return;
         };
         tracing::info!("planner: instruction {}: {text}", msg.id);

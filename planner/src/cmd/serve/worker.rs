@@ -8,6 +8,7 @@ use navone_planner::{Extractor, Plan, PlanRequest, Planner};
 use navone_runtime::ipc::messages::{now_ns, PlanKind, PlanMsg};
 use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Sender, Worker, WorkerContext};
 use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -35,7 +36,8 @@ struct Planning {
     planner: Box<dyn Planner>,
     extractor: Extractor,
     cache: Option<Cache>,
-    plan_tx: Sender<PlanMsg>,
+    /// Kept latest: a restarted controller gets the current plan within a heartbeat.
+    plan_tx: Rc<Sender<PlanMsg>>,
     /// Plan ids grow across restarts too, so that a restarted planner's first plan is new.
     next_id: u64,
 }
@@ -72,7 +74,7 @@ impl Planning {
         planner.set_inflation(args.inflation);
         let mut extractor = Extractor::new();
         extractor.inflation_m = args.inflation;
-        let plan_tx = ctx.bus.sender(&ctx.names.plan())?;
+        let plan_tx = ctx.keep_latest(ctx.bus.sender(&ctx.names.plan())?);
         tracing::info!(
             "planner: {} loaded in {:.1} s",
             planner.name(),

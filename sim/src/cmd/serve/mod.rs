@@ -8,6 +8,8 @@ mod robot;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use navone_runtime::cli::{numbers, EpisodeArgs};
+use navone_runtime::exit::misconfigured;
+use navone_runtime::ipc::bus::RESUME_POSE_ENV;
 use navone_runtime::{Pose, TopDownMap};
 use std::path::PathBuf;
 
@@ -44,9 +46,19 @@ pub struct ServeArgs {
     /// obstacle) `at` seconds after it starts moving: `at,distance` (repeatable).
     #[arg(long, value_name = "AT,DISTANCE", value_parser = numbers::<f64, 2>)]
     push: Vec<[f64; 2]>,
-    /// Commands older than this are treated as zero, s.
+    /// Commands older than this are treated as zero, s (a command also ends at its own
+    /// deadline).
     #[arg(long, default_value_t = 0.5)]
     cmd_timeout: f64,
+    /// Largest forward speed a command may ask for, m/s; a command beyond it is refused.
+    #[arg(long, default_value_t = 1.0)]
+    max_v: f64,
+    /// Largest turn rate a command may ask for, rad/s; a command beyond it is refused.
+    #[arg(long, default_value_t = 3.0)]
+    max_w: f64,
+    /// Latest deadline a command may carry, s ahead; one further ahead is refused.
+    #[arg(long, default_value_t = 1.0)]
+    max_horizon: f64,
     /// Seed of the actuation noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -81,7 +93,10 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 pub fn run(args: ServeArgs) -> Result<()> {
     if !(args.rate.is_finite() && args.rate > 0.0) {
-        bail!("--rate {}: expected a positive number of Hz", args.rate);
+        return Err(misconfigured(format!(
+            "--rate {}: expected a positive number of Hz",
+            args.rate
+        )));
     }
     match &args.replay {
         Some(path) => replay::serve(path, args.rate),
@@ -89,8 +104,35 @@ pub fn run(args: ServeArgs) -> Result<()> {
     }
 }
 
-/// The true map, the start pose and the scene folder they came from.
+/// Where a restarted robot is: the pose in [`RESUME_POSE_ENV`] (the last one the supervisor
+/// saw), if it is set and valid. A real robot does not move when its driver restarts; the
+/// simulated one would otherwise jump back to the episode's start.
+fn resume_pose() -> Option<Pose> {
+    let text = std::env::var(RESUME_POSE_ENV).ok()?;
+    let v = numbers::<f64, 7>(&text)
+        .map_err(|e| tracing::warn!("sim: {RESUME_POSE_ENV}={text:?} ignored: {e}"))
+        .ok()?;
+    Pose::from_r2r([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]])
+}
+
+/// The true map, the start pose (or the pose to resume from) and the scene folder they
+/// came from.
 fn world(args: &ServeArgs) -> Result<(TopDownMap, Pose, PathBuf)> {
+    let (map, start, dir) = episode_world(args)?;
+    match resume_pose() {
+        Some(p) => {
+            tracing::info!(
+                "sim: resuming at ({:.2}, {:.2})",
+                p.position.x,
+                p.position.z
+            );
+            Ok((map, p, dir))
+        }
+        None => Ok((map, start, dir)),
+    }
+}
+
+fn episode_world(args: &ServeArgs) -> Result<(TopDownMap, Pose, PathBuf)> {
     if let Some((layout, ep)) = args.episode.load()? {
         let dir = layout.scene_dir(&ep.scene_id);
         let map = TopDownMap::load(&dir)?;

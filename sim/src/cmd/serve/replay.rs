@@ -2,6 +2,7 @@
 //! with their original timing; the node stops when the last one is out.
 
 use anyhow::Result;
+use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{now_ns, NodeState, PoseMsg};
 use navone_runtime::ipc::{NodeHarness, NodeRole};
 use navone_runtime::recording::read_poses;
@@ -11,9 +12,9 @@ use std::time::{Duration, Instant};
 
 pub fn serve(path: &Path, rate: f64) -> Result<()> {
     let poses = if path.extension().is_some_and(|e| e == "mcap") {
-        read_poses(path)?
+        read_poses(path).map_err(misconfigured)?
     } else {
-        read_trajectory(path)?
+        read_trajectory(path).map_err(misconfigured)?
     };
     tracing::info!(
         "sim: replaying {} poses from {}",

@@ -1,9 +1,12 @@
-//! The simulated robot: on its interval it integrates the newest velocity command (zero when
-//! commands stop coming), checks collisions against the true map and publishes the pose; with
-//! a camera it offers the camera worker its pose at the camera's rate.
+//! The simulated robot: on its interval it integrates the newest velocity command until that
+//! command's deadline (zero when none holds), checks collisions against the true map and
+//! publishes the pose; with a camera it offers the camera worker its pose at the camera's
+//! rate. As a robot's base driver must, it refuses commands that are not finite, exceed its
+//! limits or carry a deadline too far ahead, and counts them.
 
 use super::{world, ServeArgs};
 use anyhow::{bail, Result};
+use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{now_ns, NodeState, PoseMsg, VelocityMsg};
 use navone_runtime::ipc::{NodeHarness, NodeRole, Offer, Receiver, Sender, Worker};
 use navone_runtime::rgbd::Intrinsics;
@@ -18,12 +21,12 @@ use std::time::Duration;
 const REST_POSE_EVERY: u64 = 5;
 
 pub fn serve(args: &ServeArgs) -> Result<()> {
-    let (map, start, scene_dir) = world(args)?;
+    let (map, start, scene_dir) = world(args).map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::SIM)?;
-    let pose_tx = node.bus().sender(&node.names().pose())?;
+    let pose_tx = node.keep_latest(node.bus().sender(&node.names().pose())?);
     let cmd_rx = node.bus().receiver(&node.names().velocity())?;
     let camera = match args.camera {
-        Some(size) => Some(Camera::start(&node, &scene_dir, &map, size, args)?),
+        Some(size) => Some(Camera::start(&node, &scene_dir, &map, size, args).map_err(misconfigured)?),
         None => None,
     };
     let drift = Drift {
@@ -42,8 +45,13 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         robot: Robot::new(&start, args.radius, drift, pushes, args.seed),
         map,
         camera,
-        cmd: (0.0, 0.0, 0),
-        cmd_timeout: args.cmd_timeout,
+        cmd: None,
+        limits: Limits {
+            max_v: args.max_v,
+            max_w: args.max_w,
+            horizon_ns: (args.max_horizon * 1e9) as u64,
+            max_age_ns: (args.cmd_timeout * 1e9) as u64,
+        },
         dt: period.as_secs_f64(),
         in_collision: false,
         ticks: 0,
@@ -60,7 +68,7 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     node.set_state(NodeState::READY);
     let result = node.run(|wake| -> Result<()> {
         if wake.fired(&tick) {
-            sim.step(&cmd_rx, &pose_tx);
+            sim.step(&node, &cmd_rx, &pose_tx)?;
         }
         Ok(())
     });
@@ -127,13 +135,47 @@ impl Camera {
     }
 }
 
+/// What commands the robot takes.
+struct Limits {
+    max_v: f64,
+    max_w: f64,
+    /// Latest deadline ahead of now, and oldest stamp behind it, ns.
+    horizon_ns: u64,
+    max_age_ns: u64,
+}
+
+impl Limits {
+    /// Why `c` is refused, if it is.
+    fn refuse(&self, c: &VelocityMsg, now: u64) -> Option<String> {
+        if c.v.abs() > self.max_v || c.w.abs() > self.max_w {
+            return Some(format!(
+                "command ({:.3} m/s, {:.3} rad/s) exceeds the limits ({} m/s, {} rad/s)",
+                c.v, c.w, self.max_v, self.max_w
+            ));
+        }
+        if c.deadline_ns > now.saturating_add(self.horizon_ns) {
+            let ahead = (c.deadline_ns - now) as f64 * 1e-9;
+            return Some(format!(
+                "command deadline {ahead:.3} s ahead; at most {:.3} s",
+                self.horizon_ns as f64 * 1e-9
+            ));
+        }
+        None
+    }
+
+    /// Whether `c` still holds at `now`.
+    fn holds(&self, c: &VelocityMsg, now: u64) -> bool {
+        now < c.deadline_ns && now.saturating_sub(c.stamp_ns) <= self.max_age_ns
+    }
+}
+
 struct SimLoop {
     robot: Robot,
     map: TopDownMap,
     camera: Option<Camera>,
-    /// The newest command: `v`, `w` and its stamp.
-    cmd: (f64, f64, u64),
-    cmd_timeout: f64,
+    /// The newest command taken.
+    cmd: Option<VelocityMsg>,
+    limits: Limits,
     dt: f64,
     in_collision: bool,
     ticks: u64,
@@ -141,15 +183,22 @@ struct SimLoop {
 }
 
 impl SimLoop {
-    fn step(&mut self, cmd_rx: &Receiver<VelocityMsg>, pose_tx: &Sender<PoseMsg>) {
-        if let Ok(Some(c)) = cmd_rx.latest() {
-            self.cmd = (c.v, c.w, c.stamp_ns);
+    fn step(
+        &mut self,
+        node: &NodeHarness,
+        cmd_rx: &Receiver<VelocityMsg>,
+        pose_tx: &Sender<PoseMsg>,
+    ) -> Result<()> {
+        let now = now_ns();
+        if let Some(c) = node.latest(cmd_rx)? {
+            match self.limits.refuse(&c, now) {
+                Some(why) => node.reject(cmd_rx.name(), why),
+                None => self.cmd = Some(c),
+            }
         }
-        let age = now_ns().saturating_sub(self.cmd.2) as f64 * 1e-9;
-        let (v, w) = if age <= self.cmd_timeout {
-            (self.cmd.0, self.cmd.1)
-        } else {
-            (0.0, 0.0)
+        let (v, w) = match self.cmd {
+            Some(c) if self.limits.holds(&c, now) => (c.v, c.w),
+            _ => (0.0, 0.0),
         };
         let hit = self.robot.step(v, w, self.dt, &self.map);
         if hit && !self.in_collision {
@@ -170,5 +219,6 @@ impl SimLoop {
                 tracing::warn!("sim: pose not sent: {e}");
             }
         }
+        Ok(())
     }
 }

@@ -1,15 +1,23 @@
 //! The messages the processes exchange: fixed-layout `#[repr(C)]` types that iceoryx2 sends
-//! without copying. Each type's iceoryx2 type name carries a layout version (`…/v1`), so a
-//! process built with another layout refuses to connect instead of reading garbage. Maps are
-//! dynamic `[u8]` payloads (RGB, then semantic, then occupancy, row-major) behind a
-//! [`MapHeader`]; camera frames likewise (RGB, 16-bit depth, labels) behind a
-//! [`FrameHeader`] that carries the intrinsics and the camera pose.
+//! without copying. Each type's iceoryx2 type name carries a layout version (`…/v2`), so a
+//! process built with another layout refuses to connect instead of reading garbage. Maps
+//! ([`map`]) and camera frames ([`frame`]) are dynamic `[u8]` payloads behind a header.
+//! Every stamp is `CLOCK_MONOTONIC` ([`crate::clock`]). Everything read from shared memory
+//! comes from another process: [`Validate`] checks a message before a node uses it.
+
+mod frame;
+mod map;
+mod validate;
+
+pub use frame::{
+    frame_payload_len, read_frame_payload, write_frame_payload, CameraFrame, FrameHeader,
+    MAX_FRAME_SIDE,
+};
+pub use map::{map_payload_len, read_map_payload, write_map_payload, MapHeader, MAX_MAP_SIDE};
+pub use validate::Validate;
 
 use crate::geometry::Pose;
-use crate::map::{MapMeta, TopDownMap};
-use crate::rgbd::{FrameView, Intrinsics, RgbdFrame};
 use iceoryx2::prelude::ZeroCopySend;
-use image::{GrayImage, RgbImage};
 use thiserror::Error;
 
 /// Largest number of world waypoints a plan carries.
@@ -18,6 +26,10 @@ pub const MAX_WAYPOINTS: usize = 256;
 pub const MAX_INSTRUCTION_BYTES: usize = 1024;
 /// Longest node name, bytes.
 pub const MAX_NODE_NAME: usize = 32;
+/// Channels whose rejected messages a heartbeat counts one by one.
+pub const REJECT_SLOTS: usize = 6;
+/// Longest channel name in a heartbeat's rejection counts, bytes.
+pub const MAX_CHANNEL_NAME: usize = 24;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum MessageError {
@@ -45,21 +57,24 @@ pub enum MessageError {
         expected: usize,
         found: usize,
     },
-    #[error("camera frame header is invalid: {0}")]
-    FrameHeader(String),
+    #[error("{what}: {problem}")]
+    Invalid { what: &'static str, problem: String },
+    #[error("{what} is not finite")]
+    NotFinite { what: &'static str },
+    #[error("{what} is stamped {ahead_ms:.1} ms in the future")]
+    FromTheFuture { what: &'static str, ahead_ms: f64 },
+    #[error("{what} {value} is not a known code")]
+    UnknownCode { what: &'static str, value: u32 },
 }
 
-/// Nanoseconds since the Unix epoch (every stamp in these messages).
+/// `CLOCK_MONOTONIC` in nanoseconds: every stamp in these messages.
 pub fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
+    crate::clock::monotonic_ns()
 }
 
-/// Seconds since the Unix epoch, for stamps compared across processes.
+/// `CLOCK_MONOTONIC` in seconds.
 pub fn now_s() -> f64 {
-    now_ns() as f64 * 1e-9
+    crate::clock::monotonic_s()
 }
 
 /// Defines a wire code: a `#[repr(transparent)]` `u32` newtype with named constants and a
@@ -84,6 +99,11 @@ macro_rules! wire_code {
                     _ => "unknown",
                 }
             }
+
+            /// Whether a constant names this value.
+            pub fn is_known(self) -> bool {
+                matches!(self, $(Self::$c)|+)
+            }
         }
     };
 }
@@ -100,7 +120,7 @@ wire_code! {
 
 /// A robot pose.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("navone::PoseMsg/v1")]
+#[type_name("navone::PoseMsg/v2")]
 #[repr(C)]
 pub struct PoseMsg {
     pub stamp_ns: u64,
@@ -154,7 +174,7 @@ impl PlanKind {
 
 /// A plan: world waypoints `(x, z)` from the pose it was made at to the predicted goal.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("navone::PlanMsg/v1")]
+#[type_name("navone::PlanMsg/v2")]
 #[repr(C)]
 pub struct PlanMsg {
     pub stamp_ns: u64,
@@ -212,9 +232,14 @@ impl PlanMsg {
     }
 }
 
-/// A velocity command: forward speed and turn rate.
+/// A velocity command: forward speed and turn rate, to be applied until its deadline.
+///
+/// A robot base driver applies a command only while its own `CLOCK_MONOTONIC` is before
+/// `deadline_ns` and stops the robot when no command holds; a command whose deadline lies
+/// further ahead than the driver allows (the simulated robot: 1 s) is refused. So a robot
+/// whose controller dies, hangs or loses its link stops on its own within one deadline.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("navone::VelocityMsg/v1")]
+#[type_name("navone::VelocityMsg/v2")]
 #[repr(C)]
 pub struct VelocityMsg {
     pub stamp_ns: u64,
@@ -223,6 +248,8 @@ pub struct VelocityMsg {
     pub v: f64,
     /// rad/s, positive left.
     pub w: f64,
+    /// `CLOCK_MONOTONIC` after which the command no longer holds, ns.
+    pub deadline_ns: u64,
 }
 
 wire_code! {
@@ -237,7 +264,7 @@ wire_code! {
 
 /// What the controller is doing, published every control step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("navone::ControllerStatusMsg/v1")]
+#[type_name("navone::ControllerStatusMsg/v2")]
 #[repr(C)]
 pub struct ControllerStatusMsg {
     pub stamp_ns: u64,
@@ -275,7 +302,7 @@ fn text_of(bytes: &[u8]) -> &str {
 
 /// An instruction in plain language.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("navone::InstructionMsg/v1")]
+#[type_name("navone::InstructionMsg/v2")]
 #[repr(C)]
 pub struct InstructionMsg {
     pub stamp_ns: u64,
@@ -321,7 +348,7 @@ wire_code! {
 
 /// A request to plan again from the current pose.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("navone::ReplanMsg/v1")]
+#[type_name("navone::ReplanMsg/v2")]
 #[repr(C)]
 pub struct ReplanMsg {
     pub stamp_ns: u64,
@@ -337,15 +364,36 @@ wire_code! {
     /// A node's life-cycle state ([`NodeStatusMsg::state`]).
     NodeState {
         STARTING = 0 => "starting",
-        /// Has every input it needs and does its job.
+        /// Has every input it needs and does its job. For the supervisor: every node of the
+        /// loop is up and the mission runs; the controller may move the robot.
         READY = 1 => "ready",
         STOPPING = 2 => "stopping",
+        /// The supervisor only: a node of the loop is down or not answering; the robot
+        /// holds still until it is back.
+        HOLDING = 3 => "holding",
     }
 }
 
-/// A node's heartbeat.
+/// Messages of one channel a node rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct RejectCount {
+    pub count: u64,
+    /// The channel's topic (`map`, `cmd_vel`, …), zero-padded.
+    pub channel: [u8; MAX_CHANNEL_NAME],
+}
+
+impl RejectCount {
+    pub fn channel(&self) -> &str {
+        text_of(&self.channel)
+    }
+}
+
+/// A node's heartbeat: its life-cycle state, how many messages it rejected (in all, and
+/// per channel for the first [`REJECT_SLOTS`] channels), and since when its worker has been
+/// busy on its current job.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("navone::NodeStatusMsg/v1")]
+#[type_name("navone::NodeStatusMsg/v2")]
 #[repr(C)]
 pub struct NodeStatusMsg {
     pub stamp_ns: u64,
@@ -353,6 +401,11 @@ pub struct NodeStatusMsg {
     pub pid: u32,
     pub state: NodeState,
     pub name: [u8; MAX_NODE_NAME],
+    /// `CLOCK_MONOTONIC` at which the worker took its current job; 0 while it is idle (or
+    /// the node has no worker).
+    pub busy_since_ns: u64,
+    pub rejected: u64,
+    pub rejected_by: [RejectCount; REJECT_SLOTS],
 }
 
 impl NodeStatusMsg {
@@ -366,276 +419,22 @@ impl NodeStatusMsg {
             pid: std::process::id(),
             state,
             name: [0; MAX_NODE_NAME],
+            busy_since_ns: 0,
+            rejected: 0,
+            rejected_by: [RejectCount::default(); REJECT_SLOTS],
         };
         msg.name[..name.len()].copy_from_slice(name.as_bytes());
         Ok(msg)
     }
-}
 
-/// The user header of a map sample; the payload is `rgb | sem | occ`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("navone::MapHeader/v1")]
-#[repr(C)]
-pub struct MapHeader {
-    pub stamp_ns: u64,
-    /// Increases whenever the map changes.
-    pub seq: u64,
-    pub meters_per_pixel: f64,
-    pub origin_x: f64,
-    pub origin_z: f64,
-    pub floor_y: f64,
-    pub width: u32,
-    pub height: u32,
-}
-
-impl MapHeader {
-    pub fn new(meta: &MapMeta, seq: u64) -> Self {
-        Self {
-            stamp_ns: now_ns(),
-            seq,
-            meters_per_pixel: meta.meters_per_pixel,
-            origin_x: meta.origin_x,
-            origin_z: meta.origin_z,
-            floor_y: meta.floor_y,
-            width: meta.width,
-            height: meta.height,
-        }
+    pub fn name(&self) -> &str {
+        text_of(&self.name)
     }
-
-    /// Payload bytes of a map with this header.
-    pub fn payload_len(&self) -> usize {
-        map_payload_len(self.width, self.height)
-    }
-
-    pub fn meta(&self) -> MapMeta {
-        MapMeta {
-            meters_per_pixel: self.meters_per_pixel,
-            origin_x: self.origin_x,
-            origin_z: self.origin_z,
-            width: self.width,
-            height: self.height,
-            floor_y: self.floor_y,
-        }
-    }
-}
-
-/// Bytes of a `width × height` map payload (RGB 3 + semantic 1 + occupancy 1 per cell).
-pub fn map_payload_len(width: u32, height: u32) -> usize {
-    5 * width as usize * height as usize
-}
-
-/// Writes `map` as a payload into `out` (exactly [`map_payload_len`] bytes).
-pub fn write_map_payload(map: &TopDownMap, out: &mut [u8]) {
-    let n = map.width() as usize * map.height() as usize;
-    out[..3 * n].copy_from_slice(map.rgb.as_raw());
-    out[3 * n..4 * n].copy_from_slice(map.sem.as_raw());
-    out[4 * n..5 * n].copy_from_slice(map.occ.as_raw());
-}
-
-/// Reads a map back from a header and its payload, validating it.
-pub fn read_map_payload(header: &MapHeader, payload: &[u8]) -> Result<TopDownMap, MessageError> {
-    let expected = header.payload_len();
-    if payload.len() != expected {
-        return Err(MessageError::MapPayloadSize {
-            width: header.width,
-            height: header.height,
-            expected,
-            found: payload.len(),
-        });
-    }
-    let (w, h) = (header.width, header.height);
-    let n = w as usize * h as usize;
-    let rgb = RgbImage::from_raw(w, h, payload[..3 * n].to_vec());
-    let sem = GrayImage::from_raw(w, h, payload[3 * n..4 * n].to_vec());
-    let occ = GrayImage::from_raw(w, h, payload[4 * n..].to_vec());
-    match (rgb, sem, occ) {
-        (Some(rgb), Some(sem), Some(occ)) => Ok(TopDownMap::new(header.meta(), rgb, sem, occ)?),
-        _ => Err(MessageError::MapPayloadSize {
-            width: w,
-            height: h,
-            expected,
-            found: payload.len(),
-        }),
-    }
-}
-
-/// The user header of a camera-frame sample; the payload is `rgb | depth (u16 LE, scaled
-/// by depth_scale) | labels (when has_labels)`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("navone::FrameHeader/v1")]
-#[repr(C)]
-pub struct FrameHeader {
-    pub stamp_ns: u64,
-    pub seq: u64,
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    pub depth_scale: f64,
-    pub position: [f64; 3],
-    /// `[x, y, z, w]`.
-    pub rotation: [f64; 4],
-    pub width: u32,
-    pub height: u32,
-    pub has_labels: u32,
-    pub _pad: u32,
-}
-
-/// Bytes of a camera-frame payload.
-pub fn frame_payload_len(width: u32, height: u32, labels: bool) -> usize {
-    (3 + 2 + labels as usize) * width as usize * height as usize
-}
-
-impl FrameHeader {
-    pub fn new(f: &FrameView, seq: u64) -> Self {
-        let c = f.camera;
-        Self {
-            stamp_ns: (f.t * 1e9).round() as u64,
-            seq,
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-            depth_scale: c.depth_scale,
-            position: f.pose.position_xyz(),
-            rotation: f.pose.rotation_xyzw(),
-            width: c.width,
-            height: c.height,
-            has_labels: f.labels.is_some() as u32,
-            _pad: 0,
-        }
-    }
-
-    pub fn payload_len(&self) -> usize {
-        frame_payload_len(self.width, self.height, self.has_labels != 0)
-    }
-
-    pub fn intrinsics(&self) -> Intrinsics {
-        Intrinsics {
-            width: self.width,
-            height: self.height,
-            fx: self.fx,
-            fy: self.fy,
-            cx: self.cx,
-            cy: self.cy,
-            depth_scale: self.depth_scale,
-        }
-    }
-}
-
-/// Writes a frame into `out` (exactly [`FrameHeader::payload_len`] bytes).
-pub fn write_frame_payload(f: &FrameView, out: &mut [u8]) {
-    let n = f.rgb.as_raw().len() / 3;
-    out[..3 * n].copy_from_slice(f.rgb.as_raw());
-    let scale = f.camera.depth_scale as f32;
-    for (o, &d) in out[3 * n..5 * n].chunks_exact_mut(2).zip(f.depth) {
-        let v = (d * scale).round().clamp(0.0, u16::MAX as f32) as u16;
-        o.copy_from_slice(&v.to_le_bytes());
-    }
-    if let Some(l) = f.labels {
-        out[5 * n..6 * n].copy_from_slice(l.as_raw());
-    }
-}
-
-/// A received camera frame, decoded.
-#[derive(Debug, Clone)]
-pub struct CameraFrame {
-    pub stamp_ns: u64,
-    pub seq: u64,
-    pub camera: Intrinsics,
-    /// `t` is the stamp in seconds.
-    pub frame: RgbdFrame,
-}
-
-impl CameraFrame {
-    pub fn view(&self) -> FrameView<'_> {
-        self.frame.view(&self.camera)
-    }
-}
-
-/// Decodes and validates a camera frame.
-pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, MessageError> {
-    let camera = h.intrinsics();
-    camera.validate().map_err(MessageError::FrameHeader)?;
-    let pose = Pose::from_r2r(h.position, h.rotation)
-        .ok_or_else(|| MessageError::FrameHeader("the pose is not finite".into()))?;
-    let expected = h.payload_len();
-    let size_err = || MessageError::FramePayloadSize {
-        width: h.width,
-        height: h.height,
-        expected,
-        found: payload.len(),
-    };
-    if payload.len() != expected {
-        return Err(size_err());
-    }
-    let n = (h.width * h.height) as usize;
-    let rgb =
-        RgbImage::from_raw(h.width, h.height, payload[..3 * n].to_vec()).ok_or_else(size_err)?;
-    let k = 1.0 / h.depth_scale as f32;
-    let depth = payload[3 * n..5 * n]
-        .chunks_exact(2)
-        .map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 * k)
-        .collect();
-    let labels = if h.has_labels != 0 {
-        Some(
-            GrayImage::from_raw(h.width, h.height, payload[5 * n..].to_vec())
-                .ok_or_else(size_err)?,
-        )
-    } else {
-        None
-    };
-    Ok(CameraFrame {
-        stamp_ns: h.stamp_ns,
-        seq: h.seq,
-        camera,
-        frame: RgbdFrame {
-            t: h.stamp_ns as f64 * 1e-9,
-            rgb,
-            depth,
-            labels,
-            pose,
-        },
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_camera_frame_round_trips_through_its_payload() {
-        let camera = Intrinsics::from_hfov(4, 3, 90.0);
-        let pose = Pose::from_yaw(1.0, 1.25, -2.0, 0.3);
-        let rgb = RgbImage::from_fn(4, 3, |x, y| image::Rgb([x as u8, y as u8, 7]));
-        let depth: Vec<f32> = (0..12).map(|i| i as f32 * 0.5).collect();
-        let labels = GrayImage::from_fn(4, 3, |x, _| image::Luma([x as u8 + 1]));
-        let view = FrameView {
-            t: 42e-9,
-            camera: &camera,
-            pose: &pose,
-            rgb: &rgb,
-            depth: &depth,
-            labels: Some(&labels),
-        };
-        let h = FrameHeader::new(&view, 9);
-        let mut bytes = vec![0u8; h.payload_len()];
-        write_frame_payload(&view, &mut bytes);
-        let f = read_frame_payload(&h, &bytes).unwrap();
-        assert_eq!((f.seq, f.stamp_ns), (9, 42));
-        assert_eq!(f.camera, camera);
-        let f = f.frame;
-        assert_eq!(f.rgb, rgb);
-        assert_eq!(f.labels.unwrap(), labels);
-        assert!(f
-            .depth
-            .iter()
-            .zip(&depth)
-            .all(|(a, b)| (a - b).abs() < 1e-3));
-        assert!((f.pose.position - pose.position).norm() < 1e-12);
-        let err = read_frame_payload(&h, &bytes[1..]).unwrap_err().to_string();
-        assert!(err.contains("4×3") && err.contains("needs 72"), "{err}");
-    }
 
     #[test]
     fn instruction_round_trips_and_refuses_overlong_text() {
@@ -662,34 +461,6 @@ mod tests {
         assert!(matches!(
             PlanMsg::new(&many),
             Err(MessageError::TooManyWaypoints { .. })
-        ));
-    }
-
-    #[test]
-    fn map_payload_round_trips_and_wrong_size_is_refused() {
-        let meta = MapMeta {
-            meters_per_pixel: 0.05,
-            origin_x: -1.0,
-            origin_z: 2.0,
-            width: 3,
-            height: 2,
-            floor_y: 0.0,
-        };
-        let rgb = RgbImage::from_fn(3, 2, |x, y| image::Rgb([x as u8, y as u8, 7]));
-        let sem = GrayImage::from_fn(3, 2, |x, _| image::Luma([if x == 0 { 1 } else { 2 }]));
-        let occ = GrayImage::from_fn(3, 2, |x, _| image::Luma([if x == 0 { 0 } else { 255 }]));
-        let map = TopDownMap::new(meta, rgb, sem, occ).unwrap();
-        let header = MapHeader::new(&meta, 4);
-        let mut buf = vec![0u8; header.payload_len()];
-        write_map_payload(&map, &mut buf);
-        let back = read_map_payload(&header, &buf).unwrap();
-        assert_eq!(back.rgb, map.rgb);
-        assert_eq!(back.sem, map.sem);
-        assert_eq!(back.occ, map.occ);
-        assert_eq!(back.meta, meta);
-        assert!(matches!(
-            read_map_payload(&header, &buf[1..]),
-            Err(MessageError::MapPayloadSize { .. })
         ));
     }
 
