@@ -93,20 +93,9 @@ impl Proc {
     pub fn poll(&mut self) -> Option<Exit> {
         let status = self.child.as_mut()?.try_wait().ok()??;
         self.child = None;
-        if status.code() == Some(navone_runtime::exit::CONFIG as i32) {
-            return Some(Exit::Misconfigured(status));
-        }
-        let wanted = match self.cfg.restart {
-            Restart::Never => false,
-            Restart::OnFailure => !status.success(),
-            Restart::Always => true,
-        };
-        if !wanted || self.restarts >= self.cfg.max_restarts {
-            return Some(Exit::Final(status));
-        }
-        let backoff = self.cfg.backoff_s * 2f64.powi(self.restarts as i32);
-        self.restart_at = Some(Instant::now() + Duration::from_secs_f64(backoff));
-        Some(Exit::WillRestart(status))
+        let (exit, backoff) = decide(&self.cfg, self.restarts, status);
+        self.restart_at = backoff.map(|b| Instant::now() + b);
+        Some(exit)
     }
 
     /// Sends SIGKILL (a hung node).
@@ -141,6 +130,24 @@ impl Proc {
             }
         }
     }
+}
+
+/// The restart policy: what an exit with `status` after `restarts` restarts means, and the
+/// back-off before the restart (doubling with every restart).
+pub fn decide(cfg: &NodeConfig, restarts: u32, status: ExitStatus) -> (Exit, Option<Duration>) {
+    if status.code() == Some(navone_runtime::exit::CONFIG as i32) {
+        return (Exit::Misconfigured(status), None);
+    }
+    let wanted = match cfg.restart {
+        Restart::Never => false,
+        Restart::OnFailure => !status.success(),
+        Restart::Always => true,
+    };
+    if !wanted || restarts >= cfg.max_restarts {
+        return (Exit::Final(status), None);
+    }
+    let backoff = cfg.backoff_s * 2f64.powi(restarts as i32);
+    (Exit::WillRestart(status), Some(Duration::from_secs_f64(backoff)))
 }
 
 /// Asks the kernel to send the child SIGTERM when the supervisor dies (the thread that
@@ -180,5 +187,68 @@ pub fn last_words(log: &Path, lines: usize) -> String {
 impl Drop for Proc {
     fn drop(&mut self) {
         self.stop(Duration::from_secs(2));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    fn node(restart: Restart, max_restarts: u32) -> NodeConfig {
+        NodeConfig {
+            name: "planner".into(),
+            command: "x".into(),
+            args: vec![],
+            env: Default::default(),
+            restart,
+            max_restarts,
+            backoff_s: 0.5,
+            ends_mission: false,
+        }
+    }
+
+    /// An exit status as `waitpid` reports it.
+    fn code(c: i32) -> ExitStatus {
+        ExitStatus::from_raw(c << 8)
+    }
+
+    fn killed(sig: i32) -> ExitStatus {
+        ExitStatus::from_raw(sig)
+    }
+
+    #[test]
+    fn the_restart_policy_doubles_its_back_off_and_stops_at_the_limit() {
+        let cfg = node(Restart::OnFailure, 3);
+        let backoffs: Vec<Option<Duration>> =
+            (0..4).map(|n| decide(&cfg, n, killed(9)).1).collect();
+        assert_eq!(
+            backoffs,
+            [
+                Some(Duration::from_millis(500)),
+                Some(Duration::from_secs(1)),
+                Some(Duration::from_secs(2)),
+                None
+            ]
+        );
+        assert!(matches!(decide(&cfg, 3, killed(9)).0, Exit::Final(_)));
+        // A clean exit is not a failure.
+        assert!(matches!(decide(&cfg, 0, code(0)).0, Exit::Final(_)));
+        assert!(matches!(
+            decide(&node(Restart::Always, 3), 0, code(0)).0,
+            Exit::WillRestart(_)
+        ));
+        assert!(matches!(
+            decide(&node(Restart::Never, 3), 0, killed(9)).0,
+            Exit::Final(_)
+        ));
+    }
+
+    #[test]
+    fn a_configuration_exit_is_never_restarted() {
+        let cfg = node(Restart::Always, 10);
+        let (exit, backoff) = decide(&cfg, 0, code(navone_runtime::exit::CONFIG as i32));
+        assert!(matches!(exit, Exit::Misconfigured(_)));
+        assert_eq!(backoff, None);
     }
 }

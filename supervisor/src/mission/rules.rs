@@ -126,3 +126,135 @@ pub fn request_of(r: &ReplanRule) -> (ReplanReason, PlanKind) {
     };
     (reason, kind)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    fn rule(trigger: Trigger, cooldown_s: f64) -> ReplanRule {
+        ReplanRule {
+            trigger,
+            kind: ReplanKind::Reextract,
+            cooldown_s,
+        }
+    }
+
+    fn following(cross_track_m: f64, progress_m: f64) -> ControllerStatusMsg {
+        ControllerStatusMsg {
+            state: ControllerState::FOLLOWING,
+            cross_track_m,
+            progress_m,
+            ..Default::default()
+        }
+    }
+
+    /// A simulated clock: `t0 + s` seconds.
+    fn at(t0: Instant, s: f64) -> Instant {
+        t0 + Duration::from_secs_f64(s)
+    }
+
+    #[test]
+    fn cross_track_fires_after_its_dwell_and_not_again_within_its_cooldown() {
+        let t0 = Instant::now();
+        let mut rules = Rules::new(
+            vec![rule(
+                Trigger::CrossTrack {
+                    max_m: 0.5,
+                    dwell_s: 0.5,
+                },
+                2.0,
+            )],
+            t0,
+        );
+        let off = |s| Situation {
+            status: following(0.8, 1.0),
+            plan_at: t0,
+            map_changed: false,
+        };
+        assert_eq!(rules.due(&off(0.0), at(t0, 0.0)), None, "dwell starts");
+        assert_eq!(rules.due(&off(0.0), at(t0, 0.4)), None, "still dwelling");
+        assert_eq!(rules.due(&off(0.0), at(t0, 0.6)), Some(0));
+        rules.fired(0, at(t0, 0.6));
+        assert_eq!(rules.due(&off(0.0), at(t0, 2.0)), None, "cooldown");
+        // Back on track during the cooldown resets the dwell.
+        let on = Situation {
+            status: following(0.0, 1.0),
+            plan_at: t0,
+            map_changed: false,
+        };
+        assert_eq!(rules.due(&on, at(t0, 2.4)), None);
+        assert_eq!(rules.due(&off(0.0), at(t0, 2.7)), None, "a new dwell starts");
+        assert_eq!(rules.due(&off(0.0), at(t0, 3.3)), Some(0));
+    }
+
+    #[test]
+    fn no_progress_fires_after_its_window_unless_progress_grows() {
+        let t0 = Instant::now();
+        let mut rules = Rules::new(
+            vec![rule(
+                Trigger::NoProgress {
+                    window_s: 10.0,
+                    min_m: 0.2,
+                },
+                10.0,
+            )],
+            t0,
+        );
+        let s = |progress| Situation {
+            status: following(0.0, progress),
+            plan_at: t0,
+            map_changed: false,
+        };
+        assert_eq!(rules.due(&s(0.1), at(t0, 9.0)), None);
+        assert_eq!(rules.due(&s(0.15), at(t0, 10.5)), Some(0));
+        // Progress by the step moves the mark.
+        let mut rules = Rules::new(rules.rules.clone(), t0);
+        assert_eq!(rules.due(&s(0.3), at(t0, 9.0)), None);
+        assert_eq!(rules.due(&s(0.35), at(t0, 15.0)), None);
+        assert_eq!(rules.due(&s(0.35), at(t0, 19.5)), Some(0));
+    }
+
+    #[test]
+    fn a_new_plan_restarts_the_watch_but_not_the_cooldown() {
+        let t0 = Instant::now();
+        let mut rules = Rules::new(
+            vec![
+                rule(Trigger::Period { s: 5.0 }, 1.0),
+                rule(Trigger::MapUpdate, 1.0),
+                rule(Trigger::Blocked, 5.0),
+            ],
+            t0,
+        );
+        let plan_at = at(t0, 0.0);
+        let s = Situation {
+            status: following(0.0, 0.0),
+            plan_at,
+            map_changed: false,
+        };
+        assert_eq!(rules.due(&s, at(t0, 4.0)), None);
+        assert_eq!(rules.due(&s, at(t0, 5.5)), Some(0));
+        rules.fired(0, at(t0, 5.5));
+        let new_plan = Situation {
+            plan_at: at(t0, 5.6),
+            ..s
+        };
+        rules.new_plan(at(t0, 5.6));
+        assert_eq!(rules.due(&new_plan, at(t0, 6.0)), None);
+        let changed = Situation {
+            map_changed: true,
+            ..new_plan
+        };
+        assert_eq!(rules.due(&changed, at(t0, 6.0)), Some(1));
+        let blocked = Situation {
+            status: ControllerStatusMsg {
+                state: ControllerState::BLOCKED,
+                ..Default::default()
+            },
+            ..new_plan
+        };
+        assert_eq!(rules.due(&blocked, at(t0, 6.0)), Some(2));
+        rules.fired(2, at(t0, 6.0));
+        assert_eq!(rules.due(&blocked, at(t0, 8.0)), None, "blocked's cooldown");
+    }
+}

@@ -25,6 +25,35 @@ pub(super) fn back(watch: &HeartbeatWatch, proc: &Proc, timeout: Duration) -> bo
     watch.ready(timeout) && watch.last().map(|(_, m)| m.pid) == proc.pid()
 }
 
+/// What a running node's heartbeat says of it.
+#[derive(Debug, PartialEq)]
+pub(super) enum Liveness {
+    Fine,
+    /// Its heartbeat is [`HOLD_AFTER`] late: the robot holds still.
+    Late,
+    /// Its heartbeat has been missing `heartbeat_timeout_s`, or its worker has been busy on
+    /// one job `plan_timeout_s`: kill it.
+    Hung(String),
+}
+
+/// Judges a node by the age of its last heartbeat and how long its worker has been busy.
+pub(super) fn judge(
+    age: Duration,
+    busy_s: f64,
+    heartbeat_timeout_s: f64,
+    plan_timeout_s: f64,
+) -> Liveness {
+    if busy_s > plan_timeout_s {
+        Liveness::Hung(format!("worker busy for {busy_s:.1} s"))
+    } else if age.as_secs_f64() > heartbeat_timeout_s {
+        Liveness::Hung(format!("no heartbeat for {:.1} s", age.as_secs_f64()))
+    } else if age > HOLD_AFTER {
+        Liveness::Late
+    } else {
+        Liveness::Fine
+    }
+}
+
 impl Mission {
     /// Looks after every process once; stops early when an exit ended the mission.
     pub(super) fn supervise(&mut self) -> Result<()> {
@@ -159,20 +188,14 @@ impl Mission {
             0 => 0.0,
             t => now_ns().saturating_sub(t) as f64 * 1e-9,
         };
-        let hung = if busy_s > self.cfg.plan_timeout_s {
-            Some(format!("worker busy for {busy_s:.1} s"))
-        } else if age.as_secs_f64() > self.cfg.heartbeat_timeout_s {
-            Some(format!("no heartbeat for {:.1} s", age.as_secs_f64()))
-        } else {
-            None
-        };
-        if age > HOLD_AFTER {
-            self.lost(i, "heartbeat lost".into());
-        }
-        if let Some(why) = hung {
-            tracing::warn!("{}: hung ({why}); killing it", self.procs[i].cfg.name);
-            self.lost(i, why);
-            self.procs[i].kill();
+        match judge(age, busy_s, self.cfg.heartbeat_timeout_s, self.cfg.plan_timeout_s) {
+            Liveness::Fine => {}
+            Liveness::Late => self.lost(i, "heartbeat lost".into()),
+            Liveness::Hung(why) => {
+                tracing::warn!("{}: hung ({why}); killing it", self.procs[i].cfg.name);
+                self.lost(i, why);
+                self.procs[i].kill();
+            }
         }
     }
 
@@ -192,5 +215,21 @@ impl Mission {
     /// Whether every node is up: no outage open and every process running.
     pub(super) fn loop_whole(&self) -> bool {
         self.down.iter().all(Option::is_none) && self.procs.iter().all(Proc::running)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_late_heartbeat_holds_the_robot_and_a_missing_one_or_a_long_job_is_a_hang() {
+        let ms = Duration::from_millis;
+        assert_eq!(judge(ms(100), 0.0, 2.0, 15.0), Liveness::Fine);
+        assert_eq!(judge(ms(350), 0.0, 2.0, 15.0), Liveness::Late);
+        assert!(matches!(judge(ms(2100), 0.0, 2.0, 15.0), Liveness::Hung(w) if w.contains("no heartbeat")));
+        // A planner beating from its event loop while its worker never comes back.
+        assert!(matches!(judge(ms(100), 15.5, 2.0, 15.0), Liveness::Hung(w) if w.contains("busy for 15.5")));
+        assert_eq!(judge(ms(100), 14.0, 2.0, 15.0), Liveness::Fine);
     }
 }
