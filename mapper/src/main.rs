@@ -2,8 +2,8 @@
 //! cloud, `evaluate` renders, maps and scores generated houses, `bench` measures the voxel
 //! grid, `serve` is the mapper node of the loop.
 
-use std::process::ExitCode;
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 mod cmd;
 

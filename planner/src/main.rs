@@ -4,8 +4,8 @@
 mod cmd;
 mod malloc;
 
-use std::process::ExitCode;
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(

@@ -3,8 +3,8 @@
 
 mod cmd;
 
-use std::process::ExitCode;
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(

@@ -181,6 +181,9 @@ pub struct LaunchConfig {
     pub out: PathBuf,
     #[serde(default = "default_true")]
     pub record: bool,
+    /// Where the recording goes; `out/run.mcap` when not given.
+    #[serde(default)]
+    pub record_to: Option<PathBuf>,
     /// The mission fails after this long, s.
     pub mission_timeout_s: f64,
     /// Every node must say `ready` within this, s.
@@ -222,6 +225,13 @@ fn default_radius() -> f64 {
 }
 
 impl LaunchConfig {
+    /// Where the recording goes.
+    pub fn recording_path(&self) -> PathBuf {
+        self.record_to
+            .clone()
+            .unwrap_or_else(|| self.out.join("run.mcap"))
+    }
+
     /// Reads and checks a config. Unknown fields are refused with file, line and column.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let cfg: LaunchConfig = read_ron(path)?;

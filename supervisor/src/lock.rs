@@ -74,7 +74,10 @@ mod tests {
     fn a_second_holder_is_refused_and_the_lock_is_free_again_once_dropped() {
         let ns = format!("lock_test_{}", std::process::id());
         let first = NamespaceLock::acquire(&ns).unwrap();
-        let err = NamespaceLock::acquire(&ns).err().expect("refused").to_string();
+        let err = NamespaceLock::acquire(&ns)
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(
             err.contains(&ns) && err.contains(&std::process::id().to_string()),
             "{err}"

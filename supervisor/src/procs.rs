@@ -147,7 +147,10 @@ pub fn decide(cfg: &NodeConfig, restarts: u32, status: ExitStatus) -> (Exit, Opt
         return (Exit::Final(status), None);
     }
     let backoff = cfg.backoff_s * 2f64.powi(restarts as i32);
-    (Exit::WillRestart(status), Some(Duration::from_secs_f64(backoff)))
+    (
+        Exit::WillRestart(status),
+        Some(Duration::from_secs_f64(backoff)),
+    )
 }
 
 /// Asks the kernel to send the child SIGTERM when the supervisor dies (the thread that

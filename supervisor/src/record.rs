@@ -197,7 +197,8 @@ pub fn recover(path: &Path) -> Result<Recovered, RecordingError> {
         let mut ids = BTreeMap::new();
         // A cut-off file ends in an error: keep what came before it.
         for record in records.map_while(Result::ok) {
-            copy_record(&mut writer, &mut ids, record, &mut found).map_err(std::io::Error::other)?;
+            copy_record(&mut writer, &mut ids, record, &mut found)
+                .map_err(std::io::Error::other)?;
         }
         writer.finish().map_err(std::io::Error::other)?;
         Ok(())

@@ -8,16 +8,15 @@
 //! a lost supervisor) ends with a zero command.
 
 use anyhow::Result;
-use navone_runtime::exit::misconfigured;
 use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
 use navone_controller::ControllerConfig;
+use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{
     now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanMsg, PoseMsg,
     VelocityMsg, MAX_WAYPOINTS,
 };
 use navone_runtime::ipc::{
-    HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision,
-    HOLD_AFTER,
+    HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision, HOLD_AFTER,
 };
 use navone_runtime::unicycle::UnicycleState;
 use std::path::Path;

@@ -62,7 +62,8 @@ fn map_meta() -> MapMeta {
 }
 
 fn map_bytes() -> usize {
-    navone_runtime::ipc::messages::map_payload_len(MAP_SIDE, MAP_SIDE).expect("a map within the limits")
+    navone_runtime::ipc::messages::map_payload_len(MAP_SIDE, MAP_SIDE)
+        .expect("a map within the limits")
 }
 
 /// The receiving side: prints one latency (ns) per line, then exits.

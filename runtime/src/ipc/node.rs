@@ -38,17 +38,15 @@
 //! subscribers within a heartbeat period.
 
 use super::bus::{Bus, IpcError, Latest, Names, Receiver, SliceReceiver};
-use super::messages::{
-    now_ns, NodeState, NodeStatusMsg, RejectCount, Validate, MAX_CHANNEL_NAME,
-};
+use super::messages::{now_ns, NodeState, NodeStatusMsg, RejectCount, Validate, MAX_CHANNEL_NAME};
 use super::worker::Health;
-use std::rc::Rc;
-use std::sync::Arc;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::{WaitSetAttachmentId, WaitSetGuard, WaitSetRunResult};
 use std::cell::{Cell, RefCell};
 use std::fmt::Display;
+use std::rc::Rc;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// How often a node says it is alive.

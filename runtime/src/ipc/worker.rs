@@ -9,14 +9,14 @@
 
 use super::bus::{Bus, IpcError, Latest, Names};
 use super::node::{NodeHarness, HEARTBEAT_PERIOD};
-use std::cell::RefCell;
-use std::rc::Rc;
+use crate::clock::monotonic_ns;
 use crossbeam_channel::{RecvTimeoutError, TrySendError};
+use std::cell::RefCell;
 use std::fmt::Display;
+use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use crate::clock::monotonic_ns;
 use std::time::Duration;
 
 /// How many jobs may wait for the worker.
@@ -67,7 +67,8 @@ pub(crate) struct Health {
 
 impl Health {
     fn mark_busy(&self) {
-        self.busy_since.store(monotonic_ns().max(1), Ordering::Release);
+        self.busy_since
+            .store(monotonic_ns().max(1), Ordering::Release);
     }
 
     fn mark_idle(&self) {

@@ -34,9 +34,9 @@ use navone_runtime::ipc::messages::{
 use navone_runtime::ipc::{
     Ended, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
 };
-use std::rc::Rc;
 use navone_runtime::{TopDownMap, SUCCESS_DISTANCE_M};
 use std::path::Path;
+use std::rc::Rc;
 use std::time::{Duration, Instant};
 
 pub use outputs::Outcome;
@@ -120,8 +120,8 @@ struct Mission {
 /// Runs the mission that `cfg` describes; refused when another supervisor holds the
 /// namespace.
 pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
-    let prepared = launch::prepare(cfg_path, cfg, instruction)
-        .map_err(navone_runtime::exit::misconfigured)?;
+    let prepared =
+        launch::prepare(cfg_path, cfg, instruction).map_err(navone_runtime::exit::misconfigured)?;
     let _lock = NamespaceLock::acquire(&prepared.cfg.namespace)?;
     let node = launch::join(&prepared.cfg)?;
     let inputs = Inputs::new(&node)?;
@@ -133,7 +133,10 @@ pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> R
         Ok(Ok(Ended::Signal)) => m.end("aborted", "interrupted by a signal".into()),
         Ok(Ok(Ended::Stopped | Ended::Orphaned)) => {}
         Ok(Err(e)) => m.end("aborted", format!("{e:#}")),
-        Err(panic) => m.end("aborted", format!("the supervisor panicked: {}", panic_text(&panic))),
+        Err(panic) => m.end(
+            "aborted",
+            format!("the supervisor panicked: {}", panic_text(&panic)),
+        ),
     }
     node.set_state(NodeState::STOPPING);
     m.note_rejections(&node);

@@ -59,7 +59,7 @@ impl Mission {
         self.report.reason = reason;
         if let Some(r) = self.recorder.take() {
             let failure = r.failure().map(str::to_string);
-            let path = self.cfg.out.join("run.mcap");
+            let path = self.cfg.recording_path();
             self.report.recording.path = Some(path.display().to_string());
             match r.finish() {
                 Ok(()) => self.report.recording.complete = true,

@@ -167,16 +167,16 @@ mod tests {
             )],
             t0,
         );
-        let off = |s| Situation {
+        let off = || Situation {
             status: following(0.8, 1.0),
             plan_at: t0,
             map_changed: false,
         };
-        assert_eq!(rules.due(&off(0.0), at(t0, 0.0)), None, "dwell starts");
-        assert_eq!(rules.due(&off(0.0), at(t0, 0.4)), None, "still dwelling");
-        assert_eq!(rules.due(&off(0.0), at(t0, 0.6)), Some(0));
+        assert_eq!(rules.due(&off(), at(t0, 0.0)), None, "dwell starts");
+        assert_eq!(rules.due(&off(), at(t0, 0.4)), None, "still dwelling");
+        assert_eq!(rules.due(&off(), at(t0, 0.6)), Some(0));
         rules.fired(0, at(t0, 0.6));
-        assert_eq!(rules.due(&off(0.0), at(t0, 2.0)), None, "cooldown");
+        assert_eq!(rules.due(&off(), at(t0, 2.0)), None, "cooldown");
         // Back on track during the cooldown resets the dwell.
         let on = Situation {
             status: following(0.0, 1.0),
@@ -184,8 +184,8 @@ mod tests {
             map_changed: false,
         };
         assert_eq!(rules.due(&on, at(t0, 2.4)), None);
-        assert_eq!(rules.due(&off(0.0), at(t0, 2.7)), None, "a new dwell starts");
-        assert_eq!(rules.due(&off(0.0), at(t0, 3.3)), Some(0));
+        assert_eq!(rules.due(&off(), at(t0, 2.7)), None, "a new dwell starts");
+        assert_eq!(rules.due(&off(), at(t0, 3.3)), Some(0));
     }
 
     #[test]

@@ -177,7 +177,8 @@ impl Mission {
     /// killed and its policy restarts it.
     fn check_liveness(&mut self, i: usize) {
         let p = &self.procs[i];
-        if !p.running() || p.spawned_at.elapsed().as_secs_f64() <= self.cfg.ready_timeout_s.min(HUNG_GRACE_S)
+        if !p.running()
+            || p.spawned_at.elapsed().as_secs_f64() <= self.cfg.ready_timeout_s.min(HUNG_GRACE_S)
         {
             return;
         }
@@ -188,7 +189,12 @@ impl Mission {
             0 => 0.0,
             t => now_ns().saturating_sub(t) as f64 * 1e-9,
         };
-        match judge(age, busy_s, self.cfg.heartbeat_timeout_s, self.cfg.plan_timeout_s) {
+        match judge(
+            age,
+            busy_s,
+            self.cfg.heartbeat_timeout_s,
+            self.cfg.plan_timeout_s,
+        ) {
             Liveness::Fine => {}
             Liveness::Late => self.lost(i, "heartbeat lost".into()),
             Liveness::Hung(why) => {
@@ -227,9 +233,13 @@ mod tests {
         let ms = Duration::from_millis;
         assert_eq!(judge(ms(100), 0.0, 2.0, 15.0), Liveness::Fine);
         assert_eq!(judge(ms(350), 0.0, 2.0, 15.0), Liveness::Late);
-        assert!(matches!(judge(ms(2100), 0.0, 2.0, 15.0), Liveness::Hung(w) if w.contains("no heartbeat")));
+        assert!(
+            matches!(judge(ms(2100), 0.0, 2.0, 15.0), Liveness::Hung(w) if w.contains("no heartbeat"))
+        );
         // A planner beating from its event loop while its worker never comes back.
-        assert!(matches!(judge(ms(100), 15.5, 2.0, 15.0), Liveness::Hung(w) if w.contains("busy for 15.5")));
+        assert!(
+            matches!(judge(ms(100), 15.5, 2.0, 15.0), Liveness::Hung(w) if w.contains("busy for 15.5"))
+        );
         assert_eq!(judge(ms(100), 14.0, 2.0, 15.0), Liveness::Fine);
     }
 }

@@ -107,9 +107,11 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         match worker.state() {
             WorkerState::Starting => Ok(()),
             WorkerState::Ready => inputs.dispatch(&node, &worker),
-            WorkerState::Failed => Err(misconfigured(
-                worker.failure().unwrap_or_else(|| "the planner could not be loaded".into()),
-            )),
+            WorkerState::Failed => {
+                Err(misconfigured(worker.failure().unwrap_or_else(|| {
+                    "the planner could not be loaded".into()
+                })))
+            }
             WorkerState::Ended => bail!("the planner worker has stopped"),
         }
     })?;

@@ -40,7 +40,11 @@ pub struct FrameHeader {
 pub fn frame_payload_len(width: u32, height: u32, labels: bool) -> Option<usize> {
     let ok = |s: u32| (1..=MAX_FRAME_SIDE).contains(&s);
     (ok(width) && ok(height))
-        .then(|| (width as usize).checked_mul(height as usize)?.checked_mul(5 + labels as usize))
+        .then(|| {
+            (width as usize)
+                .checked_mul(height as usize)?
+                .checked_mul(5 + labels as usize)
+        })
         .flatten()
 }
 
@@ -208,7 +212,6 @@ mod tests {
         let err = read_frame_payload(&h, &bytes[1..]).unwrap_err().to_string();
         assert!(err.contains("4×3") && err.contains("needs 72"), "{err}");
     }
-
 
     #[test]
     fn headers_that_lie_about_their_size_are_refused() {

@@ -91,7 +91,11 @@ impl MapHeader {
 pub fn map_payload_len(width: u32, height: u32) -> Option<usize> {
     let ok = |s: u32| (1..=MAX_MAP_SIDE).contains(&s);
     (ok(width) && ok(height))
-        .then(|| (width as usize).checked_mul(height as usize)?.checked_mul(5))
+        .then(|| {
+            (width as usize)
+                .checked_mul(height as usize)?
+                .checked_mul(5)
+        })
         .flatten()
 }
 
@@ -157,7 +161,6 @@ mod tests {
             Err(MessageError::MapPayloadSize { .. })
         ));
     }
-
 
     #[test]
     fn a_header_whose_size_would_wrap_is_refused_before_the_payload_is_read() {

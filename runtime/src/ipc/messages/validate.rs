@@ -4,8 +4,8 @@
 //! that failed here; the harness rejects it ([`crate::ipc::NodeHarness::reject`]).
 
 use super::{
-    ControllerStatusMsg, InstructionMsg, MessageError, NodeStatusMsg, PlanMsg, PoseMsg,
-    ReplanMsg, VelocityMsg, MAX_INSTRUCTION_BYTES, MAX_WAYPOINTS,
+    ControllerStatusMsg, InstructionMsg, MessageError, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
+    VelocityMsg, MAX_INSTRUCTION_BYTES, MAX_WAYPOINTS,
 };
 use crate::clock::from_the_future;
 
@@ -127,7 +127,11 @@ impl Validate for NodeStatusMsg {
     fn validate(&self, now_ns: u64) -> Result<(), MessageError> {
         stamp("heartbeat", self.stamp_ns, now_ns)?;
         known("node state", self.state.is_known(), self.state.0)?;
-        let n = self.name.iter().position(|&b| b == 0).unwrap_or(self.name.len());
+        let n = self
+            .name
+            .iter()
+            .position(|&b| b == 0)
+            .unwrap_or(self.name.len());
         match std::str::from_utf8(&self.name[..n]) {
             Ok(name) if !name.is_empty() => Ok(()),
             _ => Err(MessageError::Invalid {
@@ -159,7 +163,11 @@ mod tests {
         );
         let mut bad = pose;
         bad.stamp_ns = u64::MAX;
-        assert!(bad.validate(now).unwrap_err().to_string().contains("future"));
+        assert!(bad
+            .validate(now)
+            .unwrap_err()
+            .to_string()
+            .contains("future"));
         let mut bad = pose;
         bad.orientation = [0.0, 0.0, 0.0, 2.0];
         assert!(bad.validate(now).is_err());
@@ -180,11 +188,18 @@ mod tests {
         ));
         plan.len = 2;
         plan.kind = PlanKind(9);
-        assert!(plan.validate(now_ns()).unwrap_err().to_string().contains("plan kind 9"));
+        assert!(plan
+            .validate(now_ns())
+            .unwrap_err()
+            .to_string()
+            .contains("plan kind 9"));
 
         let mut text = InstructionMsg::new(1, "go").unwrap();
         text.text[0] = 0xff;
-        assert_eq!(text.validate(now_ns()), Err(MessageError::InstructionNotUtf8));
+        assert_eq!(
+            text.validate(now_ns()),
+            Err(MessageError::InstructionNotUtf8)
+        );
         text.len = u32::MAX;
         assert!(text.validate(now_ns()).is_err());
     }

@@ -26,7 +26,9 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
     let pose_tx = node.keep_latest(node.bus().sender(&node.names().pose())?);
     let cmd_rx = node.bus().receiver(&node.names().velocity())?;
     let camera = match args.camera {
-        Some(size) => Some(Camera::start(&node, &scene_dir, &map, size, args).map_err(misconfigured)?),
+        Some(size) => {
+            Some(Camera::start(&node, &scene_dir, &map, size, args).map_err(misconfigured)?)
+        }
         None => None,
     };
     let drift = Drift {
