@@ -20,6 +20,8 @@ pub struct Proc {
     /// When a restart is due (after its back-off).
     pub restart_at: Option<Instant>,
     pub spawned_at: Instant,
+    /// The current process has said `ready` at least once.
+    pub was_ready: bool,
 }
 
 /// What happened to a process since the last look.
@@ -42,6 +44,7 @@ impl Proc {
             restarts: 0,
             restart_at: None,
             spawned_at: Instant::now(),
+            was_ready: false,
         }
     }
 
@@ -65,6 +68,7 @@ impl Proc {
         self.child = Some(child);
         self.spawned_at = Instant::now();
         self.restart_at = None;
+        self.was_ready = false;
         Ok(())
     }
 

@@ -62,15 +62,23 @@ impl Recorder {
         (stamp_ns as i128 + self.wall_offset_ns).max(0) as u64
     }
 
-    /// Stops the recording after a failed write (said once).
-    fn fail(&mut self, e: impl std::fmt::Display) {
-        if self.failed.is_none() {
-            tracing::error!(
-                "recording {}: {e}; recording stopped, the mission goes on",
-                self.path.display()
-            );
-            self.failed = Some(e.to_string());
+    /// Stops the recording after a failed write (said once), naming the cause (the full
+    /// disk is the I/O error inside the writer's).
+    fn fail(&mut self, e: mcap::McapError) {
+        if self.failed.is_some() {
+            return;
         }
+        let mut why = e.to_string();
+        let mut cause = std::error::Error::source(&e);
+        while let Some(c) = cause {
+            why = format!("{why}: {c}");
+            cause = c.source();
+        }
+        tracing::error!(
+            "recording {}: {why}; recording stopped, the mission goes on",
+            self.path.display()
+        );
+        self.failed = Some(why);
     }
 
     fn write(&mut self, topic: &'static str, stamp_ns: u64, value: &Value) {

@@ -261,22 +261,29 @@ impl Drop for Process {
     }
 }
 
-/// Time from `since` until the robot was held still by the commands the watch saw: the first
-/// command with both speeds zero, or, when commands stopped coming, the deadline of the last
-/// one (the robot's driver stops then).
+/// Time from `since` until the robot was held still by the commands the watch saw: a
+/// robot follows the newest command until its deadline, so it is still from the first
+/// moment the newest command is zero or has expired.
 pub fn held_after(commands: &[(Instant, VelocityMsg)], since: Instant) -> Duration {
-    let after: Vec<&(Instant, VelocityMsg)> =
-        commands.iter().filter(|(t, _)| *t >= since).collect();
-    if let Some((t, _)) = after.iter().find(|(_, m)| m.v == 0.0 && m.w == 0.0) {
-        return t.duration_since(since);
+    let still_from = |at: Instant, m: &VelocityMsg| -> Instant {
+        if m.v == 0.0 && m.w == 0.0 {
+            return at;
+        }
+        at + Duration::from_nanos(m.deadline_ns.saturating_sub(m.stamp_ns))
+    };
+    let mut current = commands.iter().rev().find(|(t, _)| *t < since).copied();
+    for &(t, m) in commands.iter().filter(|(t, _)| *t >= since) {
+        if let Some((at, c)) = current {
+            let still = still_from(at, &c).max(since);
+            if still <= t {
+                return still.duration_since(since);
+            }
+        }
+        current = Some((t, m));
     }
-    let (at, last) = commands
-        .iter()
-        .rev()
-        .find(|(t, _)| *t < since)
-        .expect("a command before");
-    let holds = Duration::from_nanos(last.deadline_ns.saturating_sub(last.stamp_ns));
-    (*at + holds).saturating_duration_since(since)
+    current.map_or(Duration::ZERO, |(at, c)| {
+        still_from(at, &c).max(since).duration_since(since)
+    })
 }
 
 /// What a supervisor printed, for assertion messages.

@@ -15,8 +15,8 @@ use navone_runtime::ipc::messages::now_ns;
 use navone_runtime::ipc::{HeartbeatWatch, NodeRole, HOLD_AFTER};
 use std::time::{Duration, Instant};
 
-/// A node is watched for lost heartbeats and hangs only once it has run this long (a fresh
-/// one is still loading).
+/// A node that has not been ready since it started is watched for lost heartbeats and hangs
+/// only once it has run this long (it may still be loading).
 const HUNG_GRACE_S: f64 = 10.0;
 
 /// Whether a node's current process says `ready` (a beat the process sent before it died
@@ -177,9 +177,9 @@ impl Mission {
     /// killed and its policy restarts it.
     fn check_liveness(&mut self, i: usize) {
         let p = &self.procs[i];
-        if !p.running()
-            || p.spawned_at.elapsed().as_secs_f64() <= self.cfg.ready_timeout_s.min(HUNG_GRACE_S)
-        {
+        let loading = !p.was_ready
+            && p.spawned_at.elapsed().as_secs_f64() <= self.cfg.ready_timeout_s.min(HUNG_GRACE_S);
+        if !p.running() || loading {
             return;
         }
         let Some((age, beat)) = self.watches[i].last() else {
@@ -210,6 +210,7 @@ impl Mission {
         if !back(&self.watches[i], &self.procs[i], timeout) {
             return;
         }
+        self.procs[i].was_ready = true;
         if let Some(k) = self.down[i].take() {
             let t = self.t();
             let o = &mut self.report.outages[k];
