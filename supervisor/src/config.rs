@@ -7,7 +7,7 @@
 
 use navone_runtime::ipc::NodeRole;
 use navone_runtime::ron_file::{read_ron, RonFileError};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -20,7 +20,7 @@ pub enum ConfigError {
     Invalid { path: PathBuf, problem: String },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Restart {
     Never,
@@ -28,7 +28,7 @@ pub enum Restart {
     Always,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeConfig {
     /// Also the name its heartbeat service goes by.
@@ -108,7 +108,7 @@ fn default_backoff() -> f64 {
 }
 
 /// The episode a mission runs: its instruction, and its goal for the result.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EpisodeRef {
     pub data: PathBuf,
@@ -116,7 +116,7 @@ pub struct EpisodeRef {
     pub id: String,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ReplanKind {
     /// A* again from the current pose on the cached prediction.
@@ -125,7 +125,7 @@ pub enum ReplanKind {
     Network,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Trigger {
     /// The robot has been more than `max_m` from the plan for `dwell_s`.
@@ -152,7 +152,7 @@ impl Trigger {
     }
 }
 
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReplanRule {
     pub trigger: Trigger,
@@ -166,7 +166,7 @@ fn default_cooldown() -> f64 {
     2.0
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaunchConfig {
     /// Every channel of this loop lives under it.

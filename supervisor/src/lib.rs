@@ -3,9 +3,11 @@
 //! and the run report. Nodes never depend on this crate: it sits on top of
 //! `navone-runtime` and talks to them only over the loop's channels.
 
+pub mod chaos;
 pub mod config;
 pub mod lock;
 pub mod mission;
 pub mod procs;
 pub mod record;
 pub mod report;
+pub mod watch;

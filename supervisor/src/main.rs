@@ -49,13 +49,19 @@ enum Command {
         /// The `.mcap` file; it is replaced atomically.
         file: PathBuf,
     },
+    /// Run a config's mission N times with faults at random moments and print the table.
+    Chaos(navone_supervisor::chaos::ChaosArgs),
 }
 
 fn main() -> ExitCode {
     navone_runtime::logging::init();
     let cli = Cli::parse();
-    if let Some(Command::Recover { file }) = &cli.command {
-        return exit::code(recover(file));
+    match &cli.command {
+        Some(Command::Recover { file }) => return exit::code(recover(file)),
+        Some(Command::Chaos(args)) => {
+            return exit::code(navone_supervisor::chaos::run(args).map(|t| print!("{t}")))
+        }
+        None => {}
     }
     match run(&cli) {
         Ok(outcome) => ExitCode::from(result_code(&outcome)),

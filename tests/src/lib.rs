@@ -4,13 +4,12 @@
 //! supervisor run in its own process group (killed with it if an assertion fails), and
 //! watches over a loop's channels from the outside.
 
-use navone_runtime::ipc::messages::{NodeState, VelocityMsg};
-use navone_runtime::ipc::{Bus, HeartbeatWatch, Names};
 use navone_runtime::{DatasetLayout, EpisodeFile};
+pub use navone_supervisor::watch::{held_after, Watch};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
-use std::time::{Duration, Instant};
+use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::time::Instant;
 
 /// Path of a workspace binary built in the same profile as the running test. `cargo test
 /// --workspace` builds every binary first (each crate's own tests need it).
@@ -261,31 +260,6 @@ impl Drop for Process {
     }
 }
 
-/// Time from `since` until the robot was held still by the commands the watch saw: a
-/// robot follows the newest command until its deadline, so it is still from the first
-/// moment the newest command is zero or has expired.
-pub fn held_after(commands: &[(Instant, VelocityMsg)], since: Instant) -> Duration {
-    let still_from = |at: Instant, m: &VelocityMsg| -> Instant {
-        if m.v == 0.0 && m.w == 0.0 {
-            return at;
-        }
-        at + Duration::from_nanos(m.deadline_ns.saturating_sub(m.stamp_ns))
-    };
-    let mut current = commands.iter().rev().find(|(t, _)| *t < since).copied();
-    for &(t, m) in commands.iter().filter(|(t, _)| *t >= since) {
-        if let Some((at, c)) = current {
-            let still = still_from(at, &c).max(since);
-            if still <= t {
-                return still.duration_since(since);
-            }
-        }
-        current = Some((t, m));
-    }
-    current.map_or(Duration::ZERO, |(at, c)| {
-        still_from(at, &c).max(since).duration_since(since)
-    })
-}
-
 /// What a supervisor printed, for assertion messages.
 pub fn show(out: &Output) -> String {
     format!(
@@ -315,98 +289,5 @@ pub fn alive(pid: u32) -> bool {
             .next()
             .is_some_and(|rest| !rest.trim_start().starts_with('Z')),
         Err(_) => false,
-    }
-}
-
-/// A view of a loop from outside: node heartbeats, and every velocity command with when it
-/// came, read by a thread of its own (an iceoryx2 node stays on the thread that made it).
-pub struct Watch {
-    commands: Arc<Mutex<Vec<(Instant, VelocityMsg)>>>,
-    pids: Arc<Mutex<std::collections::BTreeMap<String, (u32, NodeState)>>>,
-    stop: Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Watch {
-    pub fn start(namespace: &str, nodes: &[&str]) -> Self {
-        let commands = Arc::new(Mutex::new(Vec::new()));
-        let pids = Arc::new(Mutex::new(std::collections::BTreeMap::new()));
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (ns, nodes): (String, Vec<String>) = (
-            namespace.into(),
-            nodes.iter().map(|s| s.to_string()).collect(),
-        );
-        let (c, p, s) = (commands.clone(), pids.clone(), stop.clone());
-        let thread = std::thread::spawn(move || {
-            let bus = Bus::new(&format!("{ns}_test_watch")).unwrap();
-            let names = Names::new(&ns).unwrap();
-            let cmd = bus.receiver(&names.velocity()).unwrap();
-            let mut watches: Vec<(String, HeartbeatWatch)> = nodes
-                .iter()
-                .map(|n| (n.clone(), HeartbeatWatch::new(&bus, &names, n).unwrap()))
-                .collect();
-            // Test code, not a control loop: poll every 5 ms.
-            while !s.load(std::sync::atomic::Ordering::Relaxed) {
-                let _ = cmd.drain(|m| c.lock().unwrap().push((Instant::now(), *m)));
-                for (name, w) in &mut watches {
-                    let _ = w.poll();
-                    if let Some((_, beat)) = w.last() {
-                        p.lock()
-                            .unwrap()
-                            .insert(name.clone(), (beat.pid, beat.state));
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        });
-        Self {
-            commands,
-            pids,
-            stop,
-            thread: Some(thread),
-        }
-    }
-
-    /// The velocity commands so far.
-    pub fn commands(&self) -> Vec<(Instant, VelocityMsg)> {
-        self.commands.lock().unwrap().clone()
-    }
-
-    /// The pid of `node`'s process, waiting for its heartbeat up to `timeout`.
-    pub fn pid(&self, node: &str, timeout: Duration) -> u32 {
-        let until = Instant::now() + timeout;
-        loop {
-            if let Some((pid, _)) = self.pids.lock().unwrap().get(node) {
-                return *pid;
-            }
-            assert!(Instant::now() < until, "no heartbeat of {node}");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// Waits until the robot has been told to move for `moving`, up to `timeout`.
-    pub fn wait_moving(&self, moving: Duration, timeout: Duration) {
-        let until = Instant::now() + timeout;
-        loop {
-            let first = self
-                .commands()
-                .iter()
-                .find(|(_, m)| m.v > 0.05)
-                .map(|(t, _)| *t);
-            if first.is_some_and(|t| t.elapsed() >= moving) {
-                return;
-            }
-            assert!(Instant::now() < until, "the robot never moved");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Watch {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
     }
 }

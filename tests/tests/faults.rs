@@ -54,10 +54,18 @@ fn each_node_killed_mid_mission_is_restarted_while_the_robot_holds_and_the_missi
     for (k, node) in NODES.iter().enumerate() {
         let _one = one_mission_at_a_time();
         let (_tmp, out, launch) = mission(&format!("kill_{node}"), k % 2);
-        let watch = Watch::start(&launch.namespace, &[node]);
+        let watch = Watch::start(&launch.namespace, &[node]).unwrap();
         let running = launch.start();
-        watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90));
-        signal(watch.pid(node, Duration::from_secs(5)), libc::SIGKILL);
+        assert!(
+            watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90)),
+            "the robot never moved"
+        );
+        signal(
+            watch
+                .pid(node, Duration::from_secs(5))
+                .expect("a heartbeat"),
+            libc::SIGKILL,
+        );
         let killed = Instant::now();
         std::thread::sleep(Duration::from_secs(1));
         let held = held_after(&watch.commands(), killed);
@@ -81,12 +89,15 @@ fn each_node_killed_mid_mission_is_restarted_while_the_robot_holds_and_the_missi
 fn a_killed_supervisor_takes_every_node_with_it_and_leaves_a_readable_recording() {
     let _one = one_mission_at_a_time();
     let (_tmp, out, launch) = mission("kill_supervisor", 0);
-    let watch = Watch::start(&launch.namespace, &NODES);
+    let watch = Watch::start(&launch.namespace, &NODES).unwrap();
     let running = launch.start();
-    watch.wait_moving(Duration::from_secs(2), Duration::from_secs(90));
+    assert!(
+        watch.wait_moving(Duration::from_secs(2), Duration::from_secs(90)),
+        "the robot never moved"
+    );
     let pids: Vec<u32> = NODES
         .iter()
-        .map(|n| watch.pid(n, Duration::from_secs(5)))
+        .map(|n| watch.pid(n, Duration::from_secs(5)).expect("a heartbeat"))
         .collect();
     let killed_at = navone_runtime::clock::wall_ns();
     signal(running.pid(), libc::SIGKILL);
@@ -128,10 +139,18 @@ fn a_stopped_planner_or_controller_is_noticed_the_robot_held_and_the_node_restar
     for (k, node) in ["planner", "controller"].iter().enumerate() {
         let _one = one_mission_at_a_time();
         let (_tmp, out, launch) = mission(&format!("stop_{node}"), k);
-        let watch = Watch::start(&launch.namespace, &[node]);
+        let watch = Watch::start(&launch.namespace, &[node]).unwrap();
         let running = launch.start();
-        watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90));
-        signal(watch.pid(node, Duration::from_secs(5)), libc::SIGSTOP);
+        assert!(
+            watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90)),
+            "the robot never moved"
+        );
+        signal(
+            watch
+                .pid(node, Duration::from_secs(5))
+                .expect("a heartbeat"),
+            libc::SIGSTOP,
+        );
         let stopped = Instant::now();
         std::thread::sleep(Duration::from_secs(1));
         let held = held_after(&watch.commands(), stopped);
@@ -158,9 +177,12 @@ fn a_stopped_planner_or_controller_is_noticed_the_robot_held_and_the_node_restar
 fn malformed_maps_and_instructions_are_rejected_and_the_mission_is_reached() {
     let _one = one_mission_at_a_time();
     let (_tmp, out, launch) = mission("bad_samples", 1);
-    let watch = Watch::start(&launch.namespace, &["planner"]);
+    let watch = Watch::start(&launch.namespace, &["planner"]).unwrap();
     let running = launch.start();
-    watch.wait_moving(Duration::from_millis(500), Duration::from_secs(90));
+    assert!(
+        watch.wait_moving(Duration::from_millis(500), Duration::from_secs(90)),
+        "the robot never moved"
+    );
     // A foreign publisher on the loop's own channels.
     let bus = Bus::new(&format!("{}_foreign", launch.namespace)).unwrap();
     let names = Names::new(&launch.namespace).unwrap();
