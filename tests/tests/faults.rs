@@ -336,9 +336,18 @@ fn a_second_supervisor_on_a_namespace_in_use_is_refused_and_a_dead_ones_lock_tak
     assert!(o.status.success(), "{}", show(&o));
 }
 
-/// A filesystem of `size` for the recording: a tmpfs where mounting is allowed, else
-/// `/dev/full` (every write fails as on a full disk).
-fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, bool) {
+/// A tmpfs mounted for a test, unmounted when dropped (however the test ends).
+struct Mounted(std::path::PathBuf);
+
+impl Drop for Mounted {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// A tiny full-to-be filesystem for the recording: a 96 KiB tmpfs where mounting is
+/// allowed, else `/dev/full` (every write fails as on a full disk).
+fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, Option<Mounted>) {
     let mount = dir.join("tiny");
     std::fs::create_dir_all(&mount).unwrap();
     let ok = std::process::Command::new("mount")
@@ -348,8 +357,8 @@ fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, bool) {
         .status()
         .is_ok_and(|s| s.success());
     match ok {
-        true => (mount.join("run.mcap"), true),
-        false => ("/dev/full".into(), false),
+        true => (mount.join("run.mcap"), Some(Mounted(mount))),
+        false => ("/dev/full".into(), None),
     }
 }
 
@@ -357,14 +366,9 @@ fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, bool) {
 fn a_recording_on_a_full_disk_stops_with_one_error_and_the_mission_goes_on() {
     let _one = one_mission_at_a_time();
     let (tmp, out, mut launch) = mission("full_disk", 1);
-    let (record_to, mounted) = tiny_filesystem(tmp.path());
+    let (record_to, _mounted) = tiny_filesystem(tmp.path());
     launch.extra = format!("record_to: Some({:?}),", record_to.display().to_string());
     let o = launch.start().wait();
-    if mounted {
-        let _ = std::process::Command::new("umount")
-            .arg(record_to.parent().unwrap())
-            .status();
-    }
     assert!(o.status.success(), "{}", show(&o));
     let r = report(&out);
     assert_eq!(r["result"], "reached", "{}", r["reason"]);

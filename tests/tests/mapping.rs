@@ -118,6 +118,7 @@ impl Drop for Children {
 
 #[test]
 fn the_live_mapper_maps_what_the_sim_camera_sees() {
+    use navone_runtime::ipc::messages::FrameHeader;
     use navone_runtime::ipc::{Bus, Names};
     use navone_runtime::map::OCC_FREE;
     use std::time::{Duration, Instant};
@@ -151,6 +152,50 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
     let bus = Bus::new(&format!("{ns}_test")).unwrap();
     let names = Names::new(&ns).unwrap();
     let rx = bus.map_receiver(&names.map()).unwrap();
+    let mut mapper = navone_runtime::ipc::HeartbeatWatch::new(&bus, &names, "mapper").unwrap();
+    // Malformed frames from a foreign publisher: a size that wraps, a payload shorter than
+    // the header says, a pose that is not finite. The mapper drops them and goes on.
+    let frames = bus.frame_sender(&names.camera(), 4096).unwrap();
+    let good = FrameHeader {
+        fx: 80.0,
+        fy: 80.0,
+        cx: 80.0,
+        cy: 60.0,
+        depth_scale: 5000.0,
+        rotation: [0.0, 0.0, 0.0, 1.0],
+        width: 16,
+        height: 12,
+        has_labels: 1,
+        ..Default::default()
+    };
+    let bad = [
+        FrameHeader {
+            width: u32::MAX,
+            height: u32::MAX,
+            ..good
+        },
+        good,
+        FrameHeader {
+            position: [f64::NAN; 3],
+            ..good
+        },
+    ];
+    let started = Instant::now();
+    while mapper.last().is_none() {
+        mapper.poll().unwrap();
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "no mapper heartbeat"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (i, h) in bad.into_iter().enumerate() {
+        // The second header's payload lacks a byte; the others' sizes do not match at all.
+        frames
+            .send_with(h, 16 * 12 * 6 - 1, |b| b.fill(i as u8))
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
     let started = Instant::now();
     let map = loop {
         if let Some((map, seq)) = rx.latest().unwrap().map(Result::unwrap) {
@@ -186,6 +231,10 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
         }
     }
     assert!(free > 200, "only {free} free cells mapped");
+    mapper.poll().unwrap();
+    let (_, beat) = mapper.last().unwrap();
+    assert_eq!(beat.rejected, 3, "{beat:?}");
+    assert_eq!(beat.rejected_by[0].channel(), "camera");
     assert!(
         agree as f64 >= 0.9 * free as f64,
         "{agree} of {free} mapped free cells are free in the house"
