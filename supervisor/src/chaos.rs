@@ -107,6 +107,13 @@ impl Drop for Supervisor {
 
 pub fn run(args: &ChaosArgs) -> Result<String> {
     let base = LaunchConfig::load(&args.config)?;
+    // Two runs in one folder would write each other's recordings.
+    if std::fs::read_dir(&args.out).is_ok_and(|mut d| d.next().is_some()) {
+        anyhow::bail!(
+            "{} is not empty (another chaos run?); give another --out",
+            args.out.display()
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);

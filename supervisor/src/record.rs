@@ -280,9 +280,21 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mcap");
         let mut rec = Recorder::create(&path).unwrap();
+        let header = MapHeader {
+            stamp_ns: 1,
+            seq: 1,
+            meters_per_pixel: 0.05,
+            width: 280,
+            height: 271,
+            ..Default::default()
+        };
         for i in 0..10u64 {
             let p = Pose::from_yaw(i as f64 * 0.1, 0.0, 1.0, 0.2);
             rec.pose(&PoseMsg::new(&p, i, 1_000_000_000 + i * 100_000_000));
+            if i == 2 {
+                // A map (an attachment of its own) in the middle.
+                rec.map(&header, &vec![7u8; 280 * 271 * 5]);
+            }
             if i == 5 {
                 rec.flush();
             }
@@ -294,9 +306,10 @@ mod tests {
             .unwrap()
             .map_while(Result::ok)
             .count();
-        assert_eq!(streamed, 6, "a streaming reader reads up to the last flush");
+        assert_eq!(streamed, 7, "a streaming reader reads up to the last flush");
         let found = recover(&path).unwrap();
-        assert_eq!(found.messages, 6);
+        assert_eq!(found.messages, 7);
+        assert_eq!(found.attachments, 1);
         let poses = read_poses(&path).unwrap();
         assert_eq!(poses.len(), 6);
         // Whole again: the summary is there.
