@@ -49,34 +49,40 @@ fn mission(test: &str, episode: usize) -> (tempfile::TempDir, std::path::PathBuf
     (tmp, out, launch)
 }
 
+/// A mission in which `node` gets signal `sig` once the robot has moved for a second: the
+/// robot must be held still within 0.5 s (by its commands) and the mission reached.
+/// Returns the report.
+fn signalled_mission(test: &str, episode: usize, node: &str, sig: i32) -> Value {
+    let _one = one_mission_at_a_time();
+    let (_tmp, out, launch) = mission(test, episode);
+    let watch = Watch::start(&launch.namespace, &[node]).unwrap();
+    let running = launch.start();
+    assert!(
+        watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90)),
+        "the robot never moved"
+    );
+    let pid = watch
+        .pid(node, Duration::from_secs(5))
+        .expect("a heartbeat");
+    signal(pid, sig);
+    let at = Instant::now();
+    std::thread::sleep(Duration::from_secs(1));
+    let held = held_after(&watch.commands(), at);
+    assert!(
+        held <= Duration::from_millis(500),
+        "{node}: held after {held:?}"
+    );
+    let o = running.wait();
+    assert!(o.status.success(), "{node}: {}", show(&o));
+    let r = report(&out);
+    assert_eq!(r["result"], "reached", "{node}: {}", r["reason"]);
+    r
+}
+
 #[test]
 fn each_node_killed_mid_mission_is_restarted_while_the_robot_holds_and_the_mission_is_reached() {
     for (k, node) in NODES.iter().enumerate() {
-        let _one = one_mission_at_a_time();
-        let (_tmp, out, launch) = mission(&format!("kill_{node}"), k % 2);
-        let watch = Watch::start(&launch.namespace, &[node]).unwrap();
-        let running = launch.start();
-        assert!(
-            watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90)),
-            "the robot never moved"
-        );
-        signal(
-            watch
-                .pid(node, Duration::from_secs(5))
-                .expect("a heartbeat"),
-            libc::SIGKILL,
-        );
-        let killed = Instant::now();
-        std::thread::sleep(Duration::from_secs(1));
-        let held = held_after(&watch.commands(), killed);
-        assert!(
-            held <= Duration::from_millis(500),
-            "{node}: held after {held:?}"
-        );
-        let o = running.wait();
-        assert!(o.status.success(), "{node}: {}", show(&o));
-        let r = report(&out);
-        assert_eq!(r["result"], "reached", "{node}: {}", r["reason"]);
+        let r = signalled_mission(&format!("kill_{node}"), k % 2, node, libc::SIGKILL);
         assert_eq!(r["restarts"], 1, "{node}");
         let x = outage(&r, node);
         assert!(x["cause"].as_str().unwrap().contains("SIGKILL"), "{x}");
@@ -137,31 +143,7 @@ fn a_killed_supervisor_takes_every_node_with_it_and_leaves_a_readable_recording(
 #[test]
 fn a_stopped_planner_or_controller_is_noticed_the_robot_held_and_the_node_restarted() {
     for (k, node) in ["planner", "controller"].iter().enumerate() {
-        let _one = one_mission_at_a_time();
-        let (_tmp, out, launch) = mission(&format!("stop_{node}"), k);
-        let watch = Watch::start(&launch.namespace, &[node]).unwrap();
-        let running = launch.start();
-        assert!(
-            watch.wait_moving(Duration::from_secs(1), Duration::from_secs(90)),
-            "the robot never moved"
-        );
-        signal(
-            watch
-                .pid(node, Duration::from_secs(5))
-                .expect("a heartbeat"),
-            libc::SIGSTOP,
-        );
-        let stopped = Instant::now();
-        std::thread::sleep(Duration::from_secs(1));
-        let held = held_after(&watch.commands(), stopped);
-        assert!(
-            held <= Duration::from_millis(500),
-            "{node}: held after {held:?}"
-        );
-        let o = running.wait();
-        assert!(o.status.success(), "{node}: {}", show(&o));
-        let r = report(&out);
-        assert_eq!(r["result"], "reached", "{node}: {}", r["reason"]);
+        let r = signalled_mission(&format!("stop_{node}"), k, node, libc::SIGSTOP);
         let x = outage(&r, node);
         let cause = x["cause"].as_str().unwrap();
         assert!(
