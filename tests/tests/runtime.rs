@@ -108,6 +108,13 @@ fn a_push_off_the_path_fires_the_cross_track_trigger_and_the_goal_is_still_reach
             followed["waypoints"].as_array().unwrap(),
         );
         assert!(d > 0.25, "replan {} asked {d:.3} m from the plan", rp["id"]);
+        // The controller acts on a new plan when it arrives, not at its next 20 Hz tick.
+        let gap = rp["controller_ms"].as_f64().unwrap() - rp["latency_ms"].as_f64().unwrap();
+        assert!(
+            gap < 25.0,
+            "replan {}: the controller took {gap:.1} ms",
+            rp["id"]
+        );
     }
     let kinds: Vec<&str> = plans.iter().map(|p| p["kind"].as_str().unwrap()).collect();
     assert!(kinds.contains(&"reextract"), "plans: {kinds:?}");

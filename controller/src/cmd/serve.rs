@@ -43,6 +43,7 @@ pub fn serve(config: &Path) -> Result<()> {
         status: bus.sender(&names.controller_status())?,
     };
     let planner = HeartbeatWatch::new(bus, names, NodeRole::PLANNER.name)?;
+    let _still = HoldStillOnExit(&ports.cmd);
     let mut ctl = ControlLoop::new(cfg, planner);
     let tick = node.every(Duration::from_secs_f64(1.0 / cfg.rate_hz))?;
     let _map = node.wake_on(&ports.map)?;
@@ -52,20 +53,34 @@ pub fn serve(config: &Path) -> Result<()> {
         cfg.rate_hz,
         names.namespace()
     );
-    let result = node.run(|wake| -> Result<()> {
+    let ended = node.run(|wake| -> Result<()> {
         // Samples come with a wake-up, or (history handed to a late subscriber) without
-        // one: look on every wake-up.
-        ctl.take_inputs(&node, &ports)?;
-        if wake.fired(&tick) {
+        // one: look on every wake-up. A new plan is acted on at once, not at the next tick.
+        let new_plan = ctl.take_inputs(&node, &ports)?;
+        if wake.fired(&tick) || new_plan {
             ctl.step(&node, &ports)?;
         }
         Ok(())
-    });
-    // Leave the robot still whatever ended the loop.
-    let _ = ports.cmd.send(ctl.command(0.0, 0.0));
-    result?;
-    tracing::info!("controller: stopped");
+    })?;
+    tracing::info!("controller: stopped ({ended:?})");
     Ok(())
+}
+
+/// Sends a zero command when dropped: on every way out of the node (the end of the loop,
+/// an error, a panic unwinding), the robot is told to stop at once.
+struct HoldStillOnExit<'a>(&'a Sender<VelocityMsg>);
+
+impl Drop for HoldStillOnExit<'_> {
+    fn drop(&mut self) {
+        let now = now_ns();
+        let _ = self.0.send(VelocityMsg {
+            stamp_ns: now,
+            seq: u64::MAX,
+            v: 0.0,
+            w: 0.0,
+            deadline_ns: now,
+        });
+    }
 }
 
 /// The controller's state between wake-ups.
@@ -105,7 +120,8 @@ impl ControlLoop {
         }
     }
 
-    fn take_inputs(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
+    /// Takes in a new map and a new plan; whether a new plan came.
+    fn take_inputs(&mut self, node: &NodeHarness, ports: &Ports) -> Result<bool> {
         if let Some(decoded) = ports.map.latest()? {
             if let Some((map, seq)) = node.valid(ports.map.name(), decoded) {
                 self.dwa.set_map(&map);
@@ -113,15 +129,16 @@ impl ControlLoop {
                 tracing::info!("controller: map {seq} ({}×{})", map.width(), map.height());
             }
         }
-        if let Some(plan) = node.latest(&ports.plan)? {
-            self.take_plan(&plan);
+        match node.latest(&ports.plan)? {
+            Some(plan) => Ok(self.take_plan(&plan)),
+            None => Ok(false),
         }
-        Ok(())
     }
 
-    fn take_plan(&mut self, plan: &PlanMsg) {
+    /// Follows `plan` from now on, unless it is the one followed; whether it is new.
+    fn take_plan(&mut self, plan: &PlanMsg) -> bool {
         if plan.id == self.plan_id {
-            return;
+            return false;
         }
         plan.waypoints_xyz(&mut self.waypoints);
         self.dwa.set_plan(&self.waypoints, now_s());
@@ -132,6 +149,7 @@ impl ControlLoop {
             plan.len,
             plan.kind.name()
         );
+        true
     }
 
     /// One control step: a command and a status out.
