@@ -77,6 +77,17 @@ fn bench_input(config: &ModelConfig, text: &TextEncoder, n: usize) -> Result<Mod
 
 const INSTRUCTION: &str = "Leave the bedroom, turn left down the hall, walk past the sofa and stop next to the fridge in the kitchen.";
 
+/// Instructions for the new-instruction plans: each plan gets another one, so its text
+/// features are never cached (a user asking for something new).
+const NEW_INSTRUCTIONS: [&str; 6] = [
+    "Exit the office and go along the corridor, then stop by the sink in the bathroom.",
+    "Turn around, walk through the living room and wait next to the sofa.",
+    "Go to the toilet in the washroom.",
+    "Head out of the kitchen, take a left into the bedroom and stop beside the bed.",
+    "Can you take me to the TV in the den?",
+    "Walk past the dining table, continue into the hallway and halt near the plant.",
+];
+
 /// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
 /// candle's logits) for `bench/navone_torch.py`; returns the input's text length and the
 /// model itself, so that the caller times exactly what was written.
@@ -334,9 +345,15 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         None
     };
     const BLOCK: usize = 5;
-    let mut runs: Vec<StageTimes> = Vec::new();
+    let (mut fresh, mut runs): (Vec<StageTimes>, Vec<StageTimes>) = (Vec::new(), Vec::new());
     let mut torch_ms = Vec::new();
-    for _ in 0..reps.div_ceil(BLOCK) {
+    for b in 0..reps.div_ceil(BLOCK) {
+        // A block of plans for new instructions, then a block of replans of one.
+        for i in 0..BLOCK {
+            let text = NEW_INSTRUCTIONS[(b * BLOCK + i) % NEW_INSTRUCTIONS.len()];
+            planner.plan_map(&map, &start, text, CostModel::Paper)?;
+            fresh.push(planner.last_times);
+        }
         for i in 0..=BLOCK {
             planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
             if i > 0 {
@@ -348,8 +365,10 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         }
     }
     let reps = runs.len();
-    let med =
-        |f: &dyn Fn(&StageTimes) -> f64| quantile(&runs.iter().map(f).collect::<Vec<_>>(), 0.5);
+    let median_of = |runs: &[StageTimes], f: &dyn Fn(&StageTimes) -> f64| {
+        quantile(&runs.iter().map(f).collect::<Vec<_>>(), 0.5)
+    };
+    let med = |f: &dyn Fn(&StageTimes) -> f64| median_of(&runs, f);
     let network = med(&|t| t.network_ms);
     let flops = forward_flops(&config, tokens);
     let rate = matmul_rate()?;
@@ -360,16 +379,23 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         config_path.display(),
         threads
     );
-    let _ = writeln!(
-        s,
-        "  tokenise {:.2} ms | text encoder {:.2} ms | resample {:.2} ms | network {:.2} ms | extractor {:.2} ms | total {:.2} ms",
-        med(&|t| t.tokenize_ms),
-        med(&|t| t.text_encoder_ms),
-        med(&|t| t.resample_ms),
-        network,
-        med(&|t| t.extract_ms),
-        med(&|t| t.total_ms())
-    );
+    for (what, runs) in [
+        ("a new instruction", &fresh),
+        ("a replan of the same instruction (text features cached)", &runs),
+    ] {
+        let m = |f: &dyn Fn(&StageTimes) -> f64| median_of(runs, f);
+        let _ = writeln!(
+            s,
+            "  {what}: tokenise {:.2} ms | text encoder {:.2} ms | resample {:.2} ms | network {:.2} ms | extractor {:.2} ms | total {:.2} ms (p99 {:.2} ms)",
+            m(&|t| t.tokenize_ms),
+            m(&|t| t.text_encoder_ms),
+            m(&|t| t.resample_ms),
+            m(&|t| t.network_ms),
+            m(&|t| t.extract_ms),
+            m(&|t| t.total_ms()),
+            quantile(&runs.iter().map(StageTimes::total_ms).collect::<Vec<_>>(), 0.99)
+        );
+    }
     let _ = writeln!(
         s,
         "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",
