@@ -381,7 +381,10 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     );
     for (what, runs) in [
         ("a new instruction", &fresh),
-        ("a replan of the same instruction (text features cached)", &runs),
+        (
+            "a replan of the same instruction (text features cached)",
+            &runs,
+        ),
     ] {
         let m = |f: &dyn Fn(&StageTimes) -> f64| median_of(runs, f);
         let _ = writeln!(

@@ -1,13 +1,15 @@
-//! The frozen text encoder: a BERT-architecture model (candle-transformers' `BertModel`) and
-//! its tokenizer, loaded from `config.json`, `tokenizer.json` and `model.safetensors`. The
+//! The frozen text encoder: a BERT-architecture model (`bert`, on the network's fused
+//! inference kernels) and its tokenizer, loaded from `config.json`, `tokenizer.json` and
+//! `model.safetensors`. The
 //! default is all-MiniLM-L6-v2 in `models/text-encoder/` (fetched by
 //! `scripts/fetch-text-encoder.sh`); bert-base-uncased loads the same way. Its weights are
 //! plain tensors, not variables: nothing upstream of the projection trains.
 
-use crate::model::layers::{column_major, is_linear_weight};
+mod bert;
+
+pub use bert::{Bert, BertConfig};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
-use candle_transformers::models::bert::{BertModel, Config};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 use tokenizers::Tokenizer;
@@ -29,7 +31,7 @@ pub enum TextError {
 
 pub struct TextEncoder {
     tokenizer: Tokenizer,
-    bert: BertModel,
+    bert: Bert,
     pub hidden: usize,
     pub max_tokens: usize,
     device: Device,
@@ -74,7 +76,8 @@ impl TextEncoder {
         };
         let cfg_path = file("config.json")?;
         let text = std::fs::read_to_string(&cfg_path).map_err(|e| load(&cfg_path, &e))?;
-        let config: Config = serde_json::from_str(&text).map_err(|e| load(&cfg_path, &e))?;
+        let config: BertConfig = serde_json::from_str(&text).map_err(|e| load(&cfg_path, &e))?;
+        config.check().map_err(|e| load(&cfg_path, &e))?;
         let tok_path = file("tokenizer.json")?;
         let mut tokenizer = Tokenizer::from_file(&tok_path).map_err(|e| load(&tok_path, &e))?;
         // Batches are padded here, to their longest instruction; a tokenizer.json may ask for
@@ -86,16 +89,10 @@ impl TextEncoder {
             .map_err(|e| load(&tok_path, &e))?;
         let w_path = file("model.safetensors")?;
         let bytes = std::fs::read(&w_path).map_err(|e| load(&w_path, &e))?;
-        let mut weights =
+        let weights =
             candle_core::safetensors::load_buffer(&bytes, device).map_err(|e| load(&w_path, &e))?;
-        for (name, w) in weights.iter_mut() {
-            *w = w.to_dtype(DType::F32).map_err(|e| load(&w_path, &e))?;
-            if is_linear_weight(name, w) {
-                *w = column_major(w).map_err(|e| load(&w_path, &e))?;
-            }
-        }
         let vb = VarBuilder::from_tensors(weights, DType::F32, device);
-        let bert = BertModel::load(vb, &config).map_err(|e| load(&w_path, &e))?;
+        let bert = Bert::load(vb, &config).map_err(|e| load(&w_path, &e))?;
         Ok(Self {
             tokenizer,
             bert,
@@ -144,9 +141,8 @@ impl TextEncoder {
         }
         crate::model::kernels::on_workers(|| {
             let input = Tensor::from_vec(flat, (b, t), &self.device)?;
-            let types = input.zeros_like()?;
             let mask = Tensor::from_vec(mask, (b, t), &self.device)?;
-            let tokens = self.bert.forward(&input, &types, Some(&mask))?.detach();
+            let tokens = self.bert.forward(&input, &mask)?;
             Ok(TextFeatures { tokens, mask })
         })
     }
