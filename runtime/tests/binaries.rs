@@ -15,11 +15,17 @@ fn the_ipc_benchmark_measures_both_transports() {
         "{text}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for row in ["pose", "map"] {
-        let line = text
-            .lines()
-            .find(|l| l.starts_with(row))
-            .unwrap_or_else(|| panic!("no {row} row in\n{text}"));
-        assert!(line.trim_end().ends_with('×'), "{line}");
+    for case in ["pose", "map", "frame", "4MiB"] {
+        for transport in ["iceoryx2, WaitSet", "iceoryx2, Listener", "Unix socket"] {
+            let line = text
+                .lines()
+                .find(|l| l.starts_with(case) && l.contains(transport) && l.contains(" µs "))
+                .unwrap_or_else(|| panic!("no {case} / {transport} row in\n{text}"));
+            assert!(line.trim_end().ends_with('×'), "{line}");
+        }
     }
+    assert!(
+        text.contains("handler"),
+        "no breakdown of iceoryx2's parts in\n{text}"
+    );
 }

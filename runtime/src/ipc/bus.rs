@@ -367,6 +367,13 @@ pub struct Sender<T: Debug + ZeroCopySend + Copy + 'static> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     /// Writes `value` straight into shared memory and notifies.
     pub fn send(&self, value: T) -> Result<(), IpcError> {
+        self.publish(value)?;
+        self.notify()
+    }
+
+    /// Writes `value` into shared memory without waking anyone: receivers see it on their
+    /// next wake-up, or at once after [`Sender::notify`] (several samples, one wake-up).
+    pub fn publish(&self, value: T) -> Result<(), IpcError> {
         let sample = self
             .publisher
             .loan_uninit()
@@ -375,6 +382,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
             .write_payload(value)
             .send()
             .map_err(|e| err("send", &self.name, e))?;
+        Ok(())
+    }
+
+    /// Wakes every receiver's listener.
+    pub fn notify(&self) -> Result<(), IpcError> {
         self.notifier
             .notify()
             .map_err(|e| err("notify", &self.name, e))?;
@@ -448,6 +460,17 @@ impl<H: Debug + ZeroCopySend + Default + 'static> SliceSender<H> {
         len: usize,
         fill: impl FnOnce(&mut [u8]),
     ) -> Result<(), IpcError> {
+        self.publish_with(header, len, fill)?;
+        self.notify()
+    }
+
+    /// [`SliceSender::send_with`] without the wake-up ([`SliceSender::notify`]).
+    pub fn publish_with(
+        &self,
+        header: H,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<(), IpcError> {
         let mut sample = self
             .publisher
             .loan_slice_uninit(len)
@@ -464,6 +487,11 @@ impl<H: Debug + ZeroCopySend + Default + 'static> SliceSender<H> {
         // SAFETY: every byte was initialised above.
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| err("send", &self.name, e))?;
+        Ok(())
+    }
+
+    /// Wakes every receiver's listener.
+    pub fn notify(&self) -> Result<(), IpcError> {
         self.notifier
             .notify()
             .map_err(|e| err("notify", &self.name, e))?;
