@@ -4,7 +4,7 @@
 
 use crate::extract::CostModel;
 use crate::planner::{PlanError, PlanRequest, Planner};
-use indicatif::{ProgressBar, ProgressStyle};
+use navone_runtime::progress::ProgressBar;
 use navone_runtime::{
     DatasetLayout, EpisodeError, EpisodeFile, EpisodeMetrics, MetricsSummary, SceneError,
     TopDownMap,
@@ -100,15 +100,10 @@ pub fn evaluate(
         .take(limit.unwrap_or(usize::MAX))
         .collect();
     let bar = if progress {
-        ProgressBar::new(episodes.len() as u64)
+        navone_runtime::progress::bar(episodes.len() as u64, "episodes")
     } else {
         ProgressBar::hidden()
     };
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} episodes, ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
     bar.set_message(format!("{} ({}) on {split}", planner.name(), cost.name()));
     let mut maps: HashMap<String, TopDownMap> = HashMap::new();
     let mut results = Vec::with_capacity(episodes.len());

@@ -18,6 +18,7 @@ pub mod logging;
 pub mod map;
 pub mod memory;
 pub mod metrics;
+pub mod progress;
 pub mod raster;
 pub mod recording;
 pub mod rgbd;

@@ -7,7 +7,7 @@ use crate::episodes::{sample, Trajectory};
 use crate::grid::Clearance;
 use crate::house::House;
 use crate::instruction::Route;
-use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
+use indicatif::ParallelProgressIterator;
 use navone_runtime::episode::{EpisodeId, EpisodeInfo};
 use navone_runtime::ron_file::write_ron;
 use navone_runtime::{
@@ -229,13 +229,7 @@ pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateE
             seen: 0,
         });
     }
-    let bar = ProgressBar::new(jobs.len() as u64).with_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} houses, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = navone_runtime::progress::bar(jobs.len() as u64, "houses");
     bar.set_message("generating");
     let results: Vec<HouseEpisodes> = jobs
         .par_iter()

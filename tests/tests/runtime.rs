@@ -57,12 +57,17 @@ fn the_sim_loop_reaches_the_goal_of_a_val_unseen_episode() {
     assert_eq!(r["restarts"], 0);
     assert!(r["recording"]["complete"] == true, "{}", r["recording"]);
     assert!(out.join("run.png").exists() && out.join("run.mcap").exists());
-    // Every node logged into its own file, in plain text.
+    // Every node logged into its own file, in plain text, every line through `tracing`
+    // (iceoryx2's own messages included) and without iceoryx2's defaults notice.
     for n in ["mapper", "sim", "planner", "controller"] {
         let log = std::fs::read_to_string(out.join("logs").join(format!("{n}.log"))).unwrap();
         assert!(
             !log.contains('\u{1b}'),
             "{n}.log holds terminal colour codes"
+        );
+        assert!(
+            !log.contains("No config file was loaded") && !log.contains("[W]"),
+            "{n}.log holds iceoryx2's console output:\n{log}"
         );
     }
 }

@@ -2,7 +2,6 @@
 //! path with the DWA controller and report how many reached their goal.
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use navone_controller::follow::{draw, drive_episodes, EpisodeDrive};
 use navone_controller::ControllerConfig;
 use navone_runtime::atomic_file::{write_json, write_png};
@@ -83,10 +82,8 @@ pub fn run(a: FollowArgs) -> Result<()> {
             maps.insert(e.scene_id.clone(), map);
         }
     }
-    let bar = ProgressBar::new(eps.len() as u64).with_style(
-        ProgressStyle::with_template("following [{bar:40}] {pos}/{len} episodes, ETA {eta}")?
-            .progress_chars("=> "),
-    );
+    let bar = navone_runtime::progress::bar(eps.len() as u64, "episodes");
+    bar.set_message("following");
     let runs = drive_episodes(cfg, eps.iter().map(|e| (*e, &maps[&e.scene_id])), |_| {
         bar.inc(1)
     });

@@ -2,13 +2,13 @@
 //! ROS map pair, with a progress bar and a summary of what was fused.
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use navone_mapper::depth::multiview::{integrate_multiview, MultiviewStats};
 use navone_mapper::depth::planesweep::PlaneSweep;
 use navone_mapper::depth::DepthSource;
 use navone_mapper::ply::read_ply;
 use navone_mapper::sequence::integrate_sequence;
 use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
+use navone_runtime::progress::ProgressBar;
 use navone_runtime::rgbd::{Association, Sequence};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -122,14 +122,10 @@ pub fn build_sequence(
     }
     let mut mapper = Mapper::new(cfg)?;
     let pb = if bar {
-        ProgressBar::new(seq.frames.len() as u64)
+        navone_runtime::progress::bar(seq.frames.len() as u64, "frames")
     } else {
         ProgressBar::hidden()
     };
-    pb.set_style(
-        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} {per_sec} eta {eta}")
-            .expect("a valid template"),
-    );
     let started = Instant::now();
     let (points, multiview) = match depth {
         DepthSource::Sensor => {

@@ -10,6 +10,7 @@ use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
 use navone_mapper::score::{score, Score};
 use navone_runtime::atomic_file::write_json;
+use navone_runtime::progress::ProgressBar;
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -161,7 +162,9 @@ fn scenes_of(layout: &DatasetLayout, split: &str, n: usize) -> Result<Vec<String
     Ok(ids)
 }
 
-fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<()> {
+/// Renders `scene` into `seq` with `navone-sim render` (or reuses a render made with the same
+/// arguments); returns what the renderer printed.
+fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<String> {
     let sim = std::env::current_exe()?.with_file_name("navone-sim");
     ensure!(
         sim.is_file(),
@@ -191,21 +194,26 @@ fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<()> 
     if std::fs::read_to_string(&stamp).is_ok_and(|s| s == wanted)
         && seq.join("render.json").is_file()
     {
-        tracing::info!("{scene}: reusing the render in {}", seq.display());
-        return Ok(());
+        return Ok(format!("{scene}: reusing the render in {}", seq.display()));
     }
     if seq.exists() {
         std::fs::remove_dir_all(seq).with_context(|| format!("clearing {}", seq.display()))?;
     }
-    let status = Command::new(&sim)
+    // Captured, so that the renderer's own progress does not draw over this command's.
+    let out = Command::new(&sim)
         .args(&args)
-        .status()
+        .output()
         .with_context(|| format!("running {}", sim.display()))?;
-    if !status.success() {
-        bail!("{} render of {scene} failed ({status})", sim.display());
+    if !out.status.success() {
+        bail!(
+            "{} render of {scene} failed ({}): {}",
+            sim.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
     }
     navone_runtime::atomic_file::write_atomic(&stamp, wanted.as_bytes())?;
-    Ok(())
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
 fn print_header(both: bool) {
@@ -227,23 +235,30 @@ fn print_header(both: bool) {
 }
 
 /// Renders, maps and scores one house (both ways with multiview depth) and prints its row.
+/// Renders, maps and scores one house, printing its row above `bar`.
 fn evaluate_house(
     a: &EvaluateArgs,
     layout: &DatasetLayout,
     work: &Path,
     scene: &str,
+    bar: &ProgressBar,
 ) -> Result<House> {
     let truth = TopDownMap::load(&layout.scene_dir(scene))?;
     let seq = work.join(scene).join("seq");
-    render(&a.data, scene, &seq, a)?;
+    bar.set_message(format!("{scene}: rendering"));
+    let rendered = render(&a.data, scene, &seq, a)?;
+    bar.suspend(|| tracing::info!("{rendered}"));
     let map_dir = work.join(scene).join("map");
+    bar.set_message(format!("{scene}: mapping with sensor depth"));
     let (sensor, frames) = map_house(&seq, &truth, a, DepthSource::Sensor, &map_dir)?;
     if a.depth != DepthSource::Multiview {
         let s = &sensor.score;
-        println!(
-            "{scene:<12} {frames:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
-            s.free_iou, s.semantic_accuracy, s.coverage, sensor.frames_per_second
-        );
+        bar.suspend(|| {
+            println!(
+                "{scene:<12} {frames:>7} {:>9.3} {:>9.3} {:>9.3} {:>9.1}",
+                s.free_iou, s.semantic_accuracy, s.coverage, sensor.frames_per_second
+            )
+        });
         return Ok(House {
             scene: scene.to_string(),
             frames,
@@ -252,18 +267,21 @@ fn evaluate_house(
         });
     }
     let mv_dir = work.join(scene).join("map-multiview");
+    bar.set_message(format!("{scene}: mapping from RGB alone"));
     let (mv, _) = map_house(&seq, &truth, a, DepthSource::Multiview, &mv_dir)?;
     let (s, m) = (&sensor.score, &mv.score);
-    println!(
-        "{scene:<12} {frames:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
-        s.free_iou,
-        m.free_iou,
-        s.semantic_accuracy,
-        m.semantic_accuracy,
-        s.coverage,
-        m.coverage,
-        mv.median_abs_depth_error_m.unwrap_or(f64::NAN)
-    );
+    bar.suspend(|| {
+        println!(
+            "{scene:<12} {frames:>7} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>11.3}",
+            s.free_iou,
+            m.free_iou,
+            s.semantic_accuracy,
+            m.semantic_accuracy,
+            s.coverage,
+            m.coverage,
+            mv.median_abs_depth_error_m.unwrap_or(f64::NAN)
+        )
+    });
     Ok(House {
         scene: scene.to_string(),
         frames,
@@ -317,10 +335,16 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
     let both = a.depth == DepthSource::Multiview;
     print_header(both);
+    let bar = navone_runtime::progress::bar(scenes.len() as u64, "houses");
     let houses = scenes
         .iter()
-        .map(|scene| evaluate_house(&a, &layout, &work, scene))
+        .map(|scene| {
+            let house = evaluate_house(&a, &layout, &work, scene, &bar);
+            bar.inc(1);
+            house
+        })
         .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
     let report = Report {
         split: a.split.clone(),
         depth: a.depth,

@@ -87,7 +87,11 @@ impl TrainData {
         let mut text_index: HashMap<&str, usize> = HashMap::new();
         let mut texts = Vec::new();
         let mut samples = Vec::with_capacity(file.episodes.len());
+        // The text encoder runs once per distinct instruction: the slow part of loading.
+        let bar = navone_runtime::progress::bar(file.episodes.len() as u64, "episodes");
+        bar.set_message(format!("{split}: text features"));
         for e in &file.episodes {
+            bar.inc(1);
             let s = scene_index[&e.scene_id];
             let g = &grids[s];
             let t = g.transform();
@@ -117,6 +121,7 @@ impl TrainData {
                 yaw: start.yaw(),
             });
         }
+        bar.finish_and_clear();
         Ok(Self {
             grid,
             scenes,

@@ -17,7 +17,7 @@ use crate::train::data::{DataError, TrainData};
 use crate::train::losses::{objective, LossTerms};
 use crate::train::optim::{learning_rate, trainable_vars, AdamW};
 use candle_core::{DType, Device, Tensor};
-use indicatif::{ProgressBar, ProgressStyle};
+use navone_runtime::progress::ProgressBar;
 use navone_runtime::ron_file::{read_ron, RonFileError};
 use navone_runtime::DatasetLayout;
 use rand::seq::SliceRandom;
@@ -283,11 +283,7 @@ impl<'a> Run<'a> {
         let n = data.samples.len();
         let per_epoch = n.div_ceil(cfg.batch_size);
         let total = per_epoch * cfg.epochs;
-        let bar = ProgressBar::new(total as u64).with_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} ETA {eta}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
+        let bar = navone_runtime::progress::bar(total as u64, "steps");
         bar.set_position(opt.step as u64);
         Ok(Self {
             warmup: ((total as f64) * cfg.warmup_fraction).round() as usize,

@@ -147,6 +147,22 @@ impl Names {
     }
 }
 
+/// iceoryx2's configuration: the first file found where iceoryx2 looks for one, else its
+/// defaults. The lookup runs once, with iceoryx2's own log held to errors, so that the notice
+/// that the defaults are used ("No config file was loaded") is not a warning at the top of
+/// every node's log: running on the defaults is this project's normal case. (The cost: a
+/// config file that exists but does not parse is also not reported; iceoryx2's defaults are
+/// used then too.)
+fn iceoryx2_config() -> &'static Config {
+    static LOOKED_UP: std::sync::Once = std::sync::Once::new();
+    LOOKED_UP.call_once(|| {
+        set_log_level(LogLevel::Error);
+        let _ = Config::global_config();
+        set_log_level_from_env_or_default();
+    });
+    Config::global_config()
+}
+
 /// A process's attachment to the bus: one iceoryx2 node.
 pub struct Bus {
     node: Node<ipc::Service>,
@@ -157,6 +173,7 @@ impl Bus {
     pub fn new(name: &str) -> Result<Self, IpcError> {
         let node_name = NodeName::new(name).map_err(|e| err("node name", name, e))?;
         let node = NodeBuilder::new()
+            .config(iceoryx2_config())
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc::Service>()
@@ -609,7 +626,7 @@ impl SliceReceiver<MapHeader> {
 /// killed with SIGKILL leaves them behind); returns how many nodes were cleaned.
 pub fn remove_dead_nodes() -> usize {
     let mut cleaned = 0;
-    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+    let _ = Node::<ipc::Service>::list(iceoryx2_config(), |state| {
         if let NodeState::<ipc::Service>::Dead(view) = state {
             if view.try_remove_stale_resources().is_ok() {
                 cleaned += 1;

@@ -70,7 +70,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
     cfg.seed = a.seed;
     let scene_dir = DatasetLayout::new(&a.data).scene_dir(&a.scene);
     let started = std::time::Instant::now();
-    let s = render_scene(&scene_dir, &a.out, &cfg)?;
+    let count = navone_runtime::progress::counter("frames");
+    count.set_message(format!("rendering {}", a.scene));
+    let s = render_scene(&scene_dir, &a.out, &cfg, |n| count.set_position(n as u64))?;
+    count.finish_and_clear();
     println!(
         "{}: {} frames, {} exploration targets, {:.1} % of the free area seen ({:.1} s) -> {}",
         s.scene,

@@ -89,8 +89,14 @@ fn pick_start(map: &TopDownMap, rng: &mut impl Rng) -> Result<(f64, f64, f64)> {
     ))
 }
 
-/// Renders an exploration of the scene folder `scene_dir` into the TUM folder `out`.
-pub fn render_scene(scene_dir: &Path, out: &Path, cfg: &RenderConfig) -> Result<RenderSummary> {
+/// Renders an exploration of the scene folder `scene_dir` into the TUM folder `out`, calling
+/// `written` with the number of frames written after each one.
+pub fn render_scene(
+    scene_dir: &Path,
+    out: &Path,
+    cfg: &RenderConfig,
+    mut written: impl FnMut(usize),
+) -> Result<RenderSummary> {
     let map = TopDownMap::load(scene_dir)?;
     let house = House::load_layout(scene_dir).with_context(|| {
         format!(
@@ -105,6 +111,7 @@ pub fn render_scene(scene_dir: &Path, out: &Path, cfg: &RenderConfig) -> Result<
     let unit = Normal::new(0.0, 1.0).expect("a unit normal");
     let mut depth = Vec::new();
     let mut t = 0.0;
+    let mut frames = 0;
     let stats: ExploreStats = explore(&solid, cfg.rig, cfg.explore, start, |pose, view| {
         depth.clear();
         depth.extend(view.depth.iter().map(|&d| {
@@ -115,17 +122,19 @@ pub fn render_scene(scene_dir: &Path, out: &Path, cfg: &RenderConfig) -> Result<
                 d
             }
         }));
-        let mut written = *pose;
+        let mut noisy = *pose;
         if cfg.pose_noise_m > 0.0 || cfg.pose_noise_deg > 0.0 {
             let mut v = || unit.sample(&mut rng);
-            written.position += Vector3::new(v(), v(), v()) * cfg.pose_noise_m;
+            noisy.position += Vector3::new(v(), v(), v()) * cfg.pose_noise_m;
             let axis = Vector3::new(v(), v(), v());
             let angle = cfg.pose_noise_deg.to_radians() * v();
-            written.rotation =
-                UnitQuaternion::from_scaled_axis(axis.normalize() * angle) * written.rotation;
+            noisy.rotation =
+                UnitQuaternion::from_scaled_axis(axis.normalize() * angle) * noisy.rotation;
         }
-        writer.write(t, &view.rgb, &depth, Some(&view.labels), &written)?;
+        writer.write(t, &view.rgb, &depth, Some(&view.labels), &noisy)?;
         t += FRAME_DT;
+        frames += 1;
+        written(frames);
         Ok(())
     })?;
     writer.finish()?;
