@@ -31,6 +31,13 @@ impl DatasetLayout {
         self.root.join("episodes").join(format!("{split}.json.gz"))
     }
 
+    /// VLN-CE's ground truth of `split` (expert actions and locations), beside its episodes.
+    pub fn ground_truth_file(&self, split: &str) -> PathBuf {
+        self.root
+            .join("episodes")
+            .join(format!("{split}_gt.json.gz"))
+    }
+
     /// The episode of `split` whose id is `id`.
     pub fn episode(&self, split: &str, id: &str) -> Result<Episode, EpisodeError> {
         let path = self.episodes_file(split);

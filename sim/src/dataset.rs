@@ -8,7 +8,7 @@ use crate::grid::Clearance;
 use crate::house::House;
 use crate::instruction::Route;
 use indicatif::ParallelProgressIterator;
-use navone_runtime::episode::{EpisodeId, EpisodeInfo};
+use navone_runtime::episode::{EpisodeId, EpisodeInfo, Extra, GroundTruth, Vocab};
 use navone_runtime::ron_file::write_ron;
 use navone_runtime::{
     DatasetLayout, Episode, EpisodeFile, Goal, GridTransform, Instruction, Pixel, Pose,
@@ -132,19 +132,52 @@ fn episodes_of(
                 instruction: Instruction {
                     instruction_text: route.write(rng),
                     instruction_tokens: None,
+                    extra: Extra::new(),
                 },
                 reference_path: reference_path.clone(),
                 goals: vec![Goal {
                     position: world(&t, traj.goal.cell),
                     radius: 3.0,
+                    extra: Extra::new(),
                 }],
                 info: EpisodeInfo {
                     geodesic_distance: geodesic,
+                    extra: Extra::new(),
                 },
+                extra: Extra::new(),
             });
         }
     }
     out
+}
+
+/// Writes each split as VLN-CE reads it: the episodes with their instruction tokens in one
+/// vocabulary (of the train split's words, as R2R-CE's), and the expert's actions beside.
+fn write_splits(
+    layout: &DatasetLayout,
+    splits: [(&str, Vec<Episode>); 3],
+) -> Result<(), GenerateError> {
+    let vocab = Vocab::from_texts(
+        splits[0]
+            .1
+            .iter()
+            .map(|e| e.instruction.instruction_text.as_str()),
+    );
+    let indexer = vocab.indexer();
+    for (split, mut episodes) in splits {
+        for e in &mut episodes {
+            e.instruction.instruction_tokens =
+                Some(indexer.token_ids(&e.instruction.instruction_text));
+        }
+        GroundTruth::of(&episodes).write(&layout.ground_truth_file(split))?;
+        EpisodeFile {
+            episodes,
+            instruction_vocab: Some(vocab.clone()),
+            extra: Extra::new(),
+        }
+        .write(&layout.episodes_file(split))?;
+    }
+    Ok(())
 }
 
 fn build_house(job: &Job, layout: &DatasetLayout) -> Result<HouseEpisodes, GenerateError> {
@@ -257,9 +290,7 @@ pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateE
             }
         }
     }
-    for (split, episodes) in splits {
-        EpisodeFile { episodes }.write(&layout.episodes_file(split))?;
-    }
+    write_splits(&layout, splits)?;
     let manifest = Manifest {
         generator: format!("navone-sim {}", env!("CARGO_PKG_VERSION")),
         seed,

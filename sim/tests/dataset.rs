@@ -183,6 +183,51 @@ fn instructions_name_the_goal_object_and_turn_around_when_the_path_starts_behind
 }
 
 #[test]
+fn every_split_is_in_vln_ce_format_with_its_ground_truth() {
+    use navone_runtime::episode::ground_truth::{GroundTruth, MOVE_FORWARD, STOP};
+    let layout = DatasetLayout::new(dataset());
+    let mut vocab = None;
+    for split in SPLITS {
+        let file = EpisodeFile::read(&layout.episodes_file(split)).unwrap();
+        // VLN-CE's loader needs the vocabulary; every split shares the train split's.
+        let v = file.instruction_vocab.clone().expect("instruction_vocab");
+        assert_eq!(&v.word_list[..2], ["<PAD>", "<UNK>"]);
+        assert_eq!(v.extra["num_vocab"], v.word_list.len());
+        assert_eq!(
+            vocab.get_or_insert(v.clone()),
+            &v,
+            "{split}: another vocabulary"
+        );
+        let gt = GroundTruth::read(&layout.ground_truth_file(split)).unwrap();
+        assert_eq!(gt.0.len(), file.episodes.len(), "{split}");
+        for e in &file.episodes {
+            let tokens = e.instruction.instruction_tokens.as_ref().unwrap();
+            assert_eq!(tokens.len(), 200);
+            let words: Vec<&str> = tokens
+                .iter()
+                .take_while(|&&t| t != 0)
+                .map(|&t| v.word_list[t as usize].as_str())
+                .collect();
+            assert!(!words.is_empty(), "{split} {}: no tokens", e.episode_id);
+            if split == "train" {
+                assert!(!words.contains(&"<UNK>"), "a train word is missing");
+            }
+            let g = &gt.0[&e.episode_id.to_string()];
+            assert_eq!(g.actions.last(), Some(&STOP));
+            let forwards = g.actions.iter().filter(|&&a| a == MOVE_FORWARD).count();
+            assert_eq!(
+                (g.forward_steps, g.locations.len()),
+                (forwards, forwards + 1)
+            );
+            // The expert ends where the reference path ends, at the goal.
+            let (end, last) = (g.locations[forwards], e.reference_path.last().unwrap());
+            let off = (end[0] - last[0]).hypot(end[2] - last[2]);
+            assert!(off < 0.2, "{split} {}: ends {off:.2} m off", e.episode_id);
+        }
+    }
+}
+
+#[test]
 fn unseen_houses_never_appear_in_train() {
     let layout = DatasetLayout::new(dataset());
     let scenes = |split: &str| {

@@ -1,16 +1,29 @@
-//! R2R-CE episode files: `{split}.json.gz` holding `{"episodes": [...]}`. Unknown fields are
-//! ignored so real R2R-CE files load; missing required fields are refused by name.
+//! R2R-CE episode files as VLN-CE reads them: `{split}.json.gz` holding
+//! `{"episodes": [...], "instruction_vocab": {...}}` ([`vocab`]), beside `{split}_gt.json.gz`
+//! with each episode's expert actions and locations ([`ground_truth`]). Fields this project
+//! does not use are kept as they came, at every level, so a real file read and written back
+//! loses nothing; missing required fields are refused by name.
+
+pub mod ground_truth;
+pub mod vocab;
+
+pub use ground_truth::{GroundTruth, GroundTruthEpisode};
+pub use vocab::Vocab;
 
 use crate::atomic_file::write_atomic_with;
 use crate::geometry::Pose;
 use flate2::read::GzDecoder;
 use flate2::write::GzEncoder;
 use flate2::Compression;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
+
+/// Fields of a JSON object that this project does not read: kept, and written back.
+pub type Extra = serde_json::Map<String, serde_json::Value>;
 
 /// R2R-CE uses integers; some derived datasets use strings. Both load and write back as
 /// they came.
@@ -33,20 +46,27 @@ impl fmt::Display for EpisodeId {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Instruction {
     pub instruction_text: String,
+    /// Word indices in the file's [`Vocab`], padded with its `<PAD>` to VLN-CE's 200.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instruction_tokens: Option<Vec<u32>>,
+    #[serde(flatten)]
+    pub extra: Extra,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Goal {
     pub position: [f64; 3],
     pub radius: f64,
+    #[serde(flatten)]
+    pub extra: Extra,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeInfo {
     /// Shortest-path length from start to goal in metres.
     pub geodesic_distance: f64,
+    #[serde(flatten)]
+    pub extra: Extra,
 }
 
 /// One navigation episode.
@@ -63,12 +83,19 @@ pub struct Episode {
     pub reference_path: Vec<[f64; 3]>,
     pub goals: Vec<Goal>,
     pub info: EpisodeInfo,
+    #[serde(flatten)]
+    pub extra: Extra,
 }
 
-/// The file's top level. Other top-level keys (R2R-CE's `instruction_vocab`) are ignored.
+/// The file's top level.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeFile {
     pub episodes: Vec<Episode>,
+    /// VLN-CE's loader requires it; every file this project writes has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instruction_vocab: Option<Vocab>,
+    #[serde(flatten)]
+    pub extra: Extra,
 }
 
 #[derive(Debug, Error)]
@@ -158,27 +185,7 @@ pub fn path_length_xz(points: &[[f64; 3]]) -> f64 {
 impl EpisodeFile {
     /// Reads a `.json.gz` (or plain `.json`) episode file and checks every episode.
     pub fn read(path: &Path) -> Result<Self, EpisodeError> {
-        let raw = std::fs::read(path).map_err(|source| EpisodeError::Read {
-            path: path.to_owned(),
-            source,
-        })?;
-        let text = if raw.starts_with(&[0x1f, 0x8b]) {
-            let mut s = Vec::new();
-            GzDecoder::new(&raw[..])
-                .read_to_end(&mut s)
-                .map_err(|source| EpisodeError::Read {
-                    path: path.to_owned(),
-                    source,
-                })?;
-            s
-        } else {
-            raw
-        };
-        let file: EpisodeFile =
-            serde_json::from_slice(&text).map_err(|source| EpisodeError::Json {
-                path: path.to_owned(),
-                source,
-            })?;
+        let file: EpisodeFile = read_json(path)?;
         for e in &file.episodes {
             e.check().map_err(|problem| EpisodeError::Invalid {
                 path: path.to_owned(),
@@ -189,20 +196,47 @@ impl EpisodeFile {
         Ok(file)
     }
 
-    /// Writes gzip-compressed JSON atomically. The bytes depend only on the episodes (no
+    /// Writes gzip-compressed JSON atomically. The bytes depend only on the content (no
     /// timestamp in the gzip header), so the same data gives the same file.
     pub fn write(&self, path: &Path) -> Result<(), EpisodeError> {
-        write_atomic_with(path, |w| {
-            let mut gz = GzEncoder::new(w, Compression::default());
-            serde_json::to_writer(&mut gz, self).map_err(io::Error::other)?;
-            gz.finish()?;
-            Ok(())
-        })
-        .map_err(|source| EpisodeError::Write {
-            path: path.to_owned(),
-            source,
-        })
+        write_json_gz(path, self)
     }
+}
+
+/// Reads JSON, gzip-compressed or plain.
+fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, EpisodeError> {
+    let read_error = |source| EpisodeError::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let raw = std::fs::read(path).map_err(read_error)?;
+    let text = if raw.starts_with(&[0x1f, 0x8b]) {
+        let mut s = Vec::new();
+        GzDecoder::new(&raw[..])
+            .read_to_end(&mut s)
+            .map_err(read_error)?;
+        s
+    } else {
+        raw
+    };
+    serde_json::from_slice(&text).map_err(|source| EpisodeError::Json {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Writes `value` as gzip-compressed JSON, atomically and reproducibly.
+fn write_json_gz<T: Serialize>(path: &Path, value: &T) -> Result<(), EpisodeError> {
+    write_atomic_with(path, |w| {
+        let mut gz = GzEncoder::new(w, Compression::default());
+        serde_json::to_writer(&mut gz, value).map_err(io::Error::other)?;
+        gz.finish()?;
+        Ok(())
+    })
+    .map_err(|source| EpisodeError::Write {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 #[cfg(test)]
@@ -215,10 +249,28 @@ mod tests {
         "start_rotation": [0, 0.984, 0, 0.176],
         "info": {"geodesic_distance": 6.4},
         "goals": [{"position": [-12.0, 0.15, 2.0], "radius": 3.0}],
-        "instruction": {"instruction_text": "Walk past the table.", "instruction_tokens": [2384, 1627, 0]},
+        "instruction": {"instruction_text": "Walk past the table.", "instruction_tokens": [2384, 1627, 0],
+            "instruction_id": "4991_0"},
         "reference_path": [[-16.267, 0.152, 0.710], [-12.0, 0.15, 2.0]],
-        "extra_field": {"ignored": true}}],
-        "instruction_vocab": {"word_list": ["a"]}}"#;
+        "extra_field": {"kept": true}}],
+        "instruction_vocab": {"word_list": ["<PAD>", "<UNK>", "walk"], "num_vocab": 3,
+            "UNK_INDEX": 1, "PAD_INDEX": 0, "stoi": {"<PAD>": 0, "<UNK>": 1, "walk": 2}},
+        "dataset_version": "v1-3"}"#;
+
+    /// `v` with every number as a float (a file's `0` and our `0.0` are the same value).
+    fn numbers_as_floats(v: serde_json::Value) -> serde_json::Value {
+        use serde_json::Value;
+        match v {
+            Value::Number(n) => n.as_f64().map_or(Value::Null, Value::from),
+            Value::Array(a) => Value::Array(a.into_iter().map(numbers_as_floats).collect()),
+            Value::Object(o) => Value::Object(
+                o.into_iter()
+                    .map(|(k, v)| (k, numbers_as_floats(v)))
+                    .collect(),
+            ),
+            other => other,
+        }
+    }
 
     #[test]
     fn real_r2r_ce_layout_loads_and_round_trips() {
@@ -237,6 +289,17 @@ mod tests {
         f.write(&gz).unwrap();
         let back = EpisodeFile::read(&gz).unwrap();
         assert_eq!(back, f);
+        // Every field of the original, known or not, at every level, is in what we wrote.
+        let written: serde_json::Value = serde_json::from_slice(&{
+            let mut s = Vec::new();
+            GzDecoder::new(&std::fs::read(&gz).unwrap()[..])
+                .read_to_end(&mut s)
+                .unwrap();
+            s
+        })
+        .unwrap();
+        let original: serde_json::Value = serde_json::from_str(REAL_STYLE).unwrap();
+        assert_eq!(numbers_as_floats(written), numbers_as_floats(original));
         let again = dir.path().join("again.json.gz");
         back.write(&again).unwrap();
         assert_eq!(std::fs::read(&gz).unwrap(), std::fs::read(&again).unwrap());
