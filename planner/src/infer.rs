@@ -208,7 +208,7 @@ mod tests {
         )
         .unwrap();
         let text = TextEncoder::load(&default_dir(), c.max_text_tokens, &dev).unwrap();
-        let model = checkpoint::init(&c, &dev)
+        let model = checkpoint::init(&c, 0, &dev)
             .unwrap()
             .into_inference()
             .unwrap();

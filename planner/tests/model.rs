@@ -45,7 +45,7 @@ fn random_input(c: &ModelConfig, b: usize, t: usize, seed: u64) -> ModelInput {
 fn output_shapes_for_both_configs() {
     for name in ["tiny.ron", "paper.ron"] {
         let c = config(name);
-        let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+        let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
         let y = m.model.forward(&random_input(&c, 1, 7, 1), false).unwrap();
         assert_eq!(y.dims(), &[1, 2, c.grid, c.grid], "{name}");
     }
@@ -64,7 +64,7 @@ fn every_trainable_tensor_receives_a_gradient() {
         let mut c = config("tiny.ron");
         c.attention = attention;
         c.modalities = modalities;
-        let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+        let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
         let y = m.model.forward(&random_input(&c, 2, 6, 2), true).unwrap();
         let target = Tensor::rand(0f32, 1.0, y.dims(), &Device::Cpu).unwrap();
         let loss = (candle_nn::ops::sigmoid(&y).unwrap() - target)
@@ -123,7 +123,7 @@ fn checkpoint_round_trip_is_bit_exact() {
     let c = config("tiny.ron");
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("m.safetensors");
-    let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+    let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
     let x = random_input(&c, 1, 5, 3);
     // Move the BatchNorm statistics off their initial values first.
     m.model.forward(&x, true).unwrap();
@@ -157,7 +157,7 @@ fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
     for attention in [Attention::Standard, Attention::ArFull, Attention::ArFullSq] {
         let mut c = config("tiny.ron");
         c.attention = attention;
-        let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+        let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
         let x = random_input(&c, 1, 6, 4);
         m.model.forward(&x, true).unwrap();
         let trained = m.model.forward(&x, false).unwrap();
@@ -178,7 +178,7 @@ fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
 fn corrupt_or_mismatched_checkpoints_are_refused() {
     let c = config("tiny.ron");
     let dir = tempfile::tempdir().unwrap();
-    let m = checkpoint::init(&c, &Device::Cpu).unwrap();
+    let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
     let p = dir.path().join("m.safetensors");
     checkpoint::save(&m.vars, &c, &p).unwrap();
     let bytes = std::fs::read(&p).unwrap();

@@ -17,7 +17,7 @@ fn one_batch_is_overfitted() {
     )
     .unwrap();
     let dev = Device::Cpu;
-    let m = checkpoint::init(&c, &dev).unwrap();
+    let m = checkpoint::init(&c, 0, &dev).unwrap();
     let (b, g) = (2, 32);
     // A straight path along row 16 and a goal at its end; start at its beginning.
     let mut path = vec![0f32; b * g * g];

@@ -13,11 +13,14 @@ pub struct InitArgs {
     /// Where the checkpoint goes (.safetensors).
     #[arg(long)]
     out: PathBuf,
+    /// The weights' seed: the same seed gives the same checkpoint.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 pub fn run(a: InitArgs) -> Result<()> {
     let config = ModelConfig::load(&a.model)?;
-    let m = checkpoint::init(&config, &Device::Cpu)?;
+    let m = checkpoint::init(&config, a.seed, &Device::Cpu)?;
     checkpoint::save(&m.vars, &config, &a.out)?;
     println!(
         "untrained {} checkpoint written to {}",

@@ -89,10 +89,11 @@ pub fn inference_tensors(vars: &VarMap) -> candle_core::Result<HashMap<String, T
         .collect()
 }
 
-/// Builds a freshly initialised model.
-pub fn init(config: &ModelConfig, device: &Device) -> Result<Loaded, CheckpointError> {
+/// Builds a freshly initialised model, its weights drawn from `seed` (the same seed, the
+/// same weights).
+pub fn init(config: &ModelConfig, seed: u64, device: &Device) -> Result<Loaded, CheckpointError> {
     let vars = VarMap::new();
-    let vb = VarBuilder::from_varmap(&vars, DType::F32, device);
+    let vb = super::seeded::var_builder(&vars, seed, device);
     let model = NavOne::new(config, vb)?;
     let prior = HEAD_PRIOR.map(|p| (p / (1.0 - p)).ln());
     vars.data()
@@ -230,7 +231,7 @@ pub fn assign(
 /// Loads a checkpoint: the model its config describes, with its weights.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, CheckpointError> {
     let contents = read(path)?;
-    let loaded = init(&contents.config, device)?;
+    let loaded = init(&contents.config, 0, device)?;
     assign(&loaded.vars, &contents.tensors, path)?;
     Ok(loaded)
 }

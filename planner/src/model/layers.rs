@@ -4,7 +4,7 @@
 //! attention dropout, the feed-forward block, and the Pre-LN cross-attention and
 //! self-attention layers.
 
-use super::kernels;
+use super::{kernels, seeded};
 use candle_core::{DType, Module, Result, Tensor, D};
 use candle_nn::VarBuilder;
 
@@ -176,8 +176,8 @@ impl MultiHeadAttention {
             return self.out.forward(&y);
         }
         let (q, k, v) = (self.split(&q)?, self.split(&k)?, self.split(&v)?);
-        let dropout =
-            (train && self.dropout_p > 0.0).then(|| (self.dropout_p as f32, rand::random()));
+        let dropout = (train && self.dropout_p > 0.0)
+            .then(|| (self.dropout_p as f32, seeded::next_dropout_seed()));
         let y = kernels::attention(&q, &k, &v, scale, mask, dropout)?
             .transpose(1, 2)?
             .reshape((b, n, d))?;

@@ -7,6 +7,7 @@ pub mod encoder;
 pub mod kernels;
 pub mod layers;
 pub mod navone;
+pub mod seeded;
 
 pub use config::{Attention, ModelConfig};
 pub use navone::{ModelInput, NavOne};

@@ -280,6 +280,9 @@ impl<'a> Run<'a> {
         if resume {
             restore_optimiser(&mut opt, &out.join(OPTIMISER), &device)?;
         }
+        // Dropout's masks from the seed too (and from the step, so a resumed run does not
+        // repeat the masks it started with).
+        crate::model::seeded::seed_dropout(cfg.seed ^ (opt.step as u64).rotate_left(32));
         let n = data.samples.len();
         let per_epoch = n.div_ceil(cfg.batch_size);
         let total = per_epoch * cfg.epochs;
@@ -477,7 +480,7 @@ fn start_weights(
         return Ok(checkpoint::load(&out.join(LAST), device)?);
     }
     let Some(init) = &cfg.init else {
-        return Ok(checkpoint::init(model_cfg, device)?);
+        return Ok(checkpoint::init(model_cfg, cfg.seed, device)?);
     };
     let l = checkpoint::load(init, device)?;
     if &l.model.config != model_cfg {

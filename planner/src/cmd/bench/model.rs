@@ -98,7 +98,7 @@ fn write_parity_files(
 ) -> Result<(usize, checkpoint::Loaded)> {
     std::fs::create_dir_all(dir)?;
     let dev = Device::Cpu;
-    let m = checkpoint::init(config, &dev)?;
+    let m = checkpoint::init(config, 0, &dev)?;
     // Parameters that start at zero or one (depth queries, spatial projection, BatchNorm
     // statistics) get random values, so that the comparison covers what they do.
     for (name, t) in checkpoint::named_tensors(&m.vars) {
