@@ -57,6 +57,8 @@ struct Inputs {
     velocity: Receiver<VelocityMsg>,
     status: Receiver<ControllerStatusMsg>,
     map: MapReceiver,
+    /// Instructions from other clients (a script re-tasking the robot), and its own.
+    instruction: Receiver<InstructionMsg>,
 }
 
 #[derive(PartialEq)]
@@ -158,7 +160,13 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
     let velocity = node.wake_on(&inputs.velocity)?;
     let status = node.wake_on(&inputs.status)?;
     let map = node.wake_on(&inputs.map)?;
+    let instruction = node.wake_on(&inputs.instruction)?;
     node.run(|wake| -> Result<()> {
+        if wake.fired(&instruction) {
+            let mut adopted = Ok(());
+            node.take(&inputs.instruction, |i| adopted = m.on_instruction(i))?;
+            adopted?;
+        }
         if wake.fired(&pose) {
             node.take(&inputs.pose, |p| m.on_pose(p))?;
         }

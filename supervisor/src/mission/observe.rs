@@ -26,6 +26,7 @@ impl Inputs {
             velocity: bus.receiver(&names.velocity())?,
             status: bus.receiver(&names.controller_status())?,
             map: bus.map_receiver(&names.map())?,
+            instruction: bus.receiver(&names.instruction())?,
         })
     }
 }
@@ -138,6 +139,27 @@ impl Mission {
         let map = read_map_payload(header, payload)?;
         tracing::info!("map {} ({}×{})", header.seq, map.width(), map.height());
         self.map = Some((map, header.seq));
+        Ok(())
+    }
+
+    /// An instruction another client sent (a script re-tasking the robot) becomes the
+    /// mission's: its plans are the ones watched and its goal the one to reach. Once running,
+    /// the supervisor sends it again as its own, so that a restarted planner finds this one in
+    /// the channel's history (the running planner skips an id it has).
+    pub(super) fn on_instruction(&mut self, m: &InstructionMsg) -> Result<()> {
+        if m.id == self.instruction_id {
+            return Ok(());
+        }
+        let Ok(text) = m.text() else {
+            return Ok(());
+        };
+        tracing::info!("instruction {} from another client: {text}", m.id);
+        self.instruction = text.to_string();
+        self.instruction_id = m.id;
+        self.report.instruction = self.instruction.clone();
+        if self.phase == Phase::Running {
+            self.send_instruction()?;
+        }
         Ok(())
     }
 

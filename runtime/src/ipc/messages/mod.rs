@@ -6,6 +6,7 @@
 //! comes from another process: [`Validate`] checks a message before a node uses it.
 
 mod frame;
+pub mod layout;
 mod map;
 mod validate;
 
@@ -92,6 +93,9 @@ macro_rules! wire_code {
 
         impl $ty {
             $($(#[$cdoc])* pub const $c: Self = Self($v);)+
+
+            /// Every code's name and value.
+            pub const NAMES: &'static [(&'static str, u32)] = &[$(($s, $v)),+];
 
             pub fn name(self) -> &'static str {
                 match self {
