@@ -2,21 +2,17 @@
 //! seed another one. Its own test binary, so that no other test draws dropout seeds from the
 //! process's counter meanwhile.
 
+mod common;
+
 use candle_core::{DType, Device, Tensor};
 use navone_planner::model::checkpoint;
-use navone_planner::model::{ModelConfig, ModelInput};
+use navone_planner::model::ModelInput;
 use navone_planner::train::losses::{objective, start_target};
 use navone_planner::train::optim::{trainable_vars, AdamW};
 
 /// The losses of `steps` training steps of a fresh model from `seed`, with dropout on.
 fn losses_of_a_short_run(seed: u64, steps: usize) -> Vec<f32> {
-    let c = ModelConfig::parse(
-        "(grid: 32, patch: 8, dim: 32, heads: 2, mlp_ratio: 2, cross_layers: 1, encoder_layers: 2, \
-         attn_dropout: 0.3, sem_dim: 4, decoder_channels: [16, 16, 8], final_kernel: 3, \
-         attention: ArFullSq, text_dim: 16, max_text_tokens: 8)",
-        "micro",
-    )
-    .unwrap();
+    let c = common::micro_config(0.3);
     let dev = Device::Cpu;
     navone_planner::model::seeded::seed_dropout(seed);
     let m = checkpoint::init(&c, seed, &dev).unwrap();

@@ -1,21 +1,17 @@
 //! Training: one batch can be overfitted (the objective, gradients and optimiser work
 //! together), and a broken dataset is refused before training starts.
 
+mod common;
+
 use candle_core::{DType, Device, Tensor};
 use navone_planner::model::checkpoint;
-use navone_planner::model::{ModelConfig, ModelInput};
+use navone_planner::model::ModelInput;
 use navone_planner::train::losses::{objective, start_target};
 use navone_planner::train::optim::{trainable_vars, AdamW};
 
 #[test]
 fn one_batch_is_overfitted() {
-    let c = ModelConfig::parse(
-        "(grid: 32, patch: 8, dim: 32, heads: 2, mlp_ratio: 2, cross_layers: 1, encoder_layers: 2, \
-         attn_dropout: 0.0, sem_dim: 4, decoder_channels: [16, 16, 8], final_kernel: 3, \
-         attention: ArFullSq, text_dim: 16, max_text_tokens: 8)",
-        "micro",
-    )
-    .unwrap();
+    let c = common::micro_config(0.0);
     let dev = Device::Cpu;
     let m = checkpoint::init(&c, 0, &dev).unwrap();
     let (b, g) = (2, 32);

@@ -309,28 +309,22 @@ mod tests {
     fn missing_fields_are_named() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("train.json");
-        std::fs::write(&p, REAL_STYLE.replace("\"reference_path\"", "\"ref_path\"")).unwrap();
-        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        // The file with `from` replaced by `to`, as read: its error.
+        let refused = |from: &str, to: &str| {
+            std::fs::write(&p, REAL_STYLE.replace(from, to)).unwrap();
+            EpisodeFile::read(&p).unwrap_err().to_string()
+        };
+        let e = refused("\"reference_path\"", "\"ref_path\"");
         assert!(
             e.contains("train.json") && e.contains("missing field `reference_path`"),
             "{e}"
         );
-        std::fs::write(
-            &p,
-            REAL_STYLE.replace("[0, 0.984, 0, 0.176]", "[0, 0, 0, 0]"),
-        )
-        .unwrap();
-        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        let e = refused("[0, 0.984, 0, 0.176]", "[0, 0, 0, 0]");
         assert!(
             e.contains("episode 4991") && e.contains("start_rotation"),
             "{e}"
         );
-        std::fs::write(
-            &p,
-            REAL_STYLE.replace("{\"position\": [-12.0, 0.15, 2.0], \"radius\": 3.0}", ""),
-        )
-        .unwrap();
-        let e = EpisodeFile::read(&p).unwrap_err().to_string();
+        let e = refused("{\"position\": [-12.0, 0.15, 2.0], \"radius\": 3.0}", "");
         assert!(e.contains("goals is empty"), "{e}");
     }
 
