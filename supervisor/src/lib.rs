@@ -3,6 +3,7 @@
 //! and the run report. Nodes never depend on this crate: it sits on top of
 //! `navone-runtime` and talks to them only over the loop's channels.
 
+pub mod batch;
 pub mod chaos;
 pub mod config;
 pub mod lock;

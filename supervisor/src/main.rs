@@ -1,5 +1,7 @@
 //! `navone-supervisor CONFIG.ron [--instruction TEXT] [--report FILE]`: launches the nodes a
-//! launch config names, runs the mission and prints its result; `navone-supervisor recover
+//! launch config names, runs the mission and prints its result; with `--episodes
+//! SPLIT[:FIRST-LAST]` it runs it on each of those episodes and scores the driven paths
+//! (closed-loop evaluation); `navone-supervisor recover
 //! FILE.mcap` rewrites a recording cut off by a crash. Exit codes:
 //! [`navone_runtime::exit`] (0 reached, 1 failed, 2 aborted, 3 namespace in use, 78 bad
 //! configuration).
@@ -40,6 +42,10 @@ struct Cli {
     /// Namespace; overrides the config's (two loops on one machine need two).
     #[arg(long)]
     namespace: Option<String>,
+    /// Closed-loop evaluation: run the mission on each of these episodes of the config's
+    /// dataset (`val_unseen` or `val_unseen:0-19`) and score the driven paths.
+    #[arg(long, conflicts_with = "instruction")]
+    episodes: Option<navone_supervisor::batch::Selection>,
 }
 
 #[derive(Subcommand)]
@@ -62,6 +68,9 @@ fn main() -> ExitCode {
             return exit::code(navone_supervisor::chaos::run(args).map(|t| print!("{t}")))
         }
         None => {}
+    }
+    if let Some(sel) = &cli.episodes {
+        return exit::code(batch(&cli, sel));
     }
     match run(&cli) {
         Ok(outcome) => ExitCode::from(result_code(&outcome)),
@@ -93,7 +102,34 @@ fn result_code(o: &Outcome) -> u8 {
     }
 }
 
-fn run(cli: &Cli) -> Result<Outcome> {
+/// `--episodes`: every selected episode's mission, the batch report and its summary line.
+fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
+    let path = cli.config.as_ref().expect("clap requires the config");
+    let cfg = config(cli)?;
+    let report = navone_supervisor::batch::run(path, &cfg, sel)?;
+    let out = cli
+        .report
+        .clone()
+        .unwrap_or_else(|| cfg.out.join("batch.json"));
+    write_json(&out, &report).with_context(|| format!("cannot write {}", out.display()))?;
+    let s = &report.summary;
+    println!(
+        "closed loop on {} ({} episodes): SR {:.1}, SPL {:.1}, NE {:.2} m, TL {:.2} m, {} aborted, {:.1} s per episode; report {}",
+        report.split,
+        s.metrics.episodes,
+        100.0 * s.metrics.sr,
+        100.0 * s.metrics.spl,
+        s.metrics.ne,
+        s.metrics.tl,
+        s.aborted,
+        s.mean_duration_s,
+        out.display()
+    );
+    Ok(())
+}
+
+/// The launch config with the command line's overrides.
+fn config(cli: &Cli) -> Result<LaunchConfig> {
     let path = cli.config.as_ref().expect("clap requires the config");
     let mut cfg = LaunchConfig::load(path).map_err(exit::misconfigured)?;
     if let Some(out) = &cli.out {
@@ -103,6 +139,12 @@ fn run(cli: &Cli) -> Result<Outcome> {
         navone_runtime::ipc::Names::new(ns).map_err(exit::misconfigured)?;
         cfg.namespace = ns.clone();
     }
+    Ok(cfg)
+}
+
+fn run(cli: &Cli) -> Result<Outcome> {
+    let path = cli.config.as_ref().expect("clap requires the config");
+    let cfg = config(cli)?;
     let outcome = mission::run(path, cfg, cli.instruction.clone())?;
     if let Some(path) = &cli.report {
         write_json(path, &outcome.report)

@@ -4,7 +4,8 @@
 
 use navone_runtime::DatasetLayout;
 use navone_tests::{
-    dataset, namespace, navone_episodes, one_mission_at_a_time, report, show, Launch, Running,
+    binary, dataset, episode_ids, namespace, navone_episodes, one_mission_at_a_time, report,
+    run_ok, show, Launch, Running,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -210,4 +211,58 @@ fn two_loops_in_two_namespaces_run_at_once_without_interference() {
             "episode {ep}: driven path starts {d} m from its start"
         );
     }
+}
+
+#[test]
+fn a_closed_loop_batch_scores_the_paths_the_robot_drove() {
+    let _one = one_mission_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("batch");
+    let launch = Launch::new(&namespace("batch"), &navone_episodes()[0], &out);
+    let cfg = out.with_extension("ron");
+    std::fs::write(&cfg, launch.text()).unwrap();
+    let supervisor = || {
+        let mut c = std::process::Command::new(binary("navone-supervisor"));
+        c.arg(&cfg);
+        c
+    };
+    // A range past the split's end is refused before any mission, naming the split's size.
+    let o = supervisor()
+        .args(["--episodes", "val_unseen:0-99999"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("positions 0-"), "{err}");
+
+    let batch = tmp.path().join("batch.json");
+    run_ok(
+        supervisor()
+            .args(["--episodes", "val_unseen:0-1", "--report"])
+            .arg(&batch),
+    );
+    let r: Value = serde_json::from_slice(&std::fs::read(&batch).unwrap()).unwrap();
+    let episodes = r["episodes"].as_array().unwrap();
+    assert_eq!(
+        (r["summary"]["episodes"].as_u64(), episodes.len()),
+        (Some(2), 2)
+    );
+    let ids = episode_ids(dataset(), "val_unseen");
+    for (e, id) in episodes.iter().zip(&ids) {
+        assert_eq!(&e["episode_id"], id);
+        // Scored where the robot stopped: the mission's own final distance to the goal.
+        let mission: Value =
+            serde_json::from_slice(&std::fs::read(e["report"].as_str().unwrap()).unwrap()).unwrap();
+        let (ne, stopped) = (
+            e["navigation_error"].as_f64().unwrap(),
+            mission["goal_distance_m"].as_f64().unwrap(),
+        );
+        assert!(
+            (ne - stopped).abs() < 0.05,
+            "NE {ne} vs the mission's {stopped}"
+        );
+        assert_eq!(e["success"].as_bool().unwrap(), ne <= 3.0);
+        assert!(e["trajectory_length"].as_f64().unwrap() > 0.5, "{e}");
+    }
+    let sr = episodes.iter().filter(|e| e["success"] == true).count() as f64 / 2.0;
+    assert_eq!(r["summary"]["sr"].as_f64(), Some(sr));
 }
