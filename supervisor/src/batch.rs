@@ -6,6 +6,7 @@
 use crate::config::LaunchConfig;
 use crate::mission;
 use anyhow::{bail, Context, Result};
+use navone_runtime::atomic_file::write_json;
 use navone_runtime::metrics::{EpisodeMetrics, MetricsSummary};
 use navone_runtime::{DatasetLayout, EpisodeFile};
 use serde::Serialize;
@@ -83,8 +84,14 @@ pub struct BatchReport {
 }
 
 /// Runs the mission of `cfg` on every selected episode, one after another, each with its
-/// own namespace and output folder under the config's `out`.
-pub fn run(cfg_path: &Path, cfg: &LaunchConfig, sel: &Selection) -> Result<BatchReport> {
+/// own namespace and output folder under the config's `out`, and rewrites the report at
+/// `out` after each (a batch cut short keeps every episode it finished).
+pub fn run(
+    cfg_path: &Path,
+    cfg: &LaunchConfig,
+    sel: &Selection,
+    out: &Path,
+) -> Result<BatchReport> {
     let Some(base) = &cfg.episode else {
         bail!(
             "{}: --episodes needs the config's `episode` (its `data` names the dataset)",
@@ -137,19 +144,28 @@ pub fn run(cfg_path: &Path, cfg: &LaunchConfig, sel: &Selection) -> Result<Batch
         let sr = runs.iter().filter(|r| r.metrics.success).count() as f64 / runs.len() as f64;
         bar.set_message(format!("SR {:.1}", 100.0 * sr));
         bar.inc(1);
+        let so_far = BatchReport::of(cfg_path, &sel.split, runs);
+        write_json(out, &so_far).with_context(|| format!("cannot write {}", out.display()))?;
+        runs = so_far.episodes;
     }
     bar.finish_and_clear();
-    Ok(BatchReport {
-        config: cfg_path.to_path_buf(),
-        split: sel.split.clone(),
-        summary: Summary {
-            metrics: MetricsSummary::aggregate(runs.iter().map(|r| &r.metrics)),
-            aborted: runs.iter().filter(|r| r.result == "aborted").count(),
-            mean_duration_s: runs.iter().map(|r| r.duration_s).sum::<f64>()
-                / runs.len().max(1) as f64,
-        },
-        episodes: runs,
-    })
+    Ok(BatchReport::of(cfg_path, &sel.split, runs))
+}
+
+impl BatchReport {
+    fn of(config: &Path, split: &str, runs: Vec<EpisodeRun>) -> Self {
+        Self {
+            config: config.to_path_buf(),
+            split: split.to_string(),
+            summary: Summary {
+                metrics: MetricsSummary::aggregate(runs.iter().map(|r| &r.metrics)),
+                aborted: runs.iter().filter(|r| r.result == "aborted").count(),
+                mean_duration_s: runs.iter().map(|r| r.duration_s).sum::<f64>()
+                    / runs.len().max(1) as f64,
+            },
+            episodes: runs,
+        }
+    }
 }
 
 #[cfg(test)]

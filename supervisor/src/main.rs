@@ -106,12 +106,11 @@ fn result_code(o: &Outcome) -> u8 {
 fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
     let path = cli.config.as_ref().expect("clap requires the config");
     let cfg = config(cli)?;
-    let report = navone_supervisor::batch::run(path, &cfg, sel)?;
     let out = cli
         .report
         .clone()
         .unwrap_or_else(|| cfg.out.join("batch.json"));
-    write_json(&out, &report).with_context(|| format!("cannot write {}", out.display()))?;
+    let report = navone_supervisor::batch::run(path, &cfg, sel, &out)?;
     let s = &report.summary;
     println!(
         "closed loop on {} ({} episodes): SR {:.1}, SPL {:.1}, NE {:.2} m, TL {:.2} m, {} aborted, {:.1} s per episode; report {}",
