@@ -2,8 +2,8 @@
 
     python examples/follow.py --namespace sim --instruction "walk to the sofa in the lounge"
 
-Prints the robot's pose and the map, waits for the loop's first plan (the supervisor's own
-instruction), sends the instruction, prints the plan made for it and waits until the robot
+Prints the robot's pose and the map, waits for the loop's first plan (the loop is running
+its mission), sends the instruction, prints the plan made for it and waits until the robot
 reaches its goal. `--json` prints one JSON summary instead.
 """
 
@@ -30,8 +30,8 @@ def main() -> int:
         print(f"no pose or map in namespace {a.namespace!r} within 30 s: is the loop running?", file=sys.stderr)
         return 1
     free = float(np.mean(world.occupancy == 255))
-    # The supervisor sends its mission's instruction once every node is ready; one sent
-    # before that would be overtaken by it, so wait for the loop's first plan.
+    # Wait until the loop runs its mission (its first plan), so that the plan and the goal
+    # reported below are the ones made for this instruction.
     if loop.plan(timeout=30) is None:
         print("the loop made no plan within 30 s", file=sys.stderr)
         return 1

@@ -234,8 +234,8 @@ fn print_header(both: bool) {
     }
 }
 
-/// Renders, maps and scores one house (both ways with multiview depth) and prints its row.
-/// Renders, maps and scores one house, printing its row above `bar`.
+/// Renders, maps and scores one house (both ways with multiview depth), printing its row
+/// above `bar`.
 fn evaluate_house(
     a: &EvaluateArgs,
     layout: &DatasetLayout,
