@@ -181,9 +181,13 @@ pub struct LaunchConfig {
     pub out: PathBuf,
     #[serde(default = "default_true")]
     pub record: bool,
-    /// Where the recording goes; `out/run.mcap` when not given.
+    /// The rosbag2 folder the recording goes to; `out/run` when not given.
     #[serde(default)]
     pub record_to: Option<PathBuf>,
+    /// Whether the recording holds the camera's frames (colour, depth, labels), when a node
+    /// publishes them: about 1.8 MiB a frame at 640×480 before compression.
+    #[serde(default = "default_true")]
+    pub record_camera: bool,
     /// The mission fails after this long, s.
     pub mission_timeout_s: f64,
     /// Every node must say `ready` within this, s.
@@ -229,7 +233,7 @@ impl LaunchConfig {
     pub fn recording_path(&self) -> PathBuf {
         self.record_to
             .clone()
-            .unwrap_or_else(|| self.out.join("run.mcap"))
+            .unwrap_or_else(|| self.out.join("run"))
     }
 
     /// Reads and checks a config. Unknown fields are refused with file, line and column.

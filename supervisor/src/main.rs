@@ -2,7 +2,7 @@
 //! launch config names, runs the mission and prints its result; with `--episodes
 //! SPLIT[:FIRST-LAST]` it runs it on each of those episodes and scores the driven paths
 //! (closed-loop evaluation); `navone-supervisor recover
-//! FILE.mcap` rewrites a recording cut off by a crash. Exit codes:
+//! BAG` rewrites a recording cut off by a crash. Exit codes:
 //! [`navone_runtime::exit`] (0 reached, 1 failed, 2 aborted, 3 namespace in use, 78 bad
 //! configuration).
 
@@ -52,7 +52,8 @@ struct Cli {
 enum Command {
     /// Rewrite a recording that a crash cut off, with its index (everything up to the cut).
     Recover {
-        /// The `.mcap` file; it is replaced atomically.
+        /// The bag folder (its `.mcap` file and `metadata.yaml` are rewritten) or an `.mcap`
+        /// file; each is replaced atomically.
         file: PathBuf,
     },
     /// Run a config's mission N times with faults at random moments and print the table.
@@ -85,10 +86,9 @@ fn main() -> ExitCode {
 fn recover(file: &std::path::Path) -> Result<()> {
     let r = record::recover(file)?;
     println!(
-        "{}: {} messages and {} attachments kept, index written",
+        "{}: {} messages kept, index written",
         file.display(),
-        r.messages,
-        r.attachments
+        r.messages
     );
     Ok(())
 }

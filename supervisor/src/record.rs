@@ -1,60 +1,99 @@
-//! Recording every channel of a loop to an MCAP file, in the format of
+//! Recording every channel of a loop as a rosbag2 folder, in the format of
 //! [`navone_runtime::recording`] (which the replay reads back). The mission closes a chunk
-//! every second ([`Recorder::flush`]), so a streaming reader reads a file cut off by a crash
-//! up to its last second, and [`recover`] rewrites such a file with its index. A write that
-//! fails (a full disk) stops the recording with one error; the mission goes on.
+//! every second ([`Recorder::flush`]) and rewrites `metadata.yaml` with it, so a reader gets
+//! a file cut off by a crash up to its last second, and [`recover`] rewrites such a file with
+//! its index. A write that fails (a full disk) stops the recording with one error; the
+//! mission goes on.
 
 use mcap::records::MessageHeader;
 use navone_runtime::clock::wall_ns;
 use navone_runtime::ipc::messages::{
-    now_ns, ControllerStatusMsg, InstructionMsg, MapHeader, PlanMsg, PoseMsg, ReplanMsg,
-    VelocityMsg,
+    now_ns, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MessageError,
+    NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use navone_runtime::recording::{self as format, RecordingError};
-use serde_json::Value;
+use navone_runtime::recording::bag::{self, BagInfo, TopicCount};
+use navone_runtime::recording::encode::{self, cdr};
+use navone_runtime::recording::{self as format, schemas, RecordingError, Topic};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+/// A recorded topic's channel and what was written on it.
+struct Channel {
+    id: u16,
+    topic: Topic,
+    count: u64,
+}
+
 pub struct Recorder {
     writer: mcap::Writer<BufWriter<File>>,
-    channels: BTreeMap<&'static str, u16>,
+    channels: BTreeMap<&'static str, Channel>,
     sequence: u32,
-    path: PathBuf,
+    folder: PathBuf,
+    /// Log times of the first and the last message.
+    span: Option<(u64, u64)>,
     /// Why the recording stopped early, once it has.
     failed: Option<String>,
     /// Publish stamps are `CLOCK_MONOTONIC`; this turns them into wall-clock time.
     wall_offset_ns: i128,
 }
 
+fn mcap_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("ros2")
+        .library(concat!("navone ", env!("CARGO_PKG_VERSION")))
+}
+
 impl Recorder {
-    pub fn create(path: &Path) -> Result<Self, RecordingError> {
+    /// Starts a bag in `folder` (made if missing; an earlier bag's MCAP file there is
+    /// replaced), with the camera's topics when `camera` is set.
+    pub fn create(folder: &Path, camera: bool) -> Result<Self, RecordingError> {
         let fail = |e: &dyn std::fmt::Display| RecordingError::Mcap {
-            path: path.into(),
+            path: folder.into(),
             detail: e.to_string(),
         };
-        let file = File::create(path).map_err(|e| fail(&e))?;
-        let mut writer = mcap::WriteOptions::new()
-            .compression(None)
-            .profile("")
+        std::fs::create_dir_all(folder).map_err(|e| fail(&e))?;
+        let file = File::create(bag::mcap_path(folder)).map_err(|e| fail(&e))?;
+        let mut writer = mcap_options()
             .create(BufWriter::new(file))
             .map_err(|e| fail(&e))?;
         let mut channels = BTreeMap::new();
-        for topic in format::TOPICS {
+        let mut schema_ids = BTreeMap::new();
+        let topics = format::TOPICS.iter();
+        for &topic in topics.chain(camera.then_some(&format::CAMERA_TOPICS).into_iter().flatten()) {
+            let schema = match schema_ids.get(topic.ty) {
+                Some(&id) => id,
+                None => {
+                    let text = schemas::schema(topic.ty).expect("every recorded type is defined");
+                    let id = writer
+                        .add_schema(topic.ty, "ros2msg", text.as_bytes())
+                        .map_err(|e| fail(&e))?;
+                    *schema_ids.entry(topic.ty).or_insert(id)
+                }
+            };
+            let meta = BTreeMap::from([(
+                "offered_qos_profiles".to_string(),
+                bag::qos_profiles(topic.latched),
+            )]);
             let id = writer
-                .add_channel(0, topic, "json", &BTreeMap::new())
+                .add_channel(schema, topic.name, "cdr", &meta)
                 .map_err(|e| fail(&e))?;
-            channels.insert(topic, id);
+            channels.insert(topic.name, Channel { id, topic, count: 0 });
         }
-        Ok(Self {
+        let mut rec = Self {
             writer,
             channels,
             sequence: 0,
-            path: path.into(),
+            folder: folder.into(),
+            span: None,
             failed: None,
             wall_offset_ns: wall_ns() as i128 - now_ns() as i128,
-        })
+        };
+        rec.write_metadata();
+        Ok(rec)
     }
 
     /// Wall-clock time of a monotonic stamp.
@@ -64,47 +103,82 @@ impl Recorder {
 
     /// Stops the recording after a failed write (said once), naming the cause (the full
     /// disk is the I/O error inside the writer's).
-    fn fail(&mut self, e: mcap::McapError) {
+    fn fail(&mut self, e: &dyn std::error::Error) {
         if self.failed.is_some() {
             return;
         }
         let mut why = e.to_string();
-        let mut cause = std::error::Error::source(&e);
+        let mut cause = e.source();
         while let Some(c) = cause {
             why = format!("{why}: {c}");
             cause = c.source();
         }
         tracing::error!(
             "recording {}: {why}; recording stopped, the mission goes on",
-            self.path.display()
+            self.folder.display()
         );
         self.failed = Some(why);
     }
 
-    fn write(&mut self, topic: &'static str, stamp_ns: u64, value: &Value) {
+    fn write<T: Serialize>(&mut self, topic: Topic, stamp_ns: u64, msg: &T) {
         if self.failed.is_some() {
             return;
         }
-        let data = value.to_string();
+        let Some(channel) = self.channels.get_mut(topic.name) else {
+            return;
+        };
+        channel.count += 1;
         self.sequence += 1;
+        let log_time = wall_ns();
         let header = MessageHeader {
-            channel_id: self.channels[topic],
+            channel_id: channel.id,
             sequence: self.sequence,
-            log_time: wall_ns(),
+            log_time,
             publish_time: self.wall(stamp_ns),
         };
-        if let Err(e) = self.writer.write_to_known_channel(&header, data.as_bytes()) {
-            self.fail(e);
+        self.span = Some(self.span.map_or((log_time, log_time), |(a, _)| (a, log_time)));
+        if let Err(e) = self.writer.write_to_known_channel(&header, &cdr(msg)) {
+            self.fail(&e);
         }
     }
 
-    /// Closes the current chunk and flushes it to the file: a reader gets everything so far.
+    fn info(&self) -> BagInfo {
+        let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
+        let file = bag::mcap_path(&self.folder);
+        BagInfo {
+            file: file.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+            start_ns,
+            end_ns,
+            topics: self
+                .channels
+                .values()
+                .map(|c| TopicCount {
+                    name: c.topic.name.into(),
+                    ty: c.topic.ty.into(),
+                    qos: bag::qos_profiles(c.topic.latched),
+                    count: c.count,
+                })
+                .collect(),
+        }
+    }
+
+    fn write_metadata(&mut self) {
+        if self.failed.is_none() {
+            if let Err(e) = bag::write_metadata(&self.folder, &self.info()) {
+                self.fail(&e);
+            }
+        }
+    }
+
+    /// Closes the current chunk and flushes it to the file, and brings `metadata.yaml` up to
+    /// date: a reader gets everything so far.
     pub fn flush(&mut self) {
         if self.failed.is_none() {
             if let Err(e) = self.writer.flush() {
-                self.fail(e);
+                self.fail(&e);
             }
         }
+        self.write_metadata();
     }
 
     /// Why the recording stopped early, if it did.
@@ -112,67 +186,87 @@ impl Recorder {
         self.failed.as_deref()
     }
 
+    /// The pose, and `map → base_link` on `/tf`.
     pub fn pose(&mut self, m: &PoseMsg) {
-        self.write(format::POSE, m.stamp_ns, &format::pose(m));
+        let t = self.wall(m.stamp_ns);
+        self.write(format::POSE, m.stamp_ns, &encode::pose(m, t));
+        self.write(format::TF, m.stamp_ns, &encode::pose_transform(m, t));
     }
 
     pub fn plan(&mut self, m: &PlanMsg) {
-        self.write(format::PLAN, m.stamp_ns, &format::plan(m));
+        let (path, info) = encode::plan(m, self.wall(m.stamp_ns));
+        self.write(format::PLAN, m.stamp_ns, &path);
+        self.write(format::PLAN_INFO, m.stamp_ns, &info);
     }
 
     pub fn velocity(&mut self, m: &VelocityMsg) {
-        self.write(format::VELOCITY, m.stamp_ns, &format::velocity(m));
+        let msg = encode::velocity(m, self.wall(m.stamp_ns));
+        self.write(format::VELOCITY, m.stamp_ns, &msg);
     }
 
     pub fn controller_status(&mut self, m: &ControllerStatusMsg) {
-        self.write(
-            format::CONTROLLER_STATUS,
-            m.stamp_ns,
-            &format::controller_status(m),
-        );
+        let msg = encode::controller_status(m, self.wall(m.stamp_ns));
+        self.write(format::CONTROLLER_STATUS, m.stamp_ns, &msg);
     }
 
     pub fn instruction(&mut self, m: &InstructionMsg) {
-        self.write(format::INSTRUCTION, m.stamp_ns, &format::instruction(m));
+        let msg = encode::instruction(m, self.wall(m.stamp_ns));
+        self.write(format::INSTRUCTION, m.stamp_ns, &msg);
     }
 
     pub fn replan(&mut self, m: &ReplanMsg) {
-        self.write(format::REPLAN, m.stamp_ns, &format::replan(m));
+        let msg = encode::replan(m, self.wall(m.stamp_ns));
+        self.write(format::REPLAN, m.stamp_ns, &msg);
     }
 
-    /// The map's header as a message, its layers as an attachment.
-    pub fn map(&mut self, header: &MapHeader, payload: &[u8]) {
-        self.write(format::MAP, header.stamp_ns, &format::map_header(header));
-        if self.failed.is_some() {
-            return;
-        }
-        let stamp = self.wall(header.stamp_ns);
-        let attachment = mcap::Attachment {
-            log_time: stamp,
-            create_time: stamp,
-            name: format::map_attachment(header.seq),
-            media_type: format::MAP_MEDIA_TYPE.into(),
-            data: std::borrow::Cow::Borrowed(payload),
-        };
-        if let Err(e) = self.writer.attach(&attachment) {
-            self.fail(e);
-        }
+    pub fn heartbeat(&mut self, m: &NodeStatusMsg) {
+        let msg = encode::heartbeat(m, self.wall(m.stamp_ns));
+        self.write(format::HEARTBEAT, m.stamp_ns, &msg);
     }
 
-    /// Writes the summary and closes the file; the error says why the recording is not
-    /// complete.
+    /// The map as an occupancy grid and its RGB and semantic layers as images; a payload
+    /// that does not match its header is not recorded (the error says why).
+    pub fn map(&mut self, header: &MapHeader, payload: &[u8]) -> Result<(), MessageError> {
+        let m = encode::map(header, payload, self.wall(header.stamp_ns))?;
+        self.write(format::MAP, header.stamp_ns, &m.occupancy);
+        self.write(format::MAP_RGB, header.stamp_ns, &m.rgb);
+        self.write(format::MAP_SEMANTIC, header.stamp_ns, &m.semantic);
+        Ok(())
+    }
+
+    /// A camera frame: colour, depth, labels, intrinsics and `map → camera_optical`.
+    pub fn frame(&mut self, header: &FrameHeader, payload: &[u8]) -> Result<(), MessageError> {
+        let f = encode::frame(header, payload, self.wall(header.stamp_ns))?;
+        let s = header.stamp_ns;
+        self.write(format::CAMERA_IMAGE, s, &f.image);
+        self.write(format::CAMERA_DEPTH, s, &f.depth);
+        if let Some(labels) = &f.labels {
+            self.write(format::CAMERA_LABELS, s, labels);
+        }
+        self.write(format::CAMERA_INFO, s, &f.info);
+        self.write(format::TF, s, &f.tf);
+        Ok(())
+    }
+
+    /// Writes the summary and the bag information and closes the file; the error says why
+    /// the recording is not complete.
     pub fn finish(mut self) -> Result<(), RecordingError> {
+        let folder = self.folder.clone();
         let fail = |detail: String| RecordingError::Mcap {
-            path: self.path.clone(),
+            path: folder,
             detail,
         };
         if let Some(e) = &self.failed {
             return Err(fail(format!("stopped early: {e}")));
         }
-        self.writer
-            .finish()
-            .map(|_| ())
-            .map_err(|e| fail(e.to_string()))
+        if let Err(e) = self.writer.finish() {
+            return Err(fail(e.to_string()));
+        }
+        self.write_metadata();
+        match self.failed.take() {
+            Some(e) => Err(fail(e)),
+            None => Ok(()),
+        }
     }
 }
 
@@ -180,76 +274,101 @@ impl Recorder {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Recovered {
     pub messages: usize,
-    pub attachments: usize,
 }
 
 /// Rewrites a recording that a crash cut off (no summary, maybe half a chunk) as a whole
-/// MCAP file with its index: every record up to the cut is kept, the rest dropped. The new
+/// MCAP file with its index, and its folder's `metadata.yaml` to match: every record up to
+/// the cut is kept, the rest dropped. `path` is the bag folder or the `.mcap` file; the new
 /// file replaces the old one atomically.
 pub fn recover(path: &Path) -> Result<Recovered, RecordingError> {
+    let file = bag::find_mcap(path)?;
     let fail = |detail: String| RecordingError::Mcap {
-        path: path.into(),
+        path: file.clone(),
         detail,
     };
-    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    let bytes = std::fs::read(&file).map_err(|e| fail(e.to_string()))?;
     let records = mcap::read::ChunkFlattener::new(&bytes).map_err(|e| fail(e.to_string()))?;
-    let mut found = Recovered {
-        messages: 0,
-        attachments: 0,
-    };
-    navone_runtime::atomic_file::write_atomic_with(path, |w| {
-        let mut writer = mcap::WriteOptions::new()
-            .profile("")
+    let mut copy = Copy::default();
+    navone_runtime::atomic_file::write_atomic_with(&file, |w| {
+        let mut writer = mcap_options()
             .create(&mut *w)
             .map_err(std::io::Error::other)?;
-        let mut ids = BTreeMap::new();
         // A cut-off file ends in an error: keep what came before it.
         for record in records.map_while(Result::ok) {
-            copy_record(&mut writer, &mut ids, record, &mut found)
-                .map_err(std::io::Error::other)?;
+            copy.record(&mut writer, record).map_err(std::io::Error::other)?;
         }
         writer.finish().map_err(std::io::Error::other)?;
         Ok(())
     })
     .map_err(|e| fail(e.to_string()))?;
-    Ok(found)
+    if let Some(folder) = file.parent().filter(|_| path.is_dir()) {
+        bag::write_metadata(folder, &copy.info(&file)).map_err(|e| fail(e.to_string()))?;
+    }
+    Ok(Recovered {
+        messages: copy.messages,
+    })
 }
 
-fn copy_record<W: std::io::Write + std::io::Seek>(
-    writer: &mut mcap::Writer<W>,
-    ids: &mut BTreeMap<u16, u16>,
-    record: mcap::records::Record,
-    found: &mut Recovered,
-) -> mcap::McapResult<()> {
-    use mcap::records::Record;
-    match record {
-        Record::Channel(c) => {
-            let id = writer.add_channel(0, &c.topic, &c.message_encoding, &c.metadata)?;
-            ids.insert(c.id, id);
-        }
-        Record::Message { header, data } => {
-            if let Some(&id) = ids.get(&header.channel_id) {
-                let header = MessageHeader {
-                    channel_id: id,
-                    ..header
-                };
-                writer.write_to_known_channel(&header, &data)?;
-                found.messages += 1;
+/// What [`recover`] carries from the old file to the new: schema and channel ids, and per
+/// channel what the bag information needs.
+#[derive(Default)]
+struct Copy {
+    schemas: BTreeMap<u16, (u16, String)>,
+    channels: BTreeMap<u16, (u16, TopicCount)>,
+    span: Option<(u64, u64)>,
+    messages: usize,
+}
+
+impl Copy {
+    fn record<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        writer: &mut mcap::Writer<W>,
+        record: mcap::records::Record,
+    ) -> mcap::McapResult<()> {
+        use mcap::records::Record;
+        match record {
+            Record::Schema { header, data } => {
+                let id = writer.add_schema(&header.name, &header.encoding, &data)?;
+                self.schemas.insert(header.id, (id, header.name));
             }
+            Record::Channel(c) => {
+                let (schema, ty) = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                let id = writer.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)?;
+                let count = TopicCount {
+                    name: c.topic.clone(),
+                    ty,
+                    qos: c.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                    count: 0,
+                };
+                self.channels.insert(c.id, (id, count));
+            }
+            Record::Message { header, data } => {
+                if let Some((id, count)) = self.channels.get_mut(&header.channel_id) {
+                    let header = MessageHeader {
+                        channel_id: *id,
+                        ..header
+                    };
+                    writer.write_to_known_channel(&header, &data)?;
+                    count.count += 1;
+                    self.messages += 1;
+                    let t = header.log_time;
+                    self.span = Some(self.span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                }
+            }
+            _ => {}
         }
-        Record::Attachment { header, data, .. } => {
-            writer.attach(&mcap::Attachment {
-                log_time: header.log_time,
-                create_time: header.create_time,
-                name: header.name,
-                media_type: header.media_type,
-                data,
-            })?;
-            found.attachments += 1;
-        }
-        _ => {}
+        Ok(())
     }
-    Ok(())
+
+    fn info(&self, file: &Path) -> BagInfo {
+        let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
+        BagInfo {
+            file: file.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+            start_ns,
+            end_ns,
+            topics: self.channels.values().map(|(_, c)| c.clone()).collect(),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -258,28 +377,46 @@ mod tests {
     use navone_runtime::recording::read_poses;
     use navone_runtime::Pose;
 
+    fn metadata(folder: &Path) -> String {
+        std::fs::read_to_string(folder.join("metadata.yaml")).unwrap()
+    }
+
+    /// The count `metadata.yaml` gives a topic.
+    fn count_of(yaml: &str, topic: &str) -> u64 {
+        let at = yaml.find(&format!("name: \"{topic}\"")).expect(topic);
+        let rest = &yaml[at..];
+        let line = rest.lines().find(|l| l.trim().starts_with("message_count:")).unwrap();
+        line.trim()["message_count:".len()..].trim().parse().unwrap()
+    }
+
     #[test]
     fn poses_written_are_read_back_for_replay() {
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("r.mcap");
-        let mut rec = Recorder::create(&path).unwrap();
+        let folder = dir.path().join("bag");
+        let mut rec = Recorder::create(&folder, false).unwrap();
         for i in 0..5u64 {
             let p = Pose::from_yaw(i as f64 * 0.1, 0.0, 1.0, 0.2);
             rec.pose(&PoseMsg::new(&p, i, 1_000_000_000 + i * 100_000_000));
         }
         rec.velocity(&VelocityMsg::default());
         rec.finish().unwrap();
-        let poses = read_poses(&path).unwrap();
+        let poses = read_poses(&folder).unwrap();
         assert_eq!(poses.len(), 5);
         assert!((poses[4].t - poses[0].t - 0.4).abs() < 1e-6);
         assert!((poses[3].pose.position.x - 0.3).abs() < 1e-9);
+        assert!((poses[3].pose.yaw() - 0.2).abs() < 1e-9);
+        let yaml = metadata(&folder);
+        assert_eq!((count_of(&yaml, "/pose"), count_of(&yaml, "/tf")), (5, 5));
+        assert_eq!(count_of(&yaml, "/cmd_vel"), 1);
+        assert!(!yaml.contains("/camera/image"), "the camera was left out");
+        assert!(yaml.contains("- \"bag_0.mcap\""), "{yaml}");
     }
 
     #[test]
     fn a_recording_cut_off_by_a_crash_is_read_up_to_its_last_flush_and_recovered() {
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("r.mcap");
-        let mut rec = Recorder::create(&path).unwrap();
+        let folder = dir.path().join("bag");
+        let mut rec = Recorder::create(&folder, true).unwrap();
         let header = MapHeader {
             stamp_ns: 1,
             seq: 1,
@@ -292,28 +429,33 @@ mod tests {
             let p = Pose::from_yaw(i as f64 * 0.1, 0.0, 1.0, 0.2);
             rec.pose(&PoseMsg::new(&p, i, 1_000_000_000 + i * 100_000_000));
             if i == 2 {
-                // A map (an attachment of its own) in the middle.
-                rec.map(&header, &vec![7u8; 280 * 271 * 5]);
+                // A map (three messages: grid, RGB, semantic) in the middle.
+                rec.map(&header, &vec![255u8; 280 * 271 * 5]).unwrap();
             }
             if i == 5 {
                 rec.flush();
             }
         }
+        // A map that does not match its header is not recorded.
+        assert!(rec.map(&header, &[0u8; 10]).is_err());
         // The process dies here: no summary, the last chunk never closed.
         std::mem::forget(rec);
-        let cut = std::fs::read(&path).unwrap();
+        assert_eq!(count_of(&metadata(&folder), "/pose"), 6, "as of the last flush");
+        let cut = std::fs::read(bag::mcap_path(&folder)).unwrap();
         let streamed = mcap::MessageStream::new(&cut)
             .unwrap()
             .map_while(Result::ok)
             .count();
-        assert_eq!(streamed, 7, "a streaming reader reads up to the last flush");
-        let found = recover(&path).unwrap();
-        assert_eq!(found.messages, 7);
-        assert_eq!(found.attachments, 1);
-        let poses = read_poses(&path).unwrap();
-        assert_eq!(poses.len(), 6);
-        // Whole again: the summary is there.
-        let bytes = std::fs::read(&path).unwrap();
-        assert!(mcap::Summary::read(&bytes).unwrap().is_some());
+        assert_eq!(streamed, 6 * 2 + 3, "a streaming reader reads up to the last flush");
+        let found = recover(&folder).unwrap();
+        assert_eq!(found.messages, 15);
+        assert_eq!(read_poses(&folder).unwrap().len(), 6);
+        // Whole again: the summary is there, with the schemas, and the counts agree.
+        let bytes = std::fs::read(bag::mcap_path(&folder)).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let map = summary.channels.values().find(|c| c.topic == "/map").unwrap();
+        assert_eq!(map.schema.as_ref().unwrap().name, "nav_msgs/msg/OccupancyGrid");
+        let yaml = metadata(&folder);
+        assert_eq!((count_of(&yaml, "/pose"), count_of(&yaml, "/map/rgb")), (6, 1));
     }
 }

@@ -120,7 +120,7 @@ fn a_killed_supervisor_takes_every_node_with_it_and_leaves_a_readable_recording(
         "the zero command came late"
     );
     // Readable by a streaming reader up to at most a second before the kill.
-    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let bytes = std::fs::read(out.join("run/run_0.mcap")).unwrap();
     let newest = mcap::MessageStream::new(&bytes)
         .unwrap()
         .map_while(Result::ok)
@@ -327,8 +327,8 @@ impl Drop for Mounted {
     }
 }
 
-/// A tiny full-to-be filesystem for the recording: a 96 KiB tmpfs where mounting is
-/// allowed, else `/dev/full` (every write fails as on a full disk).
+/// A bag folder on a tiny full-to-be filesystem: a 96 KiB tmpfs where mounting is allowed,
+/// else a folder whose MCAP file is `/dev/full` (every write fails as on a full disk).
 fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, Option<Mounted>) {
     let mount = dir.join("tiny");
     std::fs::create_dir_all(&mount).unwrap();
@@ -339,8 +339,13 @@ fn tiny_filesystem(dir: &std::path::Path) -> (std::path::PathBuf, Option<Mounted
         .status()
         .is_ok_and(|s| s.success());
     match ok {
-        true => (mount.join("run.mcap"), Some(Mounted(mount))),
-        false => ("/dev/full".into(), None),
+        true => (mount.join("run"), Some(Mounted(mount))),
+        false => {
+            let bag = dir.join("full");
+            std::fs::create_dir_all(&bag).unwrap();
+            std::os::unix::fs::symlink("/dev/full", bag.join("full_0.mcap")).unwrap();
+            (bag, None)
+        }
     }
 }
 

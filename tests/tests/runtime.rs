@@ -57,7 +57,8 @@ fn the_sim_loop_reaches_the_goal_of_a_val_unseen_episode() {
     assert!(r["driven_length_m"].as_f64().unwrap() > 1.0);
     assert_eq!(r["restarts"], 0);
     assert!(r["recording"]["complete"] == true, "{}", r["recording"]);
-    assert!(out.join("run.png").exists() && out.join("run.mcap").exists());
+    assert!(out.join("run.png").exists());
+    assert!(out.join("run/run_0.mcap").exists() && out.join("run/metadata.yaml").exists());
     // Every node logged into its own file, in plain text, every line through `tracing`
     // (iceoryx2's own messages included) and without iceoryx2's defaults notice.
     for n in ["mapper", "sim", "planner", "controller"] {

@@ -473,8 +473,8 @@ impl HeartbeatWatch {
     }
 
     /// Takes in the beats received since the last call (a beat that does not validate is
-    /// ignored).
-    pub fn poll(&mut self) -> Result<(), IpcError> {
+    /// ignored) and returns the newest, if one came.
+    pub fn poll(&mut self) -> Result<Option<NodeStatusMsg>, IpcError> {
         let now = now_ns();
         let mut newest = None;
         self.rx.drain(|m| {
@@ -485,7 +485,7 @@ impl HeartbeatWatch {
         if let Some(msg) = newest {
             self.last = Some((Instant::now(), msg));
         }
-        Ok(())
+        Ok(newest)
     }
 
     /// Whether a beat with state `READY` came within `timeout`.

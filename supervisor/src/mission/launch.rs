@@ -109,7 +109,7 @@ impl Mission {
             .map(|n| HeartbeatWatch::new(bus, names, &n.name))
             .collect::<Result<Vec<_>, _>>()?;
         let recorder = match cfg.record {
-            true => Some(Recorder::create(&cfg.recording_path())?),
+            true => Some(Recorder::create(&cfg.recording_path(), cfg.record_camera)?),
             false => None,
         };
         let mut procs: Vec<Proc> = cfg

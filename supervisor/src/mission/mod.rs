@@ -32,7 +32,7 @@ use navone_runtime::ipc::messages::{
     VelocityMsg,
 };
 use navone_runtime::ipc::{
-    Ended, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
+    Ended, FrameReceiver, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
 };
 use navone_runtime::{TopDownMap, SUCCESS_DISTANCE_M};
 use std::path::Path;
@@ -59,6 +59,8 @@ struct Inputs {
     map: MapReceiver,
     /// Instructions from other clients (a script re-tasking the robot), and its own.
     instruction: Receiver<InstructionMsg>,
+    /// Camera frames, when they are recorded.
+    camera: Option<FrameReceiver>,
 }
 
 #[derive(PartialEq)]
@@ -126,7 +128,7 @@ pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> R
         launch::prepare(cfg_path, cfg, instruction).map_err(navone_runtime::exit::misconfigured)?;
     let _lock = NamespaceLock::acquire(&prepared.cfg.namespace)?;
     let node = launch::join(&prepared.cfg)?;
-    let inputs = Inputs::new(&node)?;
+    let inputs = Inputs::new(&node, prepared.cfg.record && prepared.cfg.record_camera)?;
     let mut m = Mission::launch(&node, prepared)?;
     let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         event_loop(&node, &inputs, &mut m)
@@ -161,6 +163,7 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
     let status = node.wake_on(&inputs.status)?;
     let map = node.wake_on(&inputs.map)?;
     let instruction = node.wake_on(&inputs.instruction)?;
+    let camera = inputs.camera.as_ref().map(|c| node.wake_on(c)).transpose()?;
     node.run(|wake| -> Result<()> {
         if wake.fired(&instruction) {
             let mut adopted = Ok(());
@@ -182,6 +185,15 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
         if wake.fired(&map) {
             if let Some(Err(e)) = inputs.map.peek_latest(|h, p| m.on_map(h, p))? {
                 node.reject(inputs.map.name(), e);
+            }
+        }
+        if let (Some(rx), Some(w)) = (&inputs.camera, &camera) {
+            if wake.fired(w) {
+                rx.for_each(|h, p| {
+                    if let Err(e) = m.on_frame(h, p) {
+                        node.reject(rx.name(), e);
+                    }
+                })?;
             }
         }
         if wake.fired(&tick) {
@@ -212,7 +224,9 @@ impl Mission {
             return Ok(());
         }
         for w in &mut self.watches {
-            w.poll()?;
+            if let (Some(beat), Some(r)) = (w.poll()?, self.recorder.as_mut()) {
+                r.heartbeat(&beat);
+            }
         }
         self.supervise()?;
         if self.result.is_some() {

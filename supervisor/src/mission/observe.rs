@@ -7,8 +7,8 @@ use super::{secs, CurrentPlan, Inputs, Mission, Phase};
 use crate::report::{PlanRecord, ReplanRecord};
 use anyhow::Result;
 use navone_runtime::ipc::messages::{
-    now_ns, read_map_payload, ControllerStatusMsg, InstructionMsg, MapHeader, MessageError,
-    PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+    now_ns, read_map_payload, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader,
+    MessageError, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
 use navone_runtime::ipc::{IpcError, NodeHarness};
 use navone_runtime::map::footprint_collides;
@@ -18,8 +18,13 @@ use std::time::Instant;
 const PATH_STEP_M: f64 = 0.02;
 
 impl Inputs {
-    pub(super) fn new(node: &NodeHarness) -> Result<Self, IpcError> {
+    /// The camera is received only to be recorded, so only when `camera` is set.
+    pub(super) fn new(node: &NodeHarness, camera: bool) -> Result<Self, IpcError> {
         let (bus, names) = (node.bus(), node.names());
+        let camera = match camera {
+            true => Some(bus.frame_receiver(&names.camera())?),
+            false => None,
+        };
         Ok(Self {
             pose: bus.receiver(&names.pose())?,
             plan: bus.receiver(&names.plan())?,
@@ -27,6 +32,7 @@ impl Inputs {
             status: bus.receiver(&names.controller_status())?,
             map: bus.map_receiver(&names.map())?,
             instruction: bus.receiver(&names.instruction())?,
+            camera,
         })
     }
 }
@@ -133,13 +139,25 @@ impl Mission {
         header: &MapHeader,
         payload: &[u8],
     ) -> Result<(), MessageError> {
-        if let Some(r) = self.recorder.as_mut() {
-            r.map(header, payload);
-        }
         let map = read_map_payload(header, payload)?;
+        if let Some(r) = self.recorder.as_mut() {
+            r.map(header, payload)?;
+        }
         tracing::info!("map {} ({}×{})", header.seq, map.width(), map.height());
         self.map = Some((map, header.seq));
         Ok(())
+    }
+
+    /// A camera frame, recorded as it came (the recording is its only reader here).
+    pub(super) fn on_frame(
+        &mut self,
+        header: &FrameHeader,
+        payload: &[u8],
+    ) -> Result<(), MessageError> {
+        match self.recorder.as_mut() {
+            Some(r) => r.frame(header, payload),
+            None => Ok(()),
+        }
     }
 
     /// An instruction another client sent (a script re-tasking the robot) becomes the

@@ -63,7 +63,8 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Replay: publish the poses of a TUM trajectory (`timestamp tx ty tz qx qy qz qw`) or of
-    /// the `/pose` topic of a recording of this system (`.mcap`) with their original timing.
+    /// the poses of a recording (a bag folder of this system, or an `.mcap` file another tool
+    /// wrote: `/pose`, or its one `PoseStamped` topic) with their original timing.
     #[arg(long, conflicts_with_all = ["data", "scene"])]
     replay: Option<PathBuf>,
     /// Publish posed RGB-D + label frames of size `WxH` on the camera channel (for the

@@ -1,4 +1,5 @@
-//! The replay mode: the poses of a TUM trajectory or of a recording's `/pose` topic go out
+//! The replay mode: the poses of a TUM trajectory or of a recording (a bag folder or an MCAP
+//! file, [`read_poses`]) go out
 //! with their original timing; the node stops when the last one is out.
 
 use anyhow::Result;
@@ -11,7 +12,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 pub fn serve(path: &Path, rate: f64) -> Result<()> {
-    let poses = if path.extension().is_some_and(|e| e == "mcap") {
+    let recording = path.is_dir() || path.extension().is_some_and(|e| e == "mcap");
+    let poses = if recording {
         read_poses(path).map_err(misconfigured)?
     } else {
         read_trajectory(path).map_err(misconfigured)?
