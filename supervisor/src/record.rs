@@ -63,7 +63,12 @@ impl Recorder {
         let mut channels = BTreeMap::new();
         let mut schema_ids = BTreeMap::new();
         let topics = format::TOPICS.iter();
-        for &topic in topics.chain(camera.then_some(&format::CAMERA_TOPICS).into_iter().flatten()) {
+        for &topic in topics.chain(
+            camera
+                .then_some(&format::CAMERA_TOPICS)
+                .into_iter()
+                .flatten(),
+        ) {
             let schema = match schema_ids.get(topic.ty) {
                 Some(&id) => id,
                 None => {
@@ -81,7 +86,14 @@ impl Recorder {
             let id = writer
                 .add_channel(schema, topic.name, "cdr", &meta)
                 .map_err(|e| fail(&e))?;
-            channels.insert(topic.name, Channel { id, topic, count: 0 });
+            channels.insert(
+                topic.name,
+                Channel {
+                    id,
+                    topic,
+                    count: 0,
+                },
+            );
         }
         let mut rec = Self {
             writer,
@@ -136,7 +148,10 @@ impl Recorder {
             log_time,
             publish_time: self.wall(stamp_ns),
         };
-        self.span = Some(self.span.map_or((log_time, log_time), |(a, _)| (a, log_time)));
+        self.span = Some(
+            self.span
+                .map_or((log_time, log_time), |(a, _)| (a, log_time)),
+        );
         if let Err(e) = self.writer.write_to_known_channel(&header, &cdr(msg)) {
             self.fail(&e);
         }
@@ -146,7 +161,11 @@ impl Recorder {
         let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
         let file = bag::mcap_path(&self.folder);
         BagInfo {
-            file: file.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+            file: file
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned(),
             start_ns,
             end_ns,
             topics: self
@@ -295,7 +314,8 @@ pub fn recover(path: &Path) -> Result<Recovered, RecordingError> {
             .map_err(std::io::Error::other)?;
         // A cut-off file ends in an error: keep what came before it.
         for record in records.map_while(Result::ok) {
-            copy.record(&mut writer, record).map_err(std::io::Error::other)?;
+            copy.record(&mut writer, record)
+                .map_err(std::io::Error::other)?;
         }
         writer.finish().map_err(std::io::Error::other)?;
         Ok(())
@@ -337,7 +357,11 @@ impl Copy {
                 let count = TopicCount {
                     name: c.topic.clone(),
                     ty,
-                    qos: c.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                    qos: c
+                        .metadata
+                        .get("offered_qos_profiles")
+                        .cloned()
+                        .unwrap_or_default(),
                     count: 0,
                 };
                 self.channels.insert(c.id, (id, count));
@@ -363,7 +387,11 @@ impl Copy {
     fn info(&self, file: &Path) -> BagInfo {
         let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
         BagInfo {
-            file: file.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+            file: file
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned(),
             start_ns,
             end_ns,
             topics: self.channels.values().map(|(_, c)| c.clone()).collect(),
@@ -385,8 +413,14 @@ mod tests {
     fn count_of(yaml: &str, topic: &str) -> u64 {
         let at = yaml.find(&format!("name: \"{topic}\"")).expect(topic);
         let rest = &yaml[at..];
-        let line = rest.lines().find(|l| l.trim().starts_with("message_count:")).unwrap();
-        line.trim()["message_count:".len()..].trim().parse().unwrap()
+        let line = rest
+            .lines()
+            .find(|l| l.trim().starts_with("message_count:"))
+            .unwrap();
+        line.trim()["message_count:".len()..]
+            .trim()
+            .parse()
+            .unwrap()
     }
 
     #[test]
@@ -440,22 +474,40 @@ mod tests {
         assert!(rec.map(&header, &[0u8; 10]).is_err());
         // The process dies here: no summary, the last chunk never closed.
         std::mem::forget(rec);
-        assert_eq!(count_of(&metadata(&folder), "/pose"), 6, "as of the last flush");
+        assert_eq!(
+            count_of(&metadata(&folder), "/pose"),
+            6,
+            "as of the last flush"
+        );
         let cut = std::fs::read(bag::mcap_path(&folder)).unwrap();
         let streamed = mcap::MessageStream::new(&cut)
             .unwrap()
             .map_while(Result::ok)
             .count();
-        assert_eq!(streamed, 6 * 2 + 3, "a streaming reader reads up to the last flush");
+        assert_eq!(
+            streamed,
+            6 * 2 + 3,
+            "a streaming reader reads up to the last flush"
+        );
         let found = recover(&folder).unwrap();
         assert_eq!(found.messages, 15);
         assert_eq!(read_poses(&folder).unwrap().len(), 6);
         // Whole again: the summary is there, with the schemas, and the counts agree.
         let bytes = std::fs::read(bag::mcap_path(&folder)).unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        let map = summary.channels.values().find(|c| c.topic == "/map").unwrap();
-        assert_eq!(map.schema.as_ref().unwrap().name, "nav_msgs/msg/OccupancyGrid");
+        let map = summary
+            .channels
+            .values()
+            .find(|c| c.topic == "/map")
+            .unwrap();
+        assert_eq!(
+            map.schema.as_ref().unwrap().name,
+            "nav_msgs/msg/OccupancyGrid"
+        );
         let yaml = metadata(&folder);
-        assert_eq!((count_of(&yaml, "/pose"), count_of(&yaml, "/map/rgb")), (6, 1));
+        assert_eq!(
+            (count_of(&yaml, "/pose"), count_of(&yaml, "/map/rgb")),
+            (6, 1)
+        );
     }
 }

@@ -68,7 +68,11 @@ fn the_python_client_reads_a_live_loop_and_instructs_it_to_the_goal() {
     assert!(off < 3.0, "the robot stopped {off:.2} m from the goal: {s}");
     let o = mission.wait();
     assert!(o.status.success(), "{}", show(&o));
-    recording_reads_as_a_ros2_bag(&py, &tmp.path().join("run"), &episode.instruction.instruction_text);
+    recording_reads_as_a_ros2_bag(
+        &py,
+        &tmp.path().join("run"),
+        &episode.instruction.instruction_text,
+    );
 }
 
 /// The mission's recording as ROS 2 tools read it (rosbags: rosbag2's metadata, zstd MCAP,
@@ -85,21 +89,45 @@ fn recording_reads_as_a_ros2_bag(py: &str, out: &std::path::Path, instruction: &
     let counts = b["counts"].as_object().unwrap();
     for (topic, n) in b["metadata_counts"].as_object().unwrap() {
         let read = counts.get(topic).and_then(|c| c.as_u64()).unwrap_or(0);
-        assert_eq!(n.as_u64(), Some(read), "{topic}: metadata.yaml against the file");
+        assert_eq!(
+            n.as_u64(),
+            Some(read),
+            "{topic}: metadata.yaml against the file"
+        );
     }
-    for topic in ["/pose", "/tf", "/cmd_vel", "/controller_status", "/heartbeat", "/map", "/plan"] {
-        assert!(counts.get(topic).is_some_and(|n| n.as_u64() > Some(0)), "{topic}: {b}");
+    for topic in [
+        "/pose",
+        "/tf",
+        "/cmd_vel",
+        "/controller_status",
+        "/heartbeat",
+        "/map",
+        "/plan",
+    ] {
+        assert!(
+            counts.get(topic).is_some_and(|n| n.as_u64() > Some(0)),
+            "{topic}: {b}"
+        );
     }
     assert_eq!(b["instruction"], instruction);
-    assert_eq!(b["heartbeat_nodes"], serde_json::json!(["controller", "mapper", "planner", "sim"]));
+    assert_eq!(
+        b["heartbeat_nodes"],
+        serde_json::json!(["controller", "mapper", "planner", "sim"])
+    );
     let map = &b["map"];
     assert_eq!(map["frame_id"], "map");
     let under: Vec<_> = map["under_poses"].as_array().unwrap().iter().collect();
-    assert!(under.iter().all(|c| c.as_i64() == Some(0)), "poses off free cells: {map}");
+    assert!(
+        under.iter().all(|c| c.as_i64() == Some(0)),
+        "poses off free cells: {map}"
+    );
     let r = report(out);
     let end = r["driven_path"].as_array().unwrap().last().unwrap();
     let (x, z) = (end[0].as_f64().unwrap(), end[1].as_f64().unwrap());
     let last = b["poses"].as_array().unwrap().last().unwrap();
     let off = (last[0].as_f64().unwrap() + z).hypot(last[1].as_f64().unwrap() + x);
-    assert!(off < 0.05, "last pose {last} against the driven path's end ({x}, {z})");
+    assert!(
+        off < 0.05,
+        "last pose {last} against the driven path's end ({x}, {z})"
+    );
 }

@@ -112,5 +112,8 @@ pub fn metadata_yaml(info: &BagInfo) -> String {
 
 /// Writes `folder/metadata.yaml` atomically.
 pub fn write_metadata(folder: &Path, info: &BagInfo) -> std::io::Result<()> {
-    crate::atomic_file::write_atomic(&folder.join("metadata.yaml"), metadata_yaml(info).as_bytes())
+    crate::atomic_file::write_atomic(
+        &folder.join("metadata.yaml"),
+        metadata_yaml(info).as_bytes(),
+    )
 }

@@ -34,7 +34,11 @@ pub fn from_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
     let read = match head[..2] {
         [0x00, 0x01] => cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body),
         [0x00, 0x00] => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(body),
-        _ => return Err(format!("encapsulation {head:02x?}; expected plain CDR (00 00 or 00 01)")),
+        _ => {
+            return Err(format!(
+                "encapsulation {head:02x?}; expected plain CDR (00 00 or 00 01)"
+            ))
+        }
     };
     read.map(|(m, _)| m).map_err(|e| e.to_string())
 }
@@ -180,7 +184,13 @@ pub struct MapRecord {
     pub semantic: Image,
 }
 
-fn image(stamp_ns: u64, frame: &str, (width, height): (u32, u32), encoding: &str, data: Vec<u8>) -> Image {
+fn image(
+    stamp_ns: u64,
+    frame: &str,
+    (width, height): (u32, u32),
+    encoding: &str,
+    data: Vec<u8>,
+) -> Image {
     let step = (data.len() / height.max(1) as usize) as u32;
     Image {
         header: header(stamp_ns, frame),
@@ -243,7 +253,13 @@ pub fn map(h: &MapHeader, payload: &[u8], stamp_ns: u64) -> Result<MapRecord, Me
     Ok(MapRecord {
         occupancy,
         rgb: image(stamp_ns, MAP_FRAME, size, "rgb8", payload[..3 * n].to_vec()),
-        semantic: image(stamp_ns, MAP_FRAME, size, "mono8", payload[3 * n..4 * n].to_vec()),
+        semantic: image(
+            stamp_ns,
+            MAP_FRAME,
+            size,
+            "mono8",
+            payload[3 * n..4 * n].to_vec(),
+        ),
     })
 }
 
@@ -267,8 +283,15 @@ pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameReco
         .chunks_exact(2)
         .flat_map(|d| (u16::from_le_bytes([d[0], d[1]]) as f32 / scale).to_le_bytes())
         .collect();
-    let labels = (h.has_labels != 0)
-        .then(|| image(stamp_ns, CAMERA_FRAME, size, "mono8", payload[5 * n..6 * n].to_vec()));
+    let labels = (h.has_labels != 0).then(|| {
+        image(
+            stamp_ns,
+            CAMERA_FRAME,
+            size,
+            "mono8",
+            payload[5 * n..6 * n].to_vec(),
+        )
+    });
     let (fx, fy, cx, cy) = (h.fx, h.fy, h.cx, h.cy);
     let info = CameraInfo {
         header: header(stamp_ns, CAMERA_FRAME),
@@ -288,7 +311,13 @@ pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameReco
         orientation: zup::optical_orientation(h.rotation).into(),
     };
     Ok(FrameRecord {
-        image: image(stamp_ns, CAMERA_FRAME, size, "rgb8", payload[..3 * n].to_vec()),
+        image: image(
+            stamp_ns,
+            CAMERA_FRAME,
+            size,
+            "rgb8",
+            payload[..3 * n].to_vec(),
+        ),
         depth: image(stamp_ns, CAMERA_FRAME, size, "32FC1", depth),
         labels,
         info,
@@ -311,14 +340,34 @@ mod tests {
         assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
         assert_eq!(&bytes[16..20], b"map\0");
         assert_eq!(from_cdr::<PoseStamped>(&bytes).unwrap(), msg);
-        assert_eq!(msg.header.stamp, Time { sec: 1_700_000_000, nanosec: 123_456_789 });
+        assert_eq!(
+            msg.header.stamp,
+            Time {
+                sec: 1_700_000_000,
+                nanosec: 123_456_789
+            }
+        );
         // Habitat (1, 0.2, −3) is 3 m ahead, 1 m right, 0.2 m up.
-        assert_eq!(msg.pose.position, Vector3 { x: 3.0, y: -1.0, z: 0.2 });
+        assert_eq!(
+            msg.pose.position,
+            Vector3 {
+                x: 3.0,
+                y: -1.0,
+                z: 0.2
+            }
+        );
     }
 
     #[test]
     fn big_endian_cdr_reads_and_a_foreign_encapsulation_is_refused() {
-        let msg = velocity(&VelocityMsg { v: 0.5, w: -0.25, ..Default::default() }, 3);
+        let msg = velocity(
+            &VelocityMsg {
+                v: 0.5,
+                w: -0.25,
+                ..Default::default()
+            },
+            3,
+        );
         let mut be = vec![0, 0, 0, 0];
         be.extend(cdr_encoding::to_vec::<_, byteorder::BigEndian>(&msg).unwrap());
         assert_eq!(from_cdr::<TwistStamped>(&be).unwrap(), msg);
@@ -326,7 +375,9 @@ mod tests {
         xcdr2[1] = 0x07;
         let e = from_cdr::<TwistStamped>(&xcdr2).unwrap_err();
         assert!(e.contains("expected plain CDR"), "{e}");
-        assert!(from_cdr::<TwistStamped>(&[0, 1]).unwrap_err().contains("4-byte"));
+        assert!(from_cdr::<TwistStamped>(&[0, 1])
+            .unwrap_err()
+            .contains("4-byte"));
     }
 
     /// The occupancy a ROS consumer finds under a Z-up point: inverse of the grid's origin.
@@ -410,7 +461,14 @@ mod tests {
         assert!(f.labels.is_none());
         let t = &f.tf.transforms[0];
         assert_eq!(t.child_frame_id, CAMERA_FRAME);
-        assert_eq!(t.transform.translation, Vector3 { x: 0.0, y: 0.0, z: 1.2 });
+        assert_eq!(
+            t.transform.translation,
+            Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 1.2
+            }
+        );
         assert!(frame(&h, &payload[..9], 2).is_err());
     }
 }

@@ -77,3 +77,86 @@ fn pose_topic(bytes: &[u8]) -> Result<String, String> {
         )),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::encode::cdr;
+    use crate::recording::ros_msgs::{Header, Pose as RosPose, Time};
+    use std::collections::BTreeMap;
+
+    /// An MCAP file as another tool writes one: lz4 chunks, poses on a topic of its own
+    /// naming beside another topic, no bag folder.
+    fn foreign_file(path: &Path) {
+        let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Lz4))
+            .profile("ros2")
+            .create(file)
+            .unwrap();
+        let schema = w.add_schema(POSE.ty, "ros2msg", b"").unwrap();
+        let poses = w
+            .add_channel(schema, "/robot/pose", "cdr", &BTreeMap::new())
+            .unwrap();
+        let other = w
+            .add_channel(0, "/chatter", "cdr", &BTreeMap::new())
+            .unwrap();
+        for i in 0..4u64 {
+            let msg = PoseStamped {
+                header: Header {
+                    stamp: Time::from_ns(i),
+                    frame_id: "map".into(),
+                },
+                pose: RosPose {
+                    // 2 m ahead, i m to the left, yaw 90° left.
+                    position: [2.0, i as f64, 0.0].into(),
+                    orientation: [0.0, 0.0, 0.5f64.sqrt(), 0.5f64.sqrt()].into(),
+                },
+            };
+            let header = |channel_id| mcap::records::MessageHeader {
+                channel_id,
+                sequence: i as u32,
+                log_time: 5_000_000_000 + i * 250_000_000,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&header(poses), &cdr(&msg))
+                .unwrap();
+            w.write_to_known_channel(&header(other), &[0, 1, 0, 0])
+                .unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    #[test]
+    fn poses_of_another_tools_compressed_file_are_found_and_turned_y_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("foreign.mcap");
+        foreign_file(&path);
+        let poses = read_poses(&path).unwrap();
+        assert_eq!(poses.len(), 4);
+        assert!(
+            (poses[3].t - poses[0].t - 0.75).abs() < 1e-9,
+            "log times stand in"
+        );
+        let p = poses[2].pose.position;
+        // Habitat: 2 m ahead is −Z, 2 m left is −X.
+        assert!((p.x + 2.0).abs() < 1e-9 && p.y.abs() < 1e-9 && (p.z + 2.0).abs() < 1e-9);
+        assert!((poses[2].pose.yaw() - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_file_without_poses_is_refused_with_what_was_expected() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = read_poses(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("without an .mcap file"), "{e}");
+        let path = dir.path().join("empty.mcap");
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&path).unwrap(),
+        ))
+        .unwrap();
+        w.finish().unwrap();
+        drop(w);
+        let e = read_poses(&path).unwrap_err().to_string();
+        assert!(e.contains("no geometry_msgs/msg/PoseStamped topic"), "{e}");
+    }
+}

@@ -10,8 +10,14 @@ const DEFINITIONS: &[(&str, &str)] = &[
         "std_msgs/msg/Header",
         "builtin_interfaces/Time stamp\nstring frame_id\n",
     ),
-    ("geometry_msgs/msg/Point", "float64 x\nfloat64 y\nfloat64 z\n"),
-    ("geometry_msgs/msg/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
+    (
+        "geometry_msgs/msg/Point",
+        "float64 x\nfloat64 y\nfloat64 z\n",
+    ),
+    (
+        "geometry_msgs/msg/Vector3",
+        "float64 x\nfloat64 y\nfloat64 z\n",
+    ),
     (
         "geometry_msgs/msg/Quaternion",
         "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
@@ -152,10 +158,7 @@ mod tests {
     fn every_nested_type_is_defined_and_appears_once_in_the_schema() {
         for (ty, _) in DEFINITIONS {
             let s = schema(ty).unwrap_or_else(|| panic!("{ty}: a nested type is missing"));
-            let sections: Vec<&str> = s
-                .lines()
-                .filter_map(|l| l.strip_prefix("MSG: "))
-                .collect();
+            let sections: Vec<&str> = s.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
             let mut unique = sections.clone();
             unique.sort();
             unique.dedup();
@@ -170,7 +173,10 @@ mod tests {
             "geometry_msgs/Point",
             "geometry_msgs/Quaternion",
         ] {
-            assert!(path.contains(&format!("\nMSG: {t}\n")), "{t} missing:\n{path}");
+            assert!(
+                path.contains(&format!("\nMSG: {t}\n")),
+                "{t} missing:\n{path}"
+            );
         }
         assert!(path.starts_with("std_msgs/Header header\n"));
     }

@@ -163,7 +163,11 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
     let status = node.wake_on(&inputs.status)?;
     let map = node.wake_on(&inputs.map)?;
     let instruction = node.wake_on(&inputs.instruction)?;
-    let camera = inputs.camera.as_ref().map(|c| node.wake_on(c)).transpose()?;
+    let camera = inputs
+        .camera
+        .as_ref()
+        .map(|c| node.wake_on(c))
+        .transpose()?;
     node.run(|wake| -> Result<()> {
         if wake.fired(&instruction) {
             let mut adopted = Ok(());
