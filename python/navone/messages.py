@@ -97,13 +97,14 @@ class ControllerStatusMsg(ctypes.Structure):
     ]
 
 
-@_named("navone::InstructionMsg/v2")
+@_named("navone::InstructionMsg/v3")
 class InstructionMsg(ctypes.Structure):
     _fields_ = [
         ("stamp_ns", u64),
         ("id", u64),
         ("len", u32),
         ("text", u8 * MAX_INSTRUCTION_BYTES),
+        ("_pad", u32),
     ]
 
 

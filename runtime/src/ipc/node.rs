@@ -73,12 +73,14 @@ impl NodeRole {
     pub const CONTROLLER: Self = Self::new("controller", "navone-controller");
     pub const SIM: Self = Self::new("sim", "navone-sim");
     pub const SUPERVISOR: Self = Self::new("supervisor", "navone-supervisor");
-    pub const ALL: [Self; 5] = [
+    pub const GATEWAY: Self = Self::new("gateway", "navone-gateway");
+    pub const ALL: [Self; 6] = [
         Self::MAPPER,
         Self::PLANNER,
         Self::CONTROLLER,
         Self::SIM,
         Self::SUPERVISOR,
+        Self::GATEWAY,
     ];
 
     const fn new(name: &'static str, binary: &'static str) -> Self {

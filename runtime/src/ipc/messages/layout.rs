@@ -95,7 +95,8 @@ pub fn layouts() -> Vec<Layout> {
             stamp_ns,
             id,
             len,
-            text
+            text,
+            _pad
         }),
         layout!(ReplanMsg {
             stamp_ns,
@@ -173,6 +174,19 @@ pub fn description() -> serde_json::Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The gateway sends a message as its bytes: every byte of it must be a field's.
+    #[test]
+    fn no_message_has_padding() {
+        for l in layouts() {
+            let mut end = 0;
+            for f in &l.fields {
+                assert_eq!(f.offset, end, "{}: a gap before {}", l.name, f.name);
+                end += f.size;
+            }
+            assert_eq!(end, l.size, "{}: padding at the end", l.name);
+        }
+    }
 
     /// Fields listed in order, each where the previous one ends (after the padding its
     /// alignment needs), and the struct ending with the last: no field can be left out.

@@ -306,13 +306,15 @@ fn text_of(bytes: &[u8]) -> &str {
 
 /// An instruction in plain language.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("navone::InstructionMsg/v2")]
+#[type_name("navone::InstructionMsg/v3")]
 #[repr(C)]
 pub struct InstructionMsg {
     pub stamp_ns: u64,
     pub id: u64,
     pub len: u32,
     pub text: [u8; MAX_INSTRUCTION_BYTES],
+    /// Explicit, so that the struct has no padding and its bytes are all defined.
+    pub _pad: u32,
 }
 
 impl InstructionMsg {
@@ -326,6 +328,7 @@ impl InstructionMsg {
             id,
             len: text.len() as u32,
             text: [0; MAX_INSTRUCTION_BYTES],
+            _pad: 0,
         };
         msg.text[..text.len()].copy_from_slice(text.as_bytes());
         Ok(msg)

@@ -1,0 +1,194 @@
+//! `navone-gateway`: bridges chosen channels of a loop between iceoryx2 and zenoh key
+//! expressions `navone/<namespace>/<topic>`, maps and camera frames included, so that a node
+//! runs on another machine (the planner on a GPU server) and a laptop watches a robot. The
+//! gateway is a node like the others (heartbeat, rejected-message counts, it ends when its
+//! supervisor is lost); a topic goes one way per gateway, so nothing echoes back.
+//!
+//! - `config`: the RON config (zenoh session, `export` and `import` topics);
+//! - `wire`: a message's bytes on zenoh, its type check and clock shift;
+//! - `export`: iceoryx2 → zenoh, in the node's event loop;
+//! - `import`: zenoh → iceoryx2, a thread per topic.
+
+pub mod config;
+pub mod export;
+pub mod import;
+pub mod wire;
+
+use config::{GatewayConfig, Topic};
+use export::{Export, Exported};
+use navone_runtime::ipc::messages::NodeState;
+use navone_runtime::ipc::{Ended, IpcError, NodeHarness, NodeRole};
+use std::time::Duration;
+use thiserror::Error;
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+#[derive(Debug, Error)]
+pub enum GatewayError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}
+
+fn zenoh_err(what: &str) -> impl Fn(zenoh::Error) -> GatewayError + '_ {
+    move |e| GatewayError::Zenoh(format!("{what}: {e}"))
+}
+
+/// How often rejections from the import threads are counted into the heartbeat.
+const REJECTION_PERIOD: Duration = Duration::from_millis(100);
+
+/// Streams keep only what is newest when the link is slow; the rest wait for room.
+fn congestion(t: Topic) -> CongestionControl {
+    match t {
+        Topic::Pose | Topic::CmdVel | Topic::ControllerStatus | Topic::Camera => {
+            CongestionControl::Drop
+        }
+        Topic::Plan | Topic::Instruction | Topic::Replan | Topic::Map => CongestionControl::Block,
+    }
+}
+
+fn export_of(
+    node: &NodeHarness,
+    session: &zenoh::Session,
+    t: Topic,
+    key: String,
+) -> Result<Exported, GatewayError> {
+    use export::{Fixed, Slice};
+    let out = session
+        .declare_publisher(key.clone())
+        .congestion_control(congestion(t))
+        .wait()
+        .map_err(zenoh_err(&key))?;
+    let (bus, n) = (node.bus(), node.names());
+    let e: Box<dyn Export> = match t {
+        Topic::Pose => Box::new(Fixed {
+            rx: bus.receiver(&n.pose())?,
+            out,
+        }),
+        Topic::Plan => Box::new(Fixed {
+            rx: bus.receiver(&n.plan())?,
+            out,
+        }),
+        Topic::CmdVel => Box::new(Fixed {
+            rx: bus.receiver(&n.velocity())?,
+            out,
+        }),
+        Topic::ControllerStatus => Box::new(Fixed {
+            rx: bus.receiver(&n.controller_status())?,
+            out,
+        }),
+        Topic::Instruction => Box::new(Fixed {
+            rx: bus.receiver(&n.instruction())?,
+            out,
+        }),
+        Topic::Replan => Box::new(Fixed {
+            rx: bus.receiver(&n.replan())?,
+            out,
+        }),
+        Topic::Map => Box::new(Slice {
+            rx: bus.map_receiver(&n.map())?,
+            out,
+        }),
+        Topic::Camera => Box::new(Slice {
+            rx: bus.frame_receiver(&n.camera())?,
+            out,
+        }),
+    };
+    Ok(Exported(e))
+}
+
+fn import_of(
+    node: &NodeHarness,
+    session: &zenoh::Session,
+    t: Topic,
+    key: String,
+    rejections: &crossbeam_channel::Sender<import::Rejection>,
+) -> Result<std::thread::JoinHandle<()>, GatewayError> {
+    use import::{fixed, slice, ImportSpec};
+    let sub = session
+        .declare_subscriber(key.clone())
+        .wait()
+        .map_err(zenoh_err(&key))?;
+    let n = node.names();
+    let node_name = format!("{}_gateway_{}", n.namespace(), t.name());
+    let rejections = rejections.clone();
+    macro_rules! spec {
+        ($channel:expr) => {
+            ImportSpec {
+                node_name,
+                channel: $channel,
+                sub,
+                rejections,
+            }
+        };
+    }
+    match t {
+        Topic::Pose => fixed(spec!(n.pose())),
+        Topic::Plan => fixed(spec!(n.plan())),
+        Topic::CmdVel => fixed(spec!(n.velocity())),
+        Topic::ControllerStatus => fixed(spec!(n.controller_status())),
+        Topic::Instruction => fixed(spec!(n.instruction())),
+        Topic::Replan => fixed(spec!(n.replan())),
+        Topic::Map => slice(spec!(n.map())),
+        Topic::Camera => slice(spec!(n.camera())),
+    }
+}
+
+/// Runs the gateway of the loop `NAVONE_NAMESPACE` names until a signal, or until its
+/// supervisor, once seen, is lost.
+pub fn run(cfg: &GatewayConfig) -> Result<Ended, GatewayError> {
+    let node = NodeHarness::new(NodeRole::GATEWAY)?;
+    let ns = cfg
+        .zenoh_namespace
+        .clone()
+        .unwrap_or_else(|| node.names().namespace().to_string());
+    let key = |t: Topic| format!("navone/{ns}/{}", t.name());
+    let session = zenoh::open(cfg.zenoh().map_err(GatewayError::Zenoh)?)
+        .wait()
+        .map_err(zenoh_err("open the session"))?;
+    let exports = cfg
+        .export
+        .iter()
+        .map(|&t| export_of(&node, &session, t, key(t)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (rejected_tx, rejected_rx) = crossbeam_channel::unbounded();
+    for &t in &cfg.import {
+        import_of(&node, &session, t, key(t), &rejected_tx)?;
+    }
+    let wakeups = exports
+        .iter()
+        .map(|e| node.wake_on(e))
+        .collect::<Result<Vec<_>, _>>()?;
+    let tick = node.every(REJECTION_PERIOD)?;
+    tracing::info!(
+        "gateway: {} out, {} in, as navone/{ns}/*",
+        names_of(&cfg.export),
+        names_of(&cfg.import)
+    );
+    node.set_state(NodeState::READY);
+    node.run(|wake| -> Result<(), GatewayError> {
+        for (e, w) in exports.iter().zip(&wakeups) {
+            if wake.fired(w) {
+                e.0.forward(&node)?;
+            }
+        }
+        if wake.fired(&tick) {
+            for (channel, why) in rejected_rx.try_iter() {
+                node.reject(&channel, why);
+            }
+        }
+        Ok(())
+    })
+}
+
+fn names_of(topics: &[Topic]) -> String {
+    match topics {
+        [] => "nothing".into(),
+        _ => topics
+            .iter()
+            .map(|t| t.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
