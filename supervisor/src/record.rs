@@ -447,6 +447,41 @@ mod tests {
     }
 
     #[test]
+    fn a_camera_frame_is_recorded_as_images_intrinsics_and_a_transform() {
+        let dir = tempfile::tempdir().unwrap();
+        let folder = dir.path().join("bag");
+        let mut rec = Recorder::create(&folder, true).unwrap();
+        let h = FrameHeader {
+            stamp_ns: 1,
+            fx: 100.0,
+            fy: 100.0,
+            cx: 1.0,
+            cy: 0.5,
+            depth_scale: 1000.0,
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            width: 2,
+            height: 1,
+            ..Default::default()
+        };
+        rec.frame(&h, &[7u8; 10]).unwrap();
+        assert!(
+            rec.frame(&h, &[7u8; 9]).is_err(),
+            "a short payload is refused"
+        );
+        rec.finish().unwrap();
+        let yaml = metadata(&folder);
+        for (topic, n) in [
+            ("/camera/image", 1),
+            ("/camera/depth", 1),
+            ("/camera/camera_info", 1),
+            ("/camera/labels", 0),
+            ("/tf", 1),
+        ] {
+            assert_eq!(count_of(&yaml, topic), n, "{topic}");
+        }
+    }
+
+    #[test]
     fn a_recording_cut_off_by_a_crash_is_read_up_to_its_last_flush_and_recovered() {
         let dir = tempfile::tempdir().unwrap();
         let folder = dir.path().join("bag");

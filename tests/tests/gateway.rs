@@ -1,11 +1,13 @@
 //! Two loops on one machine joined by two `navone-gateway`s over zenoh on
 //! `tcp/127.0.0.1` (multicast scouting off: no packet leaves the loopback interface), as a
-//! robot and a remote machine would be: the robot's poses and map arrive in the other loop
+//! robot and a remote machine would be: the robot's poses, map and camera frames arrive in
+//! the other loop
 //! as they were sent, an instruction sent there arrives on the robot, and a message that
 //! fails validation is rejected and counted by the gateway that received it.
 
-use navone_runtime::ipc::messages::{now_ns, InstructionMsg, PoseMsg};
+use navone_runtime::ipc::messages::{now_ns, read_frame_payload, InstructionMsg, PoseMsg};
 use navone_runtime::ipc::{Bus, HeartbeatWatch, Names};
+use navone_runtime::rgbd::{FrameView, Intrinsics};
 use navone_runtime::{MapMeta, Pose, TopDownMap};
 use navone_tests::*;
 use std::process::{Command, Stdio};
@@ -73,7 +75,7 @@ fn two_loops_joined_by_gateways_exchange_poses_maps_and_instructions_over_loopba
         &robot,
         &format!(
             r#"(listen: ["tcp/127.0.0.1:{port}"], zenoh_namespace: Some("{key}"),
-                export: [pose, map], import: [instruction])"#
+                export: [pose, map, camera], import: [instruction])"#
         ),
     );
     let _b = gateway(
@@ -81,7 +83,7 @@ fn two_loops_joined_by_gateways_exchange_poses_maps_and_instructions_over_loopba
         &remote,
         &format!(
             r#"(connect: ["tcp/127.0.0.1:{port}"], zenoh_namespace: Some("{key}"),
-                import: [pose, map], export: [instruction])"#
+                import: [pose, map, camera], export: [instruction])"#
         ),
     );
     let (on_robot, names_r) = (
@@ -126,6 +128,50 @@ fn two_loops_joined_by_gateways_exchange_poses_maps_and_instructions_over_loopba
         (map.rgb.as_raw(), map.sem.as_raw(), map.occ.as_raw())
     );
     assert_eq!(m.meta.origin_z, 2.0);
+
+    // A 320×240 camera frame with depth and labels (460 KB).
+    let camera = Intrinsics {
+        width: 320,
+        height: 240,
+        fx: 160.0,
+        fy: 160.0,
+        cx: 160.0,
+        cy: 120.0,
+        depth_scale: 1000.0,
+    };
+    let rgb = image::RgbImage::from_fn(320, 240, |x, y| image::Rgb([x as u8, y as u8, 1]));
+    let labels = image::GrayImage::from_fn(320, 240, |x, _| image::Luma([(x % 41) as u8]));
+    let depth: Vec<f32> = (0..320 * 240)
+        .map(|i| 0.5 + (i % 300) as f32 * 0.01)
+        .collect();
+    let at = Pose::from_yaw(0.3, 1.0, -0.5, 0.2);
+    let view = FrameView {
+        t: 12.5,
+        camera: &camera,
+        pose: &at,
+        rgb: &rgb,
+        depth: &depth,
+        labels: Some(&labels),
+    };
+    let frame_tx = on_robot.frame_sender(&names_r.camera(), 1 << 20).unwrap();
+    let frame_rx = on_remote.frame_receiver(&names_x.camera()).unwrap();
+    let f = within("a camera frame through the gateways", || {
+        frame_tx.send_frame(&view, 5).unwrap();
+        let mut got = None;
+        frame_rx
+            .for_each(|h, p| got = Some(read_frame_payload(h, p).unwrap()))
+            .unwrap();
+        got
+    });
+    assert_eq!((f.seq, f.camera), (5, camera));
+    assert_eq!(f.frame.rgb.as_raw(), rgb.as_raw());
+    assert_eq!(f.frame.labels.as_ref().unwrap().as_raw(), labels.as_raw());
+    assert!(f
+        .frame
+        .depth
+        .iter()
+        .zip(&depth)
+        .all(|(a, b)| (a - b).abs() < 1e-3));
 
     // The other way: an instruction sent on the remote machine reaches the robot.
     let text = "go to the kitchen sink";

@@ -4,8 +4,8 @@
 //! the robot's body alike; ROS uses X forward, Y left, Z up. The change of basis is the proper
 //! rotation `(x, y, z) ↦ (−z, −x, y)`, the same for the world (`map`) and the body
 //! (`base_link`), so a pose's position and orientation both turn by it: a quaternion keeps
-//! its scalar part and its vector part turns like a point. A camera's optical frame (X
-//! right, Y down, Z forward) is Habitat's camera frame turned half a turn about its X axis.
+//! its scalar part and its vector part turns like a point. A camera's pose is already given
+//! in its optical axes (X right, Y down, Z forward), which ROS uses too: only its world turns.
 
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
@@ -31,17 +31,16 @@ pub fn orientation_back(r: [f64; 4]) -> [f64; 4] {
     [x, y, z, r[3]]
 }
 
-/// A Habitat camera's orientation (camera looks along −Z, Y up) as the ROS orientation of
-/// its optical frame (looks along +Z, Y down).
+/// A camera's orientation as frames carry it (its optical axes, X right, Y down, Z forward,
+/// to the Habitat world) as the orientation of the same optical frame in the ROS world: only
+/// the world turns, the camera's axes stay optical.
 pub fn optical_orientation(q: [f64; 4]) -> [f64; 4] {
-    // optical → Habitat camera (half a turn about X) → Habitat world → ROS world.
     let [x, y, z, w] = q;
     let camera = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
-    let half_turn_x = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     let to_ros = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
         Matrix3::new(0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0),
     ));
-    let o = (to_ros * camera * half_turn_x).into_inner();
+    let o = (to_ros * camera).into_inner();
     [o.i, o.j, o.k, o.w]
 }
 
@@ -89,9 +88,13 @@ mod tests {
 
     #[test]
     fn the_optical_frame_looks_where_the_camera_looks_with_y_down() {
-        let pose = Pose::from_yaw(0.0, 1.0, 0.0, 0.9);
-        let q = optical_orientation(pose.rotation_xyzw());
-        let hab_forward: [f64; 3] = pose.forward().into();
+        // A camera on a robot turned 0.9 rad left, looking ahead: optical Z is the robot's
+        // forward, optical Y is down (Habitat −Y).
+        let body = Pose::from_yaw(0.0, 1.0, 0.0, 0.9);
+        let to_optical = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let o = (body.rotation * to_optical).into_inner();
+        let q = optical_orientation([o.i, o.j, o.k, o.w]);
+        let hab_forward: [f64; 3] = body.forward().into();
         assert!(close(rotate(q, [0.0, 0.0, 1.0]), point(hab_forward)));
         assert!(close(rotate(q, [0.0, 1.0, 0.0]), [0.0, 0.0, -1.0]));
     }
