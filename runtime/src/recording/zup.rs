@@ -7,7 +7,7 @@
 //! its scalar part and its vector part turns like a point. A camera's pose is already given
 //! in its optical axes (X right, Y down, Z forward), which ROS uses too: only its world turns.
 
-use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion};
 
 /// A Habitat point `[x, y, z]` in ROS coordinates.
 pub fn point(p: [f64; 3]) -> [f64; 3] {
@@ -47,6 +47,7 @@ pub fn optical_orientation(q: [f64; 4]) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use crate::Pose;
 
     fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
