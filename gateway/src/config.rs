@@ -33,6 +33,12 @@ impl Topic {
             Topic::Camera => "camera",
         }
     }
+
+    /// Whether a node that starts later must get the last message (as iceoryx2's history
+    /// gives it on the machine itself).
+    pub fn latched(self) -> bool {
+        matches!(self, Topic::Plan | Topic::Instruction | Topic::Map)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]

@@ -1,8 +1,10 @@
 //! iceoryx2 → zenoh: the gateway's node wakes on each exported channel and puts every valid
 //! message it takes on the topic's key expression (a message that fails validation is
-//! rejected and counted, as in every node).
+//! rejected and counted, as in every node). For a latched topic (a map, a plan) it also keeps
+//! the last message and answers a `get` on the key with it, so that a gateway that starts
+//! later gets it at once, as a late iceoryx2 subscriber does.
 
-use crate::wire::{attachment, bytes_of, Plain};
+use crate::wire::{attachment, bytes_of, type_name, Plain};
 use crate::GatewayError;
 use navone_runtime::ipc::iceoryx2::port::listener::Listener;
 use navone_runtime::ipc::iceoryx2::prelude::ipc;
@@ -11,6 +13,7 @@ use navone_runtime::ipc::{
     Bus, Channel, IpcError, NodeHarness, Receiver, SliceReceiver, SliceSender, Wakes,
 };
 use std::fmt::Debug;
+use std::sync::{Arc, Mutex};
 use zenoh::Wait;
 
 /// One exported channel.
@@ -20,8 +23,9 @@ pub trait Export {
     fn forward(&self, node: &NodeHarness) -> Result<usize, GatewayError>;
 }
 
-/// An exported channel as something the node's event loop wakes on.
-pub struct Exported(pub Box<dyn Export>);
+/// An exported channel as something the node's event loop wakes on, with the queryable that
+/// answers for its last message when the topic is latched.
+pub struct Exported(pub Box<dyn Export>, pub Option<zenoh::query::Queryable<()>>);
 
 impl Wakes for Exported {
     fn listener(&self) -> &Listener<ipc::Service> {
@@ -29,13 +33,42 @@ impl Wakes for Exported {
     }
 }
 
+/// The last message sent on a latched topic (its bytes and type name).
+#[derive(Clone, Default)]
+pub struct Last(Arc<Mutex<Option<(Vec<u8>, &'static str)>>>);
+
+impl Last {
+    fn keep(&self, bytes: &[u8], type_name: &'static str) {
+        if let Ok(mut last) = self.0.lock() {
+            *last = Some((bytes.to_vec(), type_name));
+        }
+    }
+
+    /// Answers a query with the last message, stamped with the clock of now (so that its
+    /// age survives the move into the asker's clock).
+    pub fn answer(&self, query: &zenoh::query::Query) {
+        let last = self.0.lock().ok().and_then(|l| l.clone());
+        if let Some((bytes, name)) = last {
+            let reply = query.reply(query.key_expr().clone(), bytes);
+            if let Err(e) = reply.attachment(attachment(name, now_ns())).wait() {
+                tracing::warn!("gateway: answering {}: {e}", query.key_expr());
+            }
+        }
+    }
+}
+
+/// Puts `bytes` (a message of type `name`) and keeps it when the topic is latched.
 fn put(
     out: &zenoh::pubsub::Publisher<'static>,
+    last: Option<&Last>,
     bytes: Vec<u8>,
-    att: Vec<u8>,
+    name: &'static str,
 ) -> Result<(), GatewayError> {
+    if let Some(l) = last {
+        l.keep(&bytes, name);
+    }
     out.put(bytes)
-        .attachment(att)
+        .attachment(attachment(name, now_ns()))
         .wait()
         .map_err(|e| GatewayError::Zenoh(format!("put on {}: {e}", out.key_expr())))
 }
@@ -43,6 +76,7 @@ fn put(
 pub struct Fixed<T: Plain + Validate + Debug> {
     pub rx: Receiver<T>,
     pub out: zenoh::pubsub::Publisher<'static>,
+    pub last: Option<Last>,
 }
 
 impl<T: Plain + Validate + Debug> Export for Fixed<T> {
@@ -54,7 +88,8 @@ impl<T: Plain + Validate + Debug> Export for Fixed<T> {
         let mut sent = Ok(0);
         node.take(&self.rx, |m| {
             if let Ok(n) = &mut sent {
-                match put(&self.out, bytes_of(m).to_vec(), attachment::<T>(now_ns())) {
+                let bytes = bytes_of(m).to_vec();
+                match put(&self.out, self.last.as_ref(), bytes, type_name::<T>()) {
                     Ok(()) => *n += 1,
                     Err(e) => sent = Err(e),
                 }
@@ -103,6 +138,7 @@ impl Framed for FrameHeader {
 pub struct Slice<H: Framed> {
     pub rx: SliceReceiver<H>,
     pub out: zenoh::pubsub::Publisher<'static>,
+    pub last: Option<Last>,
 }
 
 impl<H: Framed> Export for Slice<H> {
@@ -121,7 +157,7 @@ impl<H: Framed> Export for Slice<H> {
                 let mut bytes = Vec::with_capacity(size_of::<H>() + payload.len());
                 bytes.extend_from_slice(bytes_of(h));
                 bytes.extend_from_slice(payload);
-                match put(&self.out, bytes, attachment::<H>(now_ns())) {
+                match put(&self.out, self.last.as_ref(), bytes, type_name::<H>()) {
                     Ok(()) => *n += 1,
                     Err(e) => sent = Err(e),
                 }

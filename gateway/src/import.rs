@@ -79,13 +79,18 @@ impl<H: Framed> Inject for Slice<H> {
     }
 }
 
-/// Runs one imported topic until the session closes.
-fn pump(
-    sub: Subscriber<FifoChannelHandler<Sample>>,
-    to: &dyn Inject,
-    channel: &str,
-    rejections: &Rejections<Rejection>,
-) {
+/// Runs one imported topic until the session closes, starting with its history.
+fn pump(s: Pump, to: &dyn Inject, channel: &str) {
+    let Pump {
+        sub,
+        history,
+        rejections,
+    } = s;
+    for sample in &history {
+        if let Err(why) = to.inject(sample) {
+            let _ = rejections.send((channel.to_string(), why));
+        }
+    }
     loop {
         match sub.recv_timeout(REFRESH) {
             Ok(Some(sample)) => {
@@ -101,19 +106,27 @@ fn pump(
 }
 
 /// What an import thread needs: its own iceoryx2 node (ports stay on the thread that made
-/// them), the channel, the subscriber and where rejections go.
+/// them), the channel, the subscriber, the last message of a latched topic from before the
+/// gateway started, and where rejections go.
 pub struct ImportSpec<T> {
     pub node_name: String,
     pub channel: Channel<T>,
     pub sub: Subscriber<FifoChannelHandler<Sample>>,
+    pub history: Vec<Sample>,
     pub rejections: Rejections<Rejection>,
+}
+
+/// What [`pump`] reads from.
+struct Pump {
+    sub: Subscriber<FifoChannelHandler<Sample>>,
+    history: Vec<Sample>,
+    rejections: Rejections<Rejection>,
 }
 
 fn spawn(
     name: String,
     make: impl FnOnce() -> Result<(Box<dyn Inject>, String), GatewayError> + Send + 'static,
-    sub: Subscriber<FifoChannelHandler<Sample>>,
-    rejections: Rejections<Rejection>,
+    from: Pump,
 ) -> Result<std::thread::JoinHandle<()>, GatewayError> {
     let (ready_tx, ready_rx) = crossbeam_channel::bounded(1);
     let handle = std::thread::Builder::new()
@@ -121,7 +134,7 @@ fn spawn(
         .spawn(move || match make() {
             Ok((to, channel)) => {
                 let _ = ready_tx.send(Ok(()));
-                pump(sub, to.as_ref(), &channel, &rejections);
+                pump(from, to.as_ref(), &channel);
             }
             Err(e) => {
                 let _ = ready_tx.send(Err(e));
@@ -144,7 +157,12 @@ pub fn fixed<T: Plain + Validate + Debug + Send>(
         let tx = bus.sender(&channel)?;
         Ok((Box::new(Fixed { tx, _bus: bus }), channel.name.clone()))
     };
-    spawn(s.node_name, make, s.sub, s.rejections)
+    let from = Pump {
+        sub: s.sub,
+        history: s.history,
+        rejections: s.rejections,
+    };
+    spawn(s.node_name, make, from)
 }
 
 /// Starts the import of a map or camera-frame channel.
@@ -157,5 +175,10 @@ pub fn slice<H: Framed + Send>(
         let tx = H::sender(&bus, &channel)?;
         Ok((Box::new(Slice { tx, _bus: bus }), channel.name.clone()))
     };
-    spawn(s.node_name, make, s.sub, s.rejections)
+    let from = Pump {
+        sub: s.sub,
+        history: s.history,
+        rejections: s.rejections,
+    };
+    spawn(s.node_name, make, from)
 }

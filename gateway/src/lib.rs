@@ -37,6 +37,8 @@ fn zenoh_err(what: &str) -> impl Fn(zenoh::Error) -> GatewayError + '_ {
 
 /// How often rejections from the import threads are counted into the heartbeat.
 const REJECTION_PERIOD: Duration = Duration::from_millis(100);
+/// How long a starting gateway waits for the last message of a latched topic.
+const HISTORY_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Streams keep only what is newest when the link is slow; the rest wait for room.
 fn congestion(t: Topic) -> CongestionControl {
@@ -54,48 +56,73 @@ fn export_of(
     t: Topic,
     key: String,
 ) -> Result<Exported, GatewayError> {
-    use export::{Fixed, Slice};
+    use export::{Fixed, Last, Slice};
     let out = session
         .declare_publisher(key.clone())
         .congestion_control(congestion(t))
         .wait()
         .map_err(zenoh_err(&key))?;
+    let last = t.latched().then(Last::default);
+    let queryable = match &last {
+        Some(l) => {
+            let l = l.clone();
+            let q = session
+                .declare_queryable(key.clone())
+                .callback(move |query| l.answer(&query))
+                .wait()
+                .map_err(zenoh_err(&key))?;
+            Some(q)
+        }
+        None => None,
+    };
     let (bus, n) = (node.bus(), node.names());
+    macro_rules! fixed {
+        ($channel:expr) => {
+            Box::new(Fixed {
+                rx: bus.receiver(&$channel)?,
+                out,
+                last,
+            })
+        };
+    }
     let e: Box<dyn Export> = match t {
-        Topic::Pose => Box::new(Fixed {
-            rx: bus.receiver(&n.pose())?,
-            out,
-        }),
-        Topic::Plan => Box::new(Fixed {
-            rx: bus.receiver(&n.plan())?,
-            out,
-        }),
-        Topic::CmdVel => Box::new(Fixed {
-            rx: bus.receiver(&n.velocity())?,
-            out,
-        }),
-        Topic::ControllerStatus => Box::new(Fixed {
-            rx: bus.receiver(&n.controller_status())?,
-            out,
-        }),
-        Topic::Instruction => Box::new(Fixed {
-            rx: bus.receiver(&n.instruction())?,
-            out,
-        }),
-        Topic::Replan => Box::new(Fixed {
-            rx: bus.receiver(&n.replan())?,
-            out,
-        }),
+        Topic::Pose => fixed!(n.pose()),
+        Topic::Plan => fixed!(n.plan()),
+        Topic::CmdVel => fixed!(n.velocity()),
+        Topic::ControllerStatus => fixed!(n.controller_status()),
+        Topic::Instruction => fixed!(n.instruction()),
+        Topic::Replan => fixed!(n.replan()),
         Topic::Map => Box::new(Slice {
             rx: bus.map_receiver(&n.map())?,
             out,
+            last,
         }),
         Topic::Camera => Box::new(Slice {
             rx: bus.frame_receiver(&n.camera())?,
             out,
+            last,
         }),
     };
-    Ok(Exported(e))
+    Ok(Exported(e, queryable))
+}
+
+/// The last message of a latched topic, from a gateway that exports it (none in 1 s: none).
+fn history(
+    session: &zenoh::Session,
+    key: &str,
+) -> Result<Vec<zenoh::sample::Sample>, GatewayError> {
+    let replies = session
+        .get(key)
+        .timeout(HISTORY_TIMEOUT)
+        .wait()
+        .map_err(zenoh_err(key))?;
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.into_result() {
+            out.push(sample);
+        }
+    }
+    Ok(out)
 }
 
 fn import_of(
@@ -113,12 +140,17 @@ fn import_of(
     let n = node.names();
     let node_name = format!("{}_gateway_{}", n.namespace(), t.name());
     let rejections = rejections.clone();
+    let history = match t.latched() {
+        true => history(session, &key)?,
+        false => vec![],
+    };
     macro_rules! spec {
         ($channel:expr) => {
             ImportSpec {
                 node_name,
                 channel: $channel,
                 sub,
+                history,
                 rejections,
             }
         };

@@ -90,10 +90,10 @@ pub fn read<T: Plain>(bytes: &[u8], exact: bool) -> Result<(T, &[u8]), WireError
     Ok((m, &bytes[n..]))
 }
 
-/// The attachment of a message of type `T` sent now.
-pub fn attachment<T: ZeroCopySend>(sent_ns: u64) -> Vec<u8> {
+/// The attachment of a message of type `type_name` (see [`type_name`]) sent at `sent_ns`.
+pub fn attachment(type_name: &str, sent_ns: u64) -> Vec<u8> {
     let mut a = sent_ns.to_le_bytes().to_vec();
-    a.extend_from_slice(type_name::<T>().as_bytes());
+    a.extend_from_slice(type_name.as_bytes());
     a
 }
 
@@ -137,7 +137,7 @@ mod tests {
 
     #[test]
     fn a_message_of_another_type_or_size_is_refused() {
-        let a = attachment::<PoseMsg>(42);
+        let a = attachment(type_name::<PoseMsg>(), 42);
         assert_eq!(check_attachment::<PoseMsg>(Some(&a)), Ok(42));
         let e = check_attachment::<PlanMsg>(Some(&a)).unwrap_err();
         assert!(e.to_string().contains("navone::PoseMsg/v2"), "{e}");

@@ -1,9 +1,9 @@
-//! Two loops on one machine joined by two `navone-gateway`s over zenoh on
-//! `tcp/127.0.0.1` (multicast scouting off: no packet leaves the loopback interface), as a
-//! robot and a remote machine would be: the robot's poses, map and camera frames arrive in
-//! the other loop
-//! as they were sent, an instruction sent there arrives on the robot, and a message that
-//! fails validation is rejected and counted by the gateway that received it.
+//! Loops on one machine joined by `navone-gateway`s over zenoh on `tcp/127.0.0.1`
+//! (multicast scouting off: no packet leaves the loopback interface), as a robot and remote
+//! machines would be: the robot's poses, map and camera frames arrive in the other loop as
+//! they were sent, an instruction sent there arrives on the robot, a machine that joins later
+//! gets the last map without the robot sending it again, and a message that fails validation
+//! is rejected and counted by the gateway that received it.
 
 use navone_runtime::ipc::messages::{now_ns, read_frame_payload, InstructionMsg, PoseMsg};
 use navone_runtime::ipc::{Bus, HeartbeatWatch, Names};
@@ -182,6 +182,26 @@ fn two_loops_joined_by_gateways_exchange_poses_maps_and_instructions_over_loopba
         instruction_rx.latest().unwrap()
     });
     assert_eq!((i.id, i.text().unwrap()), (77, text));
+
+    // A machine that joins later gets the last map at once, as a late iceoryx2 subscriber
+    // would, without the robot sending it again.
+    let late = namespace("gw_late");
+    let _c = gateway(
+        dir.path(),
+        &late,
+        &format!(
+            r#"(connect: ["tcp/127.0.0.1:{port}"], zenoh_namespace: Some("{key}"),
+                import: [map])"#
+        ),
+    );
+    let on_late = Bus::new(&format!("{late}_test")).unwrap();
+    let late_rx = on_late
+        .map_receiver(&Names::new(&late).unwrap().map())
+        .unwrap();
+    let (m, seq) = within("the last map for a late gateway", || {
+        late_rx.latest().unwrap().map(|m| m.unwrap())
+    });
+    assert_eq!((seq, m.occ.as_raw()), (4, map.occ.as_raw()));
 
     // A pose that is not finite is rejected by the robot's gateway and counted.
     let mut bad = sent;

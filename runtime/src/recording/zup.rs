@@ -47,8 +47,8 @@ pub fn optical_orientation(q: [f64; 4]) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
     use crate::Pose;
+    use nalgebra::Vector3;
 
     fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
         let q = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
