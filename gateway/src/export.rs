@@ -33,9 +33,12 @@ impl Wakes for Exported {
     }
 }
 
-/// The last message sent on a latched topic (its bytes and type name).
+/// A message as sent: its bytes and its type name.
+type Sent = (Vec<u8>, &'static str);
+
+/// The last message sent on a latched topic.
 #[derive(Clone, Default)]
-pub struct Last(Arc<Mutex<Option<(Vec<u8>, &'static str)>>>);
+pub struct Last(Arc<Mutex<Option<Sent>>>);
 
 impl Last {
     fn keep(&self, bytes: &[u8], type_name: &'static str) {
