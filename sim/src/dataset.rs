@@ -6,6 +6,7 @@
 use crate::episodes::{sample, Trajectory};
 use crate::grid::Clearance;
 use crate::house::House;
+use crate::instruction::styles::StyleMix;
 use crate::instruction::Route;
 use indicatif::ParallelProgressIterator;
 use navone_runtime::episode::{EpisodeId, EpisodeInfo, Extra, GroundTruth, Vocab};
@@ -54,6 +55,8 @@ pub struct Manifest {
     pub seed: u64,
     pub scale: f64,
     pub counts: Counts,
+    /// The instruction styles (`route`: R2R's full descriptions only; `mixed`).
+    pub styles: StyleMix,
     pub train_houses: Vec<String>,
     pub unseen_houses: Vec<String>,
 }
@@ -76,6 +79,7 @@ struct Job {
     /// Episodes wanted for the first split (train or val_unseen) and for val_seen.
     first: usize,
     seen: usize,
+    styles: StyleMix,
 }
 
 /// Episodes of one house, for its first split and for val_seen.
@@ -100,6 +104,7 @@ fn world(t: &GridTransform, (r, c): (i32, i32)) -> [f64; 3] {
 
 /// Turns trajectories into `count` episodes (up to three instructions each). Ids are set
 /// later, once every house is done.
+#[allow(clippy::too_many_arguments)]
 fn episodes_of(
     rng: &mut impl Rng,
     house: &House,
@@ -107,6 +112,7 @@ fn episodes_of(
     trajs: &[Trajectory],
     first_id: usize,
     count: usize,
+    styles: StyleMix,
 ) -> Vec<Episode> {
     let t = house.meta().transform();
     let mut out = Vec::with_capacity(count);
@@ -129,11 +135,7 @@ fn episodes_of(
                 scene_id: house.name.clone(),
                 start_position: start,
                 start_rotation: rotation,
-                instruction: Instruction {
-                    instruction_text: route.write(rng),
-                    instruction_tokens: None,
-                    extra: Extra::new(),
-                },
+                instruction: instruction(route.write_in(rng, styles), styles),
                 reference_path: reference_path.clone(),
                 goals: vec![Goal {
                     position: world(&t, traj.goal.cell),
@@ -215,6 +217,7 @@ fn build_house(job: &Job, layout: &DatasetLayout) -> Result<HouseEpisodes, Gener
         &trajs[..split_at],
         0,
         job.first,
+        job.styles,
     );
     let seen = episodes_of(
         &mut rng,
@@ -223,12 +226,32 @@ fn build_house(job: &Job, layout: &DatasetLayout) -> Result<HouseEpisodes, Gener
         &trajs[split_at..],
         split_at,
         job.seen,
+        job.styles,
     );
     Ok(HouseEpisodes { first, seen })
 }
 
-/// Generates the dataset into `out`.
-pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateError> {
+/// An episode's instruction; a mixed dataset says each one's style (`instruction.style`,
+/// a field VLN-CE's loader ignores).
+fn instruction(w: crate::instruction::styles::Written, styles: StyleMix) -> Instruction {
+    let mut extra = Extra::new();
+    if styles == StyleMix::Mixed {
+        extra.insert("style".into(), w.style.name().into());
+    }
+    Instruction {
+        instruction_text: w.text,
+        instruction_tokens: None,
+        extra,
+    }
+}
+
+/// Generates the dataset into `out`, with instructions in `styles`.
+pub fn generate(
+    out: &Path,
+    seed: u64,
+    scale: f64,
+    styles: StyleMix,
+) -> Result<Manifest, GenerateError> {
     if !(scale > 0.0 && scale <= 10.0) {
         return Err(GenerateError::BadScale(scale));
     }
@@ -249,6 +272,7 @@ pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateE
                 .wrapping_add(i as u64),
             first: share(counts.train, counts.train_houses, i),
             seen: share(counts.val_seen, counts.train_houses, i),
+            styles,
         });
     }
     for i in 0..counts.unseen_houses {
@@ -260,6 +284,7 @@ pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateE
                 .wrapping_add(1_000_000 + i as u64),
             first: share(counts.val_unseen, counts.unseen_houses, i),
             seen: 0,
+            styles,
         });
     }
     let bar = navone_runtime::progress::bar(jobs.len() as u64, "houses");
@@ -296,6 +321,7 @@ pub fn generate(out: &Path, seed: u64, scale: f64) -> Result<Manifest, GenerateE
         seed,
         scale,
         counts,
+        styles,
         train_houses: jobs[..counts.train_houses]
             .iter()
             .map(|j| j.name.clone())

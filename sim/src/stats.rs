@@ -1,8 +1,20 @@
 //! `navone-sim stats`: the paper's Table 1 (mean path length, mean instruction length and
-//! sample count per split) for any dataset in the project's layout.
+//! sample count per split) for any dataset in the project's layout, with the instructions'
+//! word-count distribution and the share of each instruction style.
 
-use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SPLITS};
+use navone_runtime::{DatasetLayout, Episode, EpisodeError, EpisodeFile, SPLITS};
+use std::collections::BTreeMap;
 use std::fmt::Write;
+
+/// An episode's instruction style (`instruction.style`; `route` where a file does not say,
+/// as in R2R's own files).
+pub fn style_of(e: &Episode) -> &str {
+    e.instruction
+        .extra
+        .get("style")
+        .and_then(|v| v.as_str())
+        .unwrap_or("route")
+}
 
 /// Statistics of one split.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,6 +28,16 @@ pub struct SplitStats {
     pub min_path_m: f64,
     pub max_path_m: f64,
     pub scenes: usize,
+    /// Instruction words: 10th, 50th and 90th percentile, and the longest.
+    pub words_p10_p50_p90_max: [usize; 4],
+    /// Instructions per style.
+    pub styles: BTreeMap<String, usize>,
+}
+
+/// The `q` quantile of sorted values (nearest rank).
+fn quantile(sorted: &[usize], q: f64) -> usize {
+    let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
+    sorted.get(i).copied().unwrap_or(0)
 }
 
 pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeError> {
@@ -29,6 +51,12 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
             let mut scenes: Vec<&str> = eps.iter().map(|e| e.scene_id.as_str()).collect();
             scenes.sort_unstable();
             scenes.dedup();
+            let mut words: Vec<usize> = eps.iter().map(|e| e.instruction_words()).collect();
+            words.sort_unstable();
+            let mut styles = BTreeMap::new();
+            for e in eps {
+                *styles.entry(style_of(e).to_string()).or_insert(0) += 1;
+            }
             Ok(SplitStats {
                 split,
                 samples: eps.len(),
@@ -42,6 +70,13 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
                 min_path_m: lens.iter().copied().fold(f64::INFINITY, f64::min),
                 max_path_m: lens.iter().copied().fold(0.0, f64::max),
                 scenes: scenes.len(),
+                words_p10_p50_p90_max: [
+                    quantile(&words, 0.1),
+                    quantile(&words, 0.5),
+                    quantile(&words, 0.9),
+                    words.last().copied().unwrap_or(0),
+                ],
+                styles,
             })
         })
         .collect()
@@ -51,7 +86,7 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
 pub fn table(stats: &[SplitStats]) -> String {
     let mut s = String::new();
     let row = |s: &mut String, name: &str, f: &dyn Fn(&SplitStats) -> String| {
-        let _ = write!(s, "{name:<22}");
+        let _ = write!(s, "{name:<26}");
         for st in stats {
             let _ = write!(s, "{:>12}", f(st));
         }
@@ -76,5 +111,18 @@ pub fn table(stats: &[SplitStats]) -> String {
     row(&mut s, "Path min-max (m)", &|st| {
         format!("{:.1}-{:.1}", st.min_path_m, st.max_path_m)
     });
+    row(&mut s, "Words p10/50/90/max", &|st| {
+        let [a, b, c, d] = st.words_p10_p50_p90_max;
+        format!("{a}/{b}/{c}/{d}")
+    });
+    let mut styles: Vec<&String> = stats.iter().flat_map(|st| st.styles.keys()).collect();
+    styles.sort_unstable();
+    styles.dedup();
+    for style in styles {
+        row(&mut s, &format!("Style {style} (%)"), &|st| {
+            let n = st.styles.get(style).copied().unwrap_or(0);
+            format!("{:.1}", 100.0 * n as f64 / st.samples.max(1) as f64)
+        });
+    }
     s
 }

@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use navone_runtime::DatasetLayout;
+use navone_sim::instruction::styles::StyleMix;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -17,11 +18,16 @@ pub struct GenerateArgs {
     /// 1003 episodes).
     #[arg(long, default_value_t = 1.0)]
     scale: f64,
+    /// Instruction styles: `route` (R2R's full route descriptions, the shipped checkpoint's
+    /// training data) or `mixed` (goal requests, partial routes, landmarks, casual; shares
+    /// in the README).
+    #[arg(long, value_enum, default_value_t = StyleMix::Route)]
+    styles: StyleMix,
 }
 
 pub fn run(a: GenerateArgs) -> Result<()> {
     let started = std::time::Instant::now();
-    let m = navone_sim::dataset::generate(&a.out, a.seed, a.scale)?;
+    let m = navone_sim::dataset::generate(&a.out, a.seed, a.scale, a.styles)?;
     tracing::info!(
         houses = m.counts.train_houses + m.counts.unseen_houses,
         seconds = format!("{:.1}", started.elapsed().as_secs_f64()),

@@ -1,7 +1,10 @@
 //! English instructions written from the path itself: the rooms it passes in order, the
 //! turns it makes relative to the robot's heading (from the start yaw, so a path that starts
 //! behind the robot begins with "turn around"), landmarks passed and on which side, and a
-//! stop condition that names the goal object and its room.
+//! stop condition that names the goal object and its room. [`styles`] writes the other ways
+//! people ask (the goal alone, part of the route, a landmark, a casual register).
+
+pub mod styles;
 
 use crate::furnish::Object;
 use crate::grid::Cell;
@@ -57,6 +60,8 @@ pub struct Route {
     events: Vec<(f64, Event)>,
     goal_category: u8,
     goal_room: RoomKind,
+    /// The goal is the only object of its category in the house (its name alone says it).
+    goal_alone: bool,
 }
 
 /// Ramer–Douglas–Peucker simplification of a cell path; returns indices of kept points.
@@ -331,6 +336,12 @@ impl Route {
             events,
             goal_category: goal.category,
             goal_room: house.plan.rooms[goal.room].kind,
+            goal_alone: house
+                .objects
+                .iter()
+                .filter(|o| o.category == goal.category)
+                .count()
+                == 1,
         }
     }
 
