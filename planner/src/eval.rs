@@ -10,7 +10,7 @@ use navone_runtime::{
     TopDownMap,
 };
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write;
 use std::time::Instant;
 use thiserror::Error;
@@ -31,6 +31,8 @@ pub enum EvalError {
 pub struct EpisodeResult {
     pub episode_id: String,
     pub scene_id: String,
+    /// The instruction's style ([`navone_runtime::Episode::instruction_style`]).
+    pub style: String,
     /// The planned path in world coordinates, start first.
     pub path: Vec<[f64; 3]>,
     pub final_point: [f64; 3],
@@ -56,6 +58,8 @@ pub struct Summary {
     pub ne: f64,
     pub plan_ms_median: f64,
     pub plan_ms_p90: f64,
+    /// The same scores per instruction style.
+    pub by_style: BTreeMap<String, MetricsSummary>,
 }
 
 /// One planner × cost model over one split.
@@ -141,6 +145,7 @@ pub fn evaluate(
         results.push(EpisodeResult {
             episode_id: id,
             scene_id: ep.scene_id.clone(),
+            style: ep.instruction_style().to_string(),
             final_point: *plan.waypoints.last().expect("a plan has its start"),
             path: plan.waypoints,
             ne: m.navigation_error,
@@ -156,6 +161,14 @@ pub fn evaluate(
     }
     bar.finish_and_clear();
     let agg = MetricsSummary::aggregate(&metrics);
+    let mut styles: BTreeMap<String, Vec<EpisodeMetrics>> = BTreeMap::new();
+    for (r, m) in results.iter().zip(&metrics) {
+        styles.entry(r.style.clone()).or_default().push(*m);
+    }
+    let by_style = styles
+        .into_iter()
+        .map(|(s, m)| (s, MetricsSummary::aggregate(&m)))
+        .collect();
     let times: Vec<f64> = results.iter().map(|r| r.plan_ms).collect();
     Ok(Run {
         summary: Summary {
@@ -169,6 +182,7 @@ pub fn evaluate(
             ne: agg.ne,
             plan_ms_median: quantile(&times, 0.5),
             plan_ms_p90: quantile(&times, 0.9),
+            by_style,
         },
         episodes: results,
     })
@@ -197,6 +211,31 @@ pub fn table(summaries: &[&Summary]) -> String {
             100.0 * m.spl,
             m.plan_ms_median,
             m.plan_ms_p90
+        );
+    }
+    s
+}
+
+/// The first summary's scores per instruction style, when its split has more than one.
+pub fn styles_table(m: &Summary) -> String {
+    let mut s = String::new();
+    if m.by_style.len() < 2 {
+        return s;
+    }
+    let _ = writeln!(
+        s,
+        "{:<16} {:>8} {:>7} {:>7} {:>7} {:>7}",
+        "Style", "Episodes", "TL", "NE", "SR", "SPL"
+    );
+    for (style, g) in &m.by_style {
+        let _ = writeln!(
+            s,
+            "{style:<16} {:>8} {:>7.2} {:>7.2} {:>7.1} {:>7.1}",
+            g.episodes,
+            g.tl,
+            g.ne,
+            100.0 * g.sr,
+            100.0 * g.spl
         );
     }
     s

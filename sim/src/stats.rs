@@ -2,19 +2,9 @@
 //! sample count per split) for any dataset in the project's layout, with the instructions'
 //! word-count distribution and the share of each instruction style.
 
-use navone_runtime::{DatasetLayout, Episode, EpisodeError, EpisodeFile, SPLITS};
+use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SPLITS};
 use std::collections::BTreeMap;
 use std::fmt::Write;
-
-/// An episode's instruction style (`instruction.style`; `route` where a file does not say,
-/// as in R2R's own files).
-pub fn style_of(e: &Episode) -> &str {
-    e.instruction
-        .extra
-        .get("style")
-        .and_then(|v| v.as_str())
-        .unwrap_or("route")
-}
 
 /// Statistics of one split.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,7 +45,7 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
             words.sort_unstable();
             let mut styles = BTreeMap::new();
             for e in eps {
-                *styles.entry(style_of(e).to_string()).or_insert(0) += 1;
+                *styles.entry(e.instruction_style().to_string()).or_insert(0) += 1;
             }
             Ok(SplitStats {
                 split,

@@ -65,3 +65,55 @@ fn oracle_succeeds_everywhere_and_blind_is_the_floor() {
         b["summary"]
     );
 }
+
+/// A dataset in every instruction style: `eval` scores each style apart, and the styles
+/// together are the whole split.
+#[test]
+fn eval_reports_each_instruction_style_of_a_mixed_dataset() {
+    let d = tempfile::tempdir().unwrap();
+    run_ok(
+        Command::new(binary("navone-sim"))
+            .args([
+                "generate", "--seed", "5", "--scale", "0.05", "--styles", "mixed", "--out",
+            ])
+            .arg(d.path()),
+    );
+    let report = d.path().join("oracle.json");
+    let table = run_ok(
+        Command::new(binary("navone-planner"))
+            .args([
+                "eval",
+                "--split",
+                "val_unseen",
+                "--planner",
+                "oracle",
+                "--data",
+            ])
+            .arg(d.path())
+            .arg("--out")
+            .arg(&report),
+    );
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let by_style = j["summary"]["by_style"].as_object().unwrap();
+    let episodes = j["episodes"].as_array().unwrap();
+    let mut styles: Vec<&str> = episodes
+        .iter()
+        .map(|e| e["style"].as_str().unwrap())
+        .collect();
+    styles.sort_unstable();
+    styles.dedup();
+    assert!(styles.len() >= 4 && styles.contains(&"route"), "{styles:?}");
+    assert_eq!(
+        by_style.keys().map(|k| k.as_str()).collect::<Vec<_>>(),
+        styles
+    );
+    let total: u64 = by_style
+        .values()
+        .map(|g| g["episodes"].as_u64().unwrap())
+        .sum();
+    assert_eq!(total as usize, episodes.len());
+    for (style, g) in by_style {
+        assert_eq!(g["sr"], 1.0, "{style}: {g}");
+        assert!(table.contains(style.as_str()), "{table}");
+    }
+}

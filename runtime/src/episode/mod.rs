@@ -142,6 +142,16 @@ impl Episode {
     }
 
     /// Number of whitespace-separated words of the instruction.
+    /// The instruction's style (`instruction.style`, which NavOne's generator writes for a
+    /// mixed dataset); `route` where the file does not say, as in R2R's own files.
+    pub fn instruction_style(&self) -> &str {
+        self.instruction
+            .extra
+            .get("style")
+            .and_then(|v| v.as_str())
+            .unwrap_or("route")
+    }
+
     pub fn instruction_words(&self) -> usize {
         self.instruction.instruction_text.split_whitespace().count()
     }
