@@ -142,6 +142,8 @@ mod shapes {
         "{or}, please",
     ];
     pub const NOUN: &[&str] = &["{or}", "{or} please", "to {or}"];
+    /// The room's name before the object's, as people type it: `{ro}` is "{r} {o}".
+    pub const COMPACT: &[&str] = &["{ro} please", "{ro}", "{ro}, please"];
     pub const QUESTION: &[&str] = &[
         "can you take me to {or}?",
         "could you go to {or}?",
@@ -204,8 +206,24 @@ impl Route {
         }
     }
 
+    /// A goal request in one of `shapes`; a noun phrase or polite request is a third of the
+    /// time the compact "bedroom wardrobe please".
     fn goal_request(&self, rng: &mut impl Rng, style: Style, shapes: &[&str]) -> Written {
         let words = Words::new(rng);
+        let compact = matches!(style, Style::GoalNoun | Style::GoalPolite) && rng.random_bool(0.33);
+        if compact {
+            let (o, r) = (object(rng, self.goal_category), words.room(self.goal_room));
+            let text = pick_str(rng, shapes::COMPACT).replace("{ro}", &format!("{r} {o}"));
+            let goal = GoalWords {
+                object: o,
+                room: Some(r),
+            };
+            return Written {
+                text: sentence(&text),
+                style,
+                goal: Some(goal),
+            };
+        }
         let (or, goal) = self.goal_phrase(rng, &words);
         Written {
             text: sentence(&pick_str(rng, shapes).replace("{or}", &or)),
