@@ -147,38 +147,49 @@ fn spawn(
     Ok(handle)
 }
 
+impl<T: Send + 'static> ImportSpec<T> {
+    /// Starts the thread: its node, the publisher `make` builds on it, then the pump.
+    fn start(
+        self,
+        make: impl FnOnce(Bus, &Channel<T>) -> Result<Box<dyn Inject>, GatewayError> + Send + 'static,
+    ) -> Result<std::thread::JoinHandle<()>, GatewayError> {
+        let ImportSpec {
+            node_name,
+            channel,
+            sub,
+            history,
+            rejections,
+        } = self;
+        let thread = node_name.clone();
+        let build = move || -> Result<(Box<dyn Inject>, String), GatewayError> {
+            let to = make(Bus::new(&node_name)?, &channel)?;
+            Ok((to, channel.name.clone()))
+        };
+        let from = Pump {
+            sub,
+            history,
+            rejections,
+        };
+        spawn(thread, build, from)
+    }
+}
+
 /// Starts the import of a fixed-size message type.
 pub fn fixed<T: Plain + Validate + Debug + Send>(
     s: ImportSpec<T>,
 ) -> Result<std::thread::JoinHandle<()>, GatewayError> {
-    let (node_name, channel) = (s.node_name.clone(), s.channel);
-    let make = move || -> Result<(Box<dyn Inject>, String), GatewayError> {
-        let bus = Bus::new(&node_name)?;
-        let tx = bus.sender(&channel)?;
-        Ok((Box::new(Fixed { tx, _bus: bus }), channel.name.clone()))
-    };
-    let from = Pump {
-        sub: s.sub,
-        history: s.history,
-        rejections: s.rejections,
-    };
-    spawn(s.node_name, make, from)
+    s.start(|bus, channel| {
+        let tx = bus.sender(channel)?;
+        Ok(Box::new(Fixed { tx, _bus: bus }))
+    })
 }
 
 /// Starts the import of a map or camera-frame channel.
 pub fn slice<H: Framed + Send>(
     s: ImportSpec<H>,
 ) -> Result<std::thread::JoinHandle<()>, GatewayError> {
-    let (node_name, channel) = (s.node_name.clone(), s.channel);
-    let make = move || -> Result<(Box<dyn Inject>, String), GatewayError> {
-        let bus = Bus::new(&node_name)?;
-        let tx = H::sender(&bus, &channel)?;
-        Ok((Box::new(Slice { tx, _bus: bus }), channel.name.clone()))
-    };
-    let from = Pump {
-        sub: s.sub,
-        history: s.history,
-        rejections: s.rejections,
-    };
-    spawn(s.node_name, make, from)
+    s.start(|bus, channel| {
+        let tx = H::sender(&bus, channel)?;
+        Ok(Box::new(Slice { tx, _bus: bus }))
+    })
 }

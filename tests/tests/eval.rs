@@ -4,11 +4,9 @@
 use navone_tests::{binary, run_ok, small_dataset};
 use std::process::Command;
 
-#[test]
-fn oracle_succeeds_everywhere_and_blind_is_the_floor() {
-    let d = tempfile::tempdir().unwrap();
-    small_dataset(d.path());
-    let report = d.path().join("oracle.json");
+/// `eval --planner oracle` on `val_unseen` of the dataset in `dir`: its table and report.
+fn eval_oracle(dir: &std::path::Path) -> (String, serde_json::Value) {
+    let report = dir.join("oracle.json");
     let table = run_ok(
         Command::new(binary("navone-planner"))
             .args([
@@ -19,15 +17,23 @@ fn oracle_succeeds_everywhere_and_blind_is_the_floor() {
                 "oracle",
                 "--data",
             ])
-            .arg(d.path())
+            .arg(dir)
             .arg("--out")
             .arg(&report),
     );
+    let j = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    (table, j)
+}
+
+#[test]
+fn oracle_succeeds_everywhere_and_blind_is_the_floor() {
+    let d = tempfile::tempdir().unwrap();
+    small_dataset(d.path());
+    let (table, j) = eval_oracle(d.path());
     assert!(
         table.contains("paper") && table.contains("geometric"),
         "{table}"
     );
-    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let s = &j["summary"];
     assert_eq!(s["planner"], "oracle");
     assert_eq!(s["sr"], 1.0, "{s}");
@@ -78,22 +84,7 @@ fn eval_reports_each_instruction_style_of_a_mixed_dataset() {
             ])
             .arg(d.path()),
     );
-    let report = d.path().join("oracle.json");
-    let table = run_ok(
-        Command::new(binary("navone-planner"))
-            .args([
-                "eval",
-                "--split",
-                "val_unseen",
-                "--planner",
-                "oracle",
-                "--data",
-            ])
-            .arg(d.path())
-            .arg("--out")
-            .arg(&report),
-    );
-    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let (table, j) = eval_oracle(d.path());
     let by_style = j["summary"]["by_style"].as_object().unwrap();
     let episodes = j["episodes"].as_array().unwrap();
     let mut styles: Vec<&str> = episodes
