@@ -60,6 +60,8 @@ pub struct Summary {
     pub plan_ms_p90: f64,
     /// The same scores per instruction style.
     pub by_style: BTreeMap<String, MetricsSummary>,
+    /// Over the styles that name only the goal (`goal_*`), when there are any.
+    pub goal_only: Option<MetricsSummary>,
 }
 
 /// One planner × cost model over one split.
@@ -165,6 +167,12 @@ pub fn evaluate(
     for (r, m) in results.iter().zip(&metrics) {
         styles.entry(r.style.clone()).or_default().push(*m);
     }
+    let goal: Vec<&EpisodeMetrics> = styles
+        .iter()
+        .filter(|(s, _)| s.starts_with("goal_"))
+        .flat_map(|(_, m)| m)
+        .collect();
+    let goal_only = (!goal.is_empty()).then(|| MetricsSummary::aggregate(goal));
     let by_style = styles
         .into_iter()
         .map(|(s, m)| (s, MetricsSummary::aggregate(&m)))
@@ -183,6 +191,7 @@ pub fn evaluate(
             plan_ms_median: quantile(&times, 0.5),
             plan_ms_p90: quantile(&times, 0.9),
             by_style,
+            goal_only,
         },
         episodes: results,
     })
@@ -227,7 +236,9 @@ pub fn styles_table(m: &Summary) -> String {
         "{:<16} {:>8} {:>7} {:>7} {:>7} {:>7}",
         "Style", "Episodes", "TL", "NE", "SR", "SPL"
     );
-    for (style, g) in &m.by_style {
+    let goal = m.goal_only.as_ref().map(|g| ("goal (all shapes)", g));
+    let rows = m.by_style.iter().map(|(s, g)| (s.as_str(), g)).chain(goal);
+    for (style, g) in rows {
         let _ = writeln!(
             s,
             "{style:<16} {:>8} {:>7.2} {:>7.2} {:>7.1} {:>7.1}",

@@ -107,4 +107,10 @@ fn eval_reports_each_instruction_style_of_a_mixed_dataset() {
         assert_eq!(g["sr"], 1.0, "{style}: {g}");
         assert!(table.contains(style.as_str()), "{table}");
     }
+    let goal: u64 = by_style
+        .iter()
+        .filter(|(s, _)| s.starts_with("goal_"))
+        .map(|(_, g)| g["episodes"].as_u64().unwrap())
+        .sum();
+    assert_eq!(j["summary"]["goal_only"]["episodes"].as_u64(), Some(goal));
 }
