@@ -114,3 +114,45 @@ fn eval_reports_each_instruction_style_of_a_mixed_dataset() {
         .sum();
     assert_eq!(j["summary"]["goal_only"]["episodes"].as_u64(), Some(goal));
 }
+
+/// The Table 5 rows: `--noise` adds one row per level; a level outside [0, 1] is refused by
+/// name.
+#[test]
+fn noise_levels_add_rows_and_a_bad_level_is_refused() {
+    let table = run_ok(
+        Command::new(binary("navone-planner"))
+            .args([
+                "eval",
+                "--planner",
+                "navone",
+                "--limit",
+                "2",
+                "--noise",
+                "0.1,0.3",
+            ])
+            .args(["--checkpoint", "models/navone-tiny.safetensors", "--data"])
+            .arg(navone_tests::dataset())
+            .current_dir(navone_tests::workspace()),
+    );
+    assert!(
+        table.contains("navone+0.1") && table.contains("navone+0.3"),
+        "{table}"
+    );
+    let bad = Command::new(binary("navone-planner"))
+        .args([
+            "eval",
+            "--planner",
+            "navone",
+            "--noise",
+            "0.1,1.5",
+            "--data",
+        ])
+        .arg(navone_tests::dataset())
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && said.contains("level 1.5 is outside [0, 1]"),
+        "{said}"
+    );
+}

@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use navone_planner::eval::{evaluate, styles_table, table, Report};
 use navone_planner::{CostModel, PlannerKind};
 use navone_runtime::atomic_file::write_json;
-use navone_runtime::cli::number_list;
+use navone_runtime::cli::numbers;
 use navone_runtime::DatasetLayout;
 use std::path::PathBuf;
 
@@ -35,8 +35,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Combined noise levels for extra navone rows (paper Table 5), e.g. 0.05,0.1,0.2,0.3.
-    #[arg(long, value_name = "LEVELS", value_parser = noise_levels)]
-    noise: Option<Vec<f64>>,
+    #[arg(long, value_name = "LEVELS", value_delimiter = ',', value_parser = noise_level)]
+    noise: Vec<f64>,
     /// NavOne checkpoint (for --planner navone).
     #[arg(long, default_value = "models/navone-tiny.safetensors")]
     checkpoint: PathBuf,
@@ -45,17 +45,18 @@ pub struct EvalArgs {
     out: Option<PathBuf>,
 }
 
-fn noise_levels(text: &str) -> Result<Vec<f64>, String> {
-    let v = number_list::<f64>(text)?;
-    match v.iter().find(|p| !(0.0..=1.0).contains(*p)) {
-        Some(p) => Err(format!("level {p} is outside [0, 1]")),
-        None => Ok(v),
+/// One noise level: a number in [0, 1].
+fn noise_level(text: &str) -> Result<f64, String> {
+    let [p] = numbers::<f64, 1>(text)?;
+    match (0.0..=1.0).contains(&p) {
+        true => Ok(p),
+        false => Err(format!("level {p} is outside [0, 1]")),
     }
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
     let layout = DatasetLayout::new(&a.data);
-    let levels = a.noise.unwrap_or_default();
+    let levels = a.noise;
     if !levels.is_empty() && a.planner != PlannerKind::Navone {
         bail!("--noise applies to --planner navone (it corrupts the network's input map)");
     }
