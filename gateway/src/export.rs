@@ -8,7 +8,9 @@ use crate::wire::{attachment, bytes_of, type_name, Plain};
 use crate::GatewayError;
 use navone_runtime::ipc::iceoryx2::port::listener::Listener;
 use navone_runtime::ipc::iceoryx2::prelude::ipc;
-use navone_runtime::ipc::messages::{now_ns, FrameHeader, MapHeader, Validate};
+use navone_runtime::ipc::messages::{
+    frame_layers, map_layers, now_ns, FrameHeader, MapHeader, MessageError, Validate,
+};
 use navone_runtime::ipc::{
     Bus, Channel, IpcError, NodeHarness, Receiver, SliceReceiver, SliceSender, Wakes,
 };
@@ -19,8 +21,8 @@ use zenoh::Wait;
 /// One exported channel.
 pub trait Export {
     fn listener(&self) -> &Listener<ipc::Service>;
-    /// Sends what came since the last call; the number sent.
-    fn forward(&self, node: &NodeHarness) -> Result<usize, GatewayError>;
+    /// Sends what came since the last call.
+    fn forward(&self, node: &NodeHarness) -> Result<(), GatewayError>;
 }
 
 /// An exported channel as something the node's event loop wakes on, with the queryable that
@@ -87,15 +89,12 @@ impl<T: Plain + Validate + Debug> Export for Fixed<T> {
         self.rx.listener()
     }
 
-    fn forward(&self, node: &NodeHarness) -> Result<usize, GatewayError> {
-        let mut sent = Ok(0);
+    fn forward(&self, node: &NodeHarness) -> Result<(), GatewayError> {
+        let mut sent = Ok(());
         node.take(&self.rx, |m| {
-            if let Ok(n) = &mut sent {
+            if sent.is_ok() {
                 let bytes = bytes_of(m).to_vec();
-                match put(&self.out, self.last.as_ref(), bytes, type_name::<T>()) {
-                    Ok(()) => *n += 1,
-                    Err(e) => sent = Err(e),
-                }
+                sent = put(&self.out, self.last.as_ref(), bytes, type_name::<T>());
             }
         })?;
         sent
@@ -105,7 +104,7 @@ impl<T: Plain + Validate + Debug> Export for Fixed<T> {
 /// A header with a payload behind it (a map, a camera frame).
 pub trait Framed: Plain + Debug + Default {
     /// Whether `payload` is what the header says, and if not why.
-    fn check(&self, payload: &[u8]) -> Result<(), String>;
+    fn check(&self, payload: &[u8]) -> Result<(), MessageError>;
     /// A publisher of such samples (it grows with the payloads it is given).
     fn sender(bus: &Bus, ch: &Channel<Self>) -> Result<SliceSender<Self>, IpcError>;
 }
@@ -114,11 +113,8 @@ pub trait Framed: Plain + Debug + Default {
 const FIRST_SLICE_BYTES: usize = 1 << 16;
 
 impl Framed for MapHeader {
-    fn check(&self, payload: &[u8]) -> Result<(), String> {
-        let expected = self.validate().map_err(|e| e.to_string())?;
-        (payload.len() == expected)
-            .then_some(())
-            .ok_or_else(|| format!("{} payload bytes; expected {expected}", payload.len()))
+    fn check(&self, payload: &[u8]) -> Result<(), MessageError> {
+        map_layers(self, payload).map(|_| ())
     }
 
     fn sender(bus: &Bus, ch: &Channel<Self>) -> Result<SliceSender<Self>, IpcError> {
@@ -127,10 +123,8 @@ impl Framed for MapHeader {
 }
 
 impl Framed for FrameHeader {
-    fn check(&self, payload: &[u8]) -> Result<(), String> {
-        navone_runtime::ipc::messages::read_frame_payload(self, payload)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+    fn check(&self, payload: &[u8]) -> Result<(), MessageError> {
+        frame_layers(self, payload).map(|_| ())
     }
 
     fn sender(bus: &Bus, ch: &Channel<Self>) -> Result<SliceSender<Self>, IpcError> {
@@ -149,21 +143,18 @@ impl<H: Framed> Export for Slice<H> {
         self.rx.listener()
     }
 
-    fn forward(&self, node: &NodeHarness) -> Result<usize, GatewayError> {
-        let mut sent = Ok(0);
+    fn forward(&self, node: &NodeHarness) -> Result<(), GatewayError> {
+        let mut sent = Ok(());
         self.rx.for_each(|h, payload| {
             if let Err(why) = h.check(payload) {
                 node.reject(self.rx.name(), why);
                 return;
             }
-            if let Ok(n) = &mut sent {
+            if sent.is_ok() {
                 let mut bytes = Vec::with_capacity(size_of::<H>() + payload.len());
                 bytes.extend_from_slice(bytes_of(h));
                 bytes.extend_from_slice(payload);
-                match put(&self.out, self.last.as_ref(), bytes, type_name::<H>()) {
-                    Ok(()) => *n += 1,
-                    Err(e) => sent = Err(e),
-                }
+                sent = put(&self.out, self.last.as_ref(), bytes, type_name::<H>());
             }
         })?;
         sent

@@ -68,7 +68,7 @@ impl<H: Framed> Inject for Slice<H> {
         let bytes = sample.payload().to_bytes();
         let (mut h, payload) = read::<H>(&bytes, false).map_err(|e| e.to_string())?;
         h.shift_clock(by);
-        h.check(payload)?;
+        h.check(payload).map_err(|e| e.to_string())?;
         self.tx
             .send_with(h, payload.len(), |out| out.copy_from_slice(payload))
             .map_err(|e| e.to_string())

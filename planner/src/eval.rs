@@ -79,16 +79,7 @@ pub struct Report<'a> {
     pub other_runs: &'a [Run],
 }
 
-/// The `q`-quantile (0..=1) of `values` by nearest rank.
-pub fn quantile(values: &[f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
-    v[rank - 1]
-}
+pub use navone_runtime::metrics::quantile;
 
 /// Runs `planner` on the first `limit` episodes (all by default) of `split`.
 pub fn evaluate(
@@ -250,18 +241,4 @@ pub fn styles_table(m: &Summary) -> String {
         );
     }
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quantiles_by_nearest_rank() {
-        let v = [5.0, 1.0, 4.0, 2.0, 3.0];
-        assert_eq!(quantile(&v, 0.5), 3.0);
-        assert_eq!(quantile(&v, 0.9), 5.0);
-        assert_eq!(quantile(&v, 0.0), 1.0);
-        assert!(quantile(&[], 0.5).is_nan());
-    }
 }

@@ -1,6 +1,6 @@
 //! Navigation metrics of the paper (§5.1), in metres on the ground plane: success rate (final
 //! position within 3 m of the goal), SPL = S·l / max(p, l), trajectory length and
-//! navigation error.
+//! navigation error; and the nearest-rank quantile the reports use.
 
 use crate::episode::path_length_xz;
 use serde::{Deserialize, Serialize};
@@ -83,9 +83,29 @@ impl MetricsSummary {
     }
 }
 
+/// The `q`-quantile (0..=1) of `values` by nearest rank.
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[rank - 1]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantiles_by_nearest_rank() {
+        let v = [5.0, 1.0, 4.0, 2.0, 3.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.9), 5.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
 
     #[test]
     fn metrics_on_hand_computed_episodes() {

@@ -2,6 +2,7 @@
 //! sample count per split) for any dataset in the project's layout, with the instructions'
 //! word-count distribution and the share of each instruction style.
 
+use navone_runtime::metrics::quantile;
 use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile, SPLITS};
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -24,12 +25,6 @@ pub struct SplitStats {
     pub styles: BTreeMap<String, usize>,
 }
 
-/// The `q` quantile of sorted values (nearest rank).
-fn quantile(sorted: &[usize], q: f64) -> usize {
-    let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
-    sorted.get(i).copied().unwrap_or(0)
-}
-
 pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeError> {
     SPLITS
         .iter()
@@ -41,8 +36,11 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
             let mut scenes: Vec<&str> = eps.iter().map(|e| e.scene_id.as_str()).collect();
             scenes.sort_unstable();
             scenes.dedup();
-            let mut words: Vec<usize> = eps.iter().map(|e| e.instruction_words()).collect();
-            words.sort_unstable();
+            let words: Vec<f64> = eps.iter().map(|e| e.instruction_words() as f64).collect();
+            let words_at = |q: f64| match words.is_empty() {
+                true => 0,
+                false => quantile(&words, q) as usize,
+            };
             let mut styles = BTreeMap::new();
             for e in eps {
                 *styles.entry(e.instruction_style().to_string()).or_insert(0) += 1;
@@ -60,12 +58,7 @@ pub fn split_stats(layout: &DatasetLayout) -> Result<Vec<SplitStats>, EpisodeErr
                 min_path_m: lens.iter().copied().fold(f64::INFINITY, f64::min),
                 max_path_m: lens.iter().copied().fold(0.0, f64::max),
                 scenes: scenes.len(),
-                words_p10_p50_p90_max: [
-                    quantile(&words, 0.1),
-                    quantile(&words, 0.5),
-                    quantile(&words, 0.9),
-                    words.last().copied().unwrap_or(0),
-                ],
+                words_p10_p50_p90_max: [words_at(0.1), words_at(0.5), words_at(0.9), words_at(1.0)],
                 styles,
             })
         })

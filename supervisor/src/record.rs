@@ -11,7 +11,7 @@ use navone_runtime::ipc::messages::{
     now_ns, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MessageError,
     NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use navone_runtime::recording::bag::{self, BagInfo, TopicCount};
+use navone_runtime::recording::bag::{self, BagInfo, Span, TopicCount};
 use navone_runtime::recording::encode::{self, cdr};
 use navone_runtime::recording::{self as format, schemas, RecordingError, Topic};
 use serde::Serialize;
@@ -32,8 +32,7 @@ pub struct Recorder {
     channels: BTreeMap<&'static str, Channel>,
     sequence: u32,
     folder: PathBuf,
-    /// Log times of the first and the last message.
-    span: Option<(u64, u64)>,
+    span: Span,
     /// Why the recording stopped early, once it has.
     failed: Option<String>,
     /// Publish stamps are `CLOCK_MONOTONIC`; this turns them into wall-clock time.
@@ -76,7 +75,8 @@ impl Recorder {
                     let id = writer
                         .add_schema(topic.ty, "ros2msg", text.as_bytes())
                         .map_err(|e| fail(&e))?;
-                    *schema_ids.entry(topic.ty).or_insert(id)
+                    schema_ids.insert(topic.ty, id);
+                    id
                 }
             };
             let meta = BTreeMap::from([(
@@ -100,7 +100,7 @@ impl Recorder {
             channels,
             sequence: 0,
             folder: folder.into(),
-            span: None,
+            span: Span::default(),
             failed: None,
             wall_offset_ns: wall_ns() as i128 - now_ns() as i128,
         };
@@ -148,37 +148,24 @@ impl Recorder {
             log_time,
             publish_time: self.wall(stamp_ns),
         };
-        self.span = Some(
-            self.span
-                .map_or((log_time, log_time), |(a, _)| (a, log_time)),
-        );
+        self.span.add(log_time);
         if let Err(e) = self.writer.write_to_known_channel(&header, &cdr(msg)) {
             self.fail(&e);
         }
     }
 
     fn info(&self) -> BagInfo {
-        let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
-        let file = bag::mcap_path(&self.folder);
-        BagInfo {
-            file: file
-                .file_name()
-                .unwrap_or_default()
-                .to_string_lossy()
-                .into_owned(),
-            start_ns,
-            end_ns,
-            topics: self
-                .channels
-                .values()
-                .map(|c| TopicCount {
-                    name: c.topic.name.into(),
-                    ty: c.topic.ty.into(),
-                    qos: bag::qos_profiles(c.topic.latched),
-                    count: c.count,
-                })
-                .collect(),
-        }
+        let topics = self
+            .channels
+            .values()
+            .map(|c| TopicCount {
+                name: c.topic.name.into(),
+                ty: c.topic.ty.into(),
+                qos: bag::qos_profiles(c.topic.latched),
+                count: c.count,
+            })
+            .collect();
+        BagInfo::new(&bag::mcap_path(&self.folder), self.span, topics)
     }
 
     fn write_metadata(&mut self) {
@@ -207,9 +194,9 @@ impl Recorder {
 
     /// The pose, and `map → base_link` on `/tf`.
     pub fn pose(&mut self, m: &PoseMsg) {
-        let t = self.wall(m.stamp_ns);
-        self.write(format::POSE, m.stamp_ns, &encode::pose(m, t));
-        self.write(format::TF, m.stamp_ns, &encode::pose_transform(m, t));
+        let pose = encode::pose(m, self.wall(m.stamp_ns));
+        self.write(format::POSE, m.stamp_ns, &pose);
+        self.write(format::TF, m.stamp_ns, &encode::pose_transform(&pose));
     }
 
     pub fn plan(&mut self, m: &PlanMsg) {
@@ -335,7 +322,7 @@ pub fn recover(path: &Path) -> Result<Recovered, RecordingError> {
 struct Copy {
     schemas: BTreeMap<u16, (u16, String)>,
     channels: BTreeMap<u16, (u16, TopicCount)>,
-    span: Option<(u64, u64)>,
+    span: Span,
     messages: usize,
 }
 
@@ -375,8 +362,7 @@ impl Copy {
                     writer.write_to_known_channel(&header, &data)?;
                     count.count += 1;
                     self.messages += 1;
-                    let t = header.log_time;
-                    self.span = Some(self.span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                    self.span.add(header.log_time);
                 }
             }
             _ => {}
@@ -385,17 +371,8 @@ impl Copy {
     }
 
     fn info(&self, file: &Path) -> BagInfo {
-        let (start_ns, end_ns) = self.span.unwrap_or((0, 0));
-        BagInfo {
-            file: file
-                .file_name()
-                .unwrap_or_default()
-                .to_string_lossy()
-                .into_owned(),
-            start_ns,
-            end_ns,
-            topics: self.channels.values().map(|(_, c)| c.clone()).collect(),
-        }
+        let topics = self.channels.values().map(|(_, c)| c.clone()).collect();
+        BagInfo::new(file, self.span, topics)
     }
 }
 

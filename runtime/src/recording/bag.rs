@@ -16,6 +16,17 @@ pub struct TopicCount {
     pub count: u64,
 }
 
+/// Log times of a bag's first and last message, ns since the Unix epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Span(Option<(u64, u64)>);
+
+impl Span {
+    /// Widens the span to take in a message logged at `t`.
+    pub fn add(&mut self, t: u64) {
+        self.0 = Some(self.0.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+    }
+}
+
 /// What `metadata.yaml` says about a bag of one MCAP file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BagInfo {
@@ -25,6 +36,24 @@ pub struct BagInfo {
     pub start_ns: u64,
     pub end_ns: u64,
     pub topics: Vec<TopicCount>,
+}
+
+impl BagInfo {
+    /// The information of the bag whose MCAP file is `file`.
+    pub fn new(file: &Path, span: Span, topics: Vec<TopicCount>) -> Self {
+        let (start_ns, end_ns) = span.0.unwrap_or((0, 0));
+        let file = file
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        Self {
+            file,
+            start_ns,
+            end_ns,
+            topics,
+        }
+    }
 }
 
 /// The MCAP file of a bag folder, named as rosbag2 names it: `<folder>_0.mcap`.

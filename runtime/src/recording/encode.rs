@@ -7,8 +7,8 @@
 use super::ros_msgs::*;
 use super::{zup, BASE_FRAME, CAMERA_FRAME, MAP_FRAME};
 use crate::ipc::messages::{
-    ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MessageError, NodeStatusMsg,
-    PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+    frame_layers, map_layers, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader,
+    MessageError, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
 use crate::map::{OCC_FREE, OCC_OBSTACLE};
 use serde::{de::DeserializeOwned, Serialize};
@@ -64,10 +64,11 @@ pub fn pose(m: &PoseMsg, stamp_ns: u64) -> PoseStamped {
     }
 }
 
-fn transform(stamp_ns: u64, child: &str, pose: Pose) -> TfMessage {
+/// `map → child` at `pose`; `header` is the parent's (`map`).
+fn transform(header: Header, child: &str, pose: Pose) -> TfMessage {
     TfMessage {
         transforms: vec![TransformStamped {
-            header: header(stamp_ns, MAP_FRAME),
+            header,
             child_frame_id: child.into(),
             transform: Transform {
                 translation: pose.position,
@@ -77,9 +78,9 @@ fn transform(stamp_ns: u64, child: &str, pose: Pose) -> TfMessage {
     }
 }
 
-/// `map → base_link` at a pose.
-pub fn pose_transform(m: &PoseMsg, stamp_ns: u64) -> TfMessage {
-    transform(stamp_ns, BASE_FRAME, pose(m, stamp_ns).pose)
+/// `map → base_link` at a recorded pose.
+pub fn pose_transform(p: &PoseStamped) -> TfMessage {
+    transform(p.header.clone(), BASE_FRAME, p.pose)
 }
 
 /// The path (waypoints at the goal's height) and what the plan answers.
@@ -216,18 +217,8 @@ fn occupancy_of(cell: u8) -> u8 {
 /// row axis (+Z) is ROS's −X, so the grid is flipped to keep a right-handed cell frame, turned
 /// −90° about Z, with its origin at the corner of NavOne's last row on the floor.
 pub fn map(h: &MapHeader, payload: &[u8], stamp_ns: u64) -> Result<MapRecord, MessageError> {
-    let expected = h.validate()?;
-    if payload.len() != expected {
-        return Err(MessageError::MapPayloadSize {
-            width: h.width,
-            height: h.height,
-            expected,
-            found: payload.len(),
-        });
-    }
+    let [rgb, sem, occ] = map_layers(h, payload)?;
     let (w, rows) = (h.width as usize, h.height as usize);
-    let n = w * rows;
-    let occ = &payload[4 * n..];
     let data = (0..rows)
         .rev()
         .flat_map(|r| occ[r * w..(r + 1) * w].iter().map(|&c| occupancy_of(c)))
@@ -252,14 +243,8 @@ pub fn map(h: &MapHeader, payload: &[u8], stamp_ns: u64) -> Result<MapRecord, Me
     let size = (h.width, h.height);
     Ok(MapRecord {
         occupancy,
-        rgb: image(stamp_ns, MAP_FRAME, size, "rgb8", payload[..3 * n].to_vec()),
-        semantic: image(
-            stamp_ns,
-            MAP_FRAME,
-            size,
-            "mono8",
-            payload[3 * n..4 * n].to_vec(),
-        ),
+        rgb: image(stamp_ns, MAP_FRAME, size, "rgb8", rgb.to_vec()),
+        semantic: image(stamp_ns, MAP_FRAME, size, "mono8", sem.to_vec()),
     })
 }
 
@@ -275,23 +260,17 @@ pub struct FrameRecord {
 
 pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameRecord, MessageError> {
     // The same checks the mapper makes (size, intrinsics, pose) before any byte is used.
-    crate::ipc::messages::read_frame_payload(h, payload)?;
-    let n = h.width as usize * h.height as usize;
+    let layers = frame_layers(h, payload)?;
     let size = (h.width, h.height);
     let scale = h.depth_scale as f32;
-    let depth = payload[3 * n..5 * n]
+    let depth = layers
+        .depth
         .chunks_exact(2)
         .flat_map(|d| (u16::from_le_bytes([d[0], d[1]]) as f32 / scale).to_le_bytes())
         .collect();
-    let labels = (h.has_labels != 0).then(|| {
-        image(
-            stamp_ns,
-            CAMERA_FRAME,
-            size,
-            "mono8",
-            payload[5 * n..6 * n].to_vec(),
-        )
-    });
+    let labels = layers
+        .labels
+        .map(|l| image(stamp_ns, CAMERA_FRAME, size, "mono8", l.to_vec()));
     let (fx, fy, cx, cy) = (h.fx, h.fy, h.cx, h.cy);
     let info = CameraInfo {
         header: header(stamp_ns, CAMERA_FRAME),
@@ -311,17 +290,11 @@ pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameReco
         orientation: zup::optical_orientation(h.rotation).into(),
     };
     Ok(FrameRecord {
-        image: image(
-            stamp_ns,
-            CAMERA_FRAME,
-            size,
-            "rgb8",
-            payload[..3 * n].to_vec(),
-        ),
+        image: image(stamp_ns, CAMERA_FRAME, size, "rgb8", layers.rgb.to_vec()),
         depth: image(stamp_ns, CAMERA_FRAME, size, "32FC1", depth),
         labels,
         info,
-        tf: transform(stamp_ns, CAMERA_FRAME, camera),
+        tf: transform(header(stamp_ns, MAP_FRAME), CAMERA_FRAME, camera),
     })
 }
 

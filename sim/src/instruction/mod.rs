@@ -292,7 +292,7 @@ impl Words {
 }
 
 fn object(rng: &mut impl Rng, c: u8) -> String {
-    pick_str(rng, category(c).map(|c| c.spoken).unwrap_or(&["object"])).to_owned()
+    pick(rng, category(c).map(|c| c.spoken).unwrap_or(&["object"])).to_owned()
 }
 
 impl Route {
@@ -365,7 +365,7 @@ impl Route {
             } else {
                 EXIT
             };
-            clauses.push(pick_str(rng, kinds).replace("{r}", &words.room(self.start_room)));
+            clauses.push(pick(rng, kinds).replace("{r}", &words.room(self.start_room)));
         }
         let last_enter = enters.last().copied();
         let mut skip_next_enter = false;
@@ -380,7 +380,7 @@ impl Route {
                     } else {
                         THROUGH
                     };
-                    Some(pick_str(rng, kinds).replace("{r}", &words.room(*k)))
+                    Some(pick(rng, kinds).replace("{r}", &words.room(*k)))
                 }
                 Event::Turn(t) => self.turn(rng, &words, i, *t, detail, &mut skip_next_enter),
                 Event::Pass(c, side) => {
@@ -388,7 +388,7 @@ impl Route {
                         None
                     } else {
                         let o = object(rng, *c);
-                        let t = pick_str(rng, PASS);
+                        let t = pick(rng, PASS);
                         Some(t.replace("{o}", &o).replace("{s}", side.word()))
                     }
                 }
@@ -397,7 +397,7 @@ impl Route {
         }
         let o = object(rng, self.goal_category);
         let r = words.room(self.goal_room);
-        clauses.push(pick_str(rng, STOP).replace("{o}", &o).replace("{r}", &r));
+        clauses.push(pick(rng, STOP).replace("{o}", &o).replace("{r}", &r));
         join(rng, &clauses)
     }
 
@@ -406,12 +406,12 @@ impl Route {
         use templates::*;
         let a = self.start_turn.abs();
         if a > 135f64.to_radians() {
-            Some(pick_str(rng, TURN_AROUND).into())
+            Some(pick(rng, TURN_AROUND).into())
         } else if a > 45f64.to_radians() {
             let d = Dir::of(self.start_turn).word();
-            Some(pick_str(rng, FACE).replace("{d}", d))
+            Some(pick(rng, FACE).replace("{d}", d))
         } else if rng.random_bool(0.4) {
-            Some(pick_str(rng, AHEAD).into())
+            Some(pick(rng, AHEAD).into())
         } else {
             None
         }
@@ -438,11 +438,7 @@ impl Route {
             if s2 - s < 24.0 && a >= 60f64.to_radians() && rng.random_bool(0.6) {
                 let r = words.room(*k);
                 *skip_next_enter = true;
-                return Some(
-                    pick_str(rng, TURN_INTO)
-                        .replace("{d}", d)
-                        .replace("{r}", &r),
-                );
+                return Some(pick(rng, TURN_INTO).replace("{d}", d).replace("{r}", &r));
             }
         }
         let kinds = if a < 60f64.to_radians() {
@@ -452,7 +448,7 @@ impl Route {
         } else {
             TURN
         };
-        Some(pick_str(rng, kinds).replace("{d}", d))
+        Some(pick(rng, kinds).replace("{d}", d))
     }
 
     /// Writes an instruction whose length is near R2R's (aiming at 18–40 words), trying more
@@ -475,7 +471,8 @@ impl Route {
     }
 }
 
-fn pick_str<'a>(rng: &mut (impl Rng + ?Sized), items: &[&'a str]) -> &'a str {
+/// One of `items`, uniformly.
+fn pick<T: Copy>(rng: &mut (impl Rng + ?Sized), items: &[T]) -> T {
     items[rng.random_range(0..items.len())]
 }
 
@@ -488,9 +485,9 @@ fn join(rng: &mut impl Rng, clauses: &[String]) -> String {
         let mut sentence = String::new();
         for (k, c) in clauses[i..i + n].iter().enumerate() {
             if k > 0 {
-                sentence.push_str(pick_str(rng, &[", then ", " and ", ", ", " and then "]));
+                sentence.push_str(pick(rng, &[", then ", " and ", ", ", " and then "]));
             } else if i > 0 && rng.random_bool(0.25) {
-                sentence.push_str(pick_str(rng, &["then ", "next, ", "after that, "]));
+                sentence.push_str(pick(rng, &["then ", "next, ", "after that, "]));
             }
             sentence.push_str(c);
         }

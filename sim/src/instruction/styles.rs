@@ -6,7 +6,7 @@
 //! the house ([`crate::episodes::identifiable`]), or by its category alone when no other
 //! object in the house has it, so the words used pick out exactly the goal.
 
-use super::{object, pick_str, templates, Event, Route, Words};
+use super::{object, pick, templates, Event, Route, Words};
 use crate::rooms::RoomKind;
 use rand::Rng;
 
@@ -213,7 +213,7 @@ impl Route {
         let compact = matches!(style, Style::GoalNoun | Style::GoalPolite) && rng.random_bool(0.33);
         if compact {
             let (o, r) = (object(rng, self.goal_category), words.room(self.goal_room));
-            let text = pick_str(rng, shapes::COMPACT).replace("{ro}", &format!("{r} {o}"));
+            let text = pick(rng, shapes::COMPACT).replace("{ro}", &format!("{r} {o}"));
             let goal = GoalWords {
                 object: o,
                 room: Some(r),
@@ -226,7 +226,7 @@ impl Route {
         }
         let (or, goal) = self.goal_phrase(rng, &words);
         Written {
-            text: sentence(&pick_str(rng, shapes).replace("{or}", &or)),
+            text: sentence(&pick(rng, shapes).replace("{or}", &or)),
             style,
             goal: Some(goal),
         }
@@ -259,10 +259,10 @@ impl Route {
             RoomKind::Hallway => templates::ALONG_HALL,
             _ => templates::EXIT,
         };
-        let first = pick_str(rng, leave).replace("{r}", &words.room(self.start_room));
+        let first = pick(rng, leave).replace("{r}", &words.room(self.start_room));
         let (or, goal) = self.goal_phrase(rng, words);
-        let then = pick_str(rng, shapes::TO_GOAL).replace("{or}", &or);
-        let joint = pick_str(rng, &[" and ", ", then ", " and then "]);
+        let then = pick(rng, shapes::TO_GOAL).replace("{or}", &or);
+        let joint = pick(rng, &[" and ", ", then ", " and then "]);
         Written {
             text: sentence(&format!("{first}{joint}{then}")),
             style: Style::Partial,
@@ -281,7 +281,7 @@ impl Route {
     fn via_landmark(&self, rng: &mut impl Rng, l: u8) -> Written {
         let words = Words::new(rng);
         let (or, goal) = self.goal_phrase(rng, &words);
-        let text = pick_str(rng, shapes::LANDMARK)
+        let text = pick(rng, shapes::LANDMARK)
             .replace("{l}", &object(rng, l))
             .replace("{or}", &or);
         Written {
@@ -293,7 +293,7 @@ impl Route {
 
     /// A route, a partial route or a goal request, as people type it.
     fn casual(&self, rng: &mut impl Rng) -> Written {
-        let base = *pick_ref(rng, &[Style::Route, Style::Partial, Style::GoalImperative]);
+        let base = pick(rng, &[Style::Route, Style::Partial, Style::GoalImperative]);
         let w = self.write_style(rng, base);
         let mut text = w.text.to_lowercase();
         for (long, short) in shapes::CONTRACTIONS {
@@ -303,7 +303,7 @@ impl Route {
         let mut text = format!(
             "{}{text}",
             match rng.random_bool(0.5) {
-                true => pick_str(rng, shapes::FILLERS),
+                true => pick(rng, shapes::FILLERS),
                 false => "",
             }
         );
@@ -316,10 +316,6 @@ impl Route {
             goal: w.goal,
         }
     }
-}
-
-fn pick_ref<'a, T>(rng: &mut impl Rng, items: &'a [T]) -> &'a T {
-    &items[rng.random_range(0..items.len())]
 }
 
 /// Upper-cases the first letter and ends with a full stop (unless a question).

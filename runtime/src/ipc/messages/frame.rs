@@ -116,9 +116,22 @@ impl CameraFrame {
     }
 }
 
-/// Decodes and validates a camera frame: the header (size, intrinsics, pose, the labels
-/// flag) before any byte of the payload is read.
-pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, MessageError> {
+/// A camera-frame payload checked against its header, as its layers (no byte copied).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameLayers<'a> {
+    pub pose: Pose,
+    pub rgb: &'a [u8],
+    /// `u16` little-endian, scaled by the header's `depth_scale`.
+    pub depth: &'a [u8],
+    pub labels: Option<&'a [u8]>,
+}
+
+/// Validates a camera frame (the header: size, intrinsics, pose, the labels flag, before any
+/// byte of the payload is looked at; then the payload's size) and splits it into its layers.
+pub fn frame_layers<'a>(
+    h: &FrameHeader,
+    payload: &'a [u8],
+) -> Result<FrameLayers<'a>, MessageError> {
     let bad = |problem: String| MessageError::Invalid {
         what: "camera frame header",
         problem,
@@ -132,34 +145,46 @@ pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame
     if h.has_labels > 1 {
         return Err(bad(format!("has_labels {}; expected 0 or 1", h.has_labels)));
     }
-    let camera = h.intrinsics();
-    camera.validate().map_err(bad)?;
+    h.intrinsics().validate().map_err(bad)?;
     let pose = Pose::from_r2r(h.position, h.rotation)
         .ok_or_else(|| bad("the pose is not finite or its rotation is degenerate".into()))?;
+    if payload.len() != expected {
+        return Err(MessageError::FramePayloadSize {
+            width: h.width,
+            height: h.height,
+            expected,
+            found: payload.len(),
+        });
+    }
+    let n = h.width as usize * h.height as usize;
+    Ok(FrameLayers {
+        pose,
+        rgb: &payload[..3 * n],
+        depth: &payload[3 * n..5 * n],
+        labels: (h.has_labels != 0).then(|| &payload[5 * n..]),
+    })
+}
+
+/// Decodes and validates a camera frame ([`frame_layers`]).
+pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, MessageError> {
+    let layers = frame_layers(h, payload)?;
+    let camera = h.intrinsics();
     let size_err = || MessageError::FramePayloadSize {
         width: h.width,
         height: h.height,
-        expected,
+        expected: payload.len(),
         found: payload.len(),
     };
-    if payload.len() != expected {
-        return Err(size_err());
-    }
-    let n = h.width as usize * h.height as usize;
-    let rgb =
-        RgbImage::from_raw(h.width, h.height, payload[..3 * n].to_vec()).ok_or_else(size_err)?;
+    let rgb = RgbImage::from_raw(h.width, h.height, layers.rgb.to_vec()).ok_or_else(size_err)?;
     let k = 1.0 / h.depth_scale as f32;
-    let depth = payload[3 * n..5 * n]
+    let depth = layers
+        .depth
         .chunks_exact(2)
         .map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 * k)
         .collect();
-    let labels = if h.has_labels != 0 {
-        Some(
-            GrayImage::from_raw(h.width, h.height, payload[5 * n..].to_vec())
-                .ok_or_else(size_err)?,
-        )
-    } else {
-        None
+    let labels = match layers.labels {
+        Some(l) => Some(GrayImage::from_raw(h.width, h.height, l.to_vec()).ok_or_else(size_err)?),
+        None => None,
     };
     Ok(CameraFrame {
         stamp_ns: h.stamp_ns,
@@ -170,7 +195,7 @@ pub fn read_frame_payload(h: &FrameHeader, payload: &[u8]) -> Result<CameraFrame
             rgb,
             depth,
             labels,
-            pose,
+            pose: layers.pose,
         },
     })
 }

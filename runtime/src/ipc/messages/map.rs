@@ -107,23 +107,38 @@ pub fn write_map_payload(map: &TopDownMap, out: &mut [u8]) {
     out[4 * n..5 * n].copy_from_slice(map.occ.as_raw());
 }
 
-/// Reads a map back from a header and its payload, validating both.
-pub fn read_map_payload(header: &MapHeader, payload: &[u8]) -> Result<TopDownMap, MessageError> {
+/// A map payload checked against its header, as its layers `rgb | sem | occ` (no byte
+/// copied).
+pub fn map_layers<'a>(
+    header: &MapHeader,
+    payload: &'a [u8],
+) -> Result<[&'a [u8]; 3], MessageError> {
     let expected = header.validate()?;
+    if payload.len() != expected {
+        return Err(MessageError::MapPayloadSize {
+            width: header.width,
+            height: header.height,
+            expected,
+            found: payload.len(),
+        });
+    }
+    let n = expected / 5;
+    Ok([&payload[..3 * n], &payload[3 * n..4 * n], &payload[4 * n..]])
+}
+
+/// Reads a map back from a header and its payload, validating both ([`map_layers`]).
+pub fn read_map_payload(header: &MapHeader, payload: &[u8]) -> Result<TopDownMap, MessageError> {
+    let [rgb, sem, occ] = map_layers(header, payload)?;
     let (w, h) = (header.width, header.height);
     let size = MessageError::MapPayloadSize {
         width: w,
         height: h,
-        expected,
+        expected: payload.len(),
         found: payload.len(),
     };
-    if payload.len() != expected {
-        return Err(size);
-    }
-    let n = expected / 5;
-    let rgb = RgbImage::from_raw(w, h, payload[..3 * n].to_vec());
-    let sem = GrayImage::from_raw(w, h, payload[3 * n..4 * n].to_vec());
-    let occ = GrayImage::from_raw(w, h, payload[4 * n..].to_vec());
+    let rgb = RgbImage::from_raw(w, h, rgb.to_vec());
+    let sem = GrayImage::from_raw(w, h, sem.to_vec());
+    let occ = GrayImage::from_raw(w, h, occ.to_vec());
     match (rgb, sem, occ) {
         (Some(rgb), Some(sem), Some(occ)) => Ok(TopDownMap::new(header.meta(), rgb, sem, occ)?),
         _ => Err(size),

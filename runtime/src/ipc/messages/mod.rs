@@ -11,10 +11,12 @@ mod map;
 mod validate;
 
 pub use frame::{
-    frame_payload_len, read_frame_payload, write_frame_payload, CameraFrame, FrameHeader,
-    MAX_FRAME_SIDE,
+    frame_layers, frame_payload_len, read_frame_payload, write_frame_payload, CameraFrame,
+    FrameHeader, FrameLayers, MAX_FRAME_SIDE,
 };
-pub use map::{map_payload_len, read_map_payload, write_map_payload, MapHeader, MAX_MAP_SIDE};
+pub use map::{
+    map_layers, map_payload_len, read_map_payload, write_map_payload, MapHeader, MAX_MAP_SIDE,
+};
 pub use validate::Validate;
 
 use crate::geometry::Pose;
