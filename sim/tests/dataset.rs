@@ -16,9 +16,12 @@ fn sim() -> Command {
     Command::new(env!("CARGO_BIN_EXE_navone-sim"))
 }
 
+/// A route-only dataset: these tests check the route descriptions' own properties (the goal
+/// named, turning around first, R2R's length); the styles' tests are in `instruction`.
 fn generate(out: &Path, threads: &str) {
     let st = sim()
-        .args(["generate", "--seed", "11", "--scale", "0.03", "--out"])
+        .args(["generate", "--seed", "11", "--scale", "0.03", "--styles", "route"])
+        .arg("--out")
         .arg(out)
         .env("RAYON_NUM_THREADS", threads)
         .output()

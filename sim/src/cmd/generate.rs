@@ -18,10 +18,10 @@ pub struct GenerateArgs {
     /// 1003 episodes).
     #[arg(long, default_value_t = 1.0)]
     scale: f64,
-    /// Instruction styles: `route` (R2R's full route descriptions, the shipped checkpoint's
-    /// training data) or `mixed` (goal requests, partial routes, landmarks, casual; shares
-    /// in the README).
-    #[arg(long, value_enum, default_value_t = StyleMix::Route)]
+    /// Instruction styles: `mixed` (full routes, goal requests, partial routes, landmarks,
+    /// casual; shares in the README: the shipped checkpoint's training data) or `route`
+    /// (R2R's full route descriptions only).
+    #[arg(long, value_enum, default_value_t = StyleMix::Mixed)]
     styles: StyleMix,
 }
 

@@ -100,10 +100,10 @@ impl Style {
 )]
 #[serde(rename_all = "snake_case")]
 pub enum StyleMix {
-    /// R2R's full route descriptions only (what the shipped checkpoint was trained on).
-    #[default]
+    /// R2R's full route descriptions only (what the first checkpoint was trained on).
     Route,
-    /// Every style, in the shares of [`SHARES`].
+    /// Every style, in the shares of [`SHARES`] (the default dataset).
+    #[default]
     Mixed,
 }
 
