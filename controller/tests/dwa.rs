@@ -3,6 +3,7 @@
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use navone_controller::follow::drive;
 use navone_controller::{ControllerConfig, Dwa, Status, StopReason};
+use navone_runtime::map::OCC_UNKNOWN;
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{MapMeta, Pose, TopDownMap};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -120,6 +121,39 @@ fn dead_end_ends_blocked_without_touching_the_wall() {
     assert_eq!(d.collision_steps, 0);
     let last = d.trajectory.last().unwrap();
     assert!(last[1] < 2.9 - 0.18 + 0.01, "stopped at z = {}", last[1]);
+}
+
+#[test]
+fn never_drives_into_space_nothing_has_observed() {
+    // The corridor of `straight_corridor`, unobserved from x = 5 m on (a live map's edge),
+    // with a plan through it (an explorer's plan may cross unknown space).
+    let mut m = map(200, 40, |r, c| {
+        (10..30).contains(&r) && (2..198).contains(&c)
+    });
+    for r in 10..30 {
+        for c in 100..198 {
+            m.occ.put_pixel(c, r, Luma([OCC_UNKNOWN]));
+        }
+    }
+    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
+    let d = drive(
+        &mut Dwa::new(cfg()),
+        &m,
+        &plan,
+        &facing(0.5, 1.0, -FRAC_PI_2),
+    );
+    assert!(matches!(d.status, Status::Blocked(_)), "{:?}", d.status);
+    // `collision_steps` counts every step whose footprint overlaps a cell not free.
+    assert_eq!(d.collision_steps, 0);
+    let furthest = d.trajectory.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
+    assert!(
+        furthest <= 5.0 - cfg().radius + 1e-6,
+        "drove to x = {furthest}"
+    );
+    assert!(
+        furthest > 3.5,
+        "stopped at x = {furthest}, far from the unknown edge"
+    );
 }
 
 #[test]

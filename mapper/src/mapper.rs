@@ -6,10 +6,11 @@
 use crate::ade20k;
 use crate::config::{ConfigError, LabelSet, MapperConfig};
 use crate::floor::{fit_floor, FloorError, FloorFit};
-use crate::project::{project, Projection};
+use crate::project::project;
 use crate::voxels::{VoxelGrid, NO_LABEL};
 use nalgebra::Vector3;
 use navone_runtime::rgbd::{FrameView, Intrinsics};
+use navone_runtime::TopDownMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -39,10 +40,10 @@ pub fn floor_i64(v: f64) -> i64 {
 /// One observation of a voxel: its index, a colour and a label (or [`NO_LABEL`]).
 pub type Observation = ([i64; 3], [u8; 3], u8);
 
-/// A snapshot: the map, which cells were observed, and the floor it was projected on.
+/// A snapshot: the map (unobserved cells unknown) and the floor it was projected on.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
-    pub projection: Projection,
+    pub map: TopDownMap,
     pub floor: FloorFit,
 }
 
@@ -256,9 +257,9 @@ impl Mapper {
     pub fn snapshot(&self) -> Result<Snapshot, MapperError> {
         let cfg = &self.cfg;
         let floor = self.floor()?;
-        let projection = project(&self.grid, &floor.align, cfg, &self.cameras)
+        let map = project(&self.grid, &floor.align, cfg, &self.cameras)
             .ok_or(MapperError::NothingInBand(cfg.band))?;
-        Ok(Snapshot { projection, floor })
+        Ok(Snapshot { map, floor })
     }
 }
 
@@ -267,7 +268,8 @@ mod tests {
     use super::*;
     use image::{GrayImage, RgbImage};
     use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
-    use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+    use navone_runtime::map::{Occupancy, OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+    use navone_runtime::Pixel;
     use navone_runtime::Pose;
     use navone_runtime::FLOOR;
 
@@ -331,7 +333,7 @@ mod tests {
         assert_eq!(integrate_one(&mut mapper, true), 400);
         let snap = mapper.snapshot().unwrap();
         assert!(snap.floor.plane.tilt_deg() < 0.1);
-        let m = &snap.projection.map;
+        let m = &snap.map;
         assert_eq!((m.width(), m.height()), (20, 20));
         assert!(m.meta.origin_x.abs() < 1e-9 && m.meta.origin_z.abs() < 1e-9);
         let ring = |i: u32| !(2..=17).contains(&i);
@@ -339,7 +341,7 @@ mod tests {
         for r in 0..20 {
             for c in 0..20 {
                 let at = format!("cell ({r}, {c})");
-                let seen = snap.projection.observed[(r * 20 + c) as usize];
+                let seen = m.is_observed(Pixel::new(r as i64, c as i64));
                 let red = [200, 0, 0];
                 let blue = [0, 0, 200];
                 let expected = if ring(r) || ring(c) {
@@ -360,7 +362,7 @@ mod tests {
                     assert_eq!(m.occ.get_pixel(c, r).0[0], occ, "{at}");
                 } else {
                     assert!(!seen, "{at} is hidden by the table");
-                    assert_eq!(m.occ.get_pixel(c, r).0[0], OCC_OBSTACLE, "{at}");
+                    assert_eq!(m.occ.get_pixel(c, r).0[0], OCC_UNKNOWN, "{at}");
                 }
             }
         }
@@ -374,7 +376,7 @@ mod tests {
         };
         let mut mapper = Mapper::new(cfg).unwrap();
         integrate_one(&mut mapper, false);
-        let m = mapper.snapshot().unwrap().projection.map;
+        let m = mapper.snapshot().unwrap().map;
         assert_eq!(m.occ.get_pixel(9, 9).0[0], OCC_OBSTACLE);
         assert_eq!(m.occ.get_pixel(0, 0).0[0], OCC_FREE);
         assert_eq!(m.sem.get_pixel(0, 0).0[0], FLOOR);
@@ -389,12 +391,12 @@ mod tests {
         let mut mapper = Mapper::new(cfg).unwrap();
         integrate_one(&mut mapper, true);
         let snap = mapper.snapshot().unwrap();
-        let m = &snap.projection.map;
+        let m = &snap.map;
         // Cell (6, 6), centre (0.325, 0.325), is hidden by the table but 0.25 m from the
         // camera's ground point: free. Cell (2, 2) is 0.53 m away: still unobserved.
         assert_eq!(m.occ.get_pixel(6, 6).0[0], OCC_FREE);
-        assert!(snap.projection.observed[6 * 20 + 6]);
-        assert!(!snap.projection.observed[2 * 20 + 2]);
+        assert!(m.is_observed(Pixel::new(6, 6)));
+        assert_eq!(m.occupancy_at(Pixel::new(2, 2)), Some(Occupancy::Unknown));
         // What the camera saw keeps its class.
         assert_eq!(m.sem.get_pixel(9, 9).0[0], TABLE);
     }

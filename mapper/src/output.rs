@@ -1,11 +1,11 @@
 //! Writing a mapped scene: the scene folder the planner reads (`rgb.png`, `sem.png`,
 //! `occ.png`, `map.ron`) and, beside it, the ROS `map_server` pair `map.pgm` + `map.yaml`
-//! (free 254, occupied 0, unobserved 205; the ROS map frame has x = world X, y = −world Z).
+//! (free 254, occupied 0, unknown 205 as in `occ.png`; the ROS map frame has x = world X,
+//! y = −world Z).
 
-use crate::project::Projection;
 use navone_runtime::atomic_file::write_atomic;
-use navone_runtime::map::OCC_FREE;
-use navone_runtime::SceneError;
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use navone_runtime::{SceneError, TopDownMap};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -24,22 +24,20 @@ pub const PGM_FILE: &str = "map.pgm";
 pub const YAML_FILE: &str = "map.yaml";
 
 /// The PGM bytes of the occupancy layer.
-pub fn pgm(p: &Projection) -> Vec<u8> {
-    let (w, h) = (p.map.width(), p.map.height());
+pub fn pgm(map: &TopDownMap) -> Vec<u8> {
+    let (w, h) = (map.width(), map.height());
     let mut out = format!("P5\n# NavOne mapper\n{w} {h}\n255\n").into_bytes();
-    for (i, &occ) in p.map.occ.as_raw().iter().enumerate() {
-        out.push(match (p.observed[i], occ == OCC_FREE) {
-            (false, _) => 205,
-            (true, true) => 254,
-            (true, false) => 0,
-        });
-    }
+    out.extend(map.occ.as_raw().iter().map(|&occ| match occ {
+        OCC_FREE => 254,
+        OCC_UNKNOWN => 205,
+        _ => OCC_OBSTACLE,
+    }));
     out
 }
 
 /// The map_server YAML: the image's lower-left corner is the origin.
-pub fn yaml(p: &Projection) -> String {
-    let m = &p.map.meta;
+pub fn yaml(map: &TopDownMap) -> String {
+    let m = &map.meta;
     let bottom_z = m.origin_z + m.height as f64 * m.meters_per_pixel;
     format!(
         "image: {PGM_FILE}\nmode: trinary\nresolution: {}\norigin: [{:.6}, {:.6}, 0.0]\n\
@@ -49,11 +47,40 @@ pub fn yaml(p: &Projection) -> String {
 }
 
 /// Writes the scene folder and the ROS pair into `dir` (each file atomically).
-pub fn write_scene(p: &Projection, dir: &Path) -> Result<(), OutputError> {
-    p.map.save(dir)?;
-    for (file, bytes) in [(PGM_FILE, pgm(p)), (YAML_FILE, yaml(p).into_bytes())] {
+pub fn write_scene(map: &TopDownMap, dir: &Path) -> Result<(), OutputError> {
+    map.save(dir)?;
+    for (file, bytes) in [(PGM_FILE, pgm(map)), (YAML_FILE, yaml(map).into_bytes())] {
         let path = dir.join(file);
         write_atomic(&path, &bytes).map_err(|source| OutputError::Write { path, source })?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, Luma, RgbImage};
+    use navone_runtime::{MapMeta, Pixel};
+
+    #[test]
+    fn the_three_occupancy_states_reach_occ_png_and_the_ros_pgm() {
+        let meta = MapMeta {
+            meters_per_pixel: 0.05,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width: 3,
+            height: 1,
+            floor_y: 0.0,
+        };
+        let values = [OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN];
+        let occ = GrayImage::from_fn(3, 1, |x, _| Luma([values[x as usize]]));
+        let map = TopDownMap::new(meta, RgbImage::new(3, 1), GrayImage::new(3, 1), occ).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        write_scene(&map, dir.path()).unwrap();
+        let back = TopDownMap::load(dir.path()).unwrap();
+        assert_eq!(back.occ.as_raw(), &values);
+        assert!(!back.is_observed(Pixel::new(0, 2)));
+        let pgm = std::fs::read(dir.path().join(PGM_FILE)).unwrap();
+        assert_eq!(&pgm[pgm.len() - 3..], &[254, 0, 205]);
+    }
 }

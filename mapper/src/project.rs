@@ -2,23 +2,16 @@
 //! voxel of the floor-level band (what a camera looking straight down at the band sees);
 //! each output cell then takes the mean colour and the majority label of its observed
 //! columns, and is free iff that label is floor (paper, Steps 3–5) or, without labels,
-//! iff most of its columns hold floor points and nothing up to the robot's height. Optionally
-//! the floor under the robot (which no camera sees) is marked free from the camera poses.
+//! iff most of its columns hold floor points and nothing up to the robot's height; a cell
+//! none of whose columns saw anything is unknown. Optionally the floor under the robot
+//! (which no camera sees) is marked free from the camera poses.
 
 use crate::config::MapperConfig;
 use crate::voxels::{VoxelGrid, NO_LABEL};
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use nalgebra::{Isometry3, Point3, Vector3};
-use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
 use navone_runtime::{MapMeta, TopDownMap, FLOOR, NUM_CATEGORIES, VOID};
-
-/// A projected map and which of its cells anything was seen in.
-#[derive(Debug, Clone)]
-pub struct Projection {
-    pub map: TopDownMap,
-    /// Row-major, one per output cell.
-    pub observed: Vec<bool>,
-}
 
 #[derive(Clone, Copy)]
 struct Column {
@@ -96,7 +89,7 @@ pub fn project(
     align: &Isometry3<f64>,
     cfg: &MapperConfig,
     cameras: &[Vector3<f64>],
-) -> Option<Projection> {
+) -> Option<TopDownMap> {
     let lattice = Lattice {
         align,
         anchor: cfg.grid_anchor,
@@ -117,7 +110,7 @@ pub fn project(
     let mut columns = columns(grid, &lattice, cfg, &feet)?;
     fill_columns(grid, &lattice, cfg, &mut columns);
     mark_feet(&lattice, footprint, &feet, &mut columns);
-    let (w, h, rgb, sem, occ, observed) = cells(&columns);
+    let (w, h, rgb, sem, occ) = cells(&columns);
     let meta = MapMeta {
         meters_per_pixel: cfg.output_m,
         origin_x: cfg.grid_anchor.0 + columns.c0 as f64 * cfg.voxel_m,
@@ -126,8 +119,7 @@ pub fn project(
         height: h,
         floor_y: 0.0,
     };
-    let map = TopDownMap::new(meta, rgb, sem, occ).ok()?;
-    Some(Projection { map, observed })
+    TopDownMap::new(meta, rgb, sem, occ).ok()
 }
 
 /// Empty columns over the extent of the band's voxels and the cameras' footprints, aligned
@@ -225,30 +217,27 @@ fn mark_feet(lattice: &Lattice, footprint: f64, feet: &[(f64, f64)], columns: &m
 
 /// The output layers: each cell the mean colour and the majority label of its observed
 /// columns (without labels, floor if most columns hold floor and nothing above it); free
-/// iff floor. Returns the size, the three layers and which cells were observed.
-fn cells(columns: &Columns) -> (u32, u32, RgbImage, GrayImage, GrayImage, Vec<bool>) {
+/// iff floor, unknown where nothing was seen. Returns the size and the three layers.
+fn cells(columns: &Columns) -> (u32, u32, RgbImage, GrayImage, GrayImage) {
     let (k, cw) = (columns.k, columns.cw);
     let (out_w, out_h) = (cw / k, columns.cols.len() as i64 / cw / k);
     let (w, h) = (out_w as u32, out_h as u32);
     let mut rgb = RgbImage::new(w, h);
     let mut sem = GrayImage::new(w, h);
-    let mut occ = GrayImage::from_pixel(w, h, Luma([OCC_OBSTACLE]));
-    let mut observed = vec![false; (w * h) as usize];
+    let mut occ = GrayImage::from_pixel(w, h, Luma([OCC_UNKNOWN]));
     for orow in 0..out_h {
         for ocol in 0..out_w {
             let Some((mean, class)) = cell(columns, orow, ocol) else {
                 continue;
             };
             let (x, y) = (ocol as u32, orow as u32);
-            observed[(orow * out_w + ocol) as usize] = true;
             rgb.put_pixel(x, y, Rgb(mean));
             sem.put_pixel(x, y, Luma([class]));
-            if class == FLOOR {
-                occ.put_pixel(x, y, Luma([OCC_FREE]));
-            }
+            let free = class == FLOOR;
+            occ.put_pixel(x, y, Luma([if free { OCC_FREE } else { OCC_OBSTACLE }]));
         }
     }
-    (w, h, rgb, sem, occ, observed)
+    (w, h, rgb, sem, occ)
 }
 
 /// The mean colour and the class of output cell `(orow, ocol)`; `None` when none of its

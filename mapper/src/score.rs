@@ -1,8 +1,9 @@
 //! Scoring a mapped scene against the ground-truth map it should reproduce: free-space IoU,
-//! semantic accuracy on the cells the map observed, and coverage of the true free area.
-//! Cells are compared at the ground truth's cell centres, looked up in the mapped grid.
+//! semantic accuracy on the cells the map observed, coverage of the true free area, and the
+//! map's registration (the shift that would fit it best: a map 10 cm off still has a free
+//! IoU above 0.9, so IoU alone does not catch it). Cells are compared at the ground truth's
+//! cell centres, looked up in the mapped grid.
 
-use crate::project::Projection;
 use navone_runtime::map::OCC_FREE;
 use navone_runtime::{Pixel, TopDownMap};
 use serde::Serialize;
@@ -15,10 +16,48 @@ pub struct Score {
     pub semantic_accuracy: f64,
     /// Share of the true free cells the map observed.
     pub coverage: f64,
+    /// The shift (rows, columns of the truth's cells, each within ±[`MAX_SHIFT`]) by which
+    /// the map lies off the truth: where its free IoU is highest ((0, 0) for a map in
+    /// register; the smaller shift wins a tie).
+    pub alignment_cells: [i64; 2],
 }
 
-pub fn score(mapped: &Projection, truth: &TopDownMap) -> Score {
-    let m = &mapped.map;
+/// The largest shift [`Score::alignment_cells`] looks for, cells.
+pub const MAX_SHIFT: i64 = 3;
+
+/// Free IoU over the truth's cells of the map looked up `shift` truth cells away.
+fn free_iou_shifted(m: &TopDownMap, truth: &TopDownMap, [dr, dc]: [i64; 2]) -> f64 {
+    let (mt, tt) = (m.transform(), truth.transform());
+    let s = truth.meta.meters_per_pixel;
+    let (mut inter, mut union) = (0usize, 0usize);
+    for r in 0..truth.height() as i64 {
+        for c in 0..truth.width() as i64 {
+            let w = tt.pixel_center_to_world(Pixel::new(r, c));
+            let gt_free = truth.is_free(Pixel::new(r, c));
+            let pred_free = m.is_free(mt.world_to_pixel(w.x + dc as f64 * s, w.y + dr as f64 * s));
+            inter += (gt_free && pred_free) as usize;
+            union += (gt_free || pred_free) as usize;
+        }
+    }
+    inter as f64 / union.max(1) as f64
+}
+
+/// [`Score::alignment_cells`].
+pub fn alignment(m: &TopDownMap, truth: &TopDownMap) -> [i64; 2] {
+    let shifts =
+        (-MAX_SHIFT..=MAX_SHIFT).flat_map(|r| (-MAX_SHIFT..=MAX_SHIFT).map(move |c| [r, c]));
+    let mut best = ([0, 0], free_iou_shifted(m, truth, [0, 0]));
+    for shift in shifts {
+        let iou = free_iou_shifted(m, truth, shift);
+        let size = |[r, c]: [i64; 2]| r.abs().max(c.abs());
+        if iou > best.1 || (iou == best.1 && size(shift) < size(best.0)) {
+            best = (shift, iou);
+        }
+    }
+    best.0
+}
+
+pub fn score(m: &TopDownMap, truth: &TopDownMap) -> Score {
     let mt = m.transform();
     let tt = truth.transform();
     let (mut inter, mut union) = (0usize, 0usize);
@@ -29,10 +68,7 @@ pub fn score(mapped: &Projection, truth: &TopDownMap) -> Score {
             let w = tt.pixel_center_to_world(Pixel::new(r as i64, c as i64));
             let p = mt.world_to_pixel(w.x, w.y);
             let gt_free = truth.occ.get_pixel(c, r).0[0] == OCC_FREE;
-            let looked = m
-                .contains(p)
-                .then_some((p.row as u32, p.col as u32))
-                .filter(|&(pr, pc)| mapped.observed[(pr * m.width() + pc) as usize]);
+            let looked = m.is_observed(p).then_some((p.row as u32, p.col as u32));
             let pred_free = looked.is_some_and(|(pr, pc)| m.occ.get_pixel(pc, pr).0[0] == OCC_FREE);
             inter += (gt_free && pred_free) as usize;
             union += (gt_free || pred_free) as usize;
@@ -61,5 +97,53 @@ pub fn score(mapped: &Projection, truth: &TopDownMap) -> Score {
         free_iou: ratio(inter, union),
         semantic_accuracy: ratio(correct, observed),
         coverage: ratio(seen_free, true_free),
+        alignment_cells: alignment(m, truth),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, Luma, RgbImage};
+    use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+    use navone_runtime::{MapMeta, FLOOR, WALL};
+
+    /// A 3 × 3 m room of 5 cm cells: walls round it, a wall stub and a pillar inside.
+    fn room() -> TopDownMap {
+        let wall = |x: u32, y: u32| {
+            x < 2
+                || y < 2
+                || x >= 58
+                || y >= 58
+                || (x == 30 && y < 25)
+                || (40..44).contains(&x) && (40..44).contains(&y)
+        };
+        let sem = GrayImage::from_fn(60, 60, |x, y| Luma([if wall(x, y) { WALL } else { FLOOR }]));
+        let occ = GrayImage::from_fn(60, 60, |x, y| {
+            Luma([if wall(x, y) { OCC_OBSTACLE } else { OCC_FREE }])
+        });
+        let meta = MapMeta {
+            meters_per_pixel: 0.05,
+            origin_x: 1.0,
+            origin_z: -2.0,
+            width: 60,
+            height: 60,
+            floor_y: 0.0,
+        };
+        TopDownMap::new(meta, RgbImage::new(60, 60), sem, occ).unwrap()
+    }
+
+    #[test]
+    fn a_map_ten_centimetres_off_keeps_a_high_iou_but_not_its_registration() {
+        let truth = room();
+        let exact = score(&truth, &truth);
+        assert_eq!(exact.free_iou, 1.0);
+        assert_eq!(exact.alignment_cells, [0, 0]);
+        let mut off = truth.clone();
+        off.meta.origin_x += 0.10;
+        off.meta.origin_z -= 0.05;
+        let s = score(&off, &truth);
+        assert!(s.free_iou > 0.85, "IoU {} alone would pass it", s.free_iou);
+        assert_eq!(s.alignment_cells, [-1, 2]);
     }
 }

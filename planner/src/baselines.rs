@@ -6,6 +6,8 @@
 use crate::extract::{CostModel, Extractor};
 use crate::planner::{Plan, PlanError, PlanRequest, Planner};
 use crate::targets::{goal_target, path_target};
+use navone_runtime::map::OCC_FREE;
+use navone_runtime::UnknownCells::Lethal;
 use navone_runtime::{DatasetLayout, EpisodeError, EpisodeFile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,7 +39,8 @@ impl Planner for Oracle {
         let sigma = ORACLE_SIGMA_M / t.meters_per_pixel;
         let path = path_target(w, h, &t, &ep.reference_path, sigma);
         let goal = goal_target(w, h, &t, ep.goal_position(), sigma);
-        Plan::extract(&mut self.extractor, req.map, path, goal, &req.start, cost)
+        let maps = (path, goal);
+        Plan::extract(&mut self.extractor, req.map, maps, &req.start, cost, Lethal)
     }
 }
 
@@ -96,7 +99,7 @@ impl Planner for Blind {
         let mut best = None;
         for _ in 0..2000 {
             let i = rng.random_range(0..w * h);
-            if occ[i] == 0 {
+            if occ[i] != OCC_FREE {
                 continue;
             }
             let d = ((i / w) as f64 - s.row as f64).hypot((i % w) as f64 - s.col as f64);
@@ -111,13 +114,7 @@ impl Planner for Blind {
         }
         // No path belief: every free cell costs the same, the extractor finds the shortest
         // path (snapping the goal if it is not reachable).
-        Plan::extract(
-            &mut self.extractor,
-            req.map,
-            vec![0.0; w * h],
-            goal,
-            &req.start,
-            cost,
-        )
+        let maps = (vec![0.0; w * h], goal);
+        Plan::extract(&mut self.extractor, req.map, maps, &req.start, cost, Lethal)
     }
 }

@@ -172,7 +172,8 @@ impl NavOnePlanner {
         .map_err(|e| wrap(&e))?;
         times.network_ms = ms(t);
         let t = Instant::now();
-        let plan = Plan::extract(&mut self.extractor, &grid, probs.0, probs.1, start, cost)?;
+        let lethal = navone_runtime::UnknownCells::Lethal;
+        let plan = Plan::extract(&mut self.extractor, &grid, probs, start, cost, lethal)?;
         times.extract_ms = ms(t);
         self.last_times = times;
         Ok(plan)

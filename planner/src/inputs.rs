@@ -5,7 +5,8 @@
 use crate::model::ModelInput;
 use crate::text::TextFeatures;
 use candle_core::{Device, Result, Tensor};
-use navone_runtime::map::OCC_FREE;
+use navone_runtime::map::{OCC_FREE, OCC_UNKNOWN};
+use navone_runtime::VOID;
 use navone_runtime::{Pose, TopDownMap};
 
 /// Map layers of one sample: `rgb [3, H, W]` in [0, 1], `occ [1, H, W]`, `sem [H, W]` u32.
@@ -27,25 +28,28 @@ pub struct MapLayers {
 }
 
 impl MapLayers {
+    /// The layers of `map`; an unknown cell is the paper's void whatever its layers hold:
+    /// black, class void, not free.
     pub fn from_map(map: &TopDownMap) -> Self {
         let (w, h) = (map.width() as usize, map.height() as usize);
+        let occ = map.occ.as_raw();
         let mut rgb = vec![0f32; 3 * w * h];
         for (i, p) in map.rgb.pixels().enumerate() {
-            for k in 0..3 {
-                rgb[k * w * h + i] = p.0[k] as f32 / 255.0;
+            if occ[i] != OCC_UNKNOWN {
+                for k in 0..3 {
+                    rgb[k * w * h + i] = p.0[k] as f32 / 255.0;
+                }
             }
         }
+        let sem = map.sem.as_raw().iter().zip(occ);
         Self {
             width: w,
             height: h,
             rgb,
-            occ: map
-                .occ
-                .as_raw()
-                .iter()
-                .map(|&v| f32::from(v == OCC_FREE))
+            occ: occ.iter().map(|&v| f32::from(v == OCC_FREE)).collect(),
+            sem: sem
+                .map(|(&c, &o)| if o == OCC_UNKNOWN { VOID } else { c } as u32)
                 .collect(),
-            sem: map.sem.as_raw().iter().map(|&v| v as u32).collect(),
         }
     }
 }
@@ -102,4 +106,34 @@ pub fn batch(
         text: text.tokens.clone(),
         text_mask: text.mask.clone(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, Luma, Rgb, RgbImage};
+    use navone_runtime::{MapMeta, FLOOR};
+
+    #[test]
+    fn an_unknown_cell_is_void_whatever_its_layers_hold() {
+        let meta = MapMeta {
+            meters_per_pixel: 0.1,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width: 2,
+            height: 1,
+            floor_y: 0.0,
+        };
+        let rgb = RgbImage::from_pixel(2, 1, Rgb([200, 100, 50]));
+        let sem = GrayImage::from_pixel(2, 1, Luma([FLOOR]));
+        let occ = GrayImage::from_fn(2, 1, |x, _| Luma([[OCC_FREE, OCC_UNKNOWN][x as usize]]));
+        let l = MapLayers::from_map(&TopDownMap::new(meta, rgb, sem, occ).unwrap());
+        assert_eq!(l.occ, [1.0, 0.0]);
+        assert_eq!(l.sem, [FLOOR as u32, VOID as u32]);
+        assert_eq!(
+            [l.rgb[0], l.rgb[2], l.rgb[4]],
+            [200.0 / 255.0, 100.0 / 255.0, 50.0 / 255.0]
+        );
+        assert_eq!([l.rgb[1], l.rgb[3], l.rgb[5]], [0.0; 3]);
+    }
 }

@@ -7,6 +7,7 @@
 pub mod baselines;
 pub mod bench;
 pub mod eval;
+pub mod explore;
 pub mod extract;
 pub mod figure;
 pub mod infer;

@@ -3,6 +3,7 @@
 //! that the evaluation harness and the runtime's planner node call.
 
 use crate::extract::{CostModel, ExtractError, Extraction, Extractor, Grid};
+use navone_runtime::occupancy::{traversable, UnknownCells};
 use navone_runtime::{Episode, GridTransform, Pixel, Pose, TopDownMap};
 use serde::Serialize;
 use thiserror::Error;
@@ -49,17 +50,19 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Extracts a path on dense maps that live on `map`'s grid and expresses it in the world.
+    /// Extracts a path on dense maps that live on `map`'s grid and expresses it in the world;
+    /// the path crosses unknown space only when `unknown` lets it (an explorer's plan; a
+    /// navigation plan keeps to cells observed to be free).
     pub fn extract(
         extractor: &mut Extractor,
         map: &TopDownMap,
-        path_prob: Vec<f32>,
-        goal_prob: Vec<f32>,
+        (path_prob, goal_prob): (Vec<f32>, Vec<f32>),
         start: &Pose,
         cost: CostModel,
+        unknown: UnknownCells,
     ) -> Result<Plan, PlanError> {
         let (w, h) = (map.width() as usize, map.height() as usize);
-        let occ = map.occ.as_raw().clone();
+        let occ = traversable(map.occ.as_raw(), unknown);
         let on = (map.transform(), w, h, map.meta.floor_y);
         Self::extract_on(extractor, on, occ, path_prob, goal_prob, start, cost)
     }

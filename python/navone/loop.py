@@ -78,7 +78,7 @@ class Map(NamedTuple):
     floor_y: float
     rgb: np.ndarray  # (H, W, 3) uint8
     semantic: np.ndarray  # (H, W) uint8, MP3D-41 ids
-    occupancy: np.ndarray  # (H, W) uint8, 255 free, 0 obstacle
+    occupancy: np.ndarray  # (H, W) uint8, 255 free, 0 obstacle, 205 unknown
 
 
 def _finite(*values) -> bool:

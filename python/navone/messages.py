@@ -138,10 +138,14 @@ class NodeStatusMsg(ctypes.Structure):
     ]
 
 
+# Occupancy values of a map cell (the payload's last layer, `occ.png`).
+OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN = 255, 0, 205
+
+
 @_named("navone::MapHeader/v2")
 class MapHeader(ctypes.Structure):
     """The user header of the map channel, whose `[u8]` payload is RGB, then semantic
-    (MP3D-41 ids), then occupancy (255 free, 0 obstacle), each row-major."""
+    (MP3D-41 ids), then occupancy (255 free, 0 obstacle, 205 unknown), each row-major."""
 
     _fields_ = [
         ("stamp_ns", u64),

@@ -1,5 +1,6 @@
-//! The top-down map: aligned RGB, semantic (MP3D-41 ids) and occupancy layers plus the
-//! metadata that ties pixels to the world; validation and resampling to a model grid.
+//! The top-down map: aligned RGB, semantic (MP3D-41 ids) and occupancy (free, obstacle,
+//! unknown: `occupancy`) layers plus the metadata that ties pixels to the world; validation
+//! and resampling to a model grid.
 
 use crate::categories::{FLOOR, NUM_CATEGORIES};
 use crate::geometry::{GridTransform, Pixel};
@@ -7,10 +8,7 @@ use image::{GrayImage, Luma, Rgb, RgbImage};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// Occupancy value of a free (navigable) cell.
-pub const OCC_FREE: u8 = 255;
-/// Occupancy value of an obstacle cell.
-pub const OCC_OBSTACLE: u8 = 0;
+pub use crate::occupancy::{Occupancy, OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
 
 /// `map.ron`: what ties the layers to the world.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,7 +53,8 @@ pub enum MapError {
     #[error("semantic class {value} at row {row}, column {col}; expected an MP3D-41 id 0..=40")]
     ClassOutOfRange { row: u32, col: u32, value: u8 },
     #[error(
-        "occupancy value {value} at row {row}, column {col}; expected 0 (obstacle) or 255 (free)"
+        "occupancy value {value} at row {row}, column {col}; expected 0 (obstacle), 205 \
+         (unknown) or 255 (free)"
     )]
     OccupancyValue { row: u32, col: u32, value: u8 },
     #[error("resampling to {0}×{0} asked for; expected a grid size ≥ 1")]
@@ -69,7 +68,7 @@ pub struct TopDownMap {
     pub rgb: RgbImage,
     /// MP3D-41 class id per cell.
     pub sem: GrayImage,
-    /// 255 free, 0 obstacle.
+    /// 255 free, 0 obstacle, 205 unknown (`occupancy`).
     pub occ: GrayImage,
 }
 
@@ -132,7 +131,7 @@ impl TopDownMap {
         if let Some((col, row, p)) = self
             .occ
             .enumerate_pixels()
-            .find(|(_, _, p)| p.0[0] != OCC_FREE && p.0[0] != OCC_OBSTACLE)
+            .find(|(_, _, p)| Occupancy::from_value(p.0[0]).is_none())
         {
             return Err(MapError::OccupancyValue {
                 row,
@@ -179,6 +178,20 @@ impl TopDownMap {
         self.contains(p) && self.occ.get_pixel(p.col as u32, p.row as u32).0[0] == OCC_FREE
     }
 
+    /// The occupancy of a pixel, `None` outside the map.
+    pub fn occupancy_at(&self, p: Pixel) -> Option<Occupancy> {
+        self.contains(p).then(|| {
+            let v = self.occ.get_pixel(p.col as u32, p.row as u32).0[0];
+            Occupancy::from_value(v).unwrap_or(Occupancy::Obstacle)
+        })
+    }
+
+    /// Whether the pixel is inside the map and something has observed it.
+    pub fn is_observed(&self, p: Pixel) -> bool {
+        self.occupancy_at(p)
+            .is_some_and(|o| o != Occupancy::Unknown)
+    }
+
     /// Semantic class at a pixel, `None` outside the map.
     pub fn class_at(&self, p: Pixel) -> Option<u8> {
         self.contains(p)
@@ -191,7 +204,8 @@ impl TopDownMap {
     /// result is exact. RGB is bilinear (sampled at cell centres), semantics nearest-neighbour.
     /// Occupancy is conservative: a cell is free only if every source cell it overlaps is
     /// free, so that thin walls survive downsampling (nearest-neighbour would drop most of a
-    /// 0.1 m wall on a 0.2 m grid and let paths through it).
+    /// 0.1 m wall on a 0.2 m grid and let paths through it); it is an obstacle if any of them
+    /// is (or it reaches past the map), and unknown otherwise.
     pub fn resample_square(&self, size: u32) -> Result<TopDownMap, MapError> {
         if size == 0 {
             return Err(MapError::BadGrid(size));
@@ -218,12 +232,20 @@ impl TopDownMap {
         let occ = GrayImage::from_fn(size, size, |x, y| {
             let (c0, c1, inside_c) = span(x, w);
             let (r0, r1, inside_r) = span(y, h);
-            let free = inside_c
-                && inside_r
-                && (r0..r1).all(|r| {
-                    (c0..c1).all(|c| self.occ.get_pixel(c as u32, r as u32).0[0] == OCC_FREE)
-                });
-            Luma([if free { OCC_FREE } else { OCC_OBSTACLE }])
+            if !(inside_c && inside_r) {
+                return Luma([OCC_OBSTACLE]);
+            }
+            let mut cell = OCC_FREE;
+            for r in r0..r1 {
+                for c in c0..c1 {
+                    match self.occ.get_pixel(c as u32, r as u32).0[0] {
+                        OCC_OBSTACLE => return Luma([OCC_OBSTACLE]),
+                        OCC_UNKNOWN => cell = OCC_UNKNOWN,
+                        _ => {}
+                    }
+                }
+            }
+            Luma([cell])
         });
         let rgb_at = |x: i64, y: i64| -> [f64; 3] {
             if x < w && y < h {
@@ -349,11 +371,32 @@ pub(crate) mod tests {
             })
         );
         let mut m = good.clone();
+        m.occ.put_pixel(5, 2, Luma([OCC_UNKNOWN]));
+        assert_eq!(m.validate(), Ok(()), "unknown is a valid state");
+        assert!(!m.is_observed(Pixel::new(2, 5)) && !m.is_free(Pixel::new(2, 5)));
+        assert!(m.is_observed(Pixel::new(2, 6)));
+        let mut m = good.clone();
         m.occ = GrayImage::new(20, 11);
         assert!(matches!(
             m.validate(),
             Err(MapError::SizeMismatch { layer: "occ", .. })
         ));
+    }
+
+    #[test]
+    fn a_resampled_cell_is_an_obstacle_if_any_source_is_then_unknown_if_any_is() {
+        let mut m = sample_map(40, 40);
+        m.occ = GrayImage::from_pixel(40, 40, Luma([OCC_FREE]));
+        // Cell (5, 5) of a 2× downsample covers source rows and columns 10..12.
+        m.occ.put_pixel(10, 10, Luma([OCC_UNKNOWN]));
+        // Cell (5, 6) covers columns 12..14: one unknown, one obstacle.
+        m.occ.put_pixel(12, 10, Luma([OCC_UNKNOWN]));
+        m.occ.put_pixel(13, 11, Luma([OCC_OBSTACLE]));
+        let half = m.resample_square(20).unwrap();
+        let at = |r, c| half.occupancy_at(Pixel::new(r, c));
+        assert_eq!(at(5, 5), Some(Occupancy::Unknown));
+        assert_eq!(at(5, 6), Some(Occupancy::Obstacle));
+        assert_eq!(at(5, 4), Some(Occupancy::Free));
     }
 
     #[test]

@@ -139,7 +139,8 @@ mod tests {
     #[test]
     fn scene_folder_round_trip() {
         let dir = tempfile::tempdir().unwrap();
-        let m = sample_map(33, 21);
+        let mut m = sample_map(33, 21);
+        m.occ.put_pixel(4, 5, Luma([crate::map::OCC_UNKNOWN]));
         m.save(dir.path()).unwrap();
         let back = TopDownMap::load(dir.path()).unwrap();
         assert_eq!(back, m);

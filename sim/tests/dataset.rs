@@ -20,7 +20,9 @@ fn sim() -> Command {
 /// named, turning around first, R2R's length); the styles' tests are in `instruction`.
 fn generate(out: &Path, threads: &str) {
     let st = sim()
-        .args(["generate", "--seed", "11", "--scale", "0.03", "--styles", "route"])
+        .args([
+            "generate", "--seed", "11", "--scale", "0.03", "--styles", "route",
+        ])
         .arg("--out")
         .arg(out)
         .env("RAYON_NUM_THREADS", threads)

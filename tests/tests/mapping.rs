@@ -31,14 +31,22 @@ fn a_rendered_house_maps_back_to_its_generated_maps() {
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let s = &r["summary"];
     assert_eq!(s["houses"], 1, "{r}");
+    // Just under what the method reaches here (0.977, 0.993, 0.983 on 2026-12-16): the
+    // true map moved by 10 cm scores a free IoU of 0.91–0.94 and fails.
     for (key, min) in [
-        ("free_iou", 0.85),
-        ("semantic_accuracy", 0.85),
-        ("coverage", 0.85),
+        ("free_iou", 0.95),
+        ("semantic_accuracy", 0.97),
+        ("coverage", 0.95),
     ] {
         let v = s[key].as_f64().unwrap();
         assert!(v >= min, "{key} = {v} < {min}\n{table}");
     }
+    let shift = &r["houses"][0]["alignment_cells"];
+    let off = |i: usize| shift[i].as_i64().unwrap().abs();
+    assert!(
+        off(0) <= 1 && off(1) <= 1,
+        "the map lies {shift} cells off the house"
+    );
     // The mapped scene loads as a planner input, with the ROS pair beside it.
     let scene = first_unseen_scene(data.path());
     let map_dir = out.path().join("mapper-eval").join(&scene).join("map");
@@ -113,6 +121,63 @@ impl Drop for Children {
             let _ = c.kill();
             let _ = c.wait();
         }
+    }
+}
+
+/// Drives the simulated robot as a controller would, by velocity commands: turns to face
+/// `to`, drives there, then turns once round on the spot; the pose it ends at.
+fn drive_then_turn_round(
+    bus: &navone_runtime::ipc::Bus,
+    names: &navone_runtime::ipc::Names,
+    to: [f64; 3],
+) -> navone_runtime::Pose {
+    use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
+    use navone_runtime::ipc::messages::{now_ns, PoseMsg, VelocityMsg};
+    use std::time::{Duration, Instant};
+    let cmd = bus.sender::<VelocityMsg>(&names.velocity()).unwrap();
+    let poses = bus.receiver::<PoseMsg>(&names.pose()).unwrap();
+    let mut seq = 0;
+    let mut send = |v: f64, w: f64| {
+        seq += 1;
+        let now = now_ns();
+        let deadline_ns = now + 200_000_000;
+        let c = VelocityMsg {
+            stamp_ns: now,
+            seq,
+            v,
+            w,
+            deadline_ns,
+        };
+        cmd.send(c).unwrap();
+    };
+    let started = Instant::now();
+    let (mut arrived, mut turned, mut last_yaw) = (false, 0.0, None::<f64>);
+    loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the drive took over 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+        let Some(p) = poses.latest().unwrap().and_then(|m| m.pose()) else {
+            continue;
+        };
+        let (dx, dz) = (to[0] - p.position.x, to[2] - p.position.z);
+        arrived |= dx.hypot(dz) < 0.1;
+        if !arrived {
+            let heading = wrap_angle(yaw_of_direction(dx, dz) - p.yaw());
+            let v = if heading.abs() < 0.2 { 0.2 } else { 0.0 };
+            send(v, (1.5 * heading).clamp(-0.6, 0.6));
+            continue;
+        }
+        if let Some(y) = last_yaw {
+            turned += wrap_angle(p.yaw() - y);
+        }
+        last_yaw = Some(p.yaw());
+        if turned >= std::f64::consts::TAU {
+            send(0.0, 0.0);
+            return p;
+        }
+        send(0.0, 0.6);
     }
 }
 
@@ -196,27 +261,41 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
             .unwrap();
         std::thread::sleep(Duration::from_millis(100));
     }
+    // The robot drives (to the reference path's first waypoint, then once round on the
+    // spot), so the map is made of frames taken from moving poses.
+    let end = drive_then_turn_round(&bus, &names, ep.reference_path[1]);
+    let driven = end.position - ep.start_pose().unwrap().position;
+    assert!(
+        driven.norm() > 0.3,
+        "the robot moved only {:.2} m",
+        driven.norm()
+    );
+    let after_drive = rx.latest().unwrap().map_or(0, |m| m.unwrap().1);
     let started = Instant::now();
     let map = loop {
         if let Some((map, seq)) = rx.latest().unwrap().map(Result::unwrap) {
-            if seq >= 2 {
+            if seq > after_drive {
                 break map;
             }
         }
         assert!(
             started.elapsed() < Duration::from_secs(60),
-            "no second map from the live mapper within 60 s"
+            "no map from the live mapper within 60 s of the drive"
         );
         std::thread::sleep(Duration::from_millis(50));
     };
-    // The floor under the robot is free (footprint clearing), and what the map calls free
-    // is free in the generated house.
+    // The floor under the robot is free (footprint clearing), the map lies where the house
+    // is (to within one cell), and what it calls free is free in the generated house.
     let truth = TopDownMap::load(&layout.scene_dir(&ep.scene_id)).unwrap();
-    let start = ep.start_pose().unwrap();
     let at = map
         .transform()
-        .world_to_pixel(start.position.x, start.position.z);
+        .world_to_pixel(end.position.x, end.position.z);
     assert!(map.is_free(at), "the robot's own cell is free");
+    let [dr, dc] = navone_mapper::score::alignment(&map, &truth);
+    assert!(
+        dr.abs() <= 1 && dc.abs() <= 1,
+        "the live map lies ({dr}, {dc}) cells off the house"
+    );
     let (mut free, mut agree) = (0, 0);
     for r in 0..map.height() {
         for c in 0..map.width() {
@@ -230,13 +309,15 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
             agree += truth.is_free(truth.transform().world_to_pixel(w.x, w.y)) as usize;
         }
     }
-    assert!(free > 200, "only {free} free cells mapped");
+    // After the drive and the turn about 10 000 free cells, 99.9 % of them free in the
+    // house (2026-12-16).
+    assert!(free > 4000, "only {free} free cells mapped");
     mapper.poll().unwrap();
     let (_, beat) = mapper.last().unwrap();
     assert_eq!(beat.rejected, 3, "{beat:?}");
     assert_eq!(beat.rejected_by[0].channel(), "camera");
     assert!(
-        agree as f64 >= 0.9 * free as f64,
+        agree as f64 >= 0.98 * free as f64,
         "{agree} of {free} mapped free cells are free in the house"
     );
 }

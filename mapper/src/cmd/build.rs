@@ -183,7 +183,7 @@ pub fn run(a: BuildArgs) -> Result<()> {
         (None, Some(ply)) => build_ply(ply, cfg)?,
         (None, None) => anyhow::bail!("give --seq or --ply"),
     };
-    output::write_scene(&built.snapshot.projection, &a.out)?;
+    output::write_scene(&built.snapshot.map, &a.out)?;
     if let Some(mv) = &built.multiview {
         println!(
             "multiview: {} key frames ({} without a neighbour), {} stereo pixels ({:.1} s, {:.2} \
@@ -200,7 +200,7 @@ pub fn run(a: BuildArgs) -> Result<()> {
                 .unwrap_or_default()
         );
     }
-    let m = &built.snapshot.projection.map;
+    let m = &built.snapshot.map;
     println!(
         "{} frames, {} points, {} voxels in {:.1} s ({:.1} frames/s); floor tilt {:.2}° ({} inliers); \
          map {}×{} at {} m -> {}",

@@ -83,6 +83,8 @@ struct Summary {
     free_iou: f64,
     semantic_accuracy: f64,
     coverage: f64,
+    /// The largest shift off the truth of any house's map (rows or columns, cells).
+    misalignment_cells_max: i64,
     frames_per_second: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     median_abs_depth_error_m: Option<f64>,
@@ -110,6 +112,18 @@ fn summarise<'a>(rows: impl Iterator<Item = (&'a Mapped, usize)> + Clone) -> Sum
         free_iou: mean(&|m| m.score.free_iou),
         semantic_accuracy: mean(&|m| m.score.semantic_accuracy),
         coverage: mean(&|m| m.score.coverage),
+        misalignment_cells_max: rows
+            .clone()
+            .map(|(m, _)| {
+                m.score
+                    .alignment_cells
+                    .map(i64::abs)
+                    .into_iter()
+                    .max()
+                    .unwrap_or(0)
+            })
+            .max()
+            .unwrap_or(0),
         frames_per_second: rows.clone().map(|(_, f)| f).sum::<usize>() as f64
             / rows.map(|(m, _)| m.map_seconds).sum::<f64>().max(1e-9),
         median_abs_depth_error_m: (!errors.is_empty())
@@ -133,11 +147,11 @@ fn map_house(
     };
     let cfg = overrides.config(a.config.as_deref())?;
     let built = build_sequence(seq, cfg, false, true, depth)?;
-    write_scene(&built.snapshot.projection, out_dir)?;
+    write_scene(&built.snapshot.map, out_dir)?;
     let mv = built.multiview.as_ref();
     Ok((
         Mapped {
-            score: score(&built.snapshot.projection, truth),
+            score: score(&built.snapshot.map, truth),
             map_seconds: built.seconds,
             frames_per_second: built.frames as f64 / built.seconds.max(1e-9),
             median_abs_depth_error_m: mv.and_then(|m| m.median_abs_error_m),

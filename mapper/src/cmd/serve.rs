@@ -167,7 +167,7 @@ fn integrate(ctx: WorkerContext<CameraFrame>, mut mapper: Mapper, period: Durati
 fn publish(mapper: &Mapper, tx: &MapSender, seq: u64) -> bool {
     match mapper.snapshot() {
         Ok(s) => {
-            let m = &s.projection.map;
+            let m = &s.map;
             match tx.send(m, seq) {
                 Ok(()) => tracing::info!(
                     "mapper: map {seq} ({}×{}) from {} frames, {} voxels",

@@ -6,6 +6,7 @@ use navone_planner::prob_map::ProbMap;
 use navone_planner::{CostModel, Extractor, Grid};
 use navone_runtime::atomic_file::write_json;
 use navone_runtime::cli::numbers;
+use navone_runtime::occupancy::{traversable, Occupancy, UnknownCells};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -16,7 +17,7 @@ pub struct ExtractArgs {
     /// Goal probability map: 16-bit PNG, 0..65535 ↦ 0..1.
     #[arg(long)]
     goal_prob: PathBuf,
-    /// 8-bit occupancy PNG: 255 free, 0 obstacle.
+    /// 8-bit occupancy PNG: 255 free, 0 obstacle, 205 unknown (not crossed).
     #[arg(long)]
     occ: PathBuf,
     /// Start cell as ROW,COL.
@@ -34,22 +35,24 @@ fn read_occ(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
     let img = image::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let image::DynamicImage::ImageLuma8(img) = img else {
         bail!(
-            "{} is {:?}; expected an 8-bit greyscale PNG (255 free, 0 obstacle)",
+            "{} is {:?}; expected an 8-bit greyscale PNG (255 free, 0 obstacle, 205 unknown)",
             path.display(),
             img.color()
         );
     };
     if let Some((x, y, p)) = img
         .enumerate_pixels()
-        .find(|(_, _, p)| p.0[0] != 0 && p.0[0] != 255)
+        .find(|(_, _, p)| Occupancy::from_value(p.0[0]).is_none())
     {
         bail!(
-            "{}: value {} at row {y}, column {x}; expected 0 (obstacle) or 255 (free)",
+            "{}: value {} at row {y}, column {x}; expected 0 (obstacle), 205 (unknown) or 255 \
+             (free)",
             path.display(),
             p.0[0]
         );
     }
-    Ok((img.width() as usize, img.height() as usize, img.into_raw()))
+    let occ = traversable(img.as_raw(), UnknownCells::Lethal);
+    Ok((img.width() as usize, img.height() as usize, occ))
 }
 
 pub fn run(a: ExtractArgs) -> Result<()> {

@@ -24,6 +24,9 @@ pub struct TrainArgs {
     /// Model config to train instead of the train config's `model` (the ablations).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Seed instead of the train config's `seed` (the ablations' repeats).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
@@ -32,6 +35,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let mut cfg = TrainConfig::load(&a.config)?;
     if let Some(model) = a.model {
         cfg.model = model;
+    }
+    if let Some(seed) = a.seed {
+        cfg.seed = seed;
     }
     let summary = train(&cfg, &a.data, &a.out, a.resume, &default_dir())?;
     println!(

@@ -52,7 +52,8 @@ pub struct Grid<'a> {
     pub path_prob: &'a [f32],
     /// P_goal in [0, 1].
     pub goal_prob: &'a [f32],
-    /// Occupancy: 0 obstacle, anything else free (the map layer uses 255).
+    /// Where a path may go: 0 not, anything else yes (`occupancy::traversable` makes it
+    /// from a map's occupancy layer, with unknown space lethal or not).
     pub occ: &'a [u8],
 }
 

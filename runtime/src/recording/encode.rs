@@ -204,7 +204,8 @@ fn image(
     }
 }
 
-/// ROS occupancy of a NavOne cell: 0 free, 100 occupied, -1 (255) unknown.
+/// ROS occupancy of a NavOne cell: 0 free, 100 occupied, -1 (255) unknown (and any value
+/// that is neither free nor an obstacle).
 fn occupancy_of(cell: u8) -> u8 {
     match cell {
         OCC_FREE => 0,
@@ -301,6 +302,7 @@ pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameReco
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::map::OCC_UNKNOWN;
     use crate::Pose as NavPose;
 
     #[test]
@@ -383,7 +385,7 @@ mod tests {
         let mut payload = vec![0u8; 5 * n];
         payload[4 * n..].fill(OCC_FREE);
         payload[4 * n + 3] = OCC_OBSTACLE; // row 0, column 3
-        payload[4 * n + 4] = 128; // row 1, column 0: neither free nor an obstacle
+        payload[4 * n + 4] = OCC_UNKNOWN; // row 1, column 0
         let g = map(&h, &payload, 5).unwrap().occupancy;
         assert_eq!(g.info.origin.position.z, 0.1, "the grid lies on the floor");
         let centre = |row: f64, col: f64| {

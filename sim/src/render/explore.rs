@@ -6,9 +6,10 @@
 use super::camera::{render, CameraRig, View};
 use super::solid::{Solid, CEILING};
 use crate::grid::Clearance;
+use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
 use navone_runtime::geometry::yaw_of_direction;
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
 use navone_runtime::{Pixel, Pose, FLOOR};
-use std::collections::VecDeque;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExploreConfig {
@@ -49,10 +50,6 @@ impl Default for ExploreConfig {
     }
 }
 
-const UNKNOWN: u8 = 0;
-const FREE: u8 = 1;
-const OCCUPIED: u8 = 2;
-
 /// What an exploration did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExploreStats {
@@ -66,6 +63,7 @@ struct Explorer<'a, F> {
     solid: &'a Solid,
     rig: CameraRig,
     cfg: ExploreConfig,
+    /// What the camera has seen: floor free, anything else an obstacle, the rest unknown.
     known: Vec<u8>,
     passable: Vec<bool>,
     view: View,
@@ -124,9 +122,9 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
                 let p = pose.position + rot * cam.ray(u as f64, v as f64) * d;
                 if let Some(i) = self.index(self.cell_of(p.x, p.z)) {
                     if label == FLOOR {
-                        self.known[i] = FREE;
-                    } else if self.known[i] == UNKNOWN {
-                        self.known[i] = OCCUPIED;
+                        self.known[i] = OCC_FREE;
+                    } else if self.known[i] == OCC_UNKNOWN {
+                        self.known[i] = OCC_OBSTACLE;
                     }
                 }
             }
@@ -163,88 +161,21 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
     }
 
     fn known_free(&self) -> usize {
-        self.known.iter().filter(|&&k| k == FREE).count()
+        self.known.iter().filter(|&&k| k == OCC_FREE).count()
     }
 
-    /// Cells next to a frontier that the robot can reach, and the BFS parents to get there;
-    /// the first such cell in BFS order (the nearest) is the target.
+    /// The cells to the nearest reachable place next to a frontier not blacklisted.
     fn next_target(&self, blacklist: &[bool]) -> Option<Vec<usize>> {
-        let (w, h) = (self.w(), self.h());
-        let n = (w * h) as usize;
-        let mut near = vec![false; n];
+        let grid = FrontierGrid {
+            width: self.w() as usize,
+            height: self.h() as usize,
+            occ: &self.known,
+            passable: &self.passable,
+            blacklist,
+        };
         let reach = (self.cfg.reach_m / self.solid.map.meta.meters_per_pixel).ceil() as i64;
-        for (i, (&k, &black)) in self.known.iter().zip(blacklist).enumerate() {
-            if k != FREE || black {
-                continue;
-            }
-            let (r, c) = (i as i64 / w, i as i64 % w);
-            // A frontier borders an unseen area, not a lone unseen cell between samples.
-            let unknown = |r: i64, c: i64| {
-                self.index(Pixel::new(r, c))
-                    .is_some_and(|j| self.known[j] == UNKNOWN)
-            };
-            let frontier = [(0, 1), (0, -1), (1, 0), (-1, 0)].iter().any(|(dr, dc)| {
-                let (ur, uc) = (r + dr, c + dc);
-                unknown(ur, uc)
-                    && (-1..=1)
-                        .flat_map(|a| (-1..=1).map(move |b| (a, b)))
-                        .filter(|&(a, b)| unknown(ur + a, uc + b))
-                        .count()
-                        >= 5
-            });
-            if !frontier {
-                continue;
-            }
-            for dr in -reach..=reach {
-                for dc in -reach..=reach {
-                    if dr * dr + dc * dc <= reach * reach {
-                        if let Some(j) = self.index(Pixel::new(r + dr, c + dc)) {
-                            near[j] = true;
-                        }
-                    }
-                }
-            }
-        }
         let start = self.index(self.cell_of(self.robot.0, self.robot.1))?;
-        let mut parent = vec![usize::MAX; n];
-        parent[start] = start;
-        let mut queue = VecDeque::from([start]);
-        while let Some(i) = queue.pop_front() {
-            if near[i] && i != start {
-                let mut path = vec![i];
-                while *path.last().unwrap() != start {
-                    path.push(parent[*path.last().unwrap()]);
-                }
-                path.reverse();
-                return Some(path);
-            }
-            let (r, c) = (i as i64 / w, i as i64 % w);
-            for (dr, dc) in [
-                (0, 1),
-                (0, -1),
-                (1, 0),
-                (-1, 0),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                if let Some(j) = self.index(Pixel::new(r + dr, c + dc)) {
-                    // Unseen cells count as passable (optimistic planning); the footprint
-                    // check against the true map is the robot's bumper.
-                    let ok = |k: usize| self.passable[k] && self.known[k] != OCCUPIED;
-                    let diag_ok = dr == 0
-                        || dc == 0
-                        || (self.index(Pixel::new(r + dr, c)).is_some_and(ok)
-                            && self.index(Pixel::new(r, c + dc)).is_some_and(ok));
-                    if parent[j] == usize::MAX && ok(j) && diag_ok {
-                        parent[j] = i;
-                        queue.push_back(j);
-                    }
-                }
-            }
-        }
-        None
+        grid.nearest_target(start, reach)
     }
 
     /// Drives along a cell path, capturing a frame every `step_m` facing the way ahead.
@@ -291,54 +222,42 @@ pub fn explore(
         solid,
         rig,
         cfg,
-        known: vec![UNKNOWN; n],
+        known: vec![OCC_UNKNOWN; n],
         passable,
         view: View::new(&rig.intrinsics),
         frames: 0,
         robot: start,
         on_frame,
     };
-    let mut blacklist = vec![false; n];
-    let mut targets = 0;
-    let mut gains: Vec<usize> = Vec::new();
+    let rule = StopRule {
+        targets: cfg.stall_targets,
+        min_gain: cfg.min_gain,
+    };
+    let mut progress = Progress::new(cfg.blacklist_m, rule);
+    let t = solid.map.transform();
     let mut running = ex.spin()?;
     while running {
         let before = ex.known_free();
+        let blacklist = progress.blacklist(&t, w as usize, h as usize);
         let Some(path) = ex.next_target(&blacklist) else {
             break;
         };
-        let target = *path.last().unwrap();
+        let target = *path.last().expect("a path ends at its target");
         running = ex.drive(&path)? && ex.spin()?;
-        targets += 1;
-        let (tx, tz) = ex.centre(target);
-        let b = cfg.blacklist_m / solid.map.meta.meters_per_pixel;
-        let tc = ex.cell_of(tx, tz);
-        for (i, black) in blacklist.iter_mut().enumerate() {
-            let (r, c) = ((i / w as usize) as f64, (i % w as usize) as f64);
-            if (r - tc.row as f64).hypot(c - tc.col as f64) <= b {
-                *black = true;
-            }
-        }
         let after = ex.known_free();
-        gains.push(after - before);
-        let recent = gains.iter().rev().take(cfg.stall_targets);
-        if gains.len() >= cfg.stall_targets
-            && recent.sum::<usize>() < (cfg.min_gain * after as f64).ceil() as usize
-        {
+        if progress.visited(ex.centre(target), after - before, after) {
             break;
         }
     }
     let truly_free = (0..n)
-        .filter(|&i| solid.map.occ.as_raw()[i] == navone_runtime::map::OCC_FREE)
+        .filter(|&i| solid.map.occ.as_raw()[i] == OCC_FREE)
         .count();
     let seen = (0..n)
-        .filter(|&i| {
-            solid.map.occ.as_raw()[i] == navone_runtime::map::OCC_FREE && ex.known[i] != UNKNOWN
-        })
+        .filter(|&i| solid.map.occ.as_raw()[i] == OCC_FREE && ex.known[i] != OCC_UNKNOWN)
         .count();
     Ok(ExploreStats {
         frames: ex.frames,
-        targets,
+        targets: progress.targets(),
         coverage: seen as f64 / truly_free.max(1) as f64,
     })
 }

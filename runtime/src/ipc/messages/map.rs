@@ -161,7 +161,7 @@ mod tests {
         };
         let rgb = RgbImage::from_fn(3, 2, |x, y| image::Rgb([x as u8, y as u8, 7]));
         let sem = GrayImage::from_fn(3, 2, |x, _| image::Luma([if x == 0 { 1 } else { 2 }]));
-        let occ = GrayImage::from_fn(3, 2, |x, _| image::Luma([if x == 0 { 0 } else { 255 }]));
+        let occ = GrayImage::from_fn(3, 2, |x, _| image::Luma([[0, 205, 255][x as usize]]));
         let map = TopDownMap::new(meta, rgb, sem, occ).unwrap();
         let header = MapHeader::new(&meta, 4);
         let mut buf = vec![0u8; header.payload_len().unwrap()];

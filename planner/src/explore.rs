@@ -1,0 +1,287 @@
+//! The live explorer (the paper's Step 1 on the mapper's growing map): the nearest place the
+//! robot's footprint can reach beside a frontier of the map's unknown space, as a plan the
+//! controller drives like any other (through unknown space where need be: the controller
+//! itself only enters cells seen to be free). A target the robot cannot get to, or whose
+//! frontier is still there once it has arrived, is blacklisted; exploration is done when no
+//! frontier is left or ten targets in a row add under 1 % of the seen area
+//! (`navone_runtime::frontier`, which the simulator's offline explorer shares).
+
+use crate::extract::{CostModel, Extractor};
+use crate::planner::{Plan, PlanError};
+use imageproc::distance_transform::euclidean_squared_distance_transform;
+use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExploreConfig {
+    /// The footprint: targets and the way to them keep this far from every obstacle seen, m.
+    pub robot_radius_m: f64,
+    /// A target is a reachable cell within this distance of a frontier, m.
+    pub reach_m: f64,
+    /// Frontier cells within this distance of a visited or unreachable target are not
+    /// chased again, m.
+    pub blacklist_m: f64,
+    pub stop: StopRule,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        Self {
+            robot_radius_m: 0.18,
+            reach_m: 0.5,
+            blacklist_m: 1.0,
+            stop: StopRule::default(),
+        }
+    }
+}
+
+/// What to do next.
+#[derive(Debug)]
+pub enum Step {
+    /// Drive this plan to the next target.
+    Goto(Box<Plan>),
+    /// Exploration is over.
+    Done(Done),
+}
+
+/// Why exploration is over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Done {
+    /// No frontier is left that the robot can reach.
+    NoFrontier,
+    /// The last targets added too little ([`StopRule`]).
+    Stalled,
+}
+
+pub struct Explorer {
+    cfg: ExploreConfig,
+    extractor: Extractor,
+    progress: Progress,
+    /// The target of the last plan (world `(x, z)`) and the free cells seen when it was
+    /// chosen.
+    target: Option<((f64, f64), usize)>,
+}
+
+impl Explorer {
+    pub fn new(cfg: ExploreConfig) -> Self {
+        let mut extractor = Extractor::new();
+        extractor.inflation_m = cfg.robot_radius_m;
+        Self {
+            cfg,
+            extractor,
+            progress: Progress::new(cfg.blacklist_m, cfg.stop),
+            target: None,
+        }
+    }
+
+    /// Targets reached so far.
+    pub fn targets(&self) -> usize {
+        self.progress.targets()
+    }
+
+    /// The robot cannot get to the last target: its frontier is blacklisted.
+    pub fn unreachable(&mut self) {
+        if let Some((at, _)) = self.target.take() {
+            self.progress.give_up(at);
+        }
+    }
+
+    /// The next step on `map` from `start`: at the start, and whenever the robot has reached
+    /// the last plan's target and looked around there.
+    pub fn next(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
+        let seen = map.occ.as_raw().iter().filter(|&&v| v == OCC_FREE).count();
+        if let Some((at, before)) = self.target.take() {
+            if self.progress.visited(at, seen.saturating_sub(before), seen) {
+                return Ok(Step::Done(Done::Stalled));
+            }
+        }
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let t = map.transform();
+        let radius = self.cfg.robot_radius_m / t.meters_per_pixel;
+        let passable = footprint_fits(map, radius);
+        let blacklist = self.progress.blacklist(&t, w, h);
+        let grid = FrontierGrid {
+            width: w,
+            height: h,
+            occ: map.occ.as_raw(),
+            passable: &passable,
+            blacklist: &blacklist,
+        };
+        let s = t.world_to_pixel(start.position.x, start.position.z);
+        let (r, c) = (s.row.clamp(0, h as i64 - 1), s.col.clamp(0, w as i64 - 1));
+        let reach = (self.cfg.reach_m / t.meters_per_pixel).ceil() as i64;
+        let Some(path) = grid.nearest_target(r as usize * w + c as usize, reach) else {
+            return Ok(Step::Done(Done::NoFrontier));
+        };
+        let target = *path.last().expect("a path ends at its target");
+        let mut goal = vec![0f32; w * h];
+        goal[target] = 1.0;
+        // No path belief: every cell costs the same, so the extractor finds the shortest way.
+        let maps = (vec![0f32; w * h], goal);
+        let traversable = UnknownCells::Traversable;
+        let plan = Plan::extract(
+            &mut self.extractor,
+            map,
+            maps,
+            start,
+            CostModel::Geometric,
+            traversable,
+        )?;
+        let centre = t.pixel_center_to_world(Pixel::new((target / w) as i64, (target % w) as i64));
+        self.target = Some(((centre.x, centre.y), seen));
+        Ok(Step::Goto(Box::new(plan)))
+    }
+}
+
+/// Cells whose centre lies at least `radius` cells from every obstacle seen (unknown space
+/// is no obstacle: the explorer plans through it).
+fn footprint_fits(map: &TopDownMap, radius: f64) -> Vec<bool> {
+    let obstacles = image::GrayImage::from_fn(map.width(), map.height(), |x, y| {
+        image::Luma([if map.occ.get_pixel(x, y).0[0] == OCC_OBSTACLE {
+            255
+        } else {
+            0
+        }])
+    });
+    let r2 = radius * radius;
+    euclidean_squared_distance_transform(&obstacles)
+        .pixels()
+        .map(|d| d.0[0] >= r2)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, Luma, RgbImage};
+    use navone_runtime::map::OCC_UNKNOWN;
+    use navone_runtime::{MapMeta, FLOOR, WALL};
+
+    /// A map of 5 cm cells from rows of `.` free, `#` obstacle, `?` unknown, each character
+    /// a block of `k × k` cells.
+    fn map(rows: &[&str], k: u32) -> TopDownMap {
+        let (w, h) = (rows[0].len() as u32 * k, rows.len() as u32 * k);
+        let at = |x: u32, y: u32| rows[(y / k) as usize].as_bytes()[(x / k) as usize];
+        let occ = GrayImage::from_fn(w, h, |x, y| {
+            Luma([match at(x, y) {
+                b'.' => OCC_FREE,
+                b'#' => OCC_OBSTACLE,
+                _ => OCC_UNKNOWN,
+            }])
+        });
+        let sem = GrayImage::from_fn(w, h, |x, y| {
+            Luma([if at(x, y) == b'#' { WALL } else { FLOOR }])
+        });
+        let meta = MapMeta {
+            meters_per_pixel: 0.05,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width: w,
+            height: h,
+            floor_y: 0.0,
+        };
+        TopDownMap::new(meta, RgbImage::new(w, h), sem, occ).unwrap()
+    }
+
+    /// Two rooms (blocks of 0.5 m) joined by a door; the far room is still unseen.
+    const SEEN_ONE_ROOM: [&str; 7] = [
+        "###########",
+        "#....#????#",
+        "#....#????#",
+        "#.....????#",
+        "#....#????#",
+        "#....#????#",
+        "###########",
+    ];
+
+    fn plan_of(step: Step) -> Box<Plan> {
+        match step {
+            Step::Goto(plan) => plan,
+            Step::Done(d) => panic!("done ({d:?}) with a frontier left"),
+        }
+    }
+
+    #[test]
+    fn the_first_plan_goes_through_the_door_to_the_unseen_room() {
+        let m = map(&SEEN_ONE_ROOM, 10);
+        let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
+        let plan = plan_of(ex.next(&m, &start).unwrap());
+        let goal = plan.goal;
+        // Within reach (0.5 m) of the frontier, the door's far edge (x = 3.0 m, z 1.5 to
+        // 2 m), on the near side.
+        assert!(
+            (2.4..=3.0).contains(&goal[0]) && (1.4..=2.1).contains(&goal[2]),
+            "{goal:?}"
+        );
+        // Every waypoint is on a cell the footprint fits.
+        for p in &plan.waypoints[1..] {
+            let cell = m.transform().world_to_pixel(p[0], p[2]);
+            assert!(m.is_free(cell), "waypoint {p:?} is not on free floor");
+        }
+    }
+
+    #[test]
+    fn an_unreachable_target_is_given_up_and_a_fully_seen_house_is_done() {
+        let m = map(&SEEN_ONE_ROOM, 10);
+        let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
+        let first = plan_of(ex.next(&m, &start).unwrap()).goal;
+        ex.unreachable();
+        // The door's frontier is blacklisted; nothing else borders unseen space.
+        assert!(
+            matches!(ex.next(&m, &start).unwrap(), Step::Done(Done::NoFrontier)),
+            "after {first:?}"
+        );
+        let seen = map(
+            &["###########", "#....#....#", "#.........#", "###########"],
+            10,
+        );
+        let mut ex = Explorer::new(ExploreConfig::default());
+        assert!(matches!(
+            ex.next(&seen, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
+        assert_eq!(ex.targets(), 0);
+    }
+
+    #[test]
+    fn a_door_narrower_than_the_robot_is_no_way_through() {
+        // A 1 m thick wall with a 0.25 m gap (5 cells) for a robot of radius 0.18 m: the
+        // frontier at its far end is out of reach from the near room.
+        let mut m = map(
+            &[
+                "############",
+                "#....##????#",
+                "#....##????#",
+                "#....##????#",
+                "#....##????#",
+                "############",
+            ],
+            10,
+        );
+        for y in 22..27 {
+            for x in 50..70 {
+                m.occ.put_pixel(x, y, Luma([OCC_FREE]));
+            }
+        }
+        let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
+        match ex.next(&m, &start).unwrap() {
+            Step::Done(Done::NoFrontier) => {}
+            Step::Goto(p) => panic!(
+                "planned to {:?} through a gap the robot cannot pass",
+                p.goal
+            ),
+            Step::Done(d) => panic!("{d:?}"),
+        }
+        // A robot half as wide gets through.
+        let narrow = ExploreConfig {
+            robot_radius_m: 0.1,
+            ..Default::default()
+        };
+        let step = Explorer::new(narrow).next(&m, &start).unwrap();
+        assert!(plan_of(step).goal[0] > 2.5);
+    }
+}

@@ -1,0 +1,357 @@
+//! Frontier exploration (Yamauchi 1997; the paper's Step 1), the part that needs no camera:
+//! on an occupancy grid of what has been seen (free, obstacle, unknown), the nearest place
+//! the robot can reach next to a frontier (a seen-free cell beside unseen space), the
+//! targets not to chase again, and when to stop. The simulator's offline explorer and the
+//! planner node's live explorer both run on it.
+
+use crate::geometry::GridTransform;
+use crate::occupancy::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use std::collections::VecDeque;
+
+/// The search's step order (which decides between targets equally far): the 4 sides, then
+/// the diagonals, in the order the simulator's explorer has always used, so that its
+/// recorded sequences stay as they were.
+const STEPS: [(i64, i64); 8] = [
+    (0, 1),
+    (0, -1),
+    (1, 0),
+    (-1, 0),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
+/// One search's inputs, row-major, all `width × height`.
+#[derive(Debug, Clone, Copy)]
+pub struct FrontierGrid<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// What has been seen: `OCC_FREE`, `OCC_OBSTACLE` or `OCC_UNKNOWN` per cell.
+    pub occ: &'a [u8],
+    /// Where the robot's footprint fits (clear of every known obstacle).
+    pub passable: &'a [bool],
+    /// Frontier cells not to chase ([`Progress::blacklist`]).
+    pub blacklist: &'a [bool],
+}
+
+impl FrontierGrid<'_> {
+    fn at(&self, r: i64, c: i64) -> Option<usize> {
+        (r >= 0 && c >= 0 && r < self.height as i64 && c < self.width as i64)
+            .then(|| r as usize * self.width + c as usize)
+    }
+
+    fn unknown(&self, r: i64, c: i64) -> bool {
+        self.at(r, c).is_some_and(|j| self.occ[j] == OCC_UNKNOWN)
+    }
+
+    /// Whether cell `i` is a frontier: seen free, beside unseen space rather than a lone
+    /// unseen cell between samples (the unseen side neighbour has at least 5 unseen cells
+    /// in its 3×3).
+    pub fn is_frontier(&self, i: usize) -> bool {
+        if self.occ[i] != OCC_FREE {
+            return false;
+        }
+        let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
+        STEPS[..4].iter().any(|&(dr, dc)| {
+            let (ur, uc) = (r + dr, c + dc);
+            self.unknown(ur, uc)
+                && (-1..=1)
+                    .flat_map(|a| (-1..=1).map(move |b| (a, b)))
+                    .filter(|&(a, b)| self.unknown(ur + a, uc + b))
+                    .count()
+                    >= 5
+        })
+    }
+
+    /// Cells within `reach` cells of a frontier cell that is not blacklisted.
+    fn near_frontiers(&self, reach: i64) -> Vec<bool> {
+        let mut near = vec![false; self.width * self.height];
+        for i in 0..near.len() {
+            if self.blacklist[i] || !self.is_frontier(i) {
+                continue;
+            }
+            let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
+            for dr in -reach..=reach {
+                for dc in -reach..=reach {
+                    if dr * dr + dc * dc <= reach * reach {
+                        if let Some(j) = self.at(r + dr, c + dc) {
+                            near[j] = true;
+                        }
+                    }
+                }
+            }
+        }
+        near
+    }
+
+    /// Whether the robot may move through cell `i`: its footprint fits and nothing seen
+    /// blocks it (unseen cells count as passable: optimistic planning, as the robot's
+    /// controller still drives only into cells seen to be free).
+    fn open(&self, i: usize) -> bool {
+        self.passable[i] && self.occ[i] != OCC_OBSTACLE
+    }
+
+    /// The cells from `start` to the nearest cell (in 8-connected steps through open cells,
+    /// no corner cut) within `reach` cells of a frontier, other than `start` itself; `None`
+    /// when no frontier is left within reach of any cell the robot can get to.
+    pub fn nearest_target(&self, start: usize, reach: i64) -> Option<Vec<usize>> {
+        let near = self.near_frontiers(reach);
+        let mut parent = vec![usize::MAX; near.len()];
+        parent[start] = start;
+        let mut queue = VecDeque::from([start]);
+        while let Some(i) = queue.pop_front() {
+            if near[i] && i != start {
+                let mut path = vec![i];
+                while *path.last().expect("non-empty") != start {
+                    path.push(parent[*path.last().expect("non-empty")]);
+                }
+                path.reverse();
+                return Some(path);
+            }
+            let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
+            for (dr, dc) in STEPS {
+                let Some(j) = self.at(r + dr, c + dc) else {
+                    continue;
+                };
+                let side = |r, c| self.at(r, c).is_some_and(|k| self.open(k));
+                let corner_ok = dr == 0 || dc == 0 || (side(r + dr, c) && side(r, c + dc));
+                if parent[j] == usize::MAX && self.open(j) && corner_ok {
+                    parent[j] = i;
+                    queue.push_back(j);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// When exploration has stopped paying: `targets` targets in a row added less than
+/// `min_gain` (a fraction of the free area seen so far) between them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopRule {
+    pub targets: usize,
+    pub min_gain: f64,
+}
+
+impl Default for StopRule {
+    fn default() -> Self {
+        Self {
+            targets: 10,
+            min_gain: 0.01,
+        }
+    }
+}
+
+/// What an exploration has done so far: the targets visited or given up on, in the world
+/// (so that a map that grows or moves keeps them), around which frontier cells are not
+/// chased again, and the free area each visited target added.
+#[derive(Debug, Clone)]
+pub struct Progress {
+    done: Vec<(f64, f64)>,
+    radius_m: f64,
+    gains: Vec<usize>,
+    rule: StopRule,
+}
+
+impl Progress {
+    /// Frontier cells within `radius_m` of a target visited or given up on are blacklisted.
+    pub fn new(radius_m: f64, rule: StopRule) -> Self {
+        Self {
+            done: Vec::new(),
+            radius_m,
+            gains: Vec::new(),
+            rule,
+        }
+    }
+
+    /// The blacklisted cells of a `width × height` grid on `t`: those whose centre is within
+    /// the radius (in whole cells from the target's cell) of a target visited or given up on.
+    pub fn blacklist(&self, t: &GridTransform, width: usize, height: usize) -> Vec<bool> {
+        let mut black = vec![false; width * height];
+        let radius = self.radius_m / t.meters_per_pixel;
+        let reach = radius.ceil() as i64;
+        for &(x, z) in &self.done {
+            let p = t.world_to_pixel(x, z);
+            for dr in -reach..=reach {
+                for dc in -reach..=reach {
+                    let (r, c) = (p.row + dr, p.col + dc);
+                    let inside = r >= 0 && c >= 0 && r < height as i64 && c < width as i64;
+                    if inside && (dr as f64).hypot(dc as f64) <= radius {
+                        black[r as usize * width + c as usize] = true;
+                    }
+                }
+            }
+        }
+        black
+    }
+
+    /// Targets visited so far.
+    pub fn targets(&self) -> usize {
+        self.gains.len()
+    }
+
+    /// Blacklists the frontier around a target the robot cannot reach (world `(x, z)`).
+    pub fn give_up(&mut self, at: (f64, f64)) {
+        self.done.push(at);
+    }
+
+    /// Records a visited target (world `(x, z)`) that added `gain` free cells to `seen` (free
+    /// cells seen in all) and blacklists around it (a frontier still there after looking
+    /// around is one the camera cannot resolve); whether exploration should stop.
+    pub fn visited(&mut self, at: (f64, f64), gain: usize, seen: usize) -> bool {
+        self.done.push(at);
+        self.gains.push(gain);
+        let n = self.rule.targets;
+        let recent: usize = self.gains.iter().rev().take(n).sum();
+        self.gains.len() >= n && recent < (self.rule.min_gain * seen as f64).ceil() as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grid from rows of `.` free, `#` obstacle, `?` unknown; every cell passable.
+    fn grid(rows: &[&str]) -> (usize, usize, Vec<u8>) {
+        let occ = rows
+            .iter()
+            .flat_map(|r| r.chars())
+            .map(|ch| match ch {
+                '.' => OCC_FREE,
+                '#' => OCC_OBSTACLE,
+                _ => OCC_UNKNOWN,
+            })
+            .collect();
+        (rows[0].len(), rows.len(), occ)
+    }
+
+    fn search<'a>(
+        (w, h, occ): &'a (usize, usize, Vec<u8>),
+        passable: &'a [bool],
+        blacklist: &'a [bool],
+    ) -> FrontierGrid<'a> {
+        FrontierGrid {
+            width: *w,
+            height: *h,
+            occ,
+            passable,
+            blacklist,
+        }
+    }
+
+    /// Two unseen areas (right, bottom left) and a lone unseen cell at (1, 5).
+    const ROOM: [&str; 9] = [
+        "############",
+        "#....?.....#",
+        "#..........#",
+        "#.......????",
+        "#.......????",
+        "#.......????",
+        "???........#",
+        "???........#",
+        "???........#",
+    ];
+    const W: usize = 12;
+
+    #[test]
+    fn the_target_is_the_nearest_reachable_place_beside_a_frontier() {
+        let g = grid(&ROOM);
+        let (open, none) = (vec![true; 108], vec![false; 108]);
+        let s = search(&g, &open, &none);
+        let frontiers: Vec<usize> = (0..108).filter(|&i| s.is_frontier(i)).collect();
+        // The lone unseen cell makes no frontier, nor do the corners of the unseen areas.
+        let right = [2 * W + 9, 2 * W + 10, 4 * W + 7, 6 * W + 9, 6 * W + 10];
+        let left = [5 * W + 1, 7 * W + 3];
+        let mut expected = [&right[..], &left[..]].concat();
+        expected.sort();
+        assert_eq!(frontiers, expected);
+        // From the top right the right-hand area is nearer, from the bottom the other one.
+        let path = s.nearest_target(W + 10, 0).unwrap();
+        assert_eq!(path, [W + 10, 2 * W + 10]);
+        assert_eq!(
+            *s.nearest_target(8 * W + 5, 0).unwrap().last().unwrap(),
+            7 * W + 3
+        );
+        // With a reach of one cell the robot stops a cell short of the frontier.
+        assert_eq!(
+            *s.nearest_target(W + 1, 1).unwrap().last().unwrap(),
+            4 * W + 1
+        );
+    }
+
+    #[test]
+    fn a_frontier_the_footprint_cannot_get_to_is_not_a_target() {
+        let g = grid(&[
+            "#########", //
+            "#..#..???", //
+            "#..#..???", //
+            "#.....???", //
+            "#########",
+        ]);
+        // The way through at row 3, column 3 is there but too narrow for the footprint.
+        let mut passable = vec![true; 45];
+        passable[3 * 9 + 3] = false;
+        let none = vec![false; 45];
+        assert_eq!(search(&g, &passable, &none).nearest_target(9 + 1, 0), None);
+        let open = vec![true; 45];
+        let path = search(&g, &open, &none).nearest_target(9 + 1, 0).unwrap();
+        assert!(path.contains(&(3 * 9 + 3)), "through the gap: {path:?}");
+    }
+
+    #[test]
+    fn a_blacklisted_frontier_is_not_chased_again() {
+        let g = grid(&ROOM);
+        let open = vec![true; 108];
+        // 10 cm cells: a radius of 2 cells.
+        let t = GridTransform::new(-1.0, 3.0, 0.1);
+        let mut progress = Progress::new(0.2, StopRule::default());
+        let mut order = Vec::new();
+        loop {
+            let black = progress.blacklist(&t, W, 9);
+            let Some(path) = search(&g, &open, &black).nearest_target(W + 10, 0) else {
+                break;
+            };
+            let target = *path.last().unwrap();
+            order.push(target);
+            let cell = crate::Pixel::new((target / W) as i64, (target % W) as i64);
+            let p = t.pixel_center_to_world(cell);
+            progress.give_up((p.x, p.y));
+        }
+        // Nearest first; giving up on one blacklists the frontier within 2 cells of it (the
+        // one beside it), not the next one along.
+        assert_eq!(
+            order,
+            [2 * W + 10, 4 * W + 7, 6 * W + 10, 7 * W + 3, 5 * W + 1]
+        );
+    }
+
+    #[test]
+    fn exploration_stops_once_ten_targets_in_a_row_add_under_one_percent() {
+        let mut p = Progress::new(0.1, StopRule::default());
+        // Big gains first, then 10 targets adding 9 cells in all to 1000 seen.
+        for (k, gain) in [500, 300, 200].into_iter().enumerate() {
+            assert!(!p.visited((k as f64, 0.0), gain, 1000));
+        }
+        for k in 0..9 {
+            assert!(
+                !p.visited((10.0 + k as f64, 0.0), 1, 1000),
+                "stopped after {} targets",
+                k + 4
+            );
+        }
+        // The tenth in a row: 9 + 0 < 1 % of 1000.
+        assert!(p.visited((30.0, 0.0), 0, 1000));
+        assert_eq!(p.targets(), 13);
+        // One good target in the last ten keeps it going.
+        let mut q = Progress::new(0.1, StopRule::default());
+        q.visited((0.0, 0.0), 50, 1000);
+        for k in 1..10 {
+            assert!(!q.visited((k as f64, 0.0), 0, 1000));
+        }
+        assert!(
+            q.visited((10.0, 0.0), 0, 1000),
+            "the good one has left the window"
+        );
+    }
+}
