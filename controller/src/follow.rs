@@ -169,14 +169,7 @@ pub fn test_room() -> TopDownMap {
     });
     let occ = TopDownMap::occupancy_from_semantics(&sem);
     let rgb = RgbImage::from_pixel(w, h, Rgb([200, 200, 200]));
-    let meta = navone_runtime::MapMeta {
-        meters_per_pixel: 0.05,
-        origin_x: 0.0,
-        origin_z: 0.0,
-        width: w,
-        height: h,
-        floor_y: 0.0,
-    };
+    let meta = navone_runtime::MapMeta::at_origin(w, h, 0.05);
     TopDownMap::new(meta, rgb, sem, occ).expect("valid test room")
 }
 

@@ -13,14 +13,7 @@ fn map(w: u32, h: u32, free: impl Fn(u32, u32) -> bool) -> TopDownMap {
     let sem = GrayImage::from_fn(w, h, |x, y| Luma([if free(y, x) { 2 } else { 1 }]));
     let occ = TopDownMap::occupancy_from_semantics(&sem);
     let rgb = RgbImage::from_pixel(w, h, Rgb([128, 128, 128]));
-    let meta = MapMeta {
-        meters_per_pixel: 0.05,
-        origin_x: 0.0,
-        origin_z: 0.0,
-        width: w,
-        height: h,
-        floor_y: 0.0,
-    };
+    let meta = MapMeta::at_origin(w, h, 0.05);
     TopDownMap::new(meta, rgb, sem, occ).unwrap()
 }
 
@@ -33,19 +26,24 @@ fn facing(x: f64, z: f64, yaw: f64) -> Pose {
     Pose::from_yaw(x, 0.0, z, yaw)
 }
 
+/// A corridor 1 m wide (rows 10..30) and 10 m long.
+fn corridor() -> TopDownMap {
+    map(200, 40, |r, c| {
+        (10..30).contains(&r) && (2..198).contains(&c)
+    })
+}
+
+/// Drives `m` (a [`corridor`]) along +X (yaw −90°), 0.5 m to 9.5 m.
+fn along_the_corridor(m: &TopDownMap) -> navone_controller::follow::Drive {
+    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
+    let start = facing(0.5, 1.0, -FRAC_PI_2);
+    drive(&mut Dwa::new(cfg()), m, &plan, &start)
+}
+
 #[test]
 fn straight_corridor() {
-    // A corridor 1 m wide (rows 10..30) and 10 m long, driven along +X (yaw −90°).
-    let m = map(200, 40, |r, c| {
-        (10..30).contains(&r) && (2..198).contains(&c)
-    });
-    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
-    let d = drive(
-        &mut Dwa::new(cfg()),
-        &m,
-        &plan,
-        &facing(0.5, 1.0, -FRAC_PI_2),
-    );
+    let m = corridor();
+    let d = along_the_corridor(&m);
     assert!(d.reached, "{:?}", d.status);
     assert_eq!(d.collision_steps, 0);
     assert!(d.time_ratio < 1.3, "time ratio {}", d.time_ratio);
@@ -127,21 +125,13 @@ fn dead_end_ends_blocked_without_touching_the_wall() {
 fn never_drives_into_space_nothing_has_observed() {
     // The corridor of `straight_corridor`, unobserved from x = 5 m on (a live map's edge),
     // with a plan through it (an explorer's plan may cross unknown space).
-    let mut m = map(200, 40, |r, c| {
-        (10..30).contains(&r) && (2..198).contains(&c)
-    });
+    let mut m = corridor();
     for r in 10..30 {
         for c in 100..198 {
             m.occ.put_pixel(c, r, Luma([OCC_UNKNOWN]));
         }
     }
-    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
-    let d = drive(
-        &mut Dwa::new(cfg()),
-        &m,
-        &plan,
-        &facing(0.5, 1.0, -FRAC_PI_2),
-    );
+    let d = along_the_corridor(&m);
     assert!(matches!(d.status, Status::Blocked(_)), "{:?}", d.status);
     // `collision_steps` counts every step whose footprint overlaps a cell not free.
     assert_eq!(d.collision_steps, 0);

@@ -64,14 +64,7 @@ mod tests {
 
     #[test]
     fn the_three_occupancy_states_reach_occ_png_and_the_ros_pgm() {
-        let meta = MapMeta {
-            meters_per_pixel: 0.05,
-            origin_x: 0.0,
-            origin_z: 0.0,
-            width: 3,
-            height: 1,
-            floor_y: 0.0,
-        };
+        let meta = MapMeta::at_origin(3, 1, 0.05);
         let values = [OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN];
         let occ = GrayImage::from_fn(3, 1, |x, _| Luma([values[x as usize]]));
         let map = TopDownMap::new(meta, RgbImage::new(3, 1), GrayImage::new(3, 1), occ).unwrap();

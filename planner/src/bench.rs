@@ -47,14 +47,7 @@ impl BenchGrid {
         let rgb = RgbImage::from_fn(g, g, |x, y| {
             image::Rgb([(x * 7 % 255) as u8, (y * 5 % 255) as u8, 128])
         });
-        let meta = MapMeta {
-            meters_per_pixel: 0.05,
-            origin_x: 0.0,
-            origin_z: 0.0,
-            width: g,
-            height: g,
-            floor_y: 0.0,
-        };
+        let meta = MapMeta::at_origin(g, g, 0.05);
         TopDownMap::new(meta, rgb, sem, occ).expect("the bench map's layers share its size")
     }
 

@@ -173,14 +173,7 @@ mod tests {
         let sem = GrayImage::from_fn(w, h, |x, y| {
             Luma([if at(x, y) == b'#' { WALL } else { FLOOR }])
         });
-        let meta = MapMeta {
-            meters_per_pixel: 0.05,
-            origin_x: 0.0,
-            origin_z: 0.0,
-            width: w,
-            height: h,
-            floor_y: 0.0,
-        };
+        let meta = MapMeta::at_origin(w, h, 0.05);
         TopDownMap::new(meta, RgbImage::new(w, h), sem, occ).unwrap()
     }
 

@@ -116,14 +116,7 @@ mod tests {
 
     #[test]
     fn an_unknown_cell_is_void_whatever_its_layers_hold() {
-        let meta = MapMeta {
-            meters_per_pixel: 0.1,
-            origin_x: 0.0,
-            origin_z: 0.0,
-            width: 2,
-            height: 1,
-            floor_y: 0.0,
-        };
+        let meta = MapMeta::at_origin(2, 1, 0.1);
         let rgb = RgbImage::from_pixel(2, 1, Rgb([200, 100, 50]));
         let sem = GrayImage::from_pixel(2, 1, Luma([FLOOR]));
         let occ = GrayImage::from_fn(2, 1, |x, _| Luma([[OCC_FREE, OCC_UNKNOWN][x as usize]]));

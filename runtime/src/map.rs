@@ -28,6 +28,19 @@ pub struct MapMeta {
 }
 
 impl MapMeta {
+    /// A grid of `width × height` cells of `meters_per_pixel` whose corner is the world
+    /// origin, on a floor at Y = 0 (hand-made maps, benches).
+    pub fn at_origin(width: u32, height: u32, meters_per_pixel: f64) -> Self {
+        Self {
+            meters_per_pixel,
+            origin_x: 0.0,
+            origin_z: 0.0,
+            width,
+            height,
+            floor_y: 0.0,
+        }
+    }
+
     pub fn transform(&self) -> GridTransform {
         GridTransform::new(self.origin_x, self.origin_z, self.meters_per_pixel)
     }

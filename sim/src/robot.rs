@@ -159,14 +159,7 @@ mod tests {
     use navone_runtime::map::MapMeta;
 
     fn open_map() -> TopDownMap {
-        let meta = MapMeta {
-            meters_per_pixel: 0.05,
-            origin_x: 0.0,
-            origin_z: 0.0,
-            width: 100,
-            height: 100,
-            floor_y: 0.0,
-        };
+        let meta = MapMeta::at_origin(100, 100, 0.05);
         let rgb = image::RgbImage::new(100, 100);
         let sem = image::GrayImage::from_pixel(100, 100, image::Luma([2]));
         let occ = image::GrayImage::from_pixel(100, 100, image::Luma([255]));
