@@ -4,7 +4,7 @@
 //! y = −world Z).
 
 use navone_runtime::atomic_file::write_atomic;
-use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use navone_runtime::map::{OCC_FREE, OCC_UNKNOWN};
 use navone_runtime::{SceneError, TopDownMap};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -30,7 +30,7 @@ pub fn pgm(map: &TopDownMap) -> Vec<u8> {
     out.extend(map.occ.as_raw().iter().map(|&occ| match occ {
         OCC_FREE => 254,
         OCC_UNKNOWN => 205,
-        _ => OCC_OBSTACLE,
+        _ => 0,
     }));
     out
 }
@@ -60,6 +60,7 @@ pub fn write_scene(map: &TopDownMap, dir: &Path) -> Result<(), OutputError> {
 mod tests {
     use super::*;
     use image::{GrayImage, Luma, RgbImage};
+    use navone_runtime::map::OCC_OBSTACLE;
     use navone_runtime::{MapMeta, Pixel};
 
     #[test]

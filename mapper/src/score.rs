@@ -46,7 +46,7 @@ fn free_iou_shifted(m: &TopDownMap, truth: &TopDownMap, [dr, dc]: [i64; 2]) -> f
 pub fn alignment(m: &TopDownMap, truth: &TopDownMap) -> [i64; 2] {
     let shifts =
         (-MAX_SHIFT..=MAX_SHIFT).flat_map(|r| (-MAX_SHIFT..=MAX_SHIFT).map(move |c| [r, c]));
-    let mut best = ([0, 0], free_iou_shifted(m, truth, [0, 0]));
+    let mut best = ([0, 0], f64::NEG_INFINITY);
     for shift in shifts {
         let iou = free_iou_shifted(m, truth, shift);
         let size = |[r, c]: [i64; 2]| r.abs().max(c.abs());
@@ -69,7 +69,7 @@ pub fn score(m: &TopDownMap, truth: &TopDownMap) -> Score {
             let p = mt.world_to_pixel(w.x, w.y);
             let gt_free = truth.occ.get_pixel(c, r).0[0] == OCC_FREE;
             let looked = m.is_observed(p).then_some((p.row as u32, p.col as u32));
-            let pred_free = looked.is_some_and(|(pr, pc)| m.occ.get_pixel(pc, pr).0[0] == OCC_FREE);
+            let pred_free = m.is_free(p);
             inter += (gt_free && pred_free) as usize;
             union += (gt_free || pred_free) as usize;
             true_free += gt_free as usize;

@@ -22,6 +22,26 @@ const STEPS: [(i64, i64); 8] = [
     (-1, -1),
 ];
 
+/// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
+/// within `radius` cells.
+fn disc(
+    (width, height): (usize, usize),
+    (r, c): (i64, i64),
+    radius: f64,
+    mut mark: impl FnMut(usize),
+) {
+    let reach = radius.ceil() as i64;
+    for dr in -reach..=reach {
+        for dc in -reach..=reach {
+            let (rr, cc) = (r + dr, c + dc);
+            let inside = rr >= 0 && cc >= 0 && rr < height as i64 && cc < width as i64;
+            if inside && ((dr * dr + dc * dc) as f64) <= radius * radius {
+                mark(rr as usize * width + cc as usize);
+            }
+        }
+    }
+}
+
 /// One search's inputs, row-major, all `width × height`.
 #[derive(Debug, Clone, Copy)]
 pub struct FrontierGrid<'a> {
@@ -71,16 +91,10 @@ impl FrontierGrid<'_> {
             if self.blacklist[i] || !self.is_frontier(i) {
                 continue;
             }
-            let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
-            for dr in -reach..=reach {
-                for dc in -reach..=reach {
-                    if dr * dr + dc * dc <= reach * reach {
-                        if let Some(j) = self.at(r + dr, c + dc) {
-                            near[j] = true;
-                        }
-                    }
-                }
-            }
+            let cell = ((i / self.width) as i64, (i % self.width) as i64);
+            disc((self.width, self.height), cell, reach as f64, |j| {
+                near[j] = true
+            });
         }
         near
     }
@@ -170,18 +184,9 @@ impl Progress {
     pub fn blacklist(&self, t: &GridTransform, width: usize, height: usize) -> Vec<bool> {
         let mut black = vec![false; width * height];
         let radius = self.radius_m / t.meters_per_pixel;
-        let reach = radius.ceil() as i64;
         for &(x, z) in &self.done {
             let p = t.world_to_pixel(x, z);
-            for dr in -reach..=reach {
-                for dc in -reach..=reach {
-                    let (r, c) = (p.row + dr, p.col + dc);
-                    let inside = r >= 0 && c >= 0 && r < height as i64 && c < width as i64;
-                    if inside && (dr as f64).hypot(dc as f64) <= radius {
-                        black[r as usize * width + c as usize] = true;
-                    }
-                }
-            }
+            disc((width, height), (p.row, p.col), radius, |j| black[j] = true);
         }
         black
     }
