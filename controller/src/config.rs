@@ -101,6 +101,10 @@ pub struct ControllerConfig {
     /// Turning in place, the turn rate is this times the heading error (1/s).
     #[serde(default = "defaults::rotate_gain")]
     pub rotate_gain: f64,
+    /// Turn rate of the turn once round on the spot at the end of an exploration plan, rad/s
+    /// (slow enough for the camera's frames to overlap).
+    #[serde(default = "defaults::look_around_w")]
+    pub look_around_w: f64,
     pub weights: Weights,
 }
 
@@ -141,6 +145,9 @@ mod defaults {
     }
     pub fn rotate_gain() -> f64 {
         2.0
+    }
+    pub fn look_around_w() -> f64 {
+        0.8
     }
 }
 
@@ -193,6 +200,7 @@ impl Default for ControllerConfig {
             brake_margin: defaults::brake_margin(),
             align_ahead: defaults::align_ahead(),
             rotate_gain: defaults::rotate_gain(),
+            look_around_w: defaults::look_around_w(),
             weights: Weights {
                 obstacle: 0.05,
                 path_distance: 1.0,
@@ -238,6 +246,7 @@ impl ControllerConfig {
             ("blocked_time", self.blocked_time),
             ("oscillation_window", self.oscillation_window),
             ("rotate_gain", self.rotate_gain),
+            ("look_around_w", self.look_around_w),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {

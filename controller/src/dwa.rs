@@ -87,6 +87,16 @@ pub struct Dwa {
     flip_count: usize,
     last_turn: f64,
     latched: Option<Status>,
+    /// At the goal, turn once round on the spot before reporting `reached`.
+    look_around: Option<LookAround>,
+}
+
+/// The turn on the spot at an exploration target: how far it has turned so far, rad, and
+/// the heading it last saw.
+#[derive(Debug, Clone, Copy, Default)]
+struct LookAround {
+    turned: f64,
+    last_yaw: Option<f64>,
 }
 
 impl Dwa {
@@ -106,6 +116,7 @@ impl Dwa {
             flip_count: 0,
             last_turn: 0.0,
             latched: None,
+            look_around: None,
         }
     }
 
@@ -131,6 +142,13 @@ impl Dwa {
         self.flip_count = 0;
         self.latched = None;
         self.rotating = false;
+        self.look_around = None;
+    }
+
+    /// The current plan ends at an exploration target: once there, turn once round on the
+    /// spot (so that the camera sees all about it), then report `reached`.
+    pub fn look_around_at_goal(&mut self) {
+        self.look_around = Some(LookAround::default());
     }
 
     /// The current plan was confirmed (re-sent unchanged) at `now`.
@@ -178,6 +196,9 @@ impl Dwa {
         let goal = self.plan.goal();
         let to_goal = (goal[0] - pose.x).hypot(goal[1] - pose.z);
         if to_goal < c.goal_tolerance {
+            if let Some(cmd) = self.turn_round(&pose) {
+                return self.out(cmd, Status::Rotating, cross_track, 0);
+            }
             return self.latch(Status::Reached, cross_track, 0);
         }
         if self.progress > self.progress_mark.0 + c.progress_epsilon {
@@ -254,6 +275,27 @@ impl Dwa {
         Some(Command {
             v: (self.last.v - c.acc_lin * period).max(0.0),
             w: (c.rotate_gain * heading_error).clamp(w_lo, w_hi),
+        })
+    }
+
+    /// At the goal of a plan that asks to look around: brake and turn left until the robot
+    /// has turned a full circle; `None` once it has (or when the plan does not ask).
+    fn turn_round(&mut self, pose: &UnicycleState) -> Option<Command> {
+        let turn = self.look_around.as_mut()?;
+        if let Some(last) = turn.last_yaw {
+            turn.turned += wrap_angle(pose.yaw - last).abs();
+        }
+        turn.last_yaw = Some(pose.yaw);
+        if turn.turned >= std::f64::consts::TAU {
+            self.look_around = None;
+            return None;
+        }
+        let c = self.cfg;
+        let period = 1.0 / c.rate_hz;
+        let (w_lo, w_hi) = self.turn_window();
+        Some(Command {
+            v: (self.last.v - c.acc_lin * period).max(0.0),
+            w: c.look_around_w.min(c.w_max).clamp(w_lo, w_hi),
         })
     }
 

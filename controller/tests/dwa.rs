@@ -228,3 +228,53 @@ fn bad_config_is_refused_with_file_line_and_field() {
     let e = ControllerConfig::load(&p).unwrap_err().to_string();
     assert!(e.contains("c.ron") && e.contains("v_max is -0.5"), "{e}");
 }
+
+/// At the end of an exploration plan the robot turns once round on the spot (so the camera
+/// sees all about it) and only then reports `reached`; at the end of any other plan it
+/// reports `reached` at once.
+#[test]
+fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
+    let m = corridor();
+    let plan = [[0.5, 0.0, 1.0], [2.0, 0.0, 1.0]];
+    let c = cfg();
+    let period = 1.0 / c.rate_hz;
+    for look in [false, true] {
+        let mut dwa = Dwa::new(c);
+        dwa.set_map(&m);
+        dwa.set_plan(&plan, 0.0);
+        if look {
+            dwa.look_around_at_goal();
+        }
+        let mut s = UnicycleState {
+            x: 0.5,
+            z: 1.0,
+            yaw: -FRAC_PI_2,
+        };
+        let (mut t, mut turned, mut moved) = (0.0, 0.0, 0.0);
+        loop {
+            dwa.update_pose(s, t);
+            dwa.touch_plan(t);
+            let out = dwa.step(t);
+            if out.status == Status::Reached {
+                break;
+            }
+            assert!(t < 30.0, "not reached within 30 s: {:?}", out.status);
+            let next = s.step(out.cmd.v, out.cmd.w, period);
+            if (2.0 - s.x).hypot(1.0 - s.z) < c.goal_tolerance {
+                turned += navone_runtime::geometry::wrap_angle(next.yaw - s.yaw).abs();
+                moved += (next.x - s.x).hypot(next.z - s.z);
+            }
+            (s, t) = (next, t + period);
+        }
+        if look {
+            assert!(turned >= 2.0 * PI, "turned {turned:.2} rad at the goal");
+            assert!(
+                turned < 2.0 * PI + 0.3,
+                "turned {turned:.2} rad at the goal"
+            );
+        } else {
+            assert!(turned < 0.3, "turned {turned:.2} rad at a plain goal");
+        }
+        assert!(moved < 0.2, "moved {moved:.2} m about the goal");
+    }
+}

@@ -55,7 +55,7 @@ class Pose(NamedTuple):
 class Plan(NamedTuple):
     id: int
     instruction_id: int
-    kind: str  # "network" or "reextract"
+    kind: str  # "network", "reextract", "explore" or "explored"
     goal: tuple  # world (x, y, z)
     plan_ms: float
     waypoints: np.ndarray  # (N, 2) world (x, z)

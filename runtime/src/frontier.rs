@@ -61,8 +61,9 @@ impl FrontierGrid<'_> {
             .then(|| r as usize * self.width + c as usize)
     }
 
+    /// Beyond the grid's edge is unseen too: a live map ends where the camera's view ends.
     fn unknown(&self, r: i64, c: i64) -> bool {
-        self.at(r, c).is_some_and(|j| self.occ[j] == OCC_UNKNOWN)
+        self.at(r, c).is_none_or(|j| self.occ[j] == OCC_UNKNOWN)
     }
 
     /// Whether cell `i` is a frontier: seen free, beside unseen space rather than a lone
@@ -246,7 +247,7 @@ mod tests {
     }
 
     /// Two unseen areas (right, bottom left) and a lone unseen cell at (1, 5).
-    const ROOM: [&str; 9] = [
+    const ROOM: [&str; 10] = [
         "############",
         "#....?.....#",
         "#..........#",
@@ -256,15 +257,17 @@ mod tests {
         "???........#",
         "???........#",
         "???........#",
+        "############",
     ];
     const W: usize = 12;
+    const N: usize = W * ROOM.len();
 
     #[test]
     fn the_target_is_the_nearest_reachable_place_beside_a_frontier() {
         let g = grid(&ROOM);
-        let (open, none) = (vec![true; 108], vec![false; 108]);
+        let (open, none) = (vec![true; N], vec![false; N]);
         let s = search(&g, &open, &none);
-        let frontiers: Vec<usize> = (0..108).filter(|&i| s.is_frontier(i)).collect();
+        let frontiers: Vec<usize> = (0..N).filter(|&i| s.is_frontier(i)).collect();
         // The lone unseen cell makes no frontier, nor do the corners of the unseen areas.
         let right = [2 * W + 9, 2 * W + 10, 4 * W + 7, 6 * W + 9, 6 * W + 10];
         let left = [5 * W + 1, 7 * W + 3];
@@ -283,6 +286,18 @@ mod tests {
             *s.nearest_target(W + 1, 1).unwrap().last().unwrap(),
             4 * W + 1
         );
+    }
+
+    /// A live map ends where the camera's view ended: floor seen up to the grid's edge
+    /// borders unseen space.
+    #[test]
+    fn seen_floor_at_the_edge_of_the_grid_is_a_frontier() {
+        let g = grid(&["#....", "#....", "#####"]);
+        let (open, none) = (vec![true; 15], vec![false; 15]);
+        let s = search(&g, &open, &none);
+        let frontiers: Vec<usize> = (0..15).filter(|&i| s.is_frontier(i)).collect();
+        assert_eq!(frontiers, [1, 2, 3, 4, 9]);
+        assert_eq!(s.nearest_target(6, 0).unwrap(), [6, 1]);
     }
 
     #[test]
@@ -307,13 +322,13 @@ mod tests {
     #[test]
     fn a_blacklisted_frontier_is_not_chased_again() {
         let g = grid(&ROOM);
-        let open = vec![true; 108];
+        let open = vec![true; N];
         // 10 cm cells: a radius of 2 cells.
         let t = GridTransform::new(-1.0, 3.0, 0.1);
         let mut progress = Progress::new(0.2, StopRule::default());
         let mut order = Vec::new();
         loop {
-            let black = progress.blacklist(&t, W, 9);
+            let black = progress.blacklist(&t, W, ROOM.len());
             let Some(path) = search(&g, &open, &black).nearest_target(W + 10, 0) else {
                 break;
             };

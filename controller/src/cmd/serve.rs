@@ -5,15 +5,16 @@
 //! there is no map or plan, while the planner's heartbeat is missing, and unless the
 //! supervisor says the loop is whole (`ready`): a node down, a supervisor holding or gone
 //! all hold the robot still. Whatever ends the node (a signal, an error, a panic unwinding,
-//! a lost supervisor) ends with a zero command.
+//! a lost supervisor) ends with a zero command. At the end of an exploration plan (`explore`)
+//! it turns once round on the spot before it reports `reached`.
 
 use anyhow::Result;
 use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
 use navone_controller::ControllerConfig;
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{
-    now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanMsg, PoseMsg,
-    VelocityMsg, MAX_WAYPOINTS,
+    now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanKind, PlanMsg,
+    PoseMsg, VelocityMsg, MAX_WAYPOINTS,
 };
 use navone_runtime::ipc::{
     HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision, HOLD_AFTER,
@@ -142,6 +143,9 @@ impl ControlLoop {
         }
         plan.waypoints_xyz(&mut self.waypoints);
         self.dwa.set_plan(&self.waypoints, now_s());
+        if plan.kind == PlanKind::EXPLORE {
+            self.dwa.look_around_at_goal();
+        }
         self.plan_id = plan.id;
         tracing::info!(
             "controller: plan {} ({} waypoints, {})",

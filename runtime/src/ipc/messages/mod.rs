@@ -164,6 +164,11 @@ wire_code! {
         NETWORK = 0 => "network",
         /// A* re-ran from the current pose to the predicted goal on cached probability maps.
         REEXTRACT = 1 => "reextract",
+        /// A plan to an exploration target (`navone-planner serve --planner frontier`): at
+        /// its end the controller turns once round on the spot, then reports `reached`.
+        EXPLORE = 2 => "explore",
+        /// Exploration is over: one waypoint, where the robot is; nothing more to drive.
+        EXPLORED = 3 => "explored",
     }
 }
 
@@ -352,6 +357,9 @@ wire_code! {
         PERIODIC = 4 => "periodic",
         /// Not a replan: the first plan for a new instruction.
         INSTRUCTION = 5 => "instruction",
+        /// The controller reached an exploration target (and looked around there): the
+        /// explorer's next target, please.
+        ARRIVED = 6 => "arrived",
     }
 }
 
