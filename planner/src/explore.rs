@@ -8,9 +8,8 @@
 
 use crate::extract::{CostModel, Extractor};
 use crate::planner::{Plan, PlanError};
-use imageproc::distance_transform::euclidean_squared_distance_transform;
 use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
-use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::map::{footprint_fits, OCC_FREE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +60,8 @@ pub struct Explorer {
     /// The target of the last plan (world `(x, z)`) and the free cells seen when it was
     /// chosen.
     target: Option<((f64, f64), usize)>,
+    /// Once over, exploration stays over.
+    finished: Option<Done>,
 }
 
 impl Explorer {
@@ -72,6 +73,7 @@ impl Explorer {
             extractor,
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
+            finished: None,
         }
     }
 
@@ -87,9 +89,34 @@ impl Explorer {
         }
     }
 
+    /// Why exploration is over, once it is.
+    pub fn finished(&self) -> Option<Done> {
+        self.finished
+    }
+
+    /// The map changed on the way: the nearest target again on the new map from `start`
+    /// (the last one is not counted as visited).
+    pub fn replan(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
+        if self.finished.is_none() {
+            self.target = None;
+        }
+        self.next(map, start)
+    }
+
     /// The next step on `map` from `start`: at the start, and whenever the robot has reached
     /// the last plan's target and looked around there.
     pub fn next(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
+        if let Some(done) = self.finished {
+            return Ok(Step::Done(done));
+        }
+        let step = self.choose(map, start)?;
+        if let Step::Done(done) = step {
+            self.finished = Some(done);
+        }
+        Ok(step)
+    }
+
+    fn choose(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
         let seen = map.occ.as_raw().iter().filter(|&&v| v == OCC_FREE).count();
         if let Some((at, before)) = self.target.take() {
             if self.progress.visited(at, seen.saturating_sub(before), seen) {
@@ -134,28 +161,11 @@ impl Explorer {
     }
 }
 
-/// Cells whose centre lies at least `radius` cells from every obstacle seen (unknown space
-/// is no obstacle: the explorer plans through it).
-fn footprint_fits(map: &TopDownMap, radius: f64) -> Vec<bool> {
-    let obstacles = image::GrayImage::from_fn(map.width(), map.height(), |x, y| {
-        image::Luma([if map.occ.get_pixel(x, y).0[0] == OCC_OBSTACLE {
-            255
-        } else {
-            0
-        }])
-    });
-    let r2 = radius * radius;
-    euclidean_squared_distance_transform(&obstacles)
-        .pixels()
-        .map(|d| d.0[0] >= r2)
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use image::{GrayImage, Luma, RgbImage};
-    use navone_runtime::map::OCC_UNKNOWN;
+    use navone_runtime::map::{OCC_OBSTACLE, OCC_UNKNOWN};
     use navone_runtime::{MapMeta, FLOOR, WALL};
 
     /// A map of 5 cm cells from rows of `.` free, `#` obstacle, `?` unknown, each character
@@ -237,6 +247,29 @@ mod tests {
             Step::Done(Done::NoFrontier)
         ));
         assert_eq!(ex.targets(), 0);
+        // Once over it stays over, even if unseen space turns up again.
+        assert!(matches!(
+            ex.replan(&m, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
+        assert_eq!(ex.finished(), Some(Done::NoFrontier));
+    }
+
+    #[test]
+    fn a_replan_on_a_changed_map_is_no_visit() {
+        let m = map(&SEEN_ONE_ROOM, 10);
+        let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
+        let first = plan_of(ex.next(&m, &start).unwrap()).goal;
+        let again = plan_of(ex.replan(&m, &start).unwrap()).goal;
+        assert_eq!(first, again, "the same map, the same target");
+        assert_eq!(ex.targets(), 0, "a replan is not an arrival");
+        // Arrived: the door's frontier is visited (and not chased again), nothing is left.
+        assert!(matches!(
+            ex.next(&m, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
+        assert_eq!(ex.targets(), 1);
     }
 
     #[test]

@@ -24,7 +24,7 @@ const STEPS: [(i64, i64); 8] = [
 
 /// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
 /// within `radius` cells.
-fn disc(
+pub(crate) fn disc(
     (width, height): (usize, usize),
     (r, c): (i64, i64),
     radius: f64,

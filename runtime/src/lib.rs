@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod ipc;
 pub mod logging;
 pub mod map;
+pub mod map_score;
 pub mod memory;
 pub mod metrics;
 pub mod occupancy;

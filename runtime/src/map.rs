@@ -301,6 +301,24 @@ impl TopDownMap {
     }
 }
 
+/// Per cell (row-major), whether its centre lies at least `radius_cells` from every cell
+/// seen to be an obstacle: where a round robot's centre may be. Unknown cells are no
+/// obstacle here (an explorer plans through them).
+pub fn footprint_fits(map: &TopDownMap, radius_cells: f64) -> Vec<bool> {
+    let obstacles = GrayImage::from_fn(map.width(), map.height(), |x, y| {
+        Luma([if map.occ.get_pixel(x, y).0[0] == OCC_OBSTACLE {
+            255
+        } else {
+            0
+        }])
+    });
+    let r2 = radius_cells * radius_cells;
+    imageproc::distance_transform::euclidean_squared_distance_transform(&obstacles)
+        .pixels()
+        .map(|d| d.0[0] >= r2)
+        .collect()
+}
+
 /// Whether a circular footprint at `(x, z)` overlaps an obstacle cell (or leaves the map).
 pub fn footprint_collides(map: &TopDownMap, x: f64, z: f64, radius: f64) -> bool {
     let t = map.transform();

@@ -5,7 +5,8 @@
 //! on an unchanged map re-runs A* from the current pose to the predicted goal in
 //! milliseconds; anything else (a new instruction, a changed map, a `network` request) runs
 //! the network again. A restarted planner gets the current instruction from the channel's
-//! history and plans from wherever the robot is.
+//! history and plans from wherever the robot is. With `--planner frontier` the node explores
+//! instead (`worker`'s explorer): each plan goes to the nearest frontier it can reach.
 
 mod worker;
 
@@ -22,11 +23,44 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use worker::Job;
 
+/// What the node plans: an instruction with one of `eval`'s planners, or exploration. The
+/// explorer is a mode of the planner node rather than a node of its own: it takes the same
+/// inputs (map, pose, replan requests), answers on the same plan channel the controller and
+/// supervisor already watch, and a launch swaps one for the other by an argument.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodePlanner {
+    Follow(PlannerKind),
+    /// The nearest reachable frontier of the live map, until none is left.
+    Frontier,
+}
+
+impl NodePlanner {
+    fn name(self) -> &'static str {
+        match self {
+            NodePlanner::Follow(PlannerKind::Navone) => "navone",
+            NodePlanner::Follow(PlannerKind::Oracle) => "oracle",
+            NodePlanner::Follow(PlannerKind::Blind) => "blind",
+            NodePlanner::Frontier => "frontier",
+        }
+    }
+
+    fn parse(s: &str) -> Result<Self, String> {
+        use clap::ValueEnum;
+        match s {
+            "frontier" => Ok(NodePlanner::Frontier),
+            _ => PlannerKind::from_str(s, false)
+                .map(NodePlanner::Follow)
+                .map_err(|_| format!("{s:?}: expected navone, oracle, blind or frontier")),
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub struct ServeArgs {
-    /// The planner: the network, the oracle (plans on the episode's reference path) or blind.
-    #[arg(long, value_enum, default_value_t = PlannerKind::Navone)]
-    planner: PlannerKind,
+    /// The planner: navone (the network), oracle (plans on the episode's reference path),
+    /// blind, or frontier (explores the live map; the instruction only starts it).
+    #[arg(long, value_parser = NodePlanner::parse, default_value = "navone")]
+    planner: NodePlanner,
     /// NavOne checkpoint (for --planner navone).
     #[arg(long, default_value = "models/navone-tiny.safetensors")]
     checkpoint: PathBuf,
@@ -39,16 +73,27 @@ pub struct ServeArgs {
     /// Keep paths this far from obstacles where the map allows, m (robot radius + margin).
     #[arg(long, default_value_t = 0.28)]
     inflation: f64,
+    /// For --planner frontier: the robot's footprint; targets and the way to them keep this
+    /// far from every obstacle seen, m.
+    #[arg(long, default_value_t = 0.18)]
+    robot_radius: f64,
 }
 
 impl ServeArgs {
     /// The episode the arguments name, checked against what the planner needs.
     fn episode(&self) -> Result<Option<Episode>> {
         let episode = self.episode.load()?.map(|(_, e)| e);
-        if self.planner == PlannerKind::Oracle && episode.is_none() {
+        let kind = |k| self.planner == NodePlanner::Follow(k);
+        if kind(PlannerKind::Oracle) && episode.is_none() {
             bail!("--planner oracle needs --data DIR and --episode ID (it plans on the reference path)");
         }
-        if self.planner == PlannerKind::Blind && self.episode.data.is_none() {
+        if !(self.robot_radius.is_finite() && self.robot_radius > 0.0) {
+            bail!(
+                "--robot-radius {}: expected a positive number of metres",
+                self.robot_radius
+            );
+        }
+        if kind(PlannerKind::Blind) && self.episode.data.is_none() {
             bail!(
                 "--planner blind needs --data DIR (it draws path lengths from its training split)"
             );

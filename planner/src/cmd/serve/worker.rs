@@ -1,11 +1,15 @@
 //! The planner node's worker: it loads the planner, then turns jobs into plans on the plan
 //! channel. Queued jobs are folded into the newest (a network request among them wins); a
-//! `reextract` job on the cached prediction's map and instruction re-runs only A*.
+//! `reextract` job on the cached prediction's map and instruction re-runs only A*. The
+//! frontier explorer answers by the request's reason instead: an arrival asks for the next
+//! target, a blocked robot gives the target up, anything else (a new map) finds the nearest
+//! target again; when exploration is over its plan is `explored`.
 
-use super::{Request, ServeArgs};
+use super::{NodePlanner, Request, ServeArgs};
 use anyhow::{Context, Result};
+use navone_planner::explore::{ExploreConfig, Explorer, Step};
 use navone_planner::{Extractor, Plan, PlanRequest, Planner};
-use navone_runtime::ipc::messages::{now_ns, PlanKind, PlanMsg};
+use navone_runtime::ipc::messages::{now_ns, PlanKind, PlanMsg, ReplanReason};
 use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Sender, Worker, WorkerContext};
 use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
 use std::rc::Rc;
@@ -29,13 +33,23 @@ struct Cache {
     plan: Plan,
 }
 
+/// What makes the plans.
+enum Mode {
+    /// An instruction planner (the network, the oracle, blind) and its last prediction.
+    Follow {
+        planner: Box<dyn Planner>,
+        extractor: Extractor,
+        cache: Option<Cache>,
+    },
+    /// The frontier explorer.
+    Explore(Explorer),
+}
+
 /// What the worker owns once loaded.
 struct Planning {
     args: ServeArgs,
     episode: Option<Episode>,
-    planner: Box<dyn Planner>,
-    extractor: Extractor,
-    cache: Option<Cache>,
+    mode: Mode,
     /// Kept latest: a restarted controller gets the current plan within a heartbeat.
     plan_tx: Rc<Sender<PlanMsg>>,
     /// Plan ids grow across restarts too, so that a restarted planner's first plan is new.
@@ -66,26 +80,36 @@ pub fn start(node: &NodeHarness, args: ServeArgs, episode: Option<Episode>) -> R
 impl Planning {
     fn load(ctx: &WorkerContext<Job>, args: ServeArgs, episode: Option<Episode>) -> Result<Self> {
         let started = Instant::now();
-        let layout = args.episode.data.as_deref().map(DatasetLayout::new);
-        let mut planner = args
-            .planner
-            .load(&args.checkpoint, layout.as_ref(), 0)
-            .context("the planner could not be loaded")?;
-        planner.set_inflation(args.inflation);
-        let mut extractor = Extractor::new();
-        extractor.inflation_m = args.inflation;
+        let mode = match args.planner {
+            NodePlanner::Frontier => Mode::Explore(Explorer::new(ExploreConfig {
+                robot_radius_m: args.robot_radius,
+                ..ExploreConfig::default()
+            })),
+            NodePlanner::Follow(kind) => {
+                let layout = args.episode.data.as_deref().map(DatasetLayout::new);
+                let mut planner = kind
+                    .load(&args.checkpoint, layout.as_ref(), 0)
+                    .context("the planner could not be loaded")?;
+                planner.set_inflation(args.inflation);
+                let mut extractor = Extractor::new();
+                extractor.inflation_m = args.inflation;
+                Mode::Follow {
+                    planner,
+                    extractor,
+                    cache: None,
+                }
+            }
+        };
         let plan_tx = ctx.keep_latest(ctx.bus.sender(&ctx.names.plan())?);
         tracing::info!(
-            "planner: {} loaded in {:.1} s",
-            planner.name(),
+            "planner: {} ready in {:.1} s",
+            args.planner.name(),
             started.elapsed().as_secs_f64()
         );
         Ok(Self {
             args,
             episode,
-            planner,
-            extractor,
-            cache: None,
+            mode,
             plan_tx,
             next_id: now_ns(),
         })
@@ -107,10 +131,10 @@ impl Planning {
                 "planner: plan {} ({}, {}, {} waypoints, {plan_ms:.1} ms; request {} for {})",
                 msg.id,
                 kind.name(),
-                if plan.extraction.goal_snapped {
-                    "goal snapped"
-                } else {
-                    "goal as predicted"
+                match &plan {
+                    Some(p) if p.extraction.goal_snapped => "goal snapped",
+                    Some(_) => "goal as predicted",
+                    None => "where the robot is",
                 },
                 msg.len,
                 job.request.id,
@@ -121,8 +145,10 @@ impl Planning {
                 return;
             }
         }
-        if kind == PlanKind::NETWORK {
-            self.cache = Some(Cache {
+        if let (Mode::Follow { cache, .. }, PlanKind::NETWORK, Some(plan)) =
+            (&mut self.mode, kind, plan)
+        {
+            *cache = Some(Cache {
                 instruction_id: job.instruction_id,
                 map_seq: job.map_seq,
                 plan,
@@ -130,34 +156,55 @@ impl Planning {
         }
     }
 
-    /// Re-extracts on the cached prediction when the job allows it, else runs the planner.
-    fn plan(&mut self, job: &Job) -> Result<(Plan, PlanKind)> {
-        let reusable = self
-            .cache
-            .as_ref()
-            .filter(|c| c.map_seq == job.map_seq && c.instruction_id == job.instruction_id);
-        if let Some(c) = reusable.filter(|_| job.request.kind == PlanKind::REEXTRACT) {
-            let plan = c
-                .plan
-                .reextract(&mut self.extractor, &job.pose, self.args.cost)?;
-            return Ok((plan, PlanKind::REEXTRACT));
+    /// The plan for `job` and its kind, `None` for the explorer's end (no plan, the robot
+    /// stays where it is).
+    fn plan(&mut self, job: &Job) -> Result<(Option<Plan>, PlanKind)> {
+        let cost = self.args.cost;
+        match &mut self.mode {
+            Mode::Explore(explorer) => explore(explorer, job),
+            Mode::Follow {
+                planner,
+                extractor,
+                cache,
+            } => {
+                // Re-extracts on the cached prediction when the job allows it, else runs the
+                // planner.
+                let reusable = cache
+                    .as_ref()
+                    .filter(|c| c.map_seq == job.map_seq && c.instruction_id == job.instruction_id);
+                if let Some(c) = reusable.filter(|_| job.request.kind == PlanKind::REEXTRACT) {
+                    let plan = c.plan.reextract(extractor, &job.pose, cost)?;
+                    return Ok((Some(plan), PlanKind::REEXTRACT));
+                }
+                let req = PlanRequest {
+                    map: &job.map,
+                    start: job.pose,
+                    instruction: &job.text,
+                    episode: self.episode.as_ref(),
+                };
+                Ok((Some(planner.plan(&req, cost)?), PlanKind::NETWORK))
+            }
         }
-        let req = PlanRequest {
-            map: &job.map,
-            start: job.pose,
-            instruction: &job.text,
-            episode: self.episode.as_ref(),
-        };
-        Ok((self.planner.plan(&req, self.args.cost)?, PlanKind::NETWORK))
     }
 
-    fn publish(&mut self, job: &Job, plan: &Plan, kind: PlanKind, plan_ms: f64) -> Result<PlanMsg> {
-        let mut msg = PlanMsg::new(&plan.waypoints)?;
+    fn publish(
+        &mut self,
+        job: &Job,
+        plan: &Option<Plan>,
+        kind: PlanKind,
+        plan_ms: f64,
+    ) -> Result<PlanMsg> {
+        let here = job.pose.position_xyz();
+        let (waypoints, goal) = match plan {
+            Some(p) => (&p.waypoints[..], p.goal),
+            None => (&[here][..], here),
+        };
+        let mut msg = PlanMsg::new(waypoints)?;
         msg.id = self.next_id;
         msg.instruction_id = job.instruction_id;
         msg.map_seq = job.map_seq;
         msg.request_id = job.request.id;
-        msg.goal = plan.goal;
+        msg.goal = goal;
         msg.plan_ms = plan_ms;
         msg.kind = kind;
         msg.stamp_ns = now_ns();
@@ -165,4 +212,28 @@ impl Planning {
         self.next_id += 1;
         Ok(msg)
     }
+}
+
+/// The explorer's answer to `job`, by why it was asked: the next target on an arrival, another
+/// one when the robot could not get to this one, the nearest again on a changed map.
+fn explore(explorer: &mut Explorer, job: &Job) -> Result<(Option<Plan>, PlanKind)> {
+    let (map, pose) = (&*job.map, &job.pose);
+    let step = match job.request.reason {
+        ReplanReason::ARRIVED => explorer.next(map, pose)?,
+        ReplanReason::BLOCKED | ReplanReason::NO_PROGRESS => {
+            explorer.unreachable();
+            explorer.next(map, pose)?
+        }
+        _ => explorer.replan(map, pose)?,
+    };
+    Ok(match step {
+        Step::Goto(plan) => (Some(*plan), PlanKind::EXPLORE),
+        Step::Done(why) => {
+            tracing::info!(
+                "planner: exploration over ({why:?}) after {} targets",
+                explorer.targets()
+            );
+            (None, PlanKind::EXPLORED)
+        }
+    })
 }

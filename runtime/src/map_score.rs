@@ -1,11 +1,12 @@
-//! Scoring a mapped scene against the ground-truth map it should reproduce: free-space IoU,
-//! semantic accuracy on the cells the map observed, coverage of the true free area, and the
-//! map's registration (the shift that would fit it best: a map 10 cm off still has a free
-//! IoU above 0.9, so IoU alone does not catch it). Cells are compared at the ground truth's
-//! cell centres, looked up in the mapped grid.
+//! Scoring a mapped scene (the mapper's, offline or live) against the ground-truth map it
+//! should reproduce: free-space IoU, semantic accuracy on the cells the map observed,
+//! coverage of the true free area, and the map's registration (the shift that would fit it
+//! best: a map 10 cm off still has a free IoU above 0.9, so IoU alone does not catch it).
+//! Cells are compared at the ground truth's cell centres, looked up in the mapped grid.
 
-use navone_runtime::map::OCC_FREE;
-use navone_runtime::{Pixel, TopDownMap};
+use crate::frontier::disc;
+use crate::map::{footprint_fits, OCC_FREE};
+use crate::{Pixel, TopDownMap};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -101,12 +102,66 @@ pub fn score(m: &TopDownMap, truth: &TopDownMap) -> Score {
     }
 }
 
+/// The true free cells (row-major) a round robot of `radius_m` that starts at world
+/// `(x, z)` can get to: the floor under every footprint whose centre it can drive to
+/// (centres clear of every obstacle by the radius, joined 8-connected). What an explorer is
+/// asked to cover; free space sealed off or behind a gap too narrow for it is not.
+pub fn reachable_free(truth: &TopDownMap, (x, z): (f64, f64), radius_m: f64) -> Vec<bool> {
+    let (w, h) = (truth.width() as usize, truth.height() as usize);
+    let t = truth.transform();
+    let radius = radius_m / t.meters_per_pixel;
+    let centres = footprint_fits(truth, radius);
+    let free = |i: usize| truth.occ.as_raw()[i] == OCC_FREE;
+    let mut reached = vec![false; w * h];
+    let mut area = vec![false; w * h];
+    let s = t.world_to_pixel(x, z);
+    if !truth.contains(s) {
+        return area;
+    }
+    let start = s.row as usize * w + s.col as usize;
+    let mut queue = std::collections::VecDeque::from([start]);
+    reached[start] = true;
+    while let Some(i) = queue.pop_front() {
+        let (r, c) = ((i / w) as i64, (i % w) as i64);
+        disc((w, h), (r, c), radius, |j| area[j] = free(j));
+        for (dr, dc) in (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a, b))) {
+            let (rr, cc) = (r + dr, c + dc);
+            if rr < 0 || cc < 0 || rr >= h as i64 || cc >= w as i64 {
+                continue;
+            }
+            let j = rr as usize * w + cc as usize;
+            if !reached[j] && centres[j] && free(j) {
+                reached[j] = true;
+                queue.push_back(j);
+            }
+        }
+    }
+    area
+}
+
+/// The share of `area` (cells of `truth`, row-major) that the map `m` observed.
+pub fn coverage_of(m: &TopDownMap, truth: &TopDownMap, area: &[bool]) -> f64 {
+    let (mt, tt) = (m.transform(), truth.transform());
+    let w = truth.width() as usize;
+    let (mut inside, mut seen) = (0usize, 0usize);
+    for (i, _) in area.iter().enumerate().filter(|(_, &a)| a) {
+        let p = tt.pixel_center_to_world(Pixel::new((i / w) as i64, (i % w) as i64));
+        inside += 1;
+        seen += m.is_observed(mt.world_to_pixel(p.x, p.y)) as usize;
+    }
+    if inside == 0 {
+        0.0
+    } else {
+        seen as f64 / inside as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::map::{OCC_FREE, OCC_OBSTACLE};
+    use crate::{MapMeta, FLOOR, WALL};
     use image::{GrayImage, Luma, RgbImage};
-    use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
-    use navone_runtime::{MapMeta, FLOOR, WALL};
 
     /// A 3 × 3 m room of 5 cm cells: walls round it, a wall stub and a pillar inside.
     fn room() -> TopDownMap {
@@ -145,5 +200,51 @@ mod tests {
         let s = score(&off, &truth);
         assert!(s.free_iou > 0.85, "IoU {} alone would pass it", s.free_iou);
         assert_eq!(s.alignment_cells, [-1, 2]);
+    }
+
+    /// Two 1.4 m rooms side by side, the wall between them open at rows 28..28 + `gap`.
+    fn two_rooms(gap: u32) -> TopDownMap {
+        let mut m = room();
+        for y in 2..58 {
+            let open = (28..28 + gap).contains(&y);
+            m.occ
+                .put_pixel(30, y, Luma([if open { OCC_FREE } else { OCC_OBSTACLE }]));
+        }
+        m
+    }
+
+    #[test]
+    fn the_reachable_area_ends_at_a_gap_too_narrow_for_the_robot() {
+        // Start in the left room (x = 1.0 + 0.5 m); a robot of radius 0.18 m needs 0.36 m.
+        let start = (1.5, -0.5);
+        let count = |area: &[bool], cols: std::ops::Range<usize>| {
+            area.iter()
+                .enumerate()
+                .filter(|(i, &a)| a && cols.contains(&(i % 60)))
+                .count()
+        };
+        let area = reachable_free(&two_rooms(6), start, 0.18);
+        // The footprint reaches into the gap, not beyond it; of the left room's floor
+        // (28 × 56 cells) all but the corners it cannot fit into.
+        assert_eq!(count(&area, 32..60), 0, "the right room is out of reach");
+        let left = count(&area, 0..30);
+        assert!(
+            (28 * 56 - 40..28 * 56).contains(&left),
+            "{left} cells of the left room"
+        );
+        let wide = two_rooms(10);
+        let area = reachable_free(&wide, start, 0.18);
+        let right = count(&area, 31..60);
+        assert!(right > 27 * 56 - 40 - 16, "{right} cells of the right room");
+        // A map that saw only the left room covers about half of it.
+        let mut seen = wide.clone();
+        for y in 0..60 {
+            for x in 31..60 {
+                seen.occ.put_pixel(x, y, Luma([crate::map::OCC_UNKNOWN]));
+            }
+        }
+        let c = coverage_of(&seen, &wide, &area);
+        assert!((0.45..0.55).contains(&c), "coverage {c}");
+        assert_eq!(coverage_of(&wide, &wide, &area), 1.0);
     }
 }
