@@ -151,6 +151,17 @@ impl Dwa {
         self.look_around = Some(LookAround::default());
     }
 
+    /// A new plan to the goal of the one followed (a new way there on a map that grew):
+    /// following starts over on it, but a turn on the spot there goes on (or stays done),
+    /// and the time since the robot last made progress runs on, so that a robot that cannot
+    /// move is found blocked however often its plan is renewed.
+    pub fn renew_plan(&mut self, waypoints: &[[f64; 3]], now: f64) {
+        let (turn, since) = (self.look_around, self.progress_mark.1);
+        self.set_plan(waypoints, now);
+        self.look_around = turn;
+        self.progress_mark.1 = since;
+    }
+
     /// The current plan was confirmed (re-sent unchanged) at `now`.
     pub fn touch_plan(&mut self, now: f64) {
         if self.plan_stamp.is_some() {
@@ -279,15 +290,18 @@ impl Dwa {
     }
 
     /// At the goal of a plan that asks to look around: brake and turn left until the robot
-    /// has turned a full circle; `None` once it has (or when the plan does not ask).
+    /// has turned a full circle; `None` once it has (the turn stays done for a new plan to
+    /// the same goal) or when the plan does not ask.
     fn turn_round(&mut self, pose: &UnicycleState) -> Option<Command> {
         let turn = self.look_around.as_mut()?;
+        if turn.turned >= std::f64::consts::TAU {
+            return None;
+        }
         if let Some(last) = turn.last_yaw {
             turn.turned += wrap_angle(pose.yaw - last).abs();
         }
         turn.last_yaw = Some(pose.yaw);
         if turn.turned >= std::f64::consts::TAU {
-            self.look_around = None;
             return None;
         }
         let c = self.cfg;

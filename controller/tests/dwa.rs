@@ -2,7 +2,7 @@
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use navone_controller::follow::drive;
-use navone_controller::{ControllerConfig, Dwa, Status, StopReason};
+use navone_controller::{BlockReason, ControllerConfig, Dwa, Status, StopReason};
 use navone_runtime::map::OCC_UNKNOWN;
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{MapMeta, Pose, TopDownMap};
@@ -276,5 +276,48 @@ fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
             assert!(turned < 0.3, "turned {turned:.2} rad at a plain goal");
         }
         assert!(moved < 0.2, "moved {moved:.2} m about the goal");
+        if look {
+            // A new way to the same target (the map grew) does not turn round again.
+            dwa.renew_plan(&plan, t);
+            dwa.update_pose(s, t);
+            assert_eq!(dwa.step(t).status, Status::Reached);
+        }
     }
+}
+
+/// A robot that cannot move is found blocked even when its plan is renewed (to the same
+/// goal) more often than the blocked time.
+#[test]
+fn renewing_a_plan_does_not_hide_a_robot_that_cannot_move() {
+    let m = corridor();
+    let c = cfg();
+    // The goal lies beyond the corridor's end wall: nothing admissible gets the robot there.
+    let plan = [[9.6, 0.0, 1.0], [12.0, 0.0, 1.0]];
+    let mut dwa = Dwa::new(c);
+    dwa.set_map(&m);
+    dwa.set_plan(&plan, 0.0);
+    let s = UnicycleState {
+        x: 9.6,
+        z: 1.0,
+        yaw: -FRAC_PI_2,
+    };
+    let mut t = 0.0;
+    let status = loop {
+        if t > 0.0 && (t * 10.0_f64).round() as i64 % 20 == 0 {
+            dwa.renew_plan(&plan, t);
+        }
+        dwa.update_pose(s, t);
+        dwa.touch_plan(t);
+        let out = dwa.step(t);
+        if matches!(out.status, Status::Blocked(_)) || t > 3.0 * c.blocked_time {
+            break out.status;
+        }
+        t += 1.0 / c.rate_hz;
+    };
+    assert_eq!(
+        status,
+        Status::Blocked(BlockReason::NoProgress),
+        "after {t:.1} s"
+    );
+    assert!(t >= c.blocked_time, "blocked after {t:.1} s");
 }

@@ -8,7 +8,7 @@
 
 use crate::extract::{CostModel, Extractor};
 use crate::planner::{Plan, PlanError};
-use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_runtime::frontier::{disc, FrontierGrid, Progress, StopRule};
 use navone_runtime::map::{footprint_fits, OCC_FREE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
 
@@ -21,6 +21,10 @@ pub struct ExploreConfig {
     /// Frontier cells within this distance of a visited or unreachable target are not
     /// chased again, m.
     pub blacklist_m: f64,
+    /// Where the robot was blocked on its way, the unseen space it was about to enter is
+    /// closed for later ways within this distance, m (something there the camera cannot
+    /// map, such as a curtain or glass, would otherwise draw the robot back again and again).
+    pub closed_m: f64,
     pub stop: StopRule,
 }
 
@@ -30,6 +34,7 @@ impl Default for ExploreConfig {
             robot_radius_m: 0.18,
             reach_m: 0.5,
             blacklist_m: 1.0,
+            closed_m: 0.3,
             stop: StopRule::default(),
         }
     }
@@ -62,6 +67,10 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
+    /// The way of the last plan (world waypoints).
+    way: Vec<[f64; 3]>,
+    /// Unseen places the robot was blocked before (world `(x, z)`).
+    closed: Vec<(f64, f64)>,
 }
 
 impl Explorer {
@@ -74,6 +83,8 @@ impl Explorer {
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
+            way: Vec::new(),
+            closed: Vec::new(),
         }
     }
 
@@ -82,10 +93,14 @@ impl Explorer {
         self.progress.targets()
     }
 
-    /// The robot cannot get to the last target: its frontier is blacklisted.
-    pub fn unreachable(&mut self) {
+    /// The robot cannot get to the last target on `map`: its frontier is blacklisted, and
+    /// the first unseen place on the way there is closed to later ways.
+    pub fn unreachable(&mut self, map: &TopDownMap) {
         if let Some((at, _)) = self.target.take() {
             self.progress.give_up(at);
+        }
+        if let Some(p) = first_unseen(map, &self.way) {
+            self.closed.push(p);
         }
     }
 
@@ -94,39 +109,55 @@ impl Explorer {
         self.finished
     }
 
-    /// The map changed on the way: the nearest target again on the new map from `start`
-    /// (the last one is not counted as visited).
+    /// The map changed on the way: the same target if it still is one the robot can get
+    /// to on the new map from `start`, else the nearest (the last one is not counted as
+    /// visited).
     pub fn replan(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
-        if self.finished.is_none() {
-            self.target = None;
-        }
-        self.next(map, start)
+        self.advance(map, start, false)
     }
 
     /// The next step on `map` from `start`: at the start, and whenever the robot has reached
     /// the last plan's target and looked around there.
     pub fn next(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
+        self.advance(map, start, true)
+    }
+
+    fn advance(
+        &mut self,
+        map: &TopDownMap,
+        start: &Pose,
+        arrived: bool,
+    ) -> Result<Step, PlanError> {
         if let Some(done) = self.finished {
             return Ok(Step::Done(done));
         }
-        let step = self.choose(map, start)?;
+        let step = self.choose(map, start, arrived)?;
         if let Step::Done(done) = step {
             self.finished = Some(done);
         }
         Ok(step)
     }
 
-    fn choose(&mut self, map: &TopDownMap, start: &Pose) -> Result<Step, PlanError> {
+    fn choose(&mut self, map: &TopDownMap, start: &Pose, arrived: bool) -> Result<Step, PlanError> {
         let seen = map.occ.as_raw().iter().filter(|&&v| v == OCC_FREE).count();
-        if let Some((at, before)) = self.target.take() {
-            if self.progress.visited(at, seen.saturating_sub(before), seen) {
-                return Ok(Step::Done(Done::Stalled));
+        let mut kept = None;
+        match self.target.take() {
+            Some((at, before)) if arrived => {
+                if self.progress.visited(at, seen.saturating_sub(before), seen) {
+                    return Ok(Step::Done(Done::Stalled));
+                }
             }
+            other => kept = other,
         }
         let (w, h) = (map.width() as usize, map.height() as usize);
         let t = map.transform();
         let radius = self.cfg.robot_radius_m / t.meters_per_pixel;
-        let passable = footprint_fits(map, radius);
+        let mut passable = footprint_fits(map, radius);
+        for &(x, z) in &self.closed {
+            let p = t.world_to_pixel(x, z);
+            let r = self.cfg.closed_m / t.meters_per_pixel;
+            disc((w, h), (p.row, p.col), r, |j| passable[j] = false);
+        }
         let blacklist = self.progress.blacklist(&t, w, h);
         let grid = FrontierGrid {
             width: w,
@@ -134,14 +165,25 @@ impl Explorer {
             occ: map.occ.as_raw(),
             passable: &passable,
             blacklist: &blacklist,
+            seen_targets: true,
         };
-        let s = t.world_to_pixel(start.position.x, start.position.z);
-        let (r, c) = (s.row.clamp(0, h as i64 - 1), s.col.clamp(0, w as i64 - 1));
+        let cell_of = |x: f64, z: f64| {
+            let p = t.world_to_pixel(x, z);
+            let (r, c) = (p.row.clamp(0, h as i64 - 1), p.col.clamp(0, w as i64 - 1));
+            r as usize * w + c as usize
+        };
+        let from = cell_of(start.position.x, start.position.z);
         let reach = (self.cfg.reach_m / t.meters_per_pixel).ceil() as i64;
-        let Some(path) = grid.nearest_target(r as usize * w + c as usize, reach) else {
-            return Ok(Step::Done(Done::NoFrontier));
+        let kept = kept
+            .map(|((x, z), before)| (cell_of(x, z), before))
+            .filter(|&(cell, _)| grid.still_target(from, cell, reach));
+        let (target, before) = match kept {
+            Some(k) => k,
+            None => match grid.nearest_target(from, reach) {
+                Some(path) => (*path.last().expect("a path ends at its target"), seen),
+                None => return Ok(Step::Done(Done::NoFrontier)),
+            },
         };
-        let target = *path.last().expect("a path ends at its target");
         let mut goal = vec![0f32; w * h];
         goal[target] = 1.0;
         // No path belief: every cell costs the same, so the extractor finds the shortest way.
@@ -156,9 +198,27 @@ impl Explorer {
             traversable,
         )?;
         let centre = t.pixel_center_to_world(Pixel::new((target / w) as i64, (target % w) as i64));
-        self.target = Some(((centre.x, centre.y), seen));
+        self.target = Some(((centre.x, centre.y), before));
+        self.way.clone_from(&plan.waypoints);
         Ok(Step::Goto(Box::new(plan)))
     }
+}
+
+/// The first point along `way` (world waypoints, sampled every half cell) on a cell `map`
+/// has not seen.
+fn first_unseen(map: &TopDownMap, way: &[[f64; 3]]) -> Option<(f64, f64)> {
+    let t = map.transform();
+    let step = t.meters_per_pixel / 2.0;
+    way.windows(2).find_map(|s| {
+        let (a, b) = (s[0], s[1]);
+        let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
+        (0..=n).find_map(|i| {
+            let f = i as f64 / n as f64;
+            let (x, z) = (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]));
+            let cell = t.world_to_pixel(x, z);
+            (map.contains(cell) && !map.is_observed(cell)).then_some((x, z))
+        })
+    })
 }
 
 #[cfg(test)]
@@ -231,7 +291,7 @@ mod tests {
         let mut ex = Explorer::new(ExploreConfig::default());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable();
+        ex.unreachable(&m);
         // The door's frontier is blacklisted; nothing else borders unseen space.
         assert!(
             matches!(ex.next(&m, &start).unwrap(), Step::Done(Done::NoFrontier)),
@@ -253,6 +313,38 @@ mod tests {
             Step::Done(Done::NoFrontier)
         ));
         assert_eq!(ex.finished(), Some(Done::NoFrontier));
+    }
+
+    /// A door hidden by something the camera cannot map (a curtain): unseen space in the
+    /// wall between the seen room and seen floor beyond, which borders more unseen space.
+    const CURTAIN: [&str; 7] = [
+        "############",
+        "#....#...???",
+        "#....#...???",
+        "#....?...???",
+        "#....#...???",
+        "#....#...???",
+        "############",
+    ];
+
+    #[test]
+    fn where_the_robot_was_blocked_the_next_way_does_not_go_again() {
+        let m = map(&CURTAIN, 10);
+        let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.75, 0.0);
+        // The near side of the door first; once that is given up, the far side through it.
+        let through = (0..4).find_map(|_| {
+            let way = plan_of(ex.next(&m, &start).unwrap()).waypoints;
+            ex.unreachable(&m);
+            first_unseen(&m, &way)
+        });
+        let (x, z) = through.expect("a way through the door");
+        assert!((2.4..2.6).contains(&x) && (1.5..2.0).contains(&z), "({x}, {z})");
+        // Blocked there: the door is closed to later ways, and nothing else is left.
+        assert!(matches!(
+            ex.next(&m, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
     }
 
     #[test]

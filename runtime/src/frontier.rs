@@ -24,7 +24,7 @@ const STEPS: [(i64, i64); 8] = [
 
 /// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
 /// within `radius` cells.
-pub(crate) fn disc(
+pub fn disc(
     (width, height): (usize, usize),
     (r, c): (i64, i64),
     radius: f64,
@@ -53,6 +53,10 @@ pub struct FrontierGrid<'a> {
     pub passable: &'a [bool],
     /// Frontier cells not to chase ([`Progress::blacklist`]).
     pub blacklist: &'a [bool],
+    /// Targets only on cells seen to be free (a robot whose controller drives only on seen
+    /// floor), rather than on any open cell (the simulator's explorer, which knows the
+    /// house).
+    pub seen_targets: bool,
 }
 
 impl FrontierGrid<'_> {
@@ -112,11 +116,30 @@ impl FrontierGrid<'_> {
     /// when no frontier is left within reach of any cell the robot can get to.
     pub fn nearest_target(&self, start: usize, reach: i64) -> Option<Vec<usize>> {
         let near = self.near_frontiers(reach);
-        let mut parent = vec![usize::MAX; near.len()];
+        self.search(start, |i| near[i] && i != start && self.may_target(i))
+    }
+
+    fn may_target(&self, i: usize) -> bool {
+        !self.seen_targets || self.occ[i] == OCC_FREE
+    }
+
+    /// Whether `target` is still a target (within `reach` cells of a frontier not
+    /// blacklisted) that the robot can get to from `start`: an explorer keeps its target
+    /// while it is, rather than turning to whichever frontier is nearest on each new map.
+    pub fn still_target(&self, start: usize, target: usize, reach: i64) -> bool {
+        self.near_frontiers(reach)[target]
+            && self.may_target(target)
+            && self.search(start, |i| i == target).is_some()
+    }
+
+    /// The cells from `start` to the first cell (breadth first, 8-connected through open
+    /// cells, no corner cut) where `stop` holds.
+    fn search(&self, start: usize, stop: impl Fn(usize) -> bool) -> Option<Vec<usize>> {
+        let mut parent = vec![usize::MAX; self.width * self.height];
         parent[start] = start;
         let mut queue = VecDeque::from([start]);
         while let Some(i) = queue.pop_front() {
-            if near[i] && i != start {
+            if stop(i) {
                 let mut path = vec![i];
                 while *path.last().expect("non-empty") != start {
                     path.push(parent[*path.last().expect("non-empty")]);
@@ -243,6 +266,7 @@ mod tests {
             occ,
             passable,
             blacklist,
+            seen_targets: false,
         }
     }
 
@@ -298,6 +322,24 @@ mod tests {
         let frontiers: Vec<usize> = (0..15).filter(|&i| s.is_frontier(i)).collect();
         assert_eq!(frontiers, [1, 2, 3, 4, 9]);
         assert_eq!(s.nearest_target(6, 0).unwrap(), [6, 1]);
+        // Another frontier cell stays a target while it is one and can be got to.
+        assert!(s.still_target(6, 9, 0));
+        assert!(!s.still_target(6, 7, 0), "not beside unseen space");
+        let walled = grid(&["#.#.#", "#.#.#", "#####"]);
+        let s = search(&walled, &open, &none);
+        assert!(s.still_target(6, 1, 0));
+        assert!(
+            !s.still_target(6, 3, 0),
+            "no way from one side of the wall to the other"
+        );
+        // A robot that drives only on seen floor takes no target on an unseen cell, even
+        // one within reach of a frontier.
+        let g = grid(&["#...?", "#...?", "#####"]);
+        let mut s = search(&g, &open, &none);
+        assert!(s.still_target(6, 4, 1));
+        s.seen_targets = true;
+        assert!(!s.still_target(6, 4, 1));
+        assert!(s.still_target(6, 3, 1));
     }
 
     #[test]

@@ -138,6 +138,9 @@ pub enum Trigger {
     MapUpdate,
     /// Every `s` seconds.
     Period { s: f64 },
+    /// The controller reached an exploration target (and looked around there): the
+    /// explorer's next target. An explore mission needs this rule.
+    Arrived,
 }
 
 impl Trigger {
@@ -148,6 +151,7 @@ impl Trigger {
             Trigger::Blocked => "blocked",
             Trigger::MapUpdate => "map_update",
             Trigger::Period { .. } => "periodic",
+            Trigger::Arrived => "arrived",
         }
     }
 }
@@ -166,12 +170,54 @@ fn default_cooldown() -> f64 {
     2.0
 }
 
+/// What a mission is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// Follow the instruction to the goal: the mission ends when the controller reaches the
+    /// plan's goal (scored against the episode's goal where there is one).
+    #[default]
+    Navigate,
+    /// Explore with the frontier planner: the mission ends when the planner says the house
+    /// is explored (an `explored` plan); an arrival asks for the next target.
+    Explore,
+}
+
+/// One phase of a mission in phases: its own nodes and replan rules, run after the one
+/// before it has ended well (explored, or reached).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseConfig {
+    /// Also the folder of its outputs under the run's `out`.
+    pub name: String,
+    #[serde(default)]
+    pub task: Task,
+    pub nodes: Vec<NodeConfig>,
+    #[serde(default)]
+    pub replan: Vec<ReplanRule>,
+    /// The phase fails after this long, s; the config's `mission_timeout_s` when not given.
+    #[serde(default)]
+    pub timeout_s: Option<f64>,
+    /// This phase's instruction (`--instruction` and the episode's go to navigate phases).
+    #[serde(default)]
+    pub instruction: Option<String>,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaunchConfig {
     /// Every channel of this loop lives under it.
     pub namespace: String,
+    /// The nodes of a mission in one phase (leave empty with `phases`).
+    #[serde(default)]
     pub nodes: Vec<NodeConfig>,
+    #[serde(default)]
+    pub task: Task,
+    /// A mission in phases, run in order in one supervisor run (e.g. explore, then
+    /// navigate on the map the robot built). In their node strings `{out}` is the run's
+    /// folder; each phase writes its own outputs to `out/NAME`.
+    #[serde(default)]
+    pub phases: Vec<PhaseConfig>,
     #[serde(default)]
     pub episode: Option<EpisodeRef>,
     /// The instruction; the episode's when not given (`--instruction` overrides both).
@@ -250,27 +296,31 @@ impl LaunchConfig {
         };
         navone_runtime::ipc::Names::new(&self.namespace)
             .map_err(|e| bad(format!("namespace: {e}")))?;
-        if self.nodes.is_empty() {
-            return Err(bad("nodes: expected at least one node".into()));
+        if self.phases.is_empty() {
+            check_nodes(&self.nodes, "nodes").map_err(bad)?;
+            check_rules(&self.replan, self.task, "replan").map_err(bad)?;
+        } else if !self.nodes.is_empty() || !self.replan.is_empty() {
+            return Err(bad(
+                "phases: give the nodes and replan rules in each phase, not beside them".into(),
+            ));
         }
-        let mut seen = std::collections::BTreeSet::new();
-        for (i, n) in self.nodes.iter().enumerate() {
-            if !seen.insert(n.name.as_str()) {
-                return Err(bad(format!("nodes: the name {:?} is used twice", n.name)));
-            }
-            if let Some(role) = NodeRole::of_command(&n.command) {
-                if role.name != n.name {
-                    return Err(bad(format!(
-                        "nodes[{i}].name is {:?}, but {} announces itself as {:?} (its heartbeat would never be heard under {:?})",
-                        n.name, role.binary, role.name, n.name
-                    )));
-                }
-            }
-            if !(n.backoff_s.is_finite() && n.backoff_s >= 0.0) {
+        let mut names = std::collections::BTreeSet::new();
+        for (i, p) in self.phases.iter().enumerate() {
+            let at = format!("phases[{i}]");
+            let plain = !p.name.is_empty()
+                && p.name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            if !plain || !names.insert(p.name.as_str()) {
                 return Err(bad(format!(
-                    "node {}: backoff_s {} must be ≥ 0",
-                    n.name, n.backoff_s
+                    "{at}.name {:?}: expected a unique folder name (letters, digits, _ and -)",
+                    p.name
                 )));
+            }
+            check_nodes(&p.nodes, &format!("{at}.nodes")).map_err(bad)?;
+            check_rules(&p.replan, p.task, &format!("{at}.replan")).map_err(bad)?;
+            if p.timeout_s.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+                return Err(bad(format!("{at}.timeout_s: expected a positive number")));
             }
         }
         for (what, v) in [
@@ -284,21 +334,90 @@ impl LaunchConfig {
                 return Err(bad(format!("{what} is {v}; expected a positive number")));
             }
         }
-        for r in &self.replan {
-            let ok = match r.trigger {
-                Trigger::CrossTrack { max_m, dwell_s } => max_m > 0.0 && dwell_s >= 0.0,
-                Trigger::NoProgress { window_s, min_m } => window_s > 0.0 && min_m > 0.0,
-                Trigger::Period { s } => s > 0.0,
-                Trigger::Blocked | Trigger::MapUpdate => true,
-            };
-            if !ok || r.cooldown_s < 0.0 {
-                return Err(bad(format!(
-                    "replan: {:?} has a non-positive parameter",
-                    r.trigger
-                )));
+        Ok(())
+    }
+
+    /// Phase `i` as a mission of its own: its nodes, rules, task, timeout and instruction,
+    /// its outputs in `out/NAME`, and `{out}` in its node strings the run's folder.
+    pub fn phase(&self, i: usize) -> LaunchConfig {
+        let p = &self.phases[i];
+        let run_out = self.out.display().to_string();
+        let mut nodes = p.nodes.clone();
+        for n in &mut nodes {
+            for s in std::iter::once(&mut n.command)
+                .chain(&mut n.args)
+                .chain(n.env.values_mut())
+            {
+                *s = s.replace("{out}", &run_out);
             }
         }
-        Ok(())
+        LaunchConfig {
+            nodes,
+            task: p.task,
+            phases: vec![],
+            instruction: p.instruction.clone().or_else(|| self.instruction.clone()),
+            out: self.out.join(&p.name),
+            record_to: self.record_to.as_ref().map(|r| r.join(&p.name)),
+            mission_timeout_s: p.timeout_s.unwrap_or(self.mission_timeout_s),
+            replan: p.replan.clone(),
+            ..self.clone()
+        }
+    }
+}
+
+/// The problem with a mission's nodes, in words.
+fn check_nodes(nodes: &[NodeConfig], at: &str) -> Result<(), String> {
+    if nodes.is_empty() {
+        return Err(format!("{at}: expected at least one node"));
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for (i, n) in nodes.iter().enumerate() {
+        if !seen.insert(n.name.as_str()) {
+            return Err(format!("{at}: the name {:?} is used twice", n.name));
+        }
+        if let Some(role) = NodeRole::of_command(&n.command) {
+            if role.name != n.name {
+                return Err(format!(
+                    "{at}[{i}].name is {:?}, but {} announces itself as {:?} (its heartbeat would never be heard under {:?})",
+                    n.name, role.binary, role.name, n.name
+                ));
+            }
+        }
+        if !(n.backoff_s.is_finite() && n.backoff_s >= 0.0) {
+            return Err(format!(
+                "node {}: backoff_s {} must be ≥ 0",
+                n.name, n.backoff_s
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The problem with a mission's replan rules, in words.
+fn check_rules(rules: &[ReplanRule], task: Task, at: &str) -> Result<(), String> {
+    for r in rules {
+        let ok = match r.trigger {
+            Trigger::CrossTrack { max_m, dwell_s } => max_m > 0.0 && dwell_s >= 0.0,
+            Trigger::NoProgress { window_s, min_m } => window_s > 0.0 && min_m > 0.0,
+            Trigger::Period { s } => s > 0.0,
+            Trigger::Blocked | Trigger::MapUpdate | Trigger::Arrived => true,
+        };
+        if !ok || r.cooldown_s < 0.0 {
+            return Err(format!(
+                "{at}: {:?} has a non-positive parameter",
+                r.trigger
+            ));
+        }
+    }
+    let arrived = rules.iter().any(|r| r.trigger == Trigger::Arrived);
+    match (task, arrived) {
+        (Task::Explore, false) => Err(format!(
+            "{at}: an explore mission needs (trigger: Arrived, kind: network): the explorer's next target is asked for on arrival"
+        )),
+        (Task::Navigate, true) => Err(format!(
+            "{at}: Arrived is a rule of explore missions (a navigate mission ends on arrival)"
+        )),
+        _ => Ok(()),
     }
 }
 

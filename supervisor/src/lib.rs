@@ -8,6 +8,7 @@ pub mod chaos;
 pub mod config;
 pub mod lock;
 pub mod mission;
+pub mod phases;
 pub mod procs;
 pub mod record;
 pub mod report;

@@ -95,7 +95,7 @@ fn recover(file: &std::path::Path) -> Result<()> {
 
 fn result_code(o: &Outcome) -> u8 {
     match o.report.result {
-        "reached" => exit::DONE,
+        "reached" | "explored" => exit::DONE,
         "failed" => exit::FAILED,
         _ if o.config_problem => exit::CONFIG,
         _ => exit::ABORTED,
@@ -144,12 +144,38 @@ fn config(cli: &Cli) -> Result<LaunchConfig> {
 fn run(cli: &Cli) -> Result<Outcome> {
     let path = cli.config.as_ref().expect("clap requires the config");
     let cfg = config(cli)?;
-    let outcome = mission::run(path, cfg, cli.instruction.clone())?;
+    let outcome = if cfg.phases.is_empty() {
+        mission::run(path, cfg, cli.instruction.clone())?
+    } else {
+        navone_supervisor::phases::run(path, &cfg, cli.instruction.clone())?
+    };
     if let Some(path) = &cli.report {
         write_json(path, &outcome.report)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let r = &outcome.report;
+    for p in &r.phases {
+        println!(
+            "phase {}: {} ({:.1} s, {:.1} m driven): {}",
+            p.name, p.result, p.duration_s, p.driven_length_m, p.reason
+        );
+    }
+    if let Some(e) = &r.exploration {
+        let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
+        println!(
+            "explored: {} targets, {:.1} m in {:.1} s, {} of the reachable free area seen",
+            e.targets,
+            e.path_length_m,
+            e.duration_s,
+            pct(e.coverage)
+        );
+    }
+    if let Some(m) = &r.map {
+        println!(
+            "built map: free IoU {:.3}, semantic accuracy {:.3}, coverage {:.3}, {:?} cells off ({})",
+            m.free_iou, m.semantic_accuracy, m.coverage, m.alignment_cells, m.path
+        );
+    }
     println!(
         "mission {}: {} ({:.1} s, {:.1} m driven, {} plans, {} replans, {} restarts, {} pose samples in collision); report {}",
         r.result,

@@ -157,6 +157,54 @@ pub struct RunReport {
     pub cpu_percent: std::collections::BTreeMap<String, CpuUse>,
     /// `(x, z)` of the robot, a point every 2 cm.
     pub driven_path: Vec<[f64; 2]>,
+    /// A mission in phases: each phase's outcome (this report is the last phase's).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseSummary>,
+    /// After an explore phase: how the exploration went.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exploration: Option<Exploration>,
+    /// After an explore phase: the map the robot built, scored against the true house.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map: Option<MapQuality>,
+}
+
+/// One phase of a mission in phases.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseSummary {
+    pub name: String,
+    pub task: crate::config::Task,
+    pub result: &'static str,
+    pub reason: String,
+    pub duration_s: f64,
+    pub driven_length_m: f64,
+    /// The phase's own report.
+    pub report: String,
+}
+
+/// An exploration as the robot drove it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Exploration {
+    pub duration_s: f64,
+    pub path_length_m: f64,
+    /// Plans to frontiers the planner made.
+    pub targets: usize,
+    /// Share of the true house's free area the robot could reach (from where it started,
+    /// with its footprint) that the built map observed; `None` without a true house.
+    pub coverage: Option<f64>,
+    pub reachable_free_m2: Option<f64>,
+}
+
+/// The built map against the true house (`navone_runtime::map_score`).
+#[derive(Debug, Clone, Serialize)]
+pub struct MapQuality {
+    /// The scene folder the mapper wrote.
+    pub path: String,
+    pub free_iou: f64,
+    pub semantic_accuracy: f64,
+    /// Share of all the true free cells the map observed.
+    pub coverage: f64,
+    /// Rows, columns by which it lies off the truth ((0, 0): in register).
+    pub alignment_cells: [i64; 2],
 }
 
 impl RunReport {
@@ -184,6 +232,9 @@ impl RunReport {
             latencies: Latencies::default(),
             cpu_percent: Default::default(),
             driven_path: vec![],
+            phases: vec![],
+            exploration: None,
+            map: None,
         }
     }
 

@@ -90,6 +90,9 @@ struct ControlLoop {
     planner: HeartbeatWatch,
     waypoints: Vec<[f64; 3]>,
     plan_id: u64,
+    /// The kind and goal of the plan followed.
+    plan_kind: PlanKind,
+    goal: [f64; 3],
     seq: u64,
     has_map: bool,
     has_pose: bool,
@@ -102,6 +105,8 @@ impl ControlLoop {
             planner,
             waypoints: Vec::with_capacity(MAX_WAYPOINTS),
             plan_id: 0,
+            plan_kind: PlanKind::NETWORK,
+            goal: [0.0; 3],
             seq: 0,
             has_map: false,
             has_pose: false,
@@ -141,12 +146,21 @@ impl ControlLoop {
         if plan.id == self.plan_id {
             return false;
         }
+        // A new way to the exploration target of the last plan (the map grew) neither
+        // starts the turn on the spot there over again nor the blocked timer.
+        let same_target = self.plan_kind == PlanKind::EXPLORE
+            && (plan.goal[0] - self.goal[0]).hypot(plan.goal[2] - self.goal[2])
+                < self.dwa.config().goal_tolerance;
         plan.waypoints_xyz(&mut self.waypoints);
-        self.dwa.set_plan(&self.waypoints, now_s());
-        if plan.kind == PlanKind::EXPLORE {
-            self.dwa.look_around_at_goal();
+        if same_target && plan.kind == PlanKind::EXPLORE {
+            self.dwa.renew_plan(&self.waypoints, now_s());
+        } else {
+            self.dwa.set_plan(&self.waypoints, now_s());
+            if plan.kind == PlanKind::EXPLORE {
+                self.dwa.look_around_at_goal();
+            }
         }
-        self.plan_id = plan.id;
+        (self.plan_id, self.plan_kind, self.goal) = (plan.id, plan.kind, plan.goal);
         tracing::info!(
             "controller: plan {} ({} waypoints, {})",
             plan.id,

@@ -2,9 +2,10 @@
 //! navigate") it publishes a pre-built scene folder and again whenever the folder's files
 //! change on disk (a map update); with `--frames` it integrates the camera channel's posed
 //! frames as they arrive (in a worker, so the heartbeat never waits for a snapshot) and
-//! publishes the map as it grows.
+//! publishes the map as it grows (and with `--save DIR` writes it there as a scene folder).
 
 use anyhow::{Context, Result};
+use navone_mapper::output::write_scene;
 use navone_mapper::{Mapper, MapperConfig};
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
@@ -35,6 +36,10 @@ pub struct ServeArgs {
     /// Smallest time between two published maps in the live mode, s.
     #[arg(long, default_value_t = 1.0)]
     publish_period: f64,
+    /// Live mode: also write every published map to this folder (the scene files and the
+    /// ROS map_server pair, each file atomically), and the last one as the node stops.
+    #[arg(long, requires = "frames")]
+    save: Option<PathBuf>,
 }
 
 pub fn run(a: ServeArgs) -> Result<()> {
@@ -47,7 +52,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
     };
     config.footprint_radius_m = a.footprint;
     config.validate().map_err(misconfigured)?;
-    serve_frames(config, a.publish_period)
+    serve_frames(config, a.publish_period, a.save)
 }
 
 /// The newest modification time of the scene's files.
@@ -106,14 +111,14 @@ fn serve_scene(scene: &Path, watch: f64) -> Result<()> {
 /// Frames that may wait for the mapping worker; more are dropped (and counted).
 const QUEUE: usize = 8;
 
-fn serve_frames(config: MapperConfig, publish_period: f64) -> Result<()> {
+fn serve_frames(config: MapperConfig, publish_period: f64, save: Option<PathBuf>) -> Result<()> {
     let mapper = Mapper::new(config)?;
     let node = NodeHarness::new(NodeRole::MAPPER)?;
     let camera = node.bus().frame_receiver(&node.names().camera())?;
     let period = Duration::from_secs_f64(publish_period.max(0.05));
     let worker: Worker<CameraFrame> =
         spawn_worker(&node, "worker", Queue::Bounded(QUEUE), move |ctx| {
-            integrate(ctx, mapper, period)
+            integrate(ctx, mapper, period, save.as_deref())
         })?;
     node.set_state(NodeState::READY);
     tracing::info!("mapper: live mode, namespace {}", node.names().namespace());
@@ -138,8 +143,13 @@ fn serve_frames(config: MapperConfig, publish_period: f64) -> Result<()> {
 }
 
 /// The mapping worker: integrates frames as they come and publishes the map when it has
-/// changed, at most once per `period`.
-fn integrate(ctx: WorkerContext<CameraFrame>, mut mapper: Mapper, period: Duration) -> Result<()> {
+/// changed, at most once per `period` (and once more as it stops), writing it to `save`.
+fn integrate(
+    ctx: WorkerContext<CameraFrame>,
+    mut mapper: Mapper,
+    period: Duration,
+    save: Option<&Path>,
+) -> Result<()> {
     let bytes = map_payload_len(512, 512).expect("a map within the limits");
     let map_tx = ctx.keep_latest(ctx.bus.map_sender(&ctx.names.map(), bytes)?);
     ctx.ready();
@@ -151,11 +161,16 @@ fn integrate(ctx: WorkerContext<CameraFrame>, mut mapper: Mapper, period: Durati
                 Err(e) => tracing::warn!("mapper: frame {} dropped: {e}", frame.seq),
             },
             Next::Timeout => {}
-            Next::Closed => break,
+            Next::Closed => {
+                if pending && publish(&mapper, &map_tx, seq + 1, save) {
+                    seq += 1;
+                }
+                break;
+            }
         }
         if pending && last.elapsed() >= period {
             last = Instant::now();
-            pending = !publish(&mapper, &map_tx, seq + 1);
+            pending = !publish(&mapper, &map_tx, seq + 1, save);
             seq += u64::from(!pending);
         }
     }
@@ -163,11 +178,17 @@ fn integrate(ctx: WorkerContext<CameraFrame>, mut mapper: Mapper, period: Durati
     Ok(())
 }
 
-/// Projects the map and sends it as map `seq`; whether there was one to send.
-fn publish(mapper: &Mapper, tx: &MapSender, seq: u64) -> bool {
+/// Projects the map and sends it as map `seq` (and writes it to `save`); whether there was
+/// one to send.
+fn publish(mapper: &Mapper, tx: &MapSender, seq: u64, save: Option<&Path>) -> bool {
     match mapper.snapshot() {
         Ok(s) => {
             let m = &s.map;
+            if let Some(dir) = save {
+                if let Err(e) = write_scene(m, dir) {
+                    tracing::warn!("mapper: map {seq} not saved to {}: {e}", dir.display());
+                }
+            }
             match tx.send(m, seq) {
                 Ok(()) => tracing::info!(
                     "mapper: map {seq} ({}×{}) from {} frames, {} voxels",

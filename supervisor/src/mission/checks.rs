@@ -4,6 +4,7 @@
 
 use super::rules::Situation;
 use super::{secs, Mission, Phase, REPLAN_TIMEOUT};
+use crate::config::Task;
 use anyhow::Result;
 use navone_runtime::ipc::messages::ControllerState;
 use std::time::{Duration, Instant};
@@ -42,6 +43,14 @@ impl Mission {
     }
 
     pub(super) fn check_mission(&mut self) -> Result<()> {
+        if self.t() > self.cfg.mission_timeout_s && self.cfg.task == Task::Explore {
+            let why = format!(
+                "exploration not over after {} s",
+                self.cfg.mission_timeout_s
+            );
+            self.end("failed", why);
+            return Ok(());
+        }
         if self.t() > self.cfg.mission_timeout_s {
             let d = self.goal_distance();
             self.report.goal_distance_m = d;
@@ -61,7 +70,7 @@ impl Mission {
         let Some(situation) = self.situation() else {
             return Ok(());
         };
-        if situation.status.state == ControllerState::REACHED {
+        if situation.status.state == ControllerState::REACHED && self.cfg.task == Task::Navigate {
             self.finish_by_goal("the controller reached the plan's goal".into(), true);
             return Ok(());
         }

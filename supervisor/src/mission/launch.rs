@@ -136,7 +136,11 @@ impl Mission {
             instruction: p.instruction,
             instruction_id: now_ns(),
             instruction_sent: None,
-            goal: p.episode.as_ref().map(|e| e.goal_position()),
+            goal: p
+                .episode
+                .as_ref()
+                .filter(|_| cfg.task == crate::config::Task::Navigate)
+                .map(|e| e.goal_position()),
             map: None,
             map_seq_planned: 0,
             pose: None,

@@ -4,11 +4,12 @@
 //! lives here too, beside the plans that answer them.
 
 use super::{secs, CurrentPlan, Inputs, Mission, Phase};
+use crate::config::Task;
 use crate::report::{PlanRecord, ReplanRecord};
 use anyhow::Result;
 use navone_runtime::ipc::messages::{
     now_ns, read_map_payload, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader,
-    MessageError, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
+    MessageError, PlanKind, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
 use navone_runtime::ipc::{IpcError, NodeHarness};
 use navone_runtime::map::footprint_collides;
@@ -131,6 +132,18 @@ impl Mission {
         let now = Instant::now();
         self.plan = Some(CurrentPlan { id: m.id, at: now });
         self.rules.new_plan(now);
+        if m.kind == PlanKind::EXPLORED && self.cfg.task == Task::Explore {
+            let targets = self
+                .report
+                .plans
+                .iter()
+                .filter(|p| p.kind == PlanKind::EXPLORE.name())
+                .count();
+            self.end(
+                "explored",
+                format!("the planner found nothing left to explore ({targets} plans to frontiers)"),
+            );
+        }
     }
 
     /// A map sample, read where it lies: recorded as it came, decoded once.

@@ -102,6 +102,7 @@ impl Rules {
                 Trigger::Blocked => s.status.state == ControllerState::BLOCKED,
                 Trigger::MapUpdate => s.map_changed,
                 Trigger::Period { s: period } => secs(s.plan_at) >= period,
+                Trigger::Arrived => s.status.state == ControllerState::REACHED,
             };
             if fire {
                 return Some(i);
@@ -119,6 +120,7 @@ pub fn request_of(r: &ReplanRule) -> (ReplanReason, PlanKind) {
         Trigger::Blocked => ReplanReason::BLOCKED,
         Trigger::MapUpdate => ReplanReason::MAP_UPDATE,
         Trigger::Period { .. } => ReplanReason::PERIODIC,
+        Trigger::Arrived => ReplanReason::ARRIVED,
     };
     let kind = match r.kind {
         ReplanKind::Reextract => PlanKind::REEXTRACT,

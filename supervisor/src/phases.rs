@@ -1,0 +1,115 @@
+//! A mission in phases (`phases` in the launch config, e.g. `configs/explore.ron`): each
+//! phase runs as a mission of its own, in order, on the config's namespace, until one does
+//! not end well (an explore phase ends well when the planner says the house is explored, a
+//! navigate phase when the robot reaches the goal). After an explore phase the map the robot
+//! built, which its mapper saves to `{out}/map`, is scored against the true house of the
+//! episode, and the exploration against the free area the robot could reach. The run's
+//! `report.json` is the last phase's report with every phase's summary, the exploration and
+//! the map beside it.
+
+use crate::config::{LaunchConfig, Task};
+use crate::mission::{self, Outcome};
+use crate::report::{Exploration, MapQuality, PhaseSummary, RunReport};
+use anyhow::{Context, Result};
+use navone_runtime::atomic_file::write_json;
+use navone_runtime::map_score::{coverage_of, reachable_free, score};
+use navone_runtime::{DatasetLayout, TopDownMap};
+use std::path::{Path, PathBuf};
+
+/// Where an explore phase's mapper saves the map it built, under the run's folder.
+pub const BUILT_MAP: &str = "map";
+
+/// Runs every phase of `cfg` in order; `instruction` goes to the navigate phases.
+pub fn run(cfg_path: &Path, cfg: &LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
+    let mut summaries = Vec::new();
+    let (mut exploration, mut map) = (None, None);
+    let mut last = None;
+    for i in 0..cfg.phases.len() {
+        let phase = cfg.phase(i);
+        let (name, task) = (cfg.phases[i].name.clone(), phase.task);
+        tracing::info!("phase {} of {}: {name}", i + 1, cfg.phases.len());
+        let asked = (task == Task::Navigate)
+            .then(|| instruction.clone())
+            .flatten();
+        let outcome = mission::run(cfg_path, phase, asked)?;
+        summaries.push(summary(&name, task, &outcome));
+        let ended_well = match task {
+            Task::Explore => outcome.report.result == "explored",
+            Task::Navigate => outcome.report.result == "reached",
+        };
+        if task == Task::Explore {
+            // An exploration cut short is scored too, where its mapper left a map.
+            match score_exploration(cfg, &outcome.report) {
+                Ok((e, m)) => (exploration, map) = (Some(e), m),
+                Err(e) if ended_well => return Err(e),
+                Err(e) => tracing::warn!("the exploration is not scored: {e:#}"),
+            }
+        }
+        last = Some(outcome);
+        if !ended_well {
+            break;
+        }
+    }
+    let mut outcome = last.context("a mission in phases has at least one phase")?;
+    outcome.report.phases = summaries;
+    outcome.report.exploration = exploration;
+    outcome.report.map = map;
+    outcome.report_path = cfg.out.join("report.json");
+    write_json(&outcome.report_path, &outcome.report)
+        .with_context(|| format!("cannot write {}", outcome.report_path.display()))?;
+    Ok(outcome)
+}
+
+fn summary(name: &str, task: Task, o: &Outcome) -> PhaseSummary {
+    PhaseSummary {
+        name: name.to_string(),
+        task,
+        result: o.report.result,
+        reason: o.report.reason.clone(),
+        duration_s: o.report.duration_s,
+        driven_length_m: o.report.driven_length_m,
+        report: o.report_path.display().to_string(),
+    }
+}
+
+/// The exploration's figures and the built map's score; without an episode (a real robot,
+/// no true house) only what the robot did.
+fn score_exploration(
+    cfg: &LaunchConfig,
+    report: &RunReport,
+) -> Result<(Exploration, Option<MapQuality>)> {
+    let mut e = Exploration {
+        duration_s: report.duration_s,
+        path_length_m: report.driven_length_m,
+        targets: report.plans.iter().filter(|p| p.kind == "explore").count(),
+        coverage: None,
+        reachable_free_m2: None,
+    };
+    let Some(ep) = &cfg.episode else {
+        return Ok((e, None));
+    };
+    let built_dir: PathBuf = cfg.out.join(BUILT_MAP);
+    let built = TopDownMap::load(&built_dir).with_context(|| {
+        format!(
+            "the explore phase's mapper left no map in {} (give it --save {{out}}/{BUILT_MAP})",
+            built_dir.display()
+        )
+    })?;
+    let layout = DatasetLayout::new(&ep.data);
+    let episode = layout.episode(&ep.split, &ep.id)?;
+    let truth = TopDownMap::load(&layout.scene_dir(&episode.scene_id))?;
+    let start = (episode.start_position[0], episode.start_position[2]);
+    let area = reachable_free(&truth, start, cfg.robot_radius);
+    let cell = truth.meta.meters_per_pixel.powi(2);
+    e.reachable_free_m2 = Some(area.iter().filter(|&&a| a).count() as f64 * cell);
+    e.coverage = Some(coverage_of(&built, &truth, &area));
+    let s = score(&built, &truth);
+    let quality = MapQuality {
+        path: built_dir.display().to_string(),
+        free_iou: s.free_iou,
+        semantic_accuracy: s.semantic_accuracy,
+        coverage: s.coverage,
+        alignment_cells: s.alignment_cells,
+    };
+    Ok((e, Some(quality)))
+}
