@@ -147,7 +147,7 @@ mod defaults {
         2.0
     }
     pub fn look_around_w() -> f64 {
-        1.0
+        1.5
     }
 }
 

@@ -8,23 +8,24 @@
 
 use crate::extract::{CostModel, Extractor};
 use crate::planner::{Plan, PlanError};
-use navone_runtime::frontier::{disc, FrontierGrid, Progress, StopRule};
-use navone_runtime::map::{footprint_fits, OCC_FREE};
+use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_runtime::map::{footprint_fits, OCC_FREE, OCC_OBSTACLE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExploreConfig {
     /// The footprint: targets and the way to them keep this far from every obstacle seen, m.
     pub robot_radius_m: f64,
+    /// …and this much further, so that the controller (which brakes at the footprint) has
+    /// room to follow the way, m.
+    pub margin_m: f64,
+    /// Frontiers shorter than this are not chased, m.
+    pub min_frontier_m: f64,
     /// A target is a reachable cell within this distance of a frontier, m.
     pub reach_m: f64,
     /// Frontier cells within this distance of a visited or unreachable target are not
     /// chased again, m.
     pub blacklist_m: f64,
-    /// Where the robot was blocked on its way, the unseen space it was about to enter is
-    /// closed for later ways within this distance, m (something there the camera cannot
-    /// map, such as a curtain or glass, would otherwise draw the robot back again and again).
-    pub closed_m: f64,
     pub stop: StopRule,
 }
 
@@ -32,9 +33,10 @@ impl Default for ExploreConfig {
     fn default() -> Self {
         Self {
             robot_radius_m: 0.18,
+            margin_m: 0.05,
+            min_frontier_m: 0.4,
             reach_m: 0.5,
             blacklist_m: 1.0,
-            closed_m: 0.3,
             stop: StopRule::default(),
         }
     }
@@ -67,24 +69,18 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
-    /// The way of the last plan (world waypoints).
-    way: Vec<[f64; 3]>,
-    /// Unseen places the robot was blocked before (world `(x, z)`).
-    closed: Vec<(f64, f64)>,
 }
 
 impl Explorer {
     pub fn new(cfg: ExploreConfig) -> Self {
-        let mut extractor = Extractor::new();
-        extractor.inflation_m = cfg.robot_radius_m;
+        // No inflation: the map the ways are planned on has the footprint built in.
+        let extractor = Extractor::new();
         Self {
             cfg,
             extractor,
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
-            way: Vec::new(),
-            closed: Vec::new(),
         }
     }
 
@@ -93,14 +89,10 @@ impl Explorer {
         self.progress.targets()
     }
 
-    /// The robot cannot get to the last target on `map`: its frontier is blacklisted, and
-    /// the first unseen place on the way there is closed to later ways.
-    pub fn unreachable(&mut self, map: &TopDownMap) {
+    /// The robot cannot get to the last target: its frontier is blacklisted.
+    pub fn unreachable(&mut self) {
         if let Some((at, _)) = self.target.take() {
             self.progress.give_up(at);
-        }
-        if let Some(p) = first_unseen(map, &self.way) {
-            self.closed.push(p);
         }
     }
 
@@ -151,13 +143,8 @@ impl Explorer {
         }
         let (w, h) = (map.width() as usize, map.height() as usize);
         let t = map.transform();
-        let radius = self.cfg.robot_radius_m / t.meters_per_pixel;
-        let mut passable = footprint_fits(map, radius);
-        for &(x, z) in &self.closed {
-            let p = t.world_to_pixel(x, z);
-            let r = self.cfg.closed_m / t.meters_per_pixel;
-            disc((w, h), (p.row, p.col), r, |j| passable[j] = false);
-        }
+        let radius = (self.cfg.robot_radius_m + self.cfg.margin_m) / t.meters_per_pixel;
+        let passable = footprint_fits(map, radius);
         let blacklist = self.progress.blacklist(&t, w, h);
         let grid = FrontierGrid {
             width: w,
@@ -165,7 +152,8 @@ impl Explorer {
             occ: map.occ.as_raw(),
             passable: &passable,
             blacklist: &blacklist,
-            seen_targets: true,
+            seen_only: true,
+            min_frontier: (self.cfg.min_frontier_m / t.meters_per_pixel).ceil() as usize,
         };
         let cell_of = |x: f64, z: f64| {
             let p = t.world_to_pixel(x, z);
@@ -186,39 +174,28 @@ impl Explorer {
         };
         let mut goal = vec![0f32; w * h];
         goal[target] = 1.0;
-        // No path belief: every cell costs the same, so the extractor finds the shortest way.
+        // No path belief: every cell costs the same, so the extractor finds the shortest way,
+        // on the map with every cell the footprint does not fit in made an obstacle (the way
+        // between waypoints keeps the robot's clearance, not only the cells of the search).
         let maps = (vec![0f32; w * h], goal);
-        let traversable = UnknownCells::Traversable;
+        let mut fitted = map.clone();
+        for (v, fits) in fitted.occ.iter_mut().zip(&passable) {
+            if !fits {
+                *v = OCC_OBSTACLE;
+            }
+        }
         let plan = Plan::extract(
             &mut self.extractor,
-            map,
+            &fitted,
             maps,
             start,
             CostModel::Geometric,
-            traversable,
+            UnknownCells::Lethal,
         )?;
         let centre = t.pixel_center_to_world(Pixel::new((target / w) as i64, (target % w) as i64));
         self.target = Some(((centre.x, centre.y), before));
-        self.way.clone_from(&plan.waypoints);
         Ok(Step::Goto(Box::new(plan)))
     }
-}
-
-/// The first point along `way` (world waypoints, sampled every half cell) on a cell `map`
-/// has not seen.
-fn first_unseen(map: &TopDownMap, way: &[[f64; 3]]) -> Option<(f64, f64)> {
-    let t = map.transform();
-    let step = t.meters_per_pixel / 2.0;
-    way.windows(2).find_map(|s| {
-        let (a, b) = (s[0], s[1]);
-        let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
-        (0..=n).find_map(|i| {
-            let f = i as f64 / n as f64;
-            let (x, z) = (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]));
-            let cell = t.world_to_pixel(x, z);
-            (map.contains(cell) && !map.is_observed(cell)).then_some((x, z))
-        })
-    })
 }
 
 #[cfg(test)]
@@ -278,10 +255,20 @@ mod tests {
             (2.4..=3.0).contains(&goal[0]) && (1.4..=2.1).contains(&goal[2]),
             "{goal:?}"
         );
-        // Every waypoint is on a cell the footprint fits.
-        for p in &plan.waypoints[1..] {
-            let cell = m.transform().world_to_pixel(p[0], p[2]);
-            assert!(m.is_free(cell), "waypoint {p:?} is not on free floor");
+        // The footprint keeps clear of every obstacle all along the way, between the
+        // waypoints too (what the controller checks before it drives).
+        for s in plan.waypoints.windows(2) {
+            for i in 0..=20 {
+                let f = i as f64 / 20.0;
+                let (x, z) = (
+                    s[0][0] + f * (s[1][0] - s[0][0]),
+                    s[0][2] + f * (s[1][2] - s[0][2]),
+                );
+                assert!(
+                    !navone_runtime::map::footprint_collides(&m, x, z, 0.18),
+                    "the footprint touches an obstacle at ({x:.2}, {z:.2})"
+                );
+            }
         }
     }
 
@@ -291,7 +278,7 @@ mod tests {
         let mut ex = Explorer::new(ExploreConfig::default());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable(&m);
+        ex.unreachable();
         // The door's frontier is blacklisted; nothing else borders unseen space.
         assert!(
             matches!(ex.next(&m, &start).unwrap(), Step::Done(Done::NoFrontier)),
@@ -327,24 +314,55 @@ mod tests {
         "############",
     ];
 
+    /// The points along `way` (world waypoints, sampled every half cell) on cells `map` has
+    /// not seen.
+    fn unseen_on(map: &TopDownMap, way: &[[f64; 3]]) -> usize {
+        let t = map.transform();
+        let step = t.meters_per_pixel / 2.0;
+        way.windows(2)
+            .map(|s| {
+                let (a, b) = (s[0], s[1]);
+                let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
+                (0..=n)
+                    .filter(|&i| {
+                        let f = i as f64 / n as f64;
+                        let (x, z) = (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]));
+                        !m_observed(map, t.world_to_pixel(x, z))
+                    })
+                    .count()
+            })
+            .sum()
+    }
+
+    fn m_observed(map: &TopDownMap, p: Pixel) -> bool {
+        map.contains(p) && map.is_observed(p)
+    }
+
     #[test]
-    fn where_the_robot_was_blocked_the_next_way_does_not_go_again() {
+    fn the_way_keeps_to_seen_floor_and_a_door_hidden_from_the_camera_is_no_way() {
         let m = map(&CURTAIN, 10);
         let mut ex = Explorer::new(ExploreConfig::default());
         let start = Pose::from_yaw(1.0, 0.0, 1.75, 0.0);
-        // The near side of the door first; once that is given up, the far side through it.
-        let through = (0..4).find_map(|_| {
-            let way = plan_of(ex.next(&m, &start).unwrap()).waypoints;
-            ex.unreachable(&m);
-            first_unseen(&m, &way)
-        });
-        let (x, z) = through.expect("a way through the door");
-        assert!((2.4..2.6).contains(&x) && (1.5..2.0).contains(&z), "({x}, {z})");
-        // Blocked there: the door is closed to later ways, and nothing else is left.
-        assert!(matches!(
-            ex.next(&m, &start).unwrap(),
-            Step::Done(Done::NoFrontier)
-        ));
+        // Targets beside the hidden door, each given up; never one beyond it, nor a way
+        // through unseen cells; then nothing is left.
+        for _ in 0..10 {
+            match ex.next(&m, &start).unwrap() {
+                Step::Goto(plan) => {
+                    assert!(
+                        plan.goal[0] < 2.5,
+                        "a target beyond the door: {:?}",
+                        plan.goal
+                    );
+                    assert_eq!(unseen_on(&m, &plan.waypoints), 0, "{:?}", plan.waypoints);
+                    ex.unreachable();
+                }
+                Step::Done(done) => {
+                    assert_eq!(done, Done::NoFrontier);
+                    return;
+                }
+            }
+        }
+        panic!("still exploring after 10 targets given up");
     }
 
     #[test]
@@ -384,7 +402,12 @@ mod tests {
                 m.occ.put_pixel(x, y, Luma([OCC_FREE]));
             }
         }
-        let mut ex = Explorer::new(ExploreConfig::default());
+        // Frontiers of any length: the footprint alone decides.
+        let wide = ExploreConfig {
+            min_frontier_m: 0.0,
+            ..Default::default()
+        };
+        let mut ex = Explorer::new(wide);
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         match ex.next(&m, &start).unwrap() {
             Step::Done(Done::NoFrontier) => {}
@@ -397,7 +420,8 @@ mod tests {
         // A robot half as wide gets through.
         let narrow = ExploreConfig {
             robot_radius_m: 0.1,
-            ..Default::default()
+            margin_m: 0.0,
+            ..wide
         };
         let step = Explorer::new(narrow).next(&m, &start).unwrap();
         assert!(plan_of(step).goal[0] > 2.5);

@@ -53,10 +53,14 @@ pub struct FrontierGrid<'a> {
     pub passable: &'a [bool],
     /// Frontier cells not to chase ([`Progress::blacklist`]).
     pub blacklist: &'a [bool],
-    /// Targets only on cells seen to be free (a robot whose controller drives only on seen
-    /// floor), rather than on any open cell (the simulator's explorer, which knows the
-    /// house).
-    pub seen_targets: bool,
+    /// Targets, and the way to them, only on cells seen to be free (a robot whose
+    /// controller drives only on seen floor: it gets to the edge of what it has seen, looks,
+    /// and the map grows), rather than through any cell not seen to be an obstacle (the
+    /// simulator's explorer, which knows the house).
+    pub seen_only: bool,
+    /// Frontiers shorter than this many cells are not chased (a few unseen cells at the
+    /// foot of furniture are not worth a trip); 1 chases every frontier cell.
+    pub min_frontier: usize,
 }
 
 impl FrontierGrid<'_> {
@@ -89,13 +93,47 @@ impl FrontierGrid<'_> {
         })
     }
 
-    /// Cells within `reach` cells of a frontier cell that is not blacklisted.
-    fn near_frontiers(&self, reach: i64) -> Vec<bool> {
-        let mut near = vec![false; self.width * self.height];
-        for i in 0..near.len() {
-            if self.blacklist[i] || !self.is_frontier(i) {
+    /// Frontier cells that are not blacklisted and lie in a run (8-connected) of at least
+    /// `min_frontier` frontier cells.
+    fn chased(&self) -> Vec<bool> {
+        let n = self.width * self.height;
+        let mut chased: Vec<bool> = (0..n)
+            .map(|i| !self.blacklist[i] && self.is_frontier(i))
+            .collect();
+        if self.min_frontier <= 1 {
+            return chased;
+        }
+        let mut seen = vec![false; n];
+        for i in 0..n {
+            if !chased[i] || seen[i] {
                 continue;
             }
+            let (mut run, mut queue) = (vec![i], VecDeque::from([i]));
+            seen[i] = true;
+            while let Some(j) = queue.pop_front() {
+                let (r, c) = ((j / self.width) as i64, (j % self.width) as i64);
+                for (dr, dc) in STEPS {
+                    if let Some(k) = self.at(r + dr, c + dc).filter(|&k| chased[k] && !seen[k]) {
+                        seen[k] = true;
+                        run.push(k);
+                        queue.push_back(k);
+                    }
+                }
+            }
+            if run.len() < self.min_frontier {
+                for j in run {
+                    chased[j] = false;
+                }
+            }
+        }
+        chased
+    }
+
+    /// Cells within `reach` cells of a frontier cell that is chased.
+    fn near_frontiers(&self, reach: i64) -> Vec<bool> {
+        let chased = self.chased();
+        let mut near = vec![false; self.width * self.height];
+        for i in (0..near.len()).filter(|&i| chased[i]) {
             let cell = ((i / self.width) as i64, (i % self.width) as i64);
             disc((self.width, self.height), cell, reach as f64, |j| {
                 near[j] = true
@@ -105,10 +143,9 @@ impl FrontierGrid<'_> {
     }
 
     /// Whether the robot may move through cell `i`: its footprint fits and nothing seen
-    /// blocks it (unseen cells count as passable: optimistic planning, as the robot's
-    /// controller still drives only into cells seen to be free).
+    /// blocks it (unseen cells count as passable unless `seen_only`).
     fn open(&self, i: usize) -> bool {
-        self.passable[i] && self.occ[i] != OCC_OBSTACLE
+        self.passable[i] && self.occ[i] != OCC_OBSTACLE && self.may_target(i)
     }
 
     /// The cells from `start` to the nearest cell (in 8-connected steps through open cells,
@@ -120,7 +157,7 @@ impl FrontierGrid<'_> {
     }
 
     fn may_target(&self, i: usize) -> bool {
-        !self.seen_targets || self.occ[i] == OCC_FREE
+        !self.seen_only || self.occ[i] == OCC_FREE
     }
 
     /// Whether `target` is still a target (within `reach` cells of a frontier not
@@ -266,7 +303,8 @@ mod tests {
             occ,
             passable,
             blacklist,
-            seen_targets: false,
+            seen_only: false,
+            min_frontier: 1,
         }
     }
 
@@ -333,13 +371,37 @@ mod tests {
             "no way from one side of the wall to the other"
         );
         // A robot that drives only on seen floor takes no target on an unseen cell, even
-        // one within reach of a frontier.
+        // one within reach of a frontier, nor a way through unseen cells.
         let g = grid(&["#...?", "#...?", "#####"]);
         let mut s = search(&g, &open, &none);
         assert!(s.still_target(6, 4, 1));
-        s.seen_targets = true;
+        s.seen_only = true;
         assert!(!s.still_target(6, 4, 1));
         assert!(s.still_target(6, 3, 1));
+        let g = grid(&["#.?.#", "#.?.#", "#####"]);
+        let mut s = search(&g, &open, &none);
+        assert!(s.still_target(6, 3, 0), "through the unseen cells");
+        s.seen_only = true;
+        assert!(!s.still_target(6, 3, 0), "no seen way there");
+    }
+
+    #[test]
+    fn a_frontier_shorter_than_asked_is_not_chased() {
+        // Unseen space behind a wall, seen through a gap of one cell: a frontier of one.
+        let g = grid(&[
+            "#########",
+            "#...#???#",
+            "#....???#",
+            "#...#???#",
+            "#########",
+        ]);
+        let (open, none) = (vec![true; 45], vec![false; 45]);
+        let mut s = search(&g, &open, &none);
+        let frontiers: Vec<usize> = (0..45).filter(|&i| s.is_frontier(i)).collect();
+        assert_eq!(frontiers, [22]);
+        assert_eq!(s.nearest_target(19, 0).unwrap().last(), Some(&22));
+        s.min_frontier = 2;
+        assert_eq!(s.nearest_target(19, 0), None);
     }
 
     #[test]

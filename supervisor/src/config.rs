@@ -201,6 +201,10 @@ pub struct PhaseConfig {
     /// This phase's instruction (`--instruction` and the episode's go to navigate phases).
     #[serde(default)]
     pub instruction: Option<String>,
+    /// An explore phase: exploration ends after this long even with frontiers left, and
+    /// the mission goes on with the map so far (the report says how much it covers), s.
+    #[serde(default)]
+    pub budget_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -218,6 +222,9 @@ pub struct LaunchConfig {
     /// folder; each phase writes its own outputs to `out/NAME`.
     #[serde(default)]
     pub phases: Vec<PhaseConfig>,
+    /// An explore mission's time budget ([`PhaseConfig::budget_s`]), s.
+    #[serde(default)]
+    pub explore_budget_s: Option<f64>,
     #[serde(default)]
     pub episode: Option<EpisodeRef>,
     /// The instruction; the episode's when not given (`--instruction` overrides both).
@@ -319,8 +326,15 @@ impl LaunchConfig {
             }
             check_nodes(&p.nodes, &format!("{at}.nodes")).map_err(bad)?;
             check_rules(&p.replan, p.task, &format!("{at}.replan")).map_err(bad)?;
-            if p.timeout_s.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
-                return Err(bad(format!("{at}.timeout_s: expected a positive number")));
+            for (field, v) in [("timeout_s", p.timeout_s), ("budget_s", p.budget_s)] {
+                if v.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+                    return Err(bad(format!("{at}.{field}: expected a positive number")));
+                }
+            }
+            if p.budget_s.is_some() && p.task != Task::Explore {
+                return Err(bad(format!(
+                    "{at}.budget_s: only an explore phase has a budget"
+                )));
             }
         }
         for (what, v) in [
@@ -360,6 +374,7 @@ impl LaunchConfig {
             record_to: self.record_to.as_ref().map(|r| r.join(&p.name)),
             mission_timeout_s: p.timeout_s.unwrap_or(self.mission_timeout_s),
             replan: p.replan.clone(),
+            explore_budget_s: p.budget_s,
             ..self.clone()
         }
     }
@@ -507,6 +522,59 @@ mod tests {
             .replace("planr", "planner");
         std::fs::write(&p, fixed).unwrap();
         LaunchConfig::load(&p).expect("a binary the runtime does not know may have any name");
+    }
+
+    #[test]
+    fn phases_are_checked_and_each_runs_as_a_mission_of_its_own() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.ron");
+        let explore = r#"(name: "explore", task: explore, budget_s: Some(60.0),
+            nodes: [(name: "mapper", command: "x", args: ["serve", "--save", "{out}/map"])],
+            replan: [(trigger: Arrived, kind: network, cooldown_s: 0.0)])"#;
+        let navigate = r#"(name: "navigate", nodes: [(name: "mapper", command: "x", args: ["--scene", "{out}/map"])])"#;
+        let write = |phases: &str, extra: &str| {
+            std::fs::write(
+                &p,
+                format!("(namespace: \"t\", out: \"runs/a\", mission_timeout_s: 10.0, {extra} phases: [{phases}])"),
+            )
+            .unwrap();
+            LaunchConfig::load(&p)
+        };
+        let cfg = write(&format!("{explore}, {navigate}"), "").unwrap();
+        let (e, n) = (cfg.phase(0), cfg.phase(1));
+        assert_eq!((e.task, n.task), (Task::Explore, Task::Navigate));
+        assert_eq!(e.out, Path::new("runs/a/explore"));
+        assert_eq!(e.nodes[0].args, ["serve", "--save", "runs/a/map"]);
+        assert_eq!(n.nodes[0].args, ["--scene", "runs/a/map"]);
+        assert_eq!((e.explore_budget_s, n.explore_budget_s), (Some(60.0), None));
+        // Refused: an explore phase that never asks for its next target, a budget on a
+        // navigate phase, nodes beside the phases, a name that is no folder name.
+        let refusals = [
+            (
+                explore.replace("Arrived", "Blocked"),
+                "",
+                "needs (trigger: Arrived",
+            ),
+            (
+                navigate.replace("nodes:", "budget_s: Some(5.0), nodes:"),
+                "",
+                "only an explore phase",
+            ),
+            (
+                explore.to_string(),
+                r#"nodes: [(name: "a", command: "x")],"#,
+                "in each phase",
+            ),
+            (
+                explore.replace("\"explore\"", "\"../x\""),
+                "",
+                "folder name",
+            ),
+        ];
+        for (phases, extra, says) in refusals {
+            let msg = write(&phases, extra).unwrap_err().to_string();
+            assert!(msg.contains(says), "{msg}");
+        }
     }
 
     #[test]

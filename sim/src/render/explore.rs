@@ -172,7 +172,8 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
             occ: &self.known,
             passable: &self.passable,
             blacklist,
-            seen_targets: false,
+            seen_only: false,
+            min_frontier: 1,
         };
         let reach = (self.cfg.reach_m / self.solid.map.meta.meters_per_pixel).ceil() as i64;
         let start = self.index(self.cell_of(self.robot.0, self.robot.1))?;

@@ -43,6 +43,15 @@ impl Mission {
     }
 
     pub(super) fn check_mission(&mut self) -> Result<()> {
+        let budget = self
+            .cfg
+            .explore_budget_s
+            .filter(|_| self.cfg.task == Task::Explore);
+        if let Some(b) = budget.filter(|&b| self.t() > b) {
+            let why = format!("the exploration budget of {b} s is spent (frontiers are left)");
+            self.end("explored", why);
+            return Ok(());
+        }
         if self.t() > self.cfg.mission_timeout_s && self.cfg.task == Task::Explore {
             let why = format!(
                 "exploration not over after {} s",

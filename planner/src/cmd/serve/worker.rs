@@ -221,7 +221,7 @@ fn explore(explorer: &mut Explorer, job: &Job) -> Result<(Option<Plan>, PlanKind
     let step = match job.request.reason {
         ReplanReason::ARRIVED => explorer.next(map, pose)?,
         ReplanReason::BLOCKED | ReplanReason::NO_PROGRESS => {
-            explorer.unreachable(map);
+            explorer.unreachable();
             explorer.next(map, pose)?
         }
         _ => explorer.replan(map, pose)?,

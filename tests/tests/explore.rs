@@ -1,0 +1,111 @@
+//! Explore, map, navigate as a user runs it: `configs/explore.ron` (the shipped config, on a
+//! house of the test dataset) explores with the sim camera, the live mapper and the frontier
+//! planner, saves the map it built, then drives the episode on that map with NavOne. The
+//! mission's success on the built map is not asserted yet: a short exploration covers too
+//! little of the test house (the README's explore section has the figures).
+
+use navone_tests::{
+    dataset, namespace, navone_episodes, one_mission_at_a_time, show, workspace, Running,
+};
+use serde_json::Value;
+
+/// `configs/explore.ron` for episode `id` of the test dataset, with a test's namespace and
+/// output folder and an exploration budget of `budget_s`.
+fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> String {
+    let root = workspace();
+    let text = std::fs::read_to_string(root.join("configs/explore.ron")).unwrap();
+    let swaps = [
+        (
+            r#"namespace: "explore""#.to_string(),
+            format!("namespace: {ns:?}"),
+        ),
+        (
+            r#"data: "out/data", split: "val_unseen", id: "3""#.to_string(),
+            format!(r#"data: {:?}, split: "val_unseen", id: {id:?}"#, dataset()),
+        ),
+        (
+            r#"out: "out/explore""#.to_string(),
+            format!("out: {:?}", out),
+        ),
+        (
+            "budget_s: Some(240.0)".to_string(),
+            format!("budget_s: Some({budget_s:.1})"),
+        ),
+        (
+            r#""configs/controller.ron""#.to_string(),
+            format!("{:?}", root.join("configs/controller.ron")),
+        ),
+        (
+            r#""models/navone-tiny.safetensors""#.to_string(),
+            format!("{:?}", root.join("models/navone-tiny.safetensors")),
+        ),
+    ];
+    swaps.iter().fold(text, |t, (from, to)| {
+        assert!(
+            t.contains(from.as_str()),
+            "configs/explore.ron no longer has {from}"
+        );
+        t.replace(from.as_str(), to)
+    })
+}
+
+#[test]
+fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
+    let _one = one_mission_at_a_time();
+    // The shortest route the shipped checkpoint solves on the generated map.
+    let id = &navone_episodes()[0];
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let cfg = tmp.path().join("explore.ron");
+    std::fs::write(&cfg, explore_config(&namespace("explore"), id, &out, 90.0)).unwrap();
+    let o = Running::supervisor(&cfg).wait();
+    let r: Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    // Both phases ran, in order; exploration ended well (done or out of budget).
+    let phases = r["phases"].as_array().expect("a report of phases");
+    let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["explore", "navigate"], "{}", show(&o));
+    assert_eq!(phases[0]["result"], "explored", "{}", phases[0]["reason"]);
+    let e = &r["exploration"];
+    assert!(e["path_length_m"].as_f64().unwrap() > 2.0, "{e}");
+    assert!(e["targets"].as_u64().unwrap() >= 3, "{e}");
+    // The map the robot built from its camera lies where the house is and names what it
+    // saw rightly; navigation ran on it.
+    let m = &r["map"];
+    assert_eq!(m["alignment_cells"], serde_json::json!([0, 0]), "{m}");
+    assert!(m["semantic_accuracy"].as_f64().unwrap() >= 0.95, "{m}");
+    for f in [
+        "occ.png", "sem.png", "rgb.png", "map.ron", "map.pgm", "map.yaml",
+    ] {
+        assert!(out.join("map").join(f).exists(), "no {f} in the built map");
+    }
+    let nav_log = std::fs::read_to_string(out.join("navigate/logs/mapper.log")).unwrap();
+    assert!(
+        nav_log.contains(&*out.join("map").to_string_lossy()),
+        "{nav_log}"
+    );
+    // The navigate phase ran its course on that map (reached or not: a 90 s exploration
+    // covers about 45 % of this house, and the goal may lie outside it), and neither phase
+    // touched anything.
+    assert!(
+        ["reached", "failed"].contains(&r["result"].as_str().unwrap()),
+        "{}: exploration {e}, map {m}, {}",
+        r["reason"],
+        show(&o)
+    );
+    assert!(m["free_iou"].as_f64().unwrap() > 0.3, "{m}");
+    assert!(e["coverage"].as_f64().unwrap() > 0.3, "{e}");
+    assert_eq!(r["collision_samples"], 0);
+    let explore: Value =
+        serde_json::from_slice(&std::fs::read(phases[0]["report"].as_str().unwrap()).unwrap())
+            .unwrap();
+    assert_eq!(
+        explore["collision_samples"], 0,
+        "the explorer touched an obstacle"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("explored:") && stdout.contains("built map:"),
+        "{stdout}"
+    );
+}
