@@ -2,8 +2,8 @@
 //! channel. Queued jobs are folded into the newest (a network request among them wins); a
 //! `reextract` job on the cached prediction's map and instruction re-runs only A*. The
 //! frontier explorer answers by the request's reason instead: an arrival asks for the next
-//! target, a blocked robot gives the target up, anything else (a new map) finds the nearest
-//! target again; when exploration is over its plan is `explored`.
+//! target, a blocked robot gives the target up, anything else (a new map) keeps the target
+//! while it still is one, on a new way; when exploration is over its plan is `explored`.
 
 use super::{NodePlanner, Request, ServeArgs};
 use anyhow::{Context, Result};
