@@ -27,6 +27,10 @@ enum Command {
         /// Controller settings (RON).
         #[arg(long, default_value = "configs/controller.ron")]
         config: PathBuf,
+        /// Footprint padding, m: the footprint the controller keeps clear of obstacles grows
+        /// by this (for a map made live, whose walls may lie a cell off).
+        #[arg(long, default_value_t = 0.0)]
+        padding: f64,
     },
     /// Time the control step (median, p99) with the configured samples.
     Bench(cmd::bench::BenchArgs),
@@ -36,7 +40,7 @@ fn main() -> ExitCode {
     navone_runtime::logging::init();
     navone_runtime::exit::code(match Cli::parse().command {
         Command::Follow(a) => cmd::follow::run(a),
-        Command::Serve { config } => cmd::serve::serve(&config),
+        Command::Serve { config, padding } => cmd::serve::serve(&config, padding),
         Command::Bench(a) => cmd::bench::run(a),
     })
 }

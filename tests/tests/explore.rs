@@ -95,14 +95,16 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     );
     assert!(m["free_iou"].as_f64().unwrap() > 0.3, "{m}");
     assert!(e["coverage"].as_f64().unwrap() > 0.3, "{e}");
-    assert_eq!(r["collision_samples"], 0);
-    let explore: Value =
-        serde_json::from_slice(&std::fs::read(phases[0]["report"].as_str().unwrap()).unwrap())
-            .unwrap();
-    assert_eq!(
-        explore["collision_samples"], 0,
-        "the explorer touched an obstacle"
-    );
+    // The simulator checks the footprint against the true house (the supervisor's own
+    // count is against the map it is sent, in exploration a map still being made).
+    for phase in ["explore", "navigate"] {
+        let log = std::fs::read_to_string(out.join(phase).join("logs/sim.log")).unwrap();
+        assert!(
+            log.contains(", 0 steps in collision"),
+            "{phase}: the robot touched an obstacle: {}",
+            log.lines().last().unwrap_or("")
+        );
+    }
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("explored:") && stdout.contains("built map:"),

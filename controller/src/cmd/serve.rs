@@ -32,8 +32,14 @@ struct Ports {
     status: Sender<ControllerStatusMsg>,
 }
 
-pub fn serve(config: &Path) -> Result<()> {
-    let cfg = ControllerConfig::load(config).map_err(misconfigured)?;
+pub fn serve(config: &Path, padding: f64) -> Result<()> {
+    let mut cfg = ControllerConfig::load(config).map_err(misconfigured)?;
+    if !(padding.is_finite() && padding >= 0.0) {
+        return Err(misconfigured(format!(
+            "--padding {padding}: expected a number of metres ≥ 0"
+        )));
+    }
+    cfg.radius += padding;
     let node = NodeHarness::new(NodeRole::CONTROLLER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {
