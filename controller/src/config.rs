@@ -105,10 +105,6 @@ pub struct ControllerConfig {
     /// (slow enough for the camera's frames to overlap).
     #[serde(default = "defaults::look_around_w")]
     pub look_around_w: f64,
-    /// …made only at the end of an exploration plan at least this long, m (after a short hop
-    /// the camera has seen round about already).
-    #[serde(default = "defaults::look_around_after_m")]
-    pub look_around_after_m: f64,
     pub weights: Weights,
 }
 
@@ -152,9 +148,6 @@ mod defaults {
     }
     pub fn look_around_w() -> f64 {
         1.5
-    }
-    pub fn look_around_after_m() -> f64 {
-        1.0
     }
 }
 
@@ -208,7 +201,6 @@ impl Default for ControllerConfig {
             align_ahead: defaults::align_ahead(),
             rotate_gain: defaults::rotate_gain(),
             look_around_w: defaults::look_around_w(),
-            look_around_after_m: defaults::look_around_after_m(),
             weights: Weights {
                 obstacle: 0.05,
                 path_distance: 1.0,
@@ -286,7 +278,6 @@ impl ControllerConfig {
             ("watch_margin", self.watch_margin),
             ("brake_margin", self.brake_margin),
             ("align_ahead", self.align_ahead),
-            ("look_around_after_m", self.look_around_after_m),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

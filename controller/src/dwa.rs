@@ -146,12 +146,9 @@ impl Dwa {
     }
 
     /// The current plan ends at an exploration target: once there, turn once round on the
-    /// spot (so that the camera sees all about it), then report `reached`; only after a way
-    /// of at least `look_around_after_m`.
+    /// spot (so that the camera sees all about it), then report `reached`.
     pub fn look_around_at_goal(&mut self) {
-        if self.plan.length() >= self.cfg.look_around_after_m {
-            self.look_around = Some(LookAround::default());
-        }
+        self.look_around = Some(LookAround::default());
     }
 
     /// A new plan to the goal of the one followed (a new way there on a map that grew):

@@ -235,13 +235,10 @@ fn bad_config_is_refused_with_file_line_and_field() {
 #[test]
 fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
     let m = corridor();
+    let plan = [[0.5, 0.0, 1.0], [2.0, 0.0, 1.0]];
     let c = cfg();
     let period = 1.0 / c.rate_hz;
-    // A plain plan, an exploration plan of 1.5 m, and one of a short hop (0.6 m, under
-    // `look_around_after_m`: the camera has seen round about already).
-    for (start_x, look, turns) in [(0.5, false, false), (0.5, true, true), (1.4, true, false)] {
-        let plan = [[start_x, 0.0, 1.0], [2.0, 0.0, 1.0]];
-        assert_eq!(2.0 - start_x >= c.look_around_after_m, turns || !look);
+    for look in [false, true] {
         let mut dwa = Dwa::new(c);
         dwa.set_map(&m);
         dwa.set_plan(&plan, 0.0);
@@ -249,7 +246,7 @@ fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
             dwa.look_around_at_goal();
         }
         let mut s = UnicycleState {
-            x: start_x,
+            x: 0.5,
             z: 1.0,
             yaw: -FRAC_PI_2,
         };
@@ -269,23 +266,22 @@ fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
             }
             (s, t) = (next, t + period);
         }
-        if turns {
+        if look {
             assert!(turned >= 2.0 * PI, "turned {turned:.2} rad at the goal");
             assert!(
                 turned < 2.0 * PI + 0.3,
                 "turned {turned:.2} rad at the goal"
             );
+        } else {
+            assert!(turned < 0.3, "turned {turned:.2} rad at a plain goal");
+        }
+        assert!(moved < 0.2, "moved {moved:.2} m about the goal");
+        if look {
             // A new way to the same target (the map grew) does not turn round again.
             dwa.renew_plan(&plan, t);
             dwa.update_pose(s, t);
             assert_eq!(dwa.step(t).status, Status::Reached);
-        } else {
-            assert!(
-                turned < 0.3,
-                "turned {turned:.2} rad at the goal (from x = {start_x})"
-            );
         }
-        assert!(moved < 0.2, "moved {moved:.2} m about the goal");
     }
 }
 

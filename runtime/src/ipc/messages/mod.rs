@@ -165,8 +165,7 @@ wire_code! {
         /// A* re-ran from the current pose to the predicted goal on cached probability maps.
         REEXTRACT = 1 => "reextract",
         /// A plan to an exploration target (`navone-planner serve --planner frontier`): at
-        /// its end the controller turns once round on the spot (after a way of at least its
-        /// `look_around_after_m`), then reports `reached`.
+        /// its end the controller turns once round on the spot, then reports `reached`.
         EXPLORE = 2 => "explore",
         /// Exploration is over: one waypoint, where the robot is; nothing more to drive.
         EXPLORED = 3 => "explored",
