@@ -163,16 +163,12 @@ impl Explorer {
         };
         let from = cell_of(start.position.x, start.position.z);
         let reach = (self.cfg.reach_m / t.meters_per_pixel).ceil() as i64;
-        let kept = kept
-            .map(|((x, z), before)| (cell_of(x, z), before))
-            .filter(|&(cell, _)| grid.still_target(from, cell, reach));
-        let (target, before) = match kept {
-            Some(k) => k,
-            None => match grid.nearest_target(from, reach) {
-                Some(path) => (*path.last().expect("a path ends at its target"), seen),
-                None => return Ok(Step::Done(Done::NoFrontier)),
-            },
+        let kept = kept.map(|((x, z), before)| (cell_of(x, z), before));
+        let Some(target) = grid.target(from, kept.map(|k| k.0), reach) else {
+            return Ok(Step::Done(Done::NoFrontier));
         };
+        // A kept target keeps the free area seen when it was chosen.
+        let before = kept.filter(|k| k.0 == target).map_or(seen, |k| k.1);
         let mut goal = vec![0f32; w * h];
         goal[target] = 1.0;
         // No path belief: every cell costs the same, so the extractor finds the shortest way,
@@ -328,15 +324,11 @@ mod tests {
                     .filter(|&i| {
                         let f = i as f64 / n as f64;
                         let (x, z) = (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]));
-                        !m_observed(map, t.world_to_pixel(x, z))
+                        !map.is_observed(t.world_to_pixel(x, z))
                     })
                     .count()
             })
             .sum()
-    }
-
-    fn m_observed(map: &TopDownMap, p: Pixel) -> bool {
-        map.contains(p) && map.is_observed(p)
     }
 
     #[test]

@@ -24,7 +24,7 @@ const STEPS: [(i64, i64); 8] = [
 
 /// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
 /// within `radius` cells.
-pub fn disc(
+pub(crate) fn disc(
     (width, height): (usize, usize),
     (r, c): (i64, i64),
     radius: f64,
@@ -145,28 +145,45 @@ impl FrontierGrid<'_> {
     /// Whether the robot may move through cell `i`: its footprint fits and nothing seen
     /// blocks it (unseen cells count as passable unless `seen_only`).
     fn open(&self, i: usize) -> bool {
-        self.passable[i] && self.occ[i] != OCC_OBSTACLE && self.may_target(i)
+        self.passable[i] && self.occ[i] != OCC_OBSTACLE && self.allowed(i)
     }
 
     /// The cells from `start` to the nearest cell (in 8-connected steps through open cells,
     /// no corner cut) within `reach` cells of a frontier, other than `start` itself; `None`
     /// when no frontier is left within reach of any cell the robot can get to.
     pub fn nearest_target(&self, start: usize, reach: i64) -> Option<Vec<usize>> {
-        let near = self.near_frontiers(reach);
-        self.search(start, |i| near[i] && i != start && self.may_target(i))
-    }
-
-    fn may_target(&self, i: usize) -> bool {
-        !self.seen_only || self.occ[i] == OCC_FREE
+        self.nearest(&self.near_frontiers(reach), start)
     }
 
     /// Whether `target` is still a target (within `reach` cells of a frontier not
     /// blacklisted) that the robot can get to from `start`: an explorer keeps its target
     /// while it is, rather than turning to whichever frontier is nearest on each new map.
     pub fn still_target(&self, start: usize, target: usize, reach: i64) -> bool {
-        self.near_frontiers(reach)[target]
-            && self.may_target(target)
-            && self.search(start, |i| i == target).is_some()
+        self.keeps(&self.near_frontiers(reach), start, target)
+    }
+
+    /// The target to go to from `start`: `kept` while it [still is one](Self::still_target),
+    /// else the [nearest](Self::nearest_target); the frontiers are found once for both.
+    pub fn target(&self, start: usize, kept: Option<usize>, reach: i64) -> Option<usize> {
+        let near = self.near_frontiers(reach);
+        kept.filter(|&t| self.keeps(&near, start, t))
+            .or_else(|| self.nearest(&near, start)?.last().copied())
+    }
+
+    /// The way to the nearest cell of `near` other than `start` (every cell it passes
+    /// through is open, so allowed).
+    fn nearest(&self, near: &[bool], start: usize) -> Option<Vec<usize>> {
+        self.search(start, |i| near[i] && i != start)
+    }
+
+    fn keeps(&self, near: &[bool], start: usize, target: usize) -> bool {
+        near[target] && self.allowed(target) && self.search(start, |i| i == target).is_some()
+    }
+
+    /// Whether cell `i` may be passed or targeted at all: any cell, or with `seen_only` one
+    /// seen to be free.
+    fn allowed(&self, i: usize) -> bool {
+        !self.seen_only || self.occ[i] == OCC_FREE
     }
 
     /// The cells from `start` to the first cell (breadth first, 8-connected through open

@@ -355,14 +355,14 @@ impl LaunchConfig {
     /// its outputs in `out/NAME`, and `{out}` in its node strings the run's folder.
     pub fn phase(&self, i: usize) -> LaunchConfig {
         let p = &self.phases[i];
-        let run_out = self.out.display().to_string();
+        let run_out = Vars(BTreeMap::from([("out", self.out.display().to_string())]));
         let mut nodes = p.nodes.clone();
         for n in &mut nodes {
             for s in std::iter::once(&mut n.command)
                 .chain(&mut n.args)
                 .chain(n.env.values_mut())
             {
-                *s = s.replace("{out}", &run_out);
+                *s = run_out.expand(s);
             }
         }
         LaunchConfig {

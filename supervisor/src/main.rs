@@ -163,7 +163,7 @@ fn run(cli: &Cli) -> Result<Outcome> {
     if let Some(e) = &r.exploration {
         let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
         println!(
-            "explored: {} targets, {:.1} m in {:.1} s, {} of the reachable free area seen",
+            "explored: {} plans to frontiers, {:.1} m in {:.1} s, {} of the reachable free area seen",
             e.targets,
             e.path_length_m,
             e.duration_s,

@@ -12,6 +12,7 @@ use crate::mission::{self, Outcome};
 use crate::report::{Exploration, MapQuality, PhaseSummary, RunReport};
 use anyhow::{Context, Result};
 use navone_runtime::atomic_file::write_json;
+use navone_runtime::ipc::messages::PlanKind;
 use navone_runtime::map_score::{coverage_of, reachable_free, score};
 use navone_runtime::{DatasetLayout, TopDownMap};
 use std::path::{Path, PathBuf};
@@ -81,7 +82,7 @@ fn score_exploration(
     let mut e = Exploration {
         duration_s: report.duration_s,
         path_length_m: report.driven_length_m,
-        targets: report.plans.iter().filter(|p| p.kind == "explore").count(),
+        targets: report.plans_of(PlanKind::EXPLORE),
         coverage: None,
         reachable_free_m2: None,
     };

@@ -3,6 +3,7 @@
 //! plan and the driven trajectory.
 
 use image::{Rgb, RgbImage};
+use navone_runtime::ipc::messages::PlanKind;
 use navone_runtime::TopDownMap;
 use serde::Serialize;
 
@@ -236,6 +237,11 @@ impl RunReport {
             exploration: None,
             map: None,
         }
+    }
+
+    /// Plans of `kind` made so far.
+    pub fn plans_of(&self, kind: PlanKind) -> usize {
+        self.plans.iter().filter(|p| p.kind == kind.name()).count()
     }
 
     /// Fills the percentiles of `latencies` from the plan and replan records and the poses'

@@ -133,12 +133,7 @@ impl Mission {
         self.plan = Some(CurrentPlan { id: m.id, at: now });
         self.rules.new_plan(now);
         if m.kind == PlanKind::EXPLORED && self.cfg.task == Task::Explore {
-            let targets = self
-                .report
-                .plans
-                .iter()
-                .filter(|p| p.kind == PlanKind::EXPLORE.name())
-                .count();
+            let targets = self.report.plans_of(PlanKind::EXPLORE);
             self.end(
                 "explored",
                 format!("the planner found nothing left to explore ({targets} plans to frontiers)"),

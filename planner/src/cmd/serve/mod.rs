@@ -11,6 +11,7 @@
 mod worker;
 
 use anyhow::{bail, Result};
+use clap::ValueEnum;
 use navone_planner::{CostModel, PlannerKind};
 use navone_runtime::cli::EpisodeArgs;
 use navone_runtime::exit::misconfigured;
@@ -35,17 +36,16 @@ pub enum NodePlanner {
 }
 
 impl NodePlanner {
-    fn name(self) -> &'static str {
+    fn name(self) -> String {
         match self {
-            NodePlanner::Follow(PlannerKind::Navone) => "navone",
-            NodePlanner::Follow(PlannerKind::Oracle) => "oracle",
-            NodePlanner::Follow(PlannerKind::Blind) => "blind",
-            NodePlanner::Frontier => "frontier",
+            NodePlanner::Follow(kind) => kind
+                .to_possible_value()
+                .map_or_else(String::new, |v| v.get_name().to_string()),
+            NodePlanner::Frontier => "frontier".into(),
         }
     }
 
     fn parse(s: &str) -> Result<Self, String> {
-        use clap::ValueEnum;
         match s {
             "frontier" => Ok(NodePlanner::Frontier),
             _ => PlannerKind::from_str(s, false)
