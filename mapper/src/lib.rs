@@ -11,6 +11,7 @@ pub mod mapper;
 pub mod output;
 pub mod ply;
 pub mod project;
+pub mod segment;
 pub use navone_runtime::map_score as score;
 pub mod sequence;
 pub mod voxels;

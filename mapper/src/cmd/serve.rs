@@ -5,8 +5,12 @@
 //! publishes the map as it grows (and with `--save DIR` writes it there as a scene folder).
 
 use anyhow::{Context, Result};
+use navone_mapper::depth::live::LiveMultiview;
+use navone_mapper::depth::planesweep::PlaneSweep;
+use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
-use navone_mapper::{Mapper, MapperConfig};
+use navone_mapper::segment::{RenderedLabels, Segmenter};
+use navone_mapper::{LabelSet, Mapper, MapperConfig};
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
 use navone_runtime::ipc::{
@@ -40,6 +44,19 @@ pub struct ServeArgs {
     /// ROS map_server pair, each file atomically), and the last one as the node stops.
     #[arg(long, requires = "frames")]
     save: Option<PathBuf>,
+    /// Live mode: depth from the frames' depth images, or from the posed RGB images and
+    /// their labels alone (the floor plane, the feet of what stands on it, plane-sweep
+    /// stereo on key frames).
+    #[arg(long, value_enum, default_value = "sensor", requires = "frames")]
+    depth: DepthSource,
+    /// With `--depth multiview`: the floor's height in the camera poses' world frame, m (a
+    /// ground robot's odometry frame lies on the floor).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    floor_y: f64,
+    /// With `--depth multiview`: the farthest an obstacle's foot is marked, m (its place
+    /// along the ray grows uncertain with the square of the distance).
+    #[arg(long, default_value_t = 5.0)]
+    foot_range: f64,
 }
 
 pub fn run(a: ServeArgs) -> Result<()> {
@@ -51,8 +68,81 @@ pub fn run(a: ServeArgs) -> Result<()> {
         None => MapperConfig::default(),
     };
     config.footprint_radius_m = a.footprint;
+    let fusion = match a.depth {
+        DepthSource::Sensor => Fusion::Sensor,
+        DepthSource::Multiview => {
+            if !a.floor_y.is_finite() {
+                return Err(misconfigured(format!(
+                    "--floor-y {}: expected metres",
+                    a.floor_y
+                )));
+            }
+            if !(a.foot_range.is_finite() && a.foot_range > 0.0) {
+                return Err(misconfigured(format!(
+                    "--foot-range {}: expected a positive number of metres",
+                    a.foot_range
+                )));
+            }
+            // As offline: matched voxels seen once are left out of the projection.
+            let stereo = config.stereo.clone();
+            config.min_voxel_points = config.min_voxel_points.max(stereo.min_voxel_points);
+            let sweep = Box::new(PlaneSweep::new(stereo.clone()));
+            Fusion::Multiview(Box::new(LiveMultiview::new(
+                stereo,
+                a.floor_y,
+                a.foot_range,
+                sweep,
+            )))
+        }
+    };
     config.validate().map_err(misconfigured)?;
-    serve_frames(config, a.publish_period, a.save)
+    serve_frames(config, fusion, a.publish_period, a.save)
+}
+
+/// Where the fused depth comes from in the live mode.
+enum Fusion {
+    Sensor,
+    Multiview(Box<LiveMultiview>),
+}
+
+impl Fusion {
+    /// Labels `frame` (the rendered labels stand in for a segmenter) where the mapper uses
+    /// labels, and fuses it.
+    fn fuse(&mut self, mapper: &mut Mapper, frame: CameraFrame) -> Result<()> {
+        let CameraFrame {
+            camera, mut frame, ..
+        } = frame;
+        if mapper.config().labels != LabelSet::None || matches!(self, Fusion::Multiview(_)) {
+            RenderedLabels.segment(&mut frame)?;
+        }
+        match self {
+            Fusion::Sensor => {
+                mapper.integrate(&frame.view(&camera))?;
+            }
+            Fusion::Multiview(live) => live.integrate(mapper, frame, &camera)?,
+        }
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        match self {
+            Fusion::Sensor => "sensor depth".into(),
+            Fusion::Multiview(live) => {
+                let s = live.stats();
+                format!(
+                    "multiview: {} frames, {} key frames ({} with stereo, {} stereo pixels in \
+                     {:.1} s), {} floor pixels, {} obstacle feet",
+                    s.frames,
+                    s.key_frames,
+                    s.stereo_key_frames,
+                    s.stereo_pixels,
+                    s.estimate_seconds,
+                    s.floor_pixels,
+                    s.obstacle_feet
+                )
+            }
+        }
+    }
 }
 
 /// The newest modification time of the scene's files.
@@ -111,14 +201,19 @@ fn serve_scene(scene: &Path, watch: f64) -> Result<()> {
 /// Frames that may wait for the mapping worker; more are dropped (and counted).
 const QUEUE: usize = 8;
 
-fn serve_frames(config: MapperConfig, publish_period: f64, save: Option<PathBuf>) -> Result<()> {
+fn serve_frames(
+    config: MapperConfig,
+    fusion: Fusion,
+    publish_period: f64,
+    save: Option<PathBuf>,
+) -> Result<()> {
     let mapper = Mapper::new(config)?;
     let node = NodeHarness::new(NodeRole::MAPPER)?;
     let camera = node.bus().frame_receiver(&node.names().camera())?;
     let period = Duration::from_secs_f64(publish_period.max(0.05));
     let worker: Worker<CameraFrame> =
         spawn_worker(&node, "worker", Queue::Bounded(QUEUE), move |ctx| {
-            integrate(ctx, mapper, period, save.as_deref())
+            integrate(ctx, mapper, fusion, period, save.as_deref())
         })?;
     node.set_state(NodeState::READY);
     tracing::info!("mapper: live mode, namespace {}", node.names().namespace());
@@ -147,6 +242,7 @@ fn serve_frames(config: MapperConfig, publish_period: f64, save: Option<PathBuf>
 fn integrate(
     ctx: WorkerContext<CameraFrame>,
     mut mapper: Mapper,
+    mut fusion: Fusion,
     period: Duration,
     save: Option<&Path>,
 ) -> Result<()> {
@@ -156,10 +252,13 @@ fn integrate(
     let (mut seq, mut pending, mut last) = (0u64, false, Instant::now());
     loop {
         match ctx.next_within(period.saturating_sub(last.elapsed())) {
-            Next::Job(frame) => match mapper.integrate(&frame.view()) {
-                Ok(_) => pending = true,
-                Err(e) => tracing::warn!("mapper: frame {} dropped: {e}", frame.seq),
-            },
+            Next::Job(frame) => {
+                let seq = frame.seq;
+                match fusion.fuse(&mut mapper, frame) {
+                    Ok(()) => pending = true,
+                    Err(e) => tracing::warn!("mapper: frame {seq} dropped: {e:#}"),
+                }
+            }
             Next::Timeout => {}
             Next::Closed => {
                 if pending && publish(&mapper, &map_tx, seq + 1, save) {
@@ -174,7 +273,7 @@ fn integrate(
             seq += u64::from(!pending);
         }
     }
-    tracing::info!("mapper: stopped after {seq} maps");
+    tracing::info!("mapper: stopped after {seq} maps; {}", fusion.describe());
     Ok(())
 }
 

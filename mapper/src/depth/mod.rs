@@ -3,6 +3,7 @@
 //! inverse perspective mapping once the floor plane is known ([`multiview`]). A learned
 //! depth network plugs in by implementing [`DepthEstimator`]; nothing else changes.
 
+pub mod live;
 pub mod multiview;
 pub mod planesweep;
 

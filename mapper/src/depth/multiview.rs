@@ -9,7 +9,8 @@
 
 use super::{DepthEstimator, DepthView};
 use crate::config::StereoConfig;
-use crate::mapper::Mapper;
+use crate::floor::Plane;
+use crate::mapper::{Mapper, MapperError};
 use crate::sequence::SequenceError;
 use image::imageops::{resize, FilterType};
 use image::RgbImage;
@@ -55,11 +56,11 @@ impl ScaledFrame {
     }
 
     /// Fuses this frame with `depth` in place of the recorded one.
-    fn integrate(&self, mapper: &mut Mapper, depth: &[f32]) -> Result<usize, SequenceError> {
-        Ok(mapper.integrate(&FrameView {
+    pub fn integrate(&self, mapper: &mut Mapper, depth: &[f32]) -> Result<usize, MapperError> {
+        mapper.integrate(&FrameView {
             depth,
             ..self.frame.view(&self.camera)
-        })?)
+        })
     }
 }
 
@@ -88,37 +89,90 @@ fn scaled(cam: &Intrinsics, s: f64) -> Intrinsics {
 
 /// Frame `i` of `seq` resized by `scale`.
 pub fn load_scaled(seq: &Sequence, i: usize, scale: f64) -> Result<ScaledFrame, SequenceError> {
-    let f = seq.load(i)?;
-    let camera = scaled(&seq.camera, scale);
-    let (w, h) = (camera.width, camera.height);
-    let rgb = if (w, h) == (f.rgb.width(), f.rgb.height()) {
-        f.rgb
-    } else {
-        resize(&f.rgb, w, h, FilterType::Triangle)
-    };
-    let gray = gray(&rgb);
-    let labels = f.labels.map(|l| resize(&l, w, h, FilterType::Nearest));
-    // Nearest sampling by hand: `resize` clamps floating-point pixels to [0, 1].
-    let (fw, fh) = (seq.camera.width as usize, seq.camera.height as usize);
-    let depth = (0..(w * h) as usize)
-        .map(|i| {
-            let (u, v) = (i % w as usize, i / w as usize);
-            let x = ((u as f64 + 0.5) * fw as f64 / w as f64) as usize;
-            let y = ((v as f64 + 0.5) * fh as f64 / h as f64) as usize;
-            f.depth[y.min(fh - 1) * fw + x.min(fw - 1)]
-        })
-        .collect();
-    Ok(ScaledFrame {
-        camera,
-        frame: RgbdFrame {
-            t: f.t,
-            rgb,
-            depth,
-            labels,
-            pose: f.pose,
-        },
-        gray,
-    })
+    Ok(ScaledFrame::new(seq.load(i)?, &seq.camera, scale))
+}
+
+impl ScaledFrame {
+    /// `f`, taken by `camera`, resized by `scale`.
+    pub fn new(f: RgbdFrame, camera: &Intrinsics, scale: f64) -> Self {
+        let full = camera;
+        let camera = scaled(full, scale);
+        let (w, h) = (camera.width, camera.height);
+        let rgb = if (w, h) == (f.rgb.width(), f.rgb.height()) {
+            f.rgb
+        } else {
+            resize(&f.rgb, w, h, FilterType::Triangle)
+        };
+        let gray = gray(&rgb);
+        let labels = f.labels.map(|l| match (w, h) == (l.width(), l.height()) {
+            true => l,
+            false => resize(&l, w, h, FilterType::Nearest),
+        });
+        // Nearest sampling by hand: `resize` clamps floating-point pixels to [0, 1].
+        let (fw, fh) = (full.width as usize, full.height as usize);
+        let depth = (0..(w * h) as usize)
+            .map(|i| {
+                let (u, v) = (i % w as usize, i / w as usize);
+                let x = ((u as f64 + 0.5) * fw as f64 / w as f64) as usize;
+                let y = ((v as f64 + 0.5) * fh as f64 / h as f64) as usize;
+                f.depth
+                    .get(y.min(fh - 1) * fw + x.min(fw - 1))
+                    .copied()
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        ScaledFrame {
+            camera,
+            frame: RgbdFrame {
+                t: f.t,
+                rgb,
+                depth,
+                labels,
+                pose: f.pose,
+            },
+            gray,
+        }
+    }
+
+    pub fn camera(&self) -> &Intrinsics {
+        &self.camera
+    }
+
+    pub fn frame(&self) -> &RgbdFrame {
+        &self.frame
+    }
+
+    /// The z-depth at which pixel `(u, v)`'s ray meets `plane` (within `max_depth`), if it
+    /// meets it in front of the camera.
+    pub fn floor_hit(&self, plane: &Plane, u: f64, v: f64, max_depth: f64) -> Option<f64> {
+        let rot = self.frame.pose.rotation.to_rotation_matrix();
+        let o = self.frame.pose.position;
+        // Ray o + t·d (t = z-depth) meets the plane where height(o) + t·n·d = 0.
+        let d = rot * self.camera.ray(u, v);
+        let nd = plane.normal.dot(&d);
+        let t = -plane.height(&o) / nd;
+        (nd < 0.0 && t > 0.0 && t <= max_depth).then_some(t)
+    }
+
+    /// The floor pixels' depth by inverse perspective mapping onto `plane` into `out` (0
+    /// elsewhere, and everywhere without labels); how many got one.
+    pub fn floor_depth(&self, plane: &Plane, max_depth: f64, out: &mut Vec<f32>) -> usize {
+        out.clear();
+        out.resize(self.gray.len(), 0.0);
+        let Some(labels) = &self.frame.labels else {
+            return 0;
+        };
+        let mut n = 0;
+        for ((u, v, l), d) in labels.enumerate_pixels().zip(out.iter_mut()) {
+            if l.0[0] == FLOOR {
+                if let Some(t) = self.floor_hit(plane, u as f64, v as f64, max_depth) {
+                    *d = t as f32;
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
 }
 
 fn axis(p: &Pose) -> Vector3<f64> {
@@ -131,48 +185,60 @@ pub fn key_frames(seq: &Sequence, cfg: &StereoConfig) -> Vec<(usize, Vec<usize>)
     let mut keys = Vec::new();
     let mut last: Option<usize> = None;
     for i in 0..poses.len() {
-        let is_key = last.is_none_or(|l| {
-            (poses[i].position - poses[l].position).norm() >= cfg.key_baseline_m
-                || axis(poses[i]).angle(&axis(poses[l])).to_degrees() >= cfg.key_angle_deg
-        });
-        if !is_key {
+        if !is_key_frame(poses[i], last.map(|l| poses[l]), cfg) {
             continue;
         }
         last = Some(i);
         let lo = i.saturating_sub(cfg.search_frames);
         let hi = (i + cfg.search_frames).min(poses.len() - 1);
-        let mut cands: Vec<(f64, usize)> = (lo..=hi)
-            .filter(|&j| j != i)
-            .filter_map(|j| {
-                let b = (poses[j].position - poses[i].position).norm();
-                let angle = axis(poses[j]).angle(&axis(poses[i])).to_degrees();
-                (b >= cfg.min_baseline_m && b <= cfg.max_baseline_m && angle <= cfg.max_angle_deg)
-                    .then_some((b, j))
-            })
-            .collect();
-        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-        // Widest baselines first, each from a place of its own (two views from one spot
-        // would agree on the same mistake).
-        let mut nbs: Vec<usize> = Vec::new();
-        for (_, j) in cands {
-            let apart = nbs.iter().all(|&k| {
-                (poses[k].position - poses[j].position).norm() >= 0.5 * cfg.min_baseline_m
-            });
-            if apart && nbs.len() < cfg.neighbours {
-                nbs.push(j);
-            }
-        }
-        // With fewer neighbours than configured there is no cross-check: no stereo.
-        keys.push((
-            i,
-            if nbs.len() == cfg.neighbours {
-                nbs
-            } else {
-                Vec::new()
-            },
-        ));
+        let cands = (lo..=hi).filter(|&j| j != i).map(|j| (j, poses[j]));
+        keys.push((i, neighbours(poses[i], cands, cfg)));
     }
     keys
+}
+
+/// Whether a camera at `pose` has moved or turned far enough from the last key frame's
+/// `last` to be a key frame itself.
+pub fn is_key_frame(pose: &Pose, last: Option<&Pose>, cfg: &StereoConfig) -> bool {
+    last.is_none_or(|l| {
+        (pose.position - l.position).norm() >= cfg.key_baseline_m
+            || axis(pose).angle(&axis(l)).to_degrees() >= cfg.key_angle_deg
+    })
+}
+
+/// The neighbours of a key frame at `key` among `cands` (index, pose): those with the
+/// widest baselines in the configured range and a similar viewing direction, each from a
+/// place of its own; none unless there are `cfg.neighbours` of them.
+pub fn neighbours<'a>(
+    key: &Pose,
+    cands: impl Iterator<Item = (usize, &'a Pose)>,
+    cfg: &StereoConfig,
+) -> Vec<usize> {
+    let mut cands: Vec<(f64, usize, &Pose)> = cands
+        .filter_map(|(j, p)| {
+            let b = (p.position - key.position).norm();
+            let angle = axis(p).angle(&axis(key)).to_degrees();
+            (b >= cfg.min_baseline_m && b <= cfg.max_baseline_m && angle <= cfg.max_angle_deg)
+                .then_some((b, j, p))
+        })
+        .collect();
+    cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+    // Widest baselines first, each from a place of its own (two views from one spot
+    // would agree on the same mistake).
+    let mut chosen: Vec<(usize, &Pose)> = Vec::new();
+    for (_, j, p) in cands {
+        let apart = chosen
+            .iter()
+            .all(|(_, q)| (q.position - p.position).norm() >= 0.5 * cfg.min_baseline_m);
+        if apart && chosen.len() < cfg.neighbours {
+            chosen.push((j, p));
+        }
+    }
+    // With fewer neighbours than configured there is no cross-check: no stereo.
+    match chosen.len() == cfg.neighbours {
+        true => chosen.into_iter().map(|(j, _)| j).collect(),
+        false => Vec::new(),
+    }
 }
 
 /// Fuses `seq` into `mapper` with depth from `estimator`; `progress(done, total)` after each
@@ -239,31 +305,10 @@ pub fn integrate_multiview(
     };
     for i in 0..seq.frames.len() {
         let f = load_scaled(seq, i, cfg.scale)?;
-        let Some(labels) = &f.frame.labels else {
-            progress(keys.len() + i + 1, total);
-            continue;
-        };
-        let cam = f.camera;
-        let rot = f.frame.pose.rotation.to_rotation_matrix();
-        let o = f.frame.pose.position;
-        let h0 = plane.height(&o);
-        out.clear();
-        out.extend(labels.enumerate_pixels().map(|(u, v, l)| {
-            if l.0[0] != FLOOR {
-                return 0.0;
-            }
-            // Ray o + t·d (t = z-depth) meets the plane where height(o) + t·n·d = 0.
-            let d = rot * cam.ray(u as f64, v as f64);
-            let nd = plane.normal.dot(&d);
-            let t = -h0 / nd;
-            if nd < 0.0 && t > 0.0 && t <= cfg.max_depth_m {
-                t as f32
-            } else {
-                0.0
-            }
-        }));
-        stats.floor_pixels += out.iter().filter(|&&d| d > 0.0).count();
-        f.integrate(mapper, &out)?;
+        if f.frame.labels.is_some() {
+            stats.floor_pixels += f.floor_depth(&plane, cfg.max_depth_m, &mut out);
+            f.integrate(mapper, &out)?;
+        }
         progress(keys.len() + i + 1, total);
     }
     Ok(stats)

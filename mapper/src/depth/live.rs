@@ -1,0 +1,337 @@
+//! The `multiview` depth source live, frame by frame as a camera sends them (the mapper
+//! node's `--depth multiview`): from posed RGB and its labels alone, the recorded depth
+//! ignored. Every frame adds
+//! - its floor pixels, by intersecting their rays with the floor plane (inverse perspective
+//!   mapping). A ground robot knows that plane before it has seen anything: its odometry
+//!   frame lies on the floor (`floor_y`), so a robot turning on the spot, with no baseline
+//!   for stereo, maps the floor it sees at once;
+//! - the feet of what stands on the floor: in each image column the lowest pixel where the
+//!   floor ends below something else (a wall, a sofa) marks, at the point where its ray
+//!   meets the floor, the map cell of that thing as an obstacle of its label. Walls so bound
+//!   the floor they enclose, from a single frame;
+//! - on a key frame (moved or turned far enough), plane-sweep depth for its non-floor pixels
+//!   from the frames just before it ([`neighbours`]), as offline.
+
+use super::multiview::{is_key_frame, neighbours, ScaledFrame};
+use super::{DepthEstimator, DepthView};
+use crate::config::StereoConfig;
+use crate::floor::Plane;
+use crate::mapper::{floor_i64, Mapper, MapperError};
+use nalgebra::Vector3;
+use navone_runtime::rgbd::Intrinsics;
+use navone_runtime::rgbd::RgbdFrame;
+use navone_runtime::{Pose, FLOOR};
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Height at which an obstacle's foot is marked, m above the floor (inside the projected
+/// band, above the floor tolerance).
+const FOOT_MARK_M: f64 = 0.1;
+
+/// What the live multiview mapper has done so far.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LiveStats {
+    pub frames: u64,
+    pub key_frames: u64,
+    /// Key frames with enough neighbours for stereo.
+    pub stereo_key_frames: u64,
+    pub stereo_pixels: u64,
+    pub floor_pixels: u64,
+    /// Obstacle cells marked from the floor's edge (one per image column and frame).
+    pub obstacle_feet: u64,
+    pub estimate_seconds: f64,
+}
+
+/// The live multiview mapper's state between frames.
+pub struct LiveMultiview {
+    cfg: StereoConfig,
+    floor: Plane,
+    /// Largest distance at which an obstacle's foot is marked, m.
+    foot_range_m: f64,
+    estimator: Box<dyn DepthEstimator + Send>,
+    /// The last `search_frames` frames, oldest first: the key frames' neighbours.
+    recent: VecDeque<ScaledFrame>,
+    last_key: Option<Pose>,
+    depth: Vec<f32>,
+    stereo: Vec<f32>,
+    feet: Vec<([f64; 3], [u8; 3], u8)>,
+    stats: LiveStats,
+}
+
+impl LiveMultiview {
+    /// Floor at world height `floor_y`; feet are marked out to `foot_range_m`.
+    pub fn new(
+        cfg: StereoConfig,
+        floor_y: f64,
+        foot_range_m: f64,
+        estimator: Box<dyn DepthEstimator + Send>,
+    ) -> Self {
+        Self {
+            floor: Plane {
+                normal: Vector3::y(),
+                d: -floor_y,
+            },
+            foot_range_m,
+            estimator,
+            recent: VecDeque::with_capacity(cfg.search_frames + 1),
+            cfg,
+            last_key: None,
+            depth: Vec::new(),
+            stereo: Vec::new(),
+            feet: Vec::new(),
+            stats: LiveStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> &LiveStats {
+        &self.stats
+    }
+
+    /// Fuses `frame`, taken by `camera` (with labels), into `mapper`.
+    pub fn integrate(
+        &mut self,
+        mapper: &mut Mapper,
+        frame: RgbdFrame,
+        camera: &Intrinsics,
+    ) -> Result<(), MapperError> {
+        if frame.labels.is_none() {
+            return Err(MapperError::Frame {
+                t: frame.t,
+                problem: "multiview depth needs the frame's labels (floor or not)".into(),
+            });
+        }
+        let f = ScaledFrame::new(frame, camera, self.cfg.scale);
+        let max_depth = self.cfg.max_depth_m;
+        self.stats.floor_pixels += f.floor_depth(&self.floor, max_depth, &mut self.depth) as u64;
+        if is_key_frame(&f.frame().pose, self.last_key.as_ref(), &self.cfg) {
+            self.last_key = Some(f.frame().pose);
+            self.stats.key_frames += 1;
+            self.stereo_on_key(&f);
+        }
+        f.integrate(mapper, &self.depth)?;
+        self.mark_feet(&f, mapper);
+        mapper.integrate_points(self.feet.iter().copied());
+        self.stats.frames += 1;
+        if self.recent.len() == self.cfg.search_frames.max(1) {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(f);
+        Ok(())
+    }
+
+    /// Plane-sweep depth for the key frame's non-floor pixels, from the recent frames.
+    fn stereo_on_key(&mut self, key: &ScaledFrame) {
+        let pose = &key.frame().pose;
+        let nbs = neighbours(
+            pose,
+            self.recent
+                .iter()
+                .enumerate()
+                .map(|(j, f)| (j, &f.frame().pose)),
+            &self.cfg,
+        );
+        if nbs.is_empty() {
+            return;
+        }
+        self.stats.stereo_key_frames += 1;
+        let views: Vec<DepthView> = nbs.iter().map(|&j| self.recent[j].depth_view()).collect();
+        self.stereo.clear();
+        self.stereo.resize(self.depth.len(), 0.0);
+        let started = std::time::Instant::now();
+        self.estimator
+            .estimate(&key.depth_view(), &views, &mut self.stereo);
+        self.stats.estimate_seconds += started.elapsed().as_secs_f64();
+        let labels = key.frame().labels.as_ref().expect("checked on entry");
+        for ((d, &s), l) in self.depth.iter_mut().zip(&self.stereo).zip(labels.as_raw()) {
+            if s > 0.0 && *l != FLOOR {
+                *d = s;
+                self.stats.stereo_pixels += 1;
+            }
+        }
+    }
+
+    /// The obstacle marks of `f` into `self.feet` (world points, colour, label): each foot
+    /// fills the whole output cell of `mapper` it falls in with one voxel per column at
+    /// [`FOOT_MARK_M`], so that the cell's label is the obstacle's however many floor
+    /// columns it also holds.
+    fn mark_feet(&mut self, f: &ScaledFrame, mapper: &Mapper) {
+        let cfg = mapper.config();
+        let (cell, voxel, (ax, az)) = (cfg.output_m, cfg.voxel_m, cfg.grid_anchor);
+        let k = cfg.ratio() as i64;
+        let labels = f.frame().labels.as_ref().expect("checked on entry");
+        let (w, h) = labels.dimensions();
+        let pose = &f.frame().pose;
+        let mut cells: Vec<(i64, i64, [u8; 3], u8)> = Vec::new();
+        for u in 0..w {
+            let Some(v) = foot_row(|v| labels.get_pixel(u, v).0[0] == FLOOR, h) else {
+                continue;
+            };
+            let (uf, vf) = (u as f64, v as f64 + 0.5);
+            let Some(t) = f.floor_hit(&self.floor, uf, vf, self.foot_range_m) else {
+                continue;
+            };
+            let p = pose.position + pose.rotation * (f.camera().ray(uf, vf) * t);
+            cells.push((
+                floor_i64((p.x - ax) / cell),
+                floor_i64((p.z - az) / cell),
+                f.frame().rgb.get_pixel(u, v).0,
+                labels.get_pixel(u, v).0[0],
+            ));
+        }
+        cells.sort_unstable_by_key(|c| (c.0, c.1));
+        cells.dedup_by_key(|c| (c.0, c.1));
+        self.stats.obstacle_feet += cells.len() as u64;
+        self.feet.clear();
+        let y = self.floor_y() + FOOT_MARK_M;
+        for (cx, cz, rgb, label) in cells {
+            for a in 0..k {
+                for b in 0..k {
+                    let x = ax + ((cx * k + a) as f64 + 0.5) * voxel;
+                    let z = az + ((cz * k + b) as f64 + 0.5) * voxel;
+                    self.feet.push(([x, y, z], rgb, label));
+                }
+            }
+        }
+    }
+
+    /// The floor's world height.
+    fn floor_y(&self) -> f64 {
+        -self.floor.d
+    }
+}
+
+/// The row of the lowest non-floor pixel with floor right below it, scanning a column of
+/// `h` pixels from the bottom (`floor(v)` says whether row `v` is floor); `None` when the
+/// column's bottom pixel is not floor (what stands there is nearer than the view reaches)
+/// or the floor reaches the top.
+fn foot_row(floor: impl Fn(u32) -> bool, h: u32) -> Option<u32> {
+    if h == 0 || !floor(h - 1) {
+        return None;
+    }
+    (0..h - 1).rev().find(|&v| !floor(v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::MapperConfig;
+    use crate::depth::planesweep::PlaneSweep;
+    use crate::voxels::NO_LABEL;
+    use image::{GrayImage, Luma, RgbImage};
+    use nalgebra::UnitQuaternion;
+    use navone_runtime::map::Occupancy;
+
+    const WALL: u8 = 1;
+    const HEIGHT: f64 = 1.25;
+
+    #[test]
+    fn the_foot_is_the_lowest_non_floor_pixel_above_floor() {
+        let col = |s: &'static str| move |v: u32| s.as_bytes()[v as usize] == b'f';
+        // Rows from the top: wall, wall, floor, chair, floor, floor.
+        assert_eq!(foot_row(col("wwfcff"), 6), Some(3));
+        assert_eq!(foot_row(col("wwwfff"), 6), Some(2));
+        assert_eq!(foot_row(col("ffffff"), 6), None, "floor to the top");
+        assert_eq!(foot_row(col("fffffw"), 6), None, "nearer than the view");
+    }
+
+    /// A 160×120 camera (90° across) 1.25 m above the floor at the origin, pitched 45°
+    /// down, facing -Z (the simulator's rig at yaw 0), before a wall across the floor at
+    /// Z = -2: every pixel whose ray meets the floor short of the wall is floor, the rest
+    /// wall.
+    fn frame_before_a_wall() -> (RgbdFrame, Intrinsics) {
+        let cam = Intrinsics::from_hfov(160, 120, 90.0);
+        let rotation = UnitQuaternion::from_axis_angle(
+            &Vector3::x_axis(),
+            std::f64::consts::PI - 45f64.to_radians(),
+        );
+        let pose = Pose {
+            position: Vector3::new(0.0, HEIGHT, 0.0),
+            rotation,
+        };
+        let labels = GrayImage::from_fn(160, 120, |u, v| {
+            let d = rotation * cam.ray(u as f64, v as f64);
+            let t = -HEIGHT / d.y;
+            Luma([if d.y < 0.0 && t * d.z > -2.0 {
+                FLOOR
+            } else {
+                WALL
+            }])
+        });
+        let frame = RgbdFrame {
+            t: 0.0,
+            rgb: RgbImage::from_pixel(160, 120, image::Rgb([90, 90, 90])),
+            depth: vec![0.0; 160 * 120],
+            labels: Some(labels),
+            pose,
+        };
+        (frame, cam)
+    }
+
+    fn live() -> LiveMultiview {
+        let cfg = StereoConfig {
+            scale: 1.0,
+            ..Default::default()
+        };
+        LiveMultiview::new(cfg.clone(), 0.0, 5.0, Box::new(PlaneSweep::new(cfg)))
+    }
+
+    #[test]
+    fn one_view_without_baseline_maps_the_floor_up_to_the_wall_and_the_wall_itself() {
+        let (frame, cam) = frame_before_a_wall();
+        let mut mapper = Mapper::new(MapperConfig {
+            min_voxel_points: 2,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut live = live();
+        // Twice from the same place (a robot standing still): no baseline, no stereo.
+        for _ in 0..2 {
+            live.integrate(&mut mapper, frame.clone(), &cam).unwrap();
+        }
+        let s = live.stats();
+        assert_eq!(
+            (s.key_frames, s.stereo_key_frames, s.stereo_pixels),
+            (1, 0, 0)
+        );
+        assert!(s.obstacle_feet > 0 && s.floor_pixels > 0, "{s:?}");
+        let map = mapper.snapshot().unwrap().map;
+        let at = |x: f64, z: f64| {
+            let p = map.transform().world_to_pixel(x, z);
+            let label = map
+                .occupancy_at(p)
+                .map(|_| map.sem.get_pixel(p.col as u32, p.row as u32).0[0]);
+            (map.occupancy_at(p), label.unwrap_or(NO_LABEL))
+        };
+        for i in -6..=6 {
+            let x = 0.05 * i as f64 + 0.025;
+            for z in [-0.6, -1.0, -1.5, -1.9] {
+                assert_eq!(
+                    at(x, z),
+                    (Some(Occupancy::Free), FLOOR),
+                    "floor at ({x}, {z})"
+                );
+            }
+            // The wall's foot lies in the cell on one side of Z = -2 or the other.
+            let wall = [-1.975, -2.025].map(|z| at(x, z));
+            assert!(
+                wall.contains(&(Some(Occupancy::Obstacle), WALL)),
+                "no wall at x = {x} by Z = -2: {wall:?}"
+            );
+            let behind = map.transform().world_to_pixel(x, -2.3);
+            assert!(!map.is_observed(behind), "behind the wall at x = {x}");
+        }
+    }
+
+    #[test]
+    fn a_frame_without_labels_is_refused_naming_them() {
+        let (mut frame, cam) = frame_before_a_wall();
+        frame.labels = None;
+        let mut mapper = Mapper::new(MapperConfig::default()).unwrap();
+        let e = live()
+            .integrate(&mut mapper, frame, &cam)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("needs the frame's labels"), "{e}");
+        assert_eq!(mapper.frames(), 0);
+    }
+}
