@@ -124,7 +124,7 @@ class RejectCount(ctypes.Structure):
     _fields_ = [("count", u64), ("channel", u8 * MAX_CHANNEL_NAME)]
 
 
-@_named("navone::NodeStatusMsg/v2")
+@_named("navone::NodeStatusMsg/v3")
 class NodeStatusMsg(ctypes.Structure):
     _fields_ = [
         ("stamp_ns", u64),
@@ -133,6 +133,7 @@ class NodeStatusMsg(ctypes.Structure):
         ("state", u32),  # NodeState
         ("name", u8 * MAX_NODE_NAME),
         ("busy_since_ns", u64),
+        ("dropped", u64),
         ("rejected", u64),
         ("rejected_by", RejectCount * REJECT_SLOTS),
     ]

@@ -151,6 +151,9 @@ pub struct RunReport {
     pub outages: Vec<OutageRecord>,
     /// Per node (the supervisor included), the messages it dropped as invalid.
     pub rejected_messages: std::collections::BTreeMap<String, Rejected>,
+    /// Per node, the inputs it let go because it was behind (the live mapper's camera
+    /// frames while it integrates); nodes that dropped none are left out.
+    pub dropped_inputs: std::collections::BTreeMap<String, u64>,
     pub recording: RecordingStatus,
     pub latencies: Latencies,
     /// Each node's CPU use during the mission and, with `idle_check_s`, while idle after
@@ -229,6 +232,7 @@ impl RunReport {
             restarts: 0,
             outages: vec![],
             rejected_messages: Default::default(),
+            dropped_inputs: Default::default(),
             recording: RecordingStatus::default(),
             latencies: Latencies::default(),
             cpu_percent: Default::default(),

@@ -2,6 +2,7 @@
 //! ROS map pair, with a progress bar and a summary of what was fused.
 
 use anyhow::{Context, Result};
+use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::multiview::{integrate_multiview, MultiviewStats};
 use navone_mapper::depth::planesweep::PlaneSweep;
 use navone_mapper::depth::DepthSource;
@@ -117,7 +118,7 @@ pub fn build_sequence(
     )?;
     let stereo = cfg.stereo.clone();
     let mut cfg = cfg;
-    if depth == DepthSource::Multiview {
+    if depth != DepthSource::Sensor {
         cfg.min_voxel_points = cfg.min_voxel_points.max(stereo.min_voxel_points);
     }
     let mut mapper = Mapper::new(cfg)?;
@@ -141,6 +142,25 @@ pub fn build_sequence(
                     pb.set_length(total as u64);
                     pb.set_position(done as u64);
                 })?;
+            (stats.stereo_pixels + stats.floor_pixels, Some(stats))
+        }
+        DepthSource::Live => {
+            pb.set_message("frames, as the live mapper");
+            let sweep = Box::new(PlaneSweep::new(stereo.clone()));
+            let mut live = LiveMultiview::new(stereo, 0.0, LIVE_FOOT_RANGE_M, sweep);
+            for i in 0..seq.frames.len() {
+                live.integrate(&mut mapper, seq.load(i)?, &seq.camera)?;
+                pb.set_position(i as u64 + 1);
+            }
+            let s = live.stats();
+            let stats = MultiviewStats {
+                key_frames: s.key_frames as usize,
+                key_frames_without_neighbours: (s.key_frames - s.stereo_key_frames) as usize,
+                stereo_pixels: s.stereo_pixels as usize,
+                floor_pixels: s.floor_pixels as usize,
+                estimate_seconds: s.estimate_seconds,
+                ..Default::default()
+            };
             (stats.stereo_pixels + stats.floor_pixels, Some(stats))
         }
     };

@@ -27,8 +27,9 @@ pub struct EvaluateArgs {
     /// Number of houses (the split's first, by scene id).
     #[arg(long, default_value_t = 10)]
     n: usize,
-    /// Depth source: the renders' depth (sensor), or multiview stereo, which maps every house
-    /// both ways, side by side.
+    /// Depth source: the renders' depth (sensor), or from RGB alone (multiview offline, or
+    /// live: frame by frame as the live mapper), which maps every house both ways, side by
+    /// side.
     #[arg(long, value_enum, default_value = "sensor")]
     depth: DepthSource,
     /// The JSON report.
@@ -47,6 +48,9 @@ pub struct EvaluateArgs {
     /// Render height, pixels.
     #[arg(long, default_value_t = 480)]
     height: u32,
+    /// Downward tilt of the rendering camera, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pitch: f64,
     /// Stop each render after this many frames.
     #[arg(long, default_value_t = 4000)]
     max_frames: usize,
@@ -197,6 +201,8 @@ fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<Stri
         &a.width.to_string(),
         "--height",
         &a.height.to_string(),
+        "--pitch",
+        &a.pitch.to_string(),
         "--max-frames",
         &a.max_frames.to_string(),
     ]
@@ -265,7 +271,7 @@ fn evaluate_house(
     let map_dir = work.join(scene).join("map");
     bar.set_message(format!("{scene}: mapping with sensor depth"));
     let (sensor, frames) = map_house(&seq, &truth, a, DepthSource::Sensor, &map_dir)?;
-    if a.depth != DepthSource::Multiview {
+    if a.depth == DepthSource::Sensor {
         let s = &sensor.score;
         bar.suspend(|| {
             println!(
@@ -280,9 +286,12 @@ fn evaluate_house(
             sensor: None,
         });
     }
-    let mv_dir = work.join(scene).join("map-multiview");
+    let mv_dir = work.join(scene).join(match a.depth {
+        DepthSource::Live => "map-live",
+        _ => "map-multiview",
+    });
     bar.set_message(format!("{scene}: mapping from RGB alone"));
-    let (mv, _) = map_house(&seq, &truth, a, DepthSource::Multiview, &mv_dir)?;
+    let (mv, _) = map_house(&seq, &truth, a, a.depth, &mv_dir)?;
     let (s, m) = (&sensor.score, &mv.score);
     bar.suspend(|| {
         println!(
@@ -347,7 +356,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .work
         .clone()
         .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
-    let both = a.depth == DepthSource::Multiview;
+    let both = a.depth != DepthSource::Sensor;
     print_header(both);
     let bar = navone_runtime::progress::bar(scenes.len() as u64, "houses");
     let houses = scenes

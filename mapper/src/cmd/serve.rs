@@ -5,7 +5,7 @@
 //! publishes the map as it grows (and with `--save DIR` writes it there as a scene folder).
 
 use anyhow::{Context, Result};
-use navone_mapper::depth::live::LiveMultiview;
+use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::planesweep::PlaneSweep;
 use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
@@ -55,7 +55,7 @@ pub struct ServeArgs {
     floor_y: f64,
     /// With `--depth multiview`: the farthest an obstacle's foot is marked, m (its place
     /// along the ray grows uncertain with the square of the distance).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = LIVE_FOOT_RANGE_M)]
     foot_range: f64,
 }
 
@@ -70,7 +70,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
     config.footprint_radius_m = a.footprint;
     let fusion = match a.depth {
         DepthSource::Sensor => Fusion::Sensor,
-        DepthSource::Multiview => {
+        // Live, multiview is always frame by frame.
+        DepthSource::Multiview | DepthSource::Live => {
             if !a.floor_y.is_finite() {
                 return Err(misconfigured(format!(
                     "--floor-y {}: expected metres",
@@ -218,7 +219,6 @@ fn serve_frames(
     node.set_state(NodeState::READY);
     tracing::info!("mapper: live mode, namespace {}", node.names().namespace());
     let _frames = node.wake_on(&camera)?;
-    let mut dropped = 0u64;
     node.run(|_| -> Result<()> {
         // Every wake-up looks at the channel (samples can come without an event).
         camera.for_each(|h, payload| {
@@ -226,7 +226,7 @@ fn serve_frames(
                 return;
             };
             if worker.offer(f) == Offer::Full {
-                dropped += 1;
+                let dropped = node.count_dropped();
                 if dropped.is_power_of_two() {
                     tracing::warn!("mapper: {dropped} frames dropped (integration behind)");
                 }

@@ -24,6 +24,19 @@ use navone_runtime::{Pose, FLOOR};
 use serde::Serialize;
 use std::collections::VecDeque;
 
+/// How far out obstacles' feet are marked by default, m (`serve --foot-range`).
+pub const LIVE_FOOT_RANGE_M: f64 = 5.0;
+
+/// Most rows the floor's far edge may step between neighbouring image columns for a foot
+/// to count (a contact line up to 45° in the image). On the test houses 1 gave free IoU
+/// 0.956, 2 0.932; 3 and above let the side edges of furniture through.
+const CONTACT_LINE_STEP: u32 = 1;
+
+/// Frames that must see a foot in a cell before it is marked. A foot seen past the side
+/// edge of something moves as the camera does; a real one stays. On the test houses: 1
+/// frame gave free IoU 0.949, 2 0.962, 3 0.964, 5 0.963.
+const FOOT_FRAMES: u16 = 3;
+
 /// Height at which an obstacle's foot is marked, m above the floor (inside the projected
 /// band, above the floor tolerance).
 const FOOT_MARK_M: f64 = 0.1;
@@ -55,6 +68,10 @@ pub struct LiveMultiview {
     depth: Vec<f32>,
     stereo: Vec<f32>,
     feet: Vec<([f64; 3], [u8; 3], u8)>,
+    /// Per image column, the row of the floor's far edge.
+    rows: Vec<Option<u32>>,
+    /// Per map cell, the frames that saw a foot in it.
+    marks: std::collections::HashMap<(i64, i64), u16>,
     stats: LiveStats,
 }
 
@@ -79,6 +96,8 @@ impl LiveMultiview {
             depth: Vec::new(),
             stereo: Vec::new(),
             feet: Vec::new(),
+            rows: Vec::new(),
+            marks: Default::default(),
             stats: LiveStats::default(),
         }
     }
@@ -150,10 +169,13 @@ impl LiveMultiview {
         }
     }
 
-    /// The obstacle marks of `f` into `self.feet` (world points, colour, label): each foot
-    /// fills the whole output cell of `mapper` it falls in with one voxel per column at
-    /// [`FOOT_MARK_M`], so that the cell's label is the obstacle's however many floor
-    /// columns it also holds.
+    /// The obstacle marks of `f` into `self.feet` (world points, colour, label). A foot is
+    /// where the floor's far edge in an image column meets the floor, if that edge runs on
+    /// smoothly into the neighbouring columns (see [`CONTACT_LINE_STEP`]); its mark goes
+    /// half a cell on along the ray, into the cell the thing stands in, and that cell is
+    /// marked once [`FOOT_FRAMES`] frames have seen a foot there: one voxel per column of
+    /// the whole cell at [`FOOT_MARK_M`], so that the cell's label is the obstacle's however
+    /// many floor columns it also holds.
     fn mark_feet(&mut self, f: &ScaledFrame, mapper: &Mapper) {
         let cfg = mapper.config();
         let (cell, voxel, (ax, az)) = (cfg.output_m, cfg.voxel_m, cfg.grid_anchor);
@@ -161,19 +183,32 @@ impl LiveMultiview {
         let labels = f.frame().labels.as_ref().expect("checked on entry");
         let (w, h) = labels.dimensions();
         let pose = &f.frame().pose;
+        self.rows.clear();
+        self.rows
+            .extend((0..w).map(|u| foot_row(|v| labels.get_pixel(u, v).0[0] == FLOOR, h)));
         let mut cells: Vec<(i64, i64, [u8; 3], u8)> = Vec::new();
-        for u in 0..w {
-            let Some(v) = foot_row(|v| labels.get_pixel(u, v).0[0] == FLOOR, h) else {
+        for u in 1..w.saturating_sub(1) {
+            let Some(v) = self.rows[u as usize] else {
                 continue;
             };
+            // The floor's contact line runs on across the neighbouring columns; the side
+            // edge of something, which with the camera pitched crosses the columns steeply,
+            // has floor beside and behind it below it, not its foot.
+            let smooth = |n: Option<u32>| n.is_some_and(|n| n.abs_diff(v) <= CONTACT_LINE_STEP);
+            if !(smooth(self.rows[u as usize - 1]) && smooth(self.rows[u as usize + 1])) {
+                continue;
+            }
             let (uf, vf) = (u as f64, v as f64 + 0.5);
             let Some(t) = f.floor_hit(&self.floor, uf, vf, self.foot_range_m) else {
                 continue;
             };
             let p = pose.position + pose.rotation * (f.camera().ray(uf, vf) * t);
+            // Half a cell on along the ray: the thing fills at least half of that cell.
+            let (dx, dz) = (p.x - pose.position.x, p.z - pose.position.z);
+            let on = 0.5 * cell / dx.hypot(dz).max(1e-9);
             cells.push((
-                floor_i64((p.x - ax) / cell),
-                floor_i64((p.z - az) / cell),
+                floor_i64((p.x + on * dx - ax) / cell),
+                floor_i64((p.z + on * dz - az) / cell),
                 f.frame().rgb.get_pixel(u, v).0,
                 labels.get_pixel(u, v).0[0],
             ));
@@ -184,6 +219,11 @@ impl LiveMultiview {
         self.feet.clear();
         let y = self.floor_y() + FOOT_MARK_M;
         for (cx, cz, rgb, label) in cells {
+            let seen = self.marks.entry((cx, cz)).or_insert(0);
+            *seen = seen.saturating_add(1);
+            if *seen < FOOT_FRAMES {
+                continue;
+            }
             for a in 0..k {
                 for b in 0..k {
                     let x = ax + ((cx * k + a) as f64 + 0.5) * voxel;
@@ -234,37 +274,47 @@ mod tests {
         assert_eq!(foot_row(col("fffffw"), 6), None, "nearer than the view");
     }
 
-    /// A 160×120 camera (90° across) 1.25 m above the floor at the origin, pitched 45°
-    /// down, facing -Z (the simulator's rig at yaw 0), before a wall across the floor at
-    /// Z = -2: every pixel whose ray meets the floor short of the wall is floor, the rest
-    /// wall.
-    fn frame_before_a_wall() -> (RgbdFrame, Intrinsics) {
+    /// A 160×120 camera (90° across) 1.25 m above the floor at `(0, z0)`, pitched 45°
+    /// down, facing -Z (the simulator's rig at yaw 0); `label(o, d)` labels the pixel whose
+    /// ray is `o + t·d`.
+    fn frame_at(
+        z0: f64,
+        label: impl Fn(&Vector3<f64>, &Vector3<f64>) -> u8,
+    ) -> (RgbdFrame, Intrinsics) {
         let cam = Intrinsics::from_hfov(160, 120, 90.0);
         let rotation = UnitQuaternion::from_axis_angle(
             &Vector3::x_axis(),
             std::f64::consts::PI - 45f64.to_radians(),
         );
-        let pose = Pose {
-            position: Vector3::new(0.0, HEIGHT, 0.0),
-            rotation,
-        };
+        let o = Vector3::new(0.0, HEIGHT, z0);
         let labels = GrayImage::from_fn(160, 120, |u, v| {
-            let d = rotation * cam.ray(u as f64, v as f64);
-            let t = -HEIGHT / d.y;
-            Luma([if d.y < 0.0 && t * d.z > -2.0 {
-                FLOOR
-            } else {
-                WALL
-            }])
+            Luma([label(&o, &(rotation * cam.ray(u as f64, v as f64)))])
         });
         let frame = RgbdFrame {
             t: 0.0,
             rgb: RgbImage::from_pixel(160, 120, image::Rgb([90, 90, 90])),
             depth: vec![0.0; 160 * 120],
             labels: Some(labels),
-            pose,
+            pose: Pose {
+                position: o,
+                rotation,
+            },
         };
         (frame, cam)
+    }
+
+    /// Where the ray `o + t·d` meets the floor, if it does.
+    fn floor_t(o: &Vector3<f64>, d: &Vector3<f64>) -> Option<f64> {
+        (d.y < 0.0).then(|| -o.y / d.y)
+    }
+
+    /// Before a wall across the floor at Z = -2, from just off the cell grid (so that no
+    /// row of floor pixels lands on cell edges).
+    fn frame_before_a_wall() -> (RgbdFrame, Intrinsics) {
+        frame_at(0.0123, |o, d| match floor_t(o, d) {
+            Some(t) if o.z + t * d.z > -2.0 => FLOOR,
+            _ => WALL,
+        })
     }
 
     fn live() -> LiveMultiview {
@@ -284,8 +334,9 @@ mod tests {
         })
         .unwrap();
         let mut live = live();
-        // Twice from the same place (a robot standing still): no baseline, no stereo.
-        for _ in 0..2 {
+        // From one place (a robot standing still), until the feet count: no baseline, no
+        // stereo.
+        for _ in 0..=FOOT_FRAMES {
             live.integrate(&mut mapper, frame.clone(), &cam).unwrap();
         }
         let s = live.stats();
@@ -320,6 +371,64 @@ mod tests {
             let behind = map.transform().world_to_pixel(x, -2.3);
             assert!(!map.is_observed(behind), "behind the wall at x = {x}");
         }
+    }
+
+    /// The first hit of the ray `o + t·d` with the box `lo..hi`, if any (slabs).
+    fn box_hit(o: &Vector3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -> Option<f64> {
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for k in 0..3 {
+            let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+        (t0 <= t1).then_some(t0)
+    }
+
+    #[test]
+    fn the_side_edges_of_a_box_mark_nothing_behind_it() {
+        // A chest 1 m high on open floor, off to the right, as the robot drives towards it:
+        // with the camera pitched, the chest's vertical edges cross the image columns
+        // steeply, and below them the columns see floor beside and behind the chest.
+        let (lo, hi) = ([0.3, 0.0, -1.5], [1.0, 1.0, -1.0]);
+        let chest =
+            |o: &Vector3<f64>, d: &Vector3<f64>| match (box_hit(o, d, lo, hi), floor_t(o, d)) {
+                (Some(b), f) if f.is_none_or(|f| b < f) => 13,
+                (_, Some(_)) => FLOOR,
+                _ => WALL,
+            };
+        let mut mapper = Mapper::new(MapperConfig {
+            min_voxel_points: 2,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut live = live();
+        for k in 0..8 {
+            let (frame, cam) = frame_at(0.6 - 0.05 * k as f64, chest);
+            live.integrate(&mut mapper, frame, &cam).unwrap();
+        }
+        let map = mapper.snapshot().unwrap().map;
+        let mut marked = 0;
+        for r in 0..map.height() {
+            for c in 0..map.width() {
+                let p = navone_runtime::Pixel::new(r as i64, c as i64);
+                if map.occupancy_at(p) != Some(Occupancy::Obstacle) {
+                    continue;
+                }
+                let w = map.transform().pixel_center_to_world(p);
+                let inside = (lo[0] - 0.05..hi[0] + 0.05).contains(&w.x)
+                    && (lo[2] - 0.05..hi[2] + 0.05).contains(&w.y);
+                assert!(
+                    inside,
+                    "an obstacle at ({:.3}, {:.3}), off the chest",
+                    w.x, w.y
+                );
+                marked += 1;
+            }
+        }
+        assert!(
+            marked >= 10,
+            "only {marked} cells of the chest's front marked"
+        );
     }
 
     #[test]

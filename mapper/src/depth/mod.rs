@@ -19,6 +19,10 @@ pub enum DepthSource {
     Sensor,
     /// Plane-sweep stereo from the posed RGB images (recorded depth ignored).
     Multiview,
+    /// From the posed RGB images and labels frame by frame, as the live mapper does
+    /// ([`live`]): the floor by its plane, obstacles' feet, stereo on each key frame from the
+    /// frames before it.
+    Live,
 }
 
 /// A frame as a depth estimator sees it: grey levels (0–255, row-major) at the processing

@@ -162,6 +162,7 @@ pub struct NodeHarness {
     seq: Cell<u64>,
     state: Cell<NodeState>,
     stop: Cell<bool>,
+    dropped: Cell<u64>,
     rejections: RefCell<Vec<Rejections>>,
     latest: RefCell<Vec<Rc<dyn Latest>>>,
     workers: RefCell<Vec<Arc<Health>>>,
@@ -211,6 +212,7 @@ impl NodeHarness {
             seq: Cell::new(0),
             state: Cell::new(NodeState::STARTING),
             stop: Cell::new(false),
+            dropped: Cell::new(0),
             rejections: RefCell::new(Vec::new()),
             latest: RefCell::new(Vec::new()),
             workers: RefCell::new(Vec::new()),
@@ -243,6 +245,7 @@ impl NodeHarness {
             Ok(m) => m,
             Err(e) => return tracing::warn!("{}: {e}", self.role.name),
         };
+        msg.dropped = self.dropped.get();
         let rejections = self.rejections.borrow();
         msg.rejected = rejections.iter().map(|r| r.count).sum();
         for (slot, r) in msg.rejected_by.iter_mut().zip(rejections.iter()) {
@@ -326,6 +329,13 @@ impl NodeHarness {
                 r.count
             );
         }
+    }
+
+    /// Counts one input let go unprocessed because the node is behind (it travels in the
+    /// heartbeat); how many so far.
+    pub fn count_dropped(&self) -> u64 {
+        self.dropped.set(self.dropped.get() + 1);
+        self.dropped.get()
     }
 
     /// The message `decoded` holds, or `None` after rejecting it ([`NodeHarness::reject`]):

@@ -165,6 +165,7 @@ pub fn heartbeat(m: &NodeStatusMsg, stamp_ns: u64) -> Heartbeat {
         pid: m.pid,
         seq: m.seq,
         busy_s: busy_ns as f64 * 1e-9,
+        dropped: m.dropped,
         rejected: m.rejected,
         rejected_by: m
             .rejected_by

@@ -226,7 +226,8 @@ pub struct RejectCount {
     pub count: u64,
 }
 
-/// `navone_msgs/msg/Heartbeat`: a node's life-cycle state and the messages it rejected.
+/// `navone_msgs/msg/Heartbeat`: a node's life-cycle state, the inputs it dropped and the
+/// messages it rejected.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Heartbeat {
     pub header: Header,
@@ -236,6 +237,8 @@ pub struct Heartbeat {
     pub seq: u64,
     /// How long its worker has been on its current job, s (0 when idle).
     pub busy_s: f64,
+    /// Inputs let go unprocessed because the node was behind.
+    pub dropped: u64,
     pub rejected: u64,
     pub rejected_by: Vec<RejectCount>,
 }

@@ -109,7 +109,8 @@ const DEFINITIONS: &[(&str, &str)] = &[
         "navone_msgs/msg/Heartbeat",
         "std_msgs/Header header\nstring node\n# starting | ready | stopping | holding\n\
          string state\nuint32 pid\nuint64 seq\n# how long the worker has been on its job, s\n\
-         float64 busy_s\nuint64 rejected\nnavone_msgs/RejectCount[] rejected_by\n",
+         float64 busy_s\n# inputs let go unprocessed because the node was behind\n\
+         uint64 dropped\nuint64 rejected\nnavone_msgs/RejectCount[] rejected_by\n",
     ),
 ];
 

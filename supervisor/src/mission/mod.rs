@@ -143,7 +143,7 @@ pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> R
         ),
     }
     node.set_state(NodeState::STOPPING);
-    m.note_rejections(&node);
+    m.note_input_counts(&node);
     m.conclude()
 }
 
@@ -263,17 +263,23 @@ impl Mission {
         }
         if self.snapshot_at.elapsed() >= SNAPSHOT_PERIOD {
             self.snapshot_at = Instant::now();
-            self.note_rejections(node);
+            self.note_input_counts(node);
             self.snapshot();
         }
     }
 
-    /// The messages each node (and the supervisor) rejected, from their latest heartbeats.
-    fn note_rejections(&mut self, node: &NodeHarness) {
+    /// The messages each node (and the supervisor) rejected, and the inputs each dropped,
+    /// from their latest heartbeats.
+    fn note_input_counts(&mut self, node: &NodeHarness) {
         let mut out = std::collections::BTreeMap::new();
         for (p, w) in self.procs.iter().zip(&self.watches) {
             if let Some((_, beat)) = w.last() {
                 out.insert(p.cfg.name.clone(), rejected_of(&beat));
+                if beat.dropped > 0 {
+                    let kept = self.report.dropped_inputs.entry(p.cfg.name.clone());
+                    let kept = kept.or_default();
+                    *kept = (*kept).max(beat.dropped);
+                }
             }
         }
         if node.rejected() > 0 {

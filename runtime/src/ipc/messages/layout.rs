@@ -113,6 +113,7 @@ pub fn layouts() -> Vec<Layout> {
             state,
             name,
             busy_since_ns,
+            dropped,
             rejected,
             rejected_by
         }),

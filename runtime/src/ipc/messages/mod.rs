@@ -410,7 +410,7 @@ impl RejectCount {
 /// per channel for the first [`REJECT_SLOTS`] channels), and since when its worker has been
 /// busy on its current job.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("navone::NodeStatusMsg/v2")]
+#[type_name("navone::NodeStatusMsg/v3")]
 #[repr(C)]
 pub struct NodeStatusMsg {
     pub stamp_ns: u64,
@@ -421,6 +421,9 @@ pub struct NodeStatusMsg {
     /// `CLOCK_MONOTONIC` at which the worker took its current job; 0 while it is idle (or
     /// the node has no worker).
     pub busy_since_ns: u64,
+    /// Inputs the node took in and let go unprocessed because it was behind (the live
+    /// mapper's camera frames while its worker is busy), since it started.
+    pub dropped: u64,
     pub rejected: u64,
     pub rejected_by: [RejectCount; REJECT_SLOTS],
 }
@@ -437,6 +440,7 @@ impl NodeStatusMsg {
             state,
             name: [0; MAX_NODE_NAME],
             busy_since_ns: 0,
+            dropped: 0,
             rejected: 0,
             rejected_by: [RejectCount::default(); REJECT_SLOTS],
         };
