@@ -183,6 +183,17 @@ fn drive_then_turn_round(
 
 #[test]
 fn the_live_mapper_maps_what_the_sim_camera_sees() {
+    live_mapping(&[]);
+}
+
+#[test]
+fn the_live_mapper_maps_from_the_camera_images_alone() {
+    live_mapping(&["--depth", "multiview"]);
+}
+
+/// The simulator with a camera and the live mapper (with `mapper_args`) as processes; the
+/// robot drives, and the map must lie where the house is and call free only what is free.
+fn live_mapping(mapper_args: &[&str]) {
     use navone_runtime::ipc::messages::FrameHeader;
     use navone_runtime::ipc::{Bus, Names};
     use navone_runtime::map::OCC_FREE;
@@ -193,7 +204,7 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
     let layout = DatasetLayout::new(data.path());
     let episodes = EpisodeFile::read(&layout.episodes_file("val_unseen")).unwrap();
     let ep = &episodes.episodes[0];
-    let ns = format!("live_map_{}", std::process::id());
+    let ns = format!("live_map_{}_{}", std::process::id(), mapper_args.len());
     let spawn = |cmd: &mut Command| {
         cmd.env("NAVONE_NAMESPACE", &ns)
             .stdout(std::process::Stdio::null())
@@ -207,12 +218,11 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
                 .args(["--episode", &ep.episode_id.to_string(), "--data"])
                 .arg(data.path()),
         ),
-        spawn(Command::new(binary("navone-mapper")).args([
-            "serve",
-            "--frames",
-            "--publish-period",
-            "0.3",
-        ])),
+        spawn(
+            Command::new(binary("navone-mapper"))
+                .args(["serve", "--frames", "--publish-period", "0.3"])
+                .args(mapper_args),
+        ),
     ]);
     let bus = Bus::new(&format!("{ns}_test")).unwrap();
     let names = Names::new(&ns).unwrap();

@@ -32,6 +32,10 @@ pub const LIVE_FOOT_RANGE_M: f64 = 5.0;
 /// 0.956, 2 0.932; 3 and above let the side edges of furniture through.
 const CONTACT_LINE_STEP: u32 = 1;
 
+/// A foot whose contact line in the image lies within this (sine of an angle) of the
+/// image of a vertical line there is taken for the side edge of something, not its foot.
+const VERTICAL_EDGE_SIN: f64 = 0.2;
+
 /// Frames that must see a foot in a cell before it is marked. A foot seen past the side
 /// edge of something moves as the camera does; a real one stays. On the test houses: 1
 /// frame gave free IoU 0.949, 2 0.962, 3 0.964, 5 0.963.
@@ -187,22 +191,31 @@ impl LiveMultiview {
         self.rows
             .extend((0..w).map(|u| foot_row(|v| labels.get_pixel(u, v).0[0] == FLOOR, h)));
         let mut cells: Vec<(i64, i64, [u8; 3], u8)> = Vec::new();
-        for u in 1..w.saturating_sub(1) {
-            let Some(v) = self.rows[u as usize] else {
+        let to_image = |q: Vector3<f64>| {
+            f.camera()
+                .project(&(pose.rotation.inverse() * (q - pose.position)))
+        };
+        for u in 2..w.saturating_sub(2) {
+            let Some(line) = self.contact_line(u as usize) else {
                 continue;
             };
-            // The floor's contact line runs on across the neighbouring columns; the side
-            // edge of something, which with the camera pitched crosses the columns steeply,
-            // has floor beside and behind it below it, not its foot.
-            let smooth = |n: Option<u32>| n.is_some_and(|n| n.abs_diff(v) <= CONTACT_LINE_STEP);
-            if !(smooth(self.rows[u as usize - 1]) && smooth(self.rows[u as usize + 1])) {
-                continue;
-            }
+            let v = self.rows[u as usize].expect("a contact line has its row");
             let (uf, vf) = (u as f64, v as f64 + 0.5);
             let Some(t) = f.floor_hit(&self.floor, uf, vf, self.foot_range_m) else {
                 continue;
             };
             let p = pose.position + pose.rotation * (f.camera().ray(uf, vf) * t);
+            // The side edge of something standing on the floor is a vertical line; the floor
+            // seen below it lies beside and behind the thing, so its "foot" is not one.
+            let up = p + self.floor.normal * 0.1;
+            if let (Some(a), Some(b)) = (to_image(p), to_image(up)) {
+                let vertical = (b.0 - a.0, b.1 - a.1);
+                let sin = (line.0 * vertical.1 - line.1 * vertical.0).abs()
+                    / (line.0.hypot(line.1) * vertical.0.hypot(vertical.1)).max(1e-12);
+                if sin < VERTICAL_EDGE_SIN {
+                    continue;
+                }
+            }
             // Half a cell on along the ray: the thing fills at least half of that cell.
             let (dx, dz) = (p.x - pose.position.x, p.z - pose.position.z);
             let on = 0.5 * cell / dx.hypot(dz).max(1e-9);
@@ -232,6 +245,22 @@ impl LiveMultiview {
                 }
             }
         }
+    }
+
+    /// The direction in the image of the floor's far edge at column `u`, from the columns
+    /// two either side, if it runs on smoothly there (no step over [`CONTACT_LINE_STEP`]
+    /// rows between neighbours).
+    fn contact_line(&self, u: usize) -> Option<(f64, f64)> {
+        let rows = self.rows.get(u.checked_sub(2)?..=u + 2)?;
+        let mut last: Option<u32> = None;
+        for r in rows {
+            let r = (*r)?;
+            if last.is_some_and(|l| l.abs_diff(r) > CONTACT_LINE_STEP) {
+                return None;
+            }
+            last = Some(r);
+        }
+        Some((4.0, rows[4]? as f64 - rows[0]? as f64))
     }
 
     /// The floor's world height.
