@@ -1,6 +1,6 @@
 //! Explore, map, navigate as a user runs it: `configs/explore.ron` (the shipped config, on a
-//! house of the test dataset) explores with the sim camera, the live mapper and the frontier
-//! planner, saves the map it built, then drives the episode on that map with NavOne. The
+//! house of the test dataset) explores with the sim camera, the live mapper mapping from its
+//! images alone and the frontier planner, saves the map it built, then drives the episode on that map with NavOne. The
 //! mission's success on the built map is not asserted yet: a short exploration covers too
 //! little of the test house (the README's explore section has the figures).
 
@@ -79,6 +79,12 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     ] {
         assert!(out.join("map").join(f).exists(), "no {f} in the built map");
     }
+    // …from the camera's images alone (the shipped config's `--depth multiview`).
+    let explore_log = std::fs::read_to_string(out.join("explore/logs/mapper.log")).unwrap();
+    assert!(
+        explore_log.contains("; multiview: ") && !explore_log.contains("; multiview: 0 frames"),
+        "{explore_log}"
+    );
     let nav_log = std::fs::read_to_string(out.join("navigate/logs/mapper.log")).unwrap();
     assert!(
         nav_log.contains(&*out.join("map").to_string_lossy()),

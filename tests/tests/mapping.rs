@@ -183,17 +183,28 @@ fn drive_then_turn_round(
 
 #[test]
 fn the_live_mapper_maps_what_the_sim_camera_sees() {
-    live_mapping(&[]);
+    // After the drive and the turn about 10 000 free cells, 99.9 % of them free in the
+    // house (2026-12-17).
+    live_mapping(&["--camera", "160x120"], &[], 0.98);
 }
 
 #[test]
 fn the_live_mapper_maps_from_the_camera_images_alone() {
-    live_mapping(&["--depth", "multiview"]);
+    // The camera of configs/explore.ron.
+    // About 10 400 free cells, 98.0 % of them free in the house (2026-12-17): the map's
+    // cells straddle the house's (whose grid is not on whole cells of the origin), and a
+    // foot marks the cell half a cell past it.
+    live_mapping(
+        &["--camera", "320x240", "--camera-pitch", "45"],
+        &["--depth", "multiview"],
+        0.97,
+    );
 }
 
-/// The simulator with a camera and the live mapper (with `mapper_args`) as processes; the
-/// robot drives, and the map must lie where the house is and call free only what is free.
-fn live_mapping(mapper_args: &[&str]) {
+/// The simulator with a camera (`camera_args`) and the live mapper (with `mapper_args`) as
+/// processes; the robot drives, and the map must lie where the house is and call free only
+/// what is free (at least the fraction `agreement` of its free cells).
+fn live_mapping(camera_args: &[&str], mapper_args: &[&str], agreement: f64) {
     use navone_runtime::ipc::messages::FrameHeader;
     use navone_runtime::ipc::{Bus, Names};
     use navone_runtime::map::OCC_FREE;
@@ -214,7 +225,8 @@ fn live_mapping(mapper_args: &[&str]) {
     let _children = Children(vec![
         spawn(
             Command::new(binary("navone-sim"))
-                .args(["serve", "--split", "val_unseen", "--camera", "160x120"])
+                .args(["serve", "--split", "val_unseen"])
+                .args(camera_args)
                 .args(["--episode", &ep.episode_id.to_string(), "--data"])
                 .arg(data.path()),
         ),
@@ -319,15 +331,13 @@ fn live_mapping(mapper_args: &[&str]) {
             agree += truth.is_free(truth.transform().world_to_pixel(w.x, w.y)) as usize;
         }
     }
-    // After the drive and the turn about 10 000 free cells, 99.9 % of them free in the
-    // house (2026-12-16).
     assert!(free > 4000, "only {free} free cells mapped");
     mapper.poll().unwrap();
     let (_, beat) = mapper.last().unwrap();
     assert_eq!(beat.rejected, 3, "{beat:?}");
     assert_eq!(beat.rejected_by[0].channel(), "camera");
     assert!(
-        agree as f64 >= 0.98 * free as f64,
+        agree as f64 >= agreement * free as f64,
         "{agree} of {free} mapped free cells are free in the house"
     );
 }
