@@ -1,8 +1,9 @@
 //! Explore, map, navigate as a user runs it: `configs/explore.ron` (the shipped config, on a
 //! house of the test dataset) explores with the sim camera, the live mapper mapping from its
-//! images alone and the frontier planner, saves the map it built, then drives the episode on that map with NavOne. The
-//! mission's success on the built map is not asserted yet: a short exploration covers too
-//! little of the test house (the README's explore section has the figures).
+//! images alone and the frontier planner, saves the map it built, then drives the episode on
+//! that map with NavOne. The mission's success on the built map is not asserted yet: a short
+//! exploration covers too little of the test house (the README's explore section has the
+//! figures).
 
 use navone_tests::{
     dataset, namespace, navone_episodes, one_mission_at_a_time, show, workspace, Running,
