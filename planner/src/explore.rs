@@ -10,6 +10,7 @@
 use crate::extract::{CostModel, Extractor};
 use crate::planner::{Plan, PlanError};
 use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
 use navone_runtime::map::{footprint_fits, OCC_FREE, OCC_OBSTACLE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
 
@@ -27,6 +28,12 @@ pub struct ExploreConfig {
     /// Frontier cells within this distance of a visited or unreachable target are not
     /// chased again, m.
     pub blacklist_m: f64,
+    /// A new target is chosen among those up to this much further than the nearest, m…
+    pub choice_m: f64,
+    /// …each costing its distance plus this for every radian the robot must turn to face
+    /// it, m/rad (a robot that keeps turning to the nearest frontier spends its time on
+    /// the spot).
+    pub turn_cost_m: f64,
     pub stop: StopRule,
 }
 
@@ -38,6 +45,8 @@ impl Default for ExploreConfig {
             min_frontier_m: 0.4,
             reach_m: 0.5,
             blacklist_m: 1.0,
+            choice_m: 2.0,
+            turn_cost_m: 0.5,
             stop: StopRule::default(),
         }
     }
@@ -164,7 +173,15 @@ impl Explorer {
         let from = cell_of(start.position.x, start.position.z);
         let reach = (self.cfg.reach_m / t.meters_per_pixel).ceil() as i64;
         let kept = kept.map(|((x, z), before)| (cell_of(x, z), before));
-        let Some(target) = grid.target(from, kept.map(|k| k.0), reach) else {
+        let cell_m = t.meters_per_pixel;
+        let slack = (self.cfg.choice_m / cell_m).round() as usize;
+        let cost = |i: usize, steps: usize| {
+            let c = t.pixel_center_to_world(Pixel::new((i / w) as i64, (i % w) as i64));
+            let (dx, dz) = (c.x - start.position.x, c.y - start.position.z);
+            let turn = wrap_angle(yaw_of_direction(dx, dz) - start.yaw()).abs();
+            steps as f64 * cell_m + self.cfg.turn_cost_m * turn
+        };
+        let Some(target) = grid.target_by(from, kept.map(|k| k.0), reach, slack, cost) else {
             return Ok(Step::Done(Done::NoFrontier));
         };
         // A kept target keeps the free area seen when it was chosen.

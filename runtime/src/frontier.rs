@@ -170,6 +170,70 @@ impl FrontierGrid<'_> {
             .or_else(|| self.nearest(&near, start)?.last().copied())
     }
 
+    /// Like [`Self::target`], but a new target is the one of least `cost(cell, steps)`
+    /// among the target cells out to `slack` steps further from `start` than the nearest
+    /// (ties to the first found): an explorer may so prefer a target ahead of the robot to
+    /// one a little nearer behind it.
+    pub fn target_by(
+        &self,
+        start: usize,
+        kept: Option<usize>,
+        reach: i64,
+        slack: usize,
+        cost: impl Fn(usize, usize) -> f64,
+    ) -> Option<usize> {
+        let near = self.near_frontiers(reach);
+        if let Some(k) = kept.filter(|&t| self.keeps(&near, start, t)) {
+            return Some(k);
+        }
+        self.near_within(&near, start, slack)
+            .into_iter()
+            .map(|(i, steps)| (i, cost(i, steps)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+
+    /// The cells of `near` other than `start` that the robot can get to, with their steps
+    /// from `start` (breadth first, as [`Self::search`]), out to `slack` steps past the
+    /// nearest.
+    fn near_within(&self, near: &[bool], start: usize, slack: usize) -> Vec<(usize, usize)> {
+        let mut steps = vec![usize::MAX; self.width * self.height];
+        steps[start] = 0;
+        let mut queue = VecDeque::from([start]);
+        let (mut found, mut limit) = (Vec::new(), usize::MAX);
+        while let Some(i) = queue.pop_front() {
+            if steps[i] > limit {
+                break;
+            }
+            if near[i] && i != start {
+                limit = limit.min(steps[i].saturating_add(slack));
+                found.push((i, steps[i]));
+            }
+            self.for_each_step(i, |j| {
+                if steps[j] == usize::MAX {
+                    steps[j] = steps[i] + 1;
+                    queue.push_back(j);
+                }
+            });
+        }
+        found
+    }
+
+    /// The open cells one step from `i` (8-connected, no corner cut).
+    fn for_each_step(&self, i: usize, mut f: impl FnMut(usize)) {
+        let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
+        for (dr, dc) in STEPS {
+            let Some(j) = self.at(r + dr, c + dc) else {
+                continue;
+            };
+            let side = |r, c| self.at(r, c).is_some_and(|k| self.open(k));
+            let corner_ok = dr == 0 || dc == 0 || (side(r + dr, c) && side(r, c + dc));
+            if self.open(j) && corner_ok {
+                f(j);
+            }
+        }
+    }
+
     /// The way to the nearest cell of `near` other than `start` (every cell it passes
     /// through is open, so allowed).
     fn nearest(&self, near: &[bool], start: usize) -> Option<Vec<usize>> {
@@ -201,18 +265,12 @@ impl FrontierGrid<'_> {
                 path.reverse();
                 return Some(path);
             }
-            let (r, c) = ((i / self.width) as i64, (i % self.width) as i64);
-            for (dr, dc) in STEPS {
-                let Some(j) = self.at(r + dr, c + dc) else {
-                    continue;
-                };
-                let side = |r, c| self.at(r, c).is_some_and(|k| self.open(k));
-                let corner_ok = dr == 0 || dc == 0 || (side(r + dr, c) && side(r, c + dc));
-                if parent[j] == usize::MAX && self.open(j) && corner_ok {
+            self.for_each_step(i, |j| {
+                if parent[j] == usize::MAX {
                     parent[j] = i;
                     queue.push_back(j);
                 }
-            }
+            });
         }
         None
     }
@@ -365,6 +423,34 @@ mod tests {
             *s.nearest_target(W + 1, 1).unwrap().last().unwrap(),
             4 * W + 1
         );
+    }
+
+    #[test]
+    fn a_costlier_nearest_target_gives_way_to_one_within_the_slack() {
+        // A corridor with unseen space at both ends: from cell 29 (row 2, column 5) the left
+        // end (target 27) is 2 steps away, the right end (target 32) 3.
+        let g = grid(&[
+            "############",
+            "???......???",
+            "???......???",
+            "???......???",
+            "############",
+        ]);
+        let (open, none) = (vec![true; 60], vec![false; 60]);
+        let s = search(&g, &open, &none);
+        let steps = |_: usize, n: usize| n as f64;
+        assert_eq!(s.target_by(29, None, 0, 5, steps), Some(27), "nearest");
+        assert_eq!(s.target_by(29, None, 0, 5, steps), s.target(29, None, 0));
+        // A robot facing right: turning round costs more than a step.
+        let ahead = |i: usize, n: usize| n as f64 + if i % 12 < 5 { 2.0 } else { 0.0 };
+        assert_eq!(s.target_by(29, None, 0, 5, ahead), Some(32));
+        assert_eq!(
+            s.target_by(29, None, 0, 0, ahead),
+            Some(27),
+            "beyond the slack"
+        );
+        // A kept target stays while it is one.
+        assert_eq!(s.target_by(29, Some(27), 0, 5, ahead), Some(27));
     }
 
     /// A live map ends where the camera's view ended: floor seen up to the grid's edge

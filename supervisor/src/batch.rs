@@ -5,11 +5,14 @@
 
 use crate::config::LaunchConfig;
 use crate::mission;
+use crate::phases::{self, Explored};
 use anyhow::{bail, Context, Result};
 use navone_runtime::atomic_file::write_json;
 use navone_runtime::metrics::{EpisodeMetrics, MetricsSummary};
+use navone_runtime::progress::ProgressBar;
 use navone_runtime::{DatasetLayout, EpisodeFile};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Which episodes: a split, and optionally an inclusive range of positions in its file.
@@ -81,6 +84,9 @@ pub struct BatchReport {
     pub split: String,
     pub summary: Summary,
     pub episodes: Vec<EpisodeRun>,
+    /// With a config that explores: each house's exploration and built map.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub houses: Vec<HouseRun>,
 }
 
 /// Runs the mission of `cfg` on every selected episode, one after another, each with its
@@ -113,6 +119,7 @@ pub fn run(
     let chosen = &file.episodes[first..=last];
     let bar = navone_runtime::progress::bar(chosen.len() as u64, "episodes");
     let mut runs = Vec::with_capacity(chosen.len());
+    let mut houses = Houses::new(cfg_path, cfg);
     for (i, e) in chosen.iter().enumerate() {
         let id = e.episode_id.to_string();
         let mut one = cfg.clone();
@@ -122,38 +129,200 @@ pub fn run(
             ep.split = sel.split.clone();
             ep.id = id.clone();
         }
-        let outcome = mission::run(cfg_path, one, None)
-            .with_context(|| format!("episode {id} of {}", sel.split))?;
-        let r = &outcome.report;
-        let mut path: Vec<[f64; 3]> = r.driven_path.iter().map(|p| [p[0], 0.0, p[1]]).collect();
-        if path.is_empty() {
-            path.push(e.start_position);
-        }
-        let metrics = EpisodeMetrics::score(&path, e.goal_position(), e.info.geodesic_distance);
-        runs.push(EpisodeRun {
-            episode_id: id,
-            result: r.result,
-            reason: r.reason.clone(),
-            metrics,
-            duration_s: r.duration_s,
-            plans: r.plans.len(),
-            replans: r.replans.len(),
-            restarts: r.restarts,
-            report: outcome.report_path.clone(),
-        });
+        let score = |driven: &[[f64; 2]]| {
+            let mut path: Vec<[f64; 3]> = driven.iter().map(|p| [p[0], 0.0, p[1]]).collect();
+            if path.is_empty() {
+                path.push(e.start_position);
+            }
+            EpisodeMetrics::score(&path, e.goal_position(), e.info.geodesic_distance)
+        };
+        let run = match houses.explored(&one, &e.scene_id, &bar)? {
+            HouseMap::Unexplored { reason, report } => EpisodeRun {
+                episode_id: id,
+                result: "aborted",
+                reason: format!("its house was not explored: {reason}"),
+                metrics: score(&[]),
+                duration_s: 0.0,
+                plans: 0,
+                replans: 0,
+                restarts: 0,
+                report,
+            },
+            house => {
+                let outcome = match house {
+                    HouseMap::Explored(found) => {
+                        let n = cfg.phases.len();
+                        phases::run_phases(cfg_path, &one, houses.split..n, None, found)
+                    }
+                    _ => mission::run(cfg_path, one, None),
+                }
+                .with_context(|| format!("episode {id} of {}", sel.split))?;
+                let r = &outcome.report;
+                EpisodeRun {
+                    episode_id: id,
+                    result: r.result,
+                    reason: r.reason.clone(),
+                    metrics: score(&r.driven_path),
+                    duration_s: r.duration_s,
+                    plans: r.plans.len(),
+                    replans: r.replans.len(),
+                    restarts: r.restarts,
+                    report: outcome.report_path.clone(),
+                }
+            }
+        };
+        runs.push(run);
         let sr = runs.iter().filter(|r| r.metrics.success).count() as f64 / runs.len() as f64;
         bar.set_message(format!("SR {:.1}", 100.0 * sr));
         bar.inc(1);
-        let so_far = BatchReport::of(cfg_path, &sel.split, runs);
+        let so_far = BatchReport::of(cfg_path, &sel.split, runs, houses.done);
         write_json(out, &so_far).with_context(|| format!("cannot write {}", out.display()))?;
-        runs = so_far.episodes;
+        (runs, houses.done) = (so_far.episodes, so_far.houses);
     }
     bar.finish_and_clear();
-    Ok(BatchReport::of(cfg_path, &sel.split, runs))
+    Ok(BatchReport::of(cfg_path, &sel.split, runs, houses.done))
+}
+
+/// A house as the batch explored it, once for all its episodes.
+#[derive(Debug, Clone, Serialize)]
+pub struct HouseRun {
+    pub scene_id: String,
+    /// The episode whose start the exploration began at.
+    pub explored_from: String,
+    /// `explored`, or why the exploration did not end well (its episodes then fail).
+    pub result: &'static str,
+    pub reason: String,
+    #[serde(flatten)]
+    pub explored: ExploredFigures,
+    /// The built map, which every episode of the house navigates on.
+    pub map_dir: PathBuf,
+    pub report: PathBuf,
+}
+
+/// The exploration and the built map's score.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExploredFigures {
+    pub exploration: Option<crate::report::Exploration>,
+    pub map: Option<crate::report::MapQuality>,
+}
+
+/// With a config that explores: each house's exploration, run the first time one of its
+/// episodes comes.
+struct Houses<'a> {
+    cfg_path: &'a Path,
+    cfg: &'a LaunchConfig,
+    /// The phases up to here explore; the rest navigate.
+    split: usize,
+    explored: BTreeMap<String, HouseMap>,
+    done: Vec<HouseRun>,
+}
+
+impl<'a> Houses<'a> {
+    fn new(cfg_path: &'a Path, cfg: &'a LaunchConfig) -> Self {
+        Self {
+            cfg_path,
+            cfg,
+            split: phases::explore_phases(cfg),
+            explored: BTreeMap::new(),
+            done: Vec::new(),
+        }
+    }
+
+    /// For the episode of `one` in house `scene`: what the house's exploration found (run
+    /// the first time), with its map copied into `one`'s folder, where the navigate phases
+    /// read it (`{out}/map`).
+    fn explored(&mut self, one: &LaunchConfig, scene: &str, bar: &ProgressBar) -> Result<HouseMap> {
+        if self.split == 0 {
+            return Ok(HouseMap::NotExploring);
+        }
+        if !self.explored.contains_key(scene) {
+            bar.set_message(format!("exploring {scene}"));
+            let found = self.explore(one, scene)?;
+            self.explored.insert(scene.to_string(), found);
+        }
+        let found = self.explored[scene].clone();
+        if let HouseMap::Explored(_) = found {
+            let from = self.house_out(scene).join(phases::BUILT_MAP);
+            copy_dir(&from, &one.out.join(phases::BUILT_MAP))?;
+        }
+        Ok(found)
+    }
+
+    fn house_out(&self, scene: &str) -> PathBuf {
+        self.cfg.out.join(format!("explore_{scene}"))
+    }
+
+    /// Runs the explore phases of `one`'s config from `one`'s episode, in the house's own
+    /// folder.
+    fn explore(&mut self, one: &LaunchConfig, scene: &str) -> Result<HouseMap> {
+        let mut house = one.clone();
+        house.out = self.house_out(scene);
+        house.namespace = format!("{}_x", one.namespace);
+        let o = phases::run_phases(
+            self.cfg_path,
+            &house,
+            0..self.split,
+            None,
+            Explored::default(),
+        )
+        .with_context(|| format!("exploring {scene}"))?;
+        let r = &o.report;
+        let explored = r.phases.iter().all(|p| p.result == "explored");
+        self.done.push(HouseRun {
+            scene_id: scene.to_string(),
+            explored_from: one.episode.as_ref().map_or(String::new(), |e| e.id.clone()),
+            result: if explored { "explored" } else { r.result },
+            reason: r.reason.clone(),
+            explored: ExploredFigures {
+                exploration: r.exploration.clone(),
+                map: r.map.clone(),
+            },
+            map_dir: house.out.join(phases::BUILT_MAP),
+            report: o.report_path.clone(),
+        });
+        Ok(match explored {
+            true => HouseMap::Explored(Explored::of(r)),
+            false => HouseMap::Unexplored {
+                reason: format!("{}: {}", r.result, r.reason),
+                report: o.report_path.clone(),
+            },
+        })
+    }
+}
+
+/// What a house's exploration left for its episodes.
+#[derive(Debug, Clone)]
+enum HouseMap {
+    /// The config does not explore: each episode runs the whole mission.
+    NotExploring,
+    Explored(Explored),
+    /// The exploration did not end well: no map to navigate on.
+    Unexplored {
+        reason: String,
+        report: PathBuf,
+    },
+}
+
+/// Copies the files of folder `from` into `to` (created), each atomically.
+fn copy_dir(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
+    for entry in
+        std::fs::read_dir(from).with_context(|| format!("cannot read {}", from.display()))?
+    {
+        let path = entry?.path();
+        if path.is_file() {
+            let bytes =
+                std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            let dest = to.join(path.file_name().expect("a file has a name"));
+            navone_runtime::atomic_file::write_atomic(&dest, &bytes)
+                .with_context(|| format!("cannot write {}", dest.display()))?;
+        }
+    }
+    Ok(())
 }
 
 impl BatchReport {
-    fn of(config: &Path, split: &str, runs: Vec<EpisodeRun>) -> Self {
+    fn of(config: &Path, split: &str, runs: Vec<EpisodeRun>, houses: Vec<HouseRun>) -> Self {
         Self {
             config: config.to_path_buf(),
             split: split.to_string(),
@@ -164,6 +333,7 @@ impl BatchReport {
                     / runs.len().max(1) as f64,
             },
             episodes: runs,
+            houses,
         }
     }
 }

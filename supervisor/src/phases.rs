@@ -22,10 +22,61 @@ pub const BUILT_MAP: &str = "map";
 
 /// Runs every phase of `cfg` in order; `instruction` goes to the navigate phases.
 pub fn run(cfg_path: &Path, cfg: &LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
-    let mut summaries = Vec::new();
-    let (mut exploration, mut map) = (None, None);
+    run_phases(
+        cfg_path,
+        cfg,
+        0..cfg.phases.len(),
+        instruction,
+        Explored::default(),
+    )
+}
+
+/// What explore phases found: each phase's summary, the exploration and the built map
+/// (from phases run in another call, as a batch explores a house once for all its
+/// episodes).
+#[derive(Debug, Clone, Default)]
+pub struct Explored {
+    pub phases: Vec<PhaseSummary>,
+    pub exploration: Option<Exploration>,
+    pub map: Option<MapQuality>,
+}
+
+impl Explored {
+    /// What the report of a run that explored says.
+    pub fn of(report: &RunReport) -> Self {
+        Self {
+            phases: report.phases.clone(),
+            exploration: report.exploration.clone(),
+            map: report.map.clone(),
+        }
+    }
+}
+
+/// The index after the last explore phase of `cfg` (0 when it does not explore).
+pub fn explore_phases(cfg: &LaunchConfig) -> usize {
+    cfg.phases
+        .iter()
+        .rposition(|p| p.task == Task::Explore)
+        .map_or(0, |i| i + 1)
+}
+
+/// Runs phases `range` of `cfg` in order after what `before` found; the run's report (the
+/// last phase's, with every phase's summary, the exploration and the map) goes to the
+/// run's folder.
+pub fn run_phases(
+    cfg_path: &Path,
+    cfg: &LaunchConfig,
+    range: std::ops::Range<usize>,
+    instruction: Option<String>,
+    before: Explored,
+) -> Result<Outcome> {
+    let Explored {
+        phases: mut summaries,
+        mut exploration,
+        mut map,
+    } = before;
     let mut last = None;
-    for i in 0..cfg.phases.len() {
+    for i in range {
         let phase = cfg.phase(i);
         let (name, task) = (cfg.phases[i].name.clone(), phase.task);
         tracing::info!("phase {} of {}: {name}", i + 1, cfg.phases.len());

@@ -29,7 +29,7 @@ fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> S
             format!("out: {:?}", out),
         ),
         (
-            "budget_s: Some(240.0)".to_string(),
+            "budget_s: Some(300.0)".to_string(),
             format!("budget_s: Some({budget_s:.1})"),
         ),
         (

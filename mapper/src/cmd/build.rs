@@ -152,8 +152,10 @@ pub fn build_sequence(
                 live.integrate(&mut mapper, seq.load(i)?, &seq.camera)?;
                 pb.set_position(i as u64 + 1);
             }
+            let median_abs_error_m = live.median_abs_error_m();
             let s = live.stats();
             let stats = MultiviewStats {
+                median_abs_error_m,
                 key_frames: s.key_frames as usize,
                 key_frames_without_neighbours: (s.key_frames - s.stereo_key_frames) as usize,
                 stereo_pixels: s.stereo_pixels as usize,

@@ -236,7 +236,12 @@ fn render(data: &Path, scene: &str, seq: &Path, a: &EvaluateArgs) -> Result<Stri
     Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
-fn print_header(both: bool) {
+fn print_header(both: bool, depth: DepthSource) {
+    let rgb = if depth == DepthSource::Live {
+        "live"
+    } else {
+        "multi"
+    };
     if both {
         println!(
             "{:<12} {:>7} {:>17} {:>17} {:>17} {:>11}",
@@ -244,7 +249,7 @@ fn print_header(both: bool) {
         );
         println!(
             "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>11}",
-            "house", "frames", "sensor", "multi", "sensor", "multi", "sensor", "multi", "median m"
+            "house", "frames", "sensor", rgb, "sensor", rgb, "sensor", rgb, "median m"
         );
     } else {
         println!(
@@ -357,7 +362,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| a.out.parent().unwrap_or(Path::new(".")).join("mapper-eval"));
     let both = a.depth != DepthSource::Sensor;
-    print_header(both);
+    print_header(both, a.depth);
     let bar = navone_runtime::progress::bar(scenes.len() as u64, "houses");
     let houses = scenes
         .iter()

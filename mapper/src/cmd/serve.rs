@@ -125,14 +125,17 @@ impl Fusion {
         Ok(())
     }
 
-    fn describe(&self) -> String {
+    fn describe(&mut self) -> String {
         match self {
             Fusion::Sensor => "sensor depth".into(),
             Fusion::Multiview(live) => {
+                let error = live
+                    .median_abs_error_m()
+                    .map_or("–".into(), |e| format!("{e:.3} m"));
                 let s = live.stats();
                 format!(
                     "multiview: {} frames, {} key frames ({} with stereo, {} stereo pixels in \
-                     {:.1} s), {} floor pixels, {} obstacle feet",
+                     {:.1} s, median error {error}), {} floor pixels, {} obstacle feet",
                     s.frames,
                     s.key_frames,
                     s.stereo_key_frames,

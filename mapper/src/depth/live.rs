@@ -76,6 +76,8 @@ pub struct LiveMultiview {
     rows: Vec<Option<u32>>,
     /// Per map cell, the frames that saw a foot in it.
     marks: std::collections::HashMap<(i64, i64), u16>,
+    /// |stereo − recorded depth| per stereo pixel, where the frame has depth.
+    errors: Vec<f32>,
     stats: LiveStats,
 }
 
@@ -102,12 +104,21 @@ impl LiveMultiview {
             feet: Vec::new(),
             rows: Vec::new(),
             marks: Default::default(),
+            errors: Vec::new(),
             stats: LiveStats::default(),
         }
     }
 
     pub fn stats(&self) -> &LiveStats {
         &self.stats
+    }
+
+    /// The median |stereo − recorded depth| so far, where the frames had depth (the
+    /// simulator's do), m.
+    pub fn median_abs_error_m(&mut self) -> Option<f64> {
+        let mid = self.errors.len() / 2;
+        (!self.errors.is_empty())
+            .then(|| *self.errors.select_nth_unstable_by(mid, f32::total_cmp).1 as f64)
     }
 
     /// Fuses `frame`, taken by `camera` (with labels), into `mapper`.
@@ -165,10 +176,20 @@ impl LiveMultiview {
             .estimate(&key.depth_view(), &views, &mut self.stereo);
         self.stats.estimate_seconds += started.elapsed().as_secs_f64();
         let labels = key.frame().labels.as_ref().expect("checked on entry");
-        for ((d, &s), l) in self.depth.iter_mut().zip(&self.stereo).zip(labels.as_raw()) {
+        let recorded = &key.frame().depth;
+        for (((d, &s), l), &truth) in self
+            .depth
+            .iter_mut()
+            .zip(&self.stereo)
+            .zip(labels.as_raw())
+            .zip(recorded)
+        {
             if s > 0.0 && *l != FLOOR {
                 *d = s;
                 self.stats.stereo_pixels += 1;
+                if truth > 0.0 {
+                    self.errors.push((s - truth).abs());
+                }
             }
         }
     }
