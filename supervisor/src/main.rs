@@ -111,6 +111,21 @@ fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
         .clone()
         .unwrap_or_else(|| cfg.out.join("batch.json"));
     let report = navone_supervisor::batch::run(path, &cfg, sel, &out)?;
+    for h in &report.houses {
+        let e = h.explored.exploration.as_ref();
+        let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
+        println!(
+            "house {}: {} ({}), {} of the reachable free area seen, built map free IoU {}",
+            h.scene_id,
+            h.result,
+            h.reason,
+            pct(e.and_then(|e| e.coverage)),
+            h.explored
+                .map
+                .as_ref()
+                .map_or("–".into(), |m| format!("{:.3}", m.free_iou))
+        );
+    }
     let s = &report.summary;
     println!(
         "closed loop on {} ({} episodes): SR {:.1}, SPL {:.1}, NE {:.2} m, TL {:.2} m, {} aborted, {:.1} s per episode; report {}",

@@ -6,7 +6,8 @@
 //! figures).
 
 use navone_tests::{
-    dataset, namespace, navone_episodes, one_mission_at_a_time, show, workspace, Running,
+    binary, dataset, episode_ids, namespace, navone_episodes, one_mission_at_a_time, run_ok, show,
+    workspace, Running,
 };
 use serde_json::Value;
 
@@ -115,6 +116,94 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("explored:") && stdout.contains("built map:"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
+    let _one = one_mission_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("batch");
+    let cfg = tmp.path().join("explore.ron");
+    let ids = episode_ids(dataset(), "val_unseen");
+    std::fs::write(
+        &cfg,
+        explore_config(&namespace("xbatch"), &ids[0], &out, 45.0),
+    )
+    .unwrap();
+    let report = tmp.path().join("batch.json");
+    let stdout = run_ok(
+        std::process::Command::new(binary("navone-supervisor"))
+            .arg(&cfg)
+            .args(["--episodes", "val_unseen:0-2", "--report"])
+            .arg(&report),
+    );
+    let r: Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    // The test dataset's val_unseen split is one house: explored once, from the first
+    // episode's start, and its map scored.
+    let houses = r["houses"].as_array().expect("houses in the batch report");
+    assert_eq!(houses.len(), 1, "{}", r["houses"]);
+    let house = &houses[0];
+    assert_eq!(house["result"], "explored", "{house}");
+    assert_eq!(house["explored_from"], ids[0].as_str());
+    assert!(house["map"]["free_iou"].as_f64().unwrap() > 0.2, "{house}");
+    let built = std::path::PathBuf::from(house["map_dir"].as_str().unwrap());
+    let explores = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("explore_")
+        })
+        .count();
+    assert_eq!(explores, 1, "one exploration for the house");
+    // Every episode navigated (and only navigated) on that map, scored by where the robot
+    // stopped.
+    let episodes = r["episodes"].as_array().unwrap();
+    assert_eq!(r["summary"]["episodes"], 3, "{stdout}");
+    for (e, id) in episodes.iter().zip(&ids) {
+        assert_eq!(&e["episode_id"], id);
+        assert!(
+            ["reached", "failed"].contains(&e["result"].as_str().unwrap()),
+            "{e}"
+        );
+        let mission: Value =
+            serde_json::from_slice(&std::fs::read(e["report"].as_str().unwrap()).unwrap()).unwrap();
+        let names: Vec<&str> = mission["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            ["explore", "navigate"],
+            "the house's exploration, then its own"
+        );
+        assert_eq!(mission["map"]["path"], house["map"]["path"]);
+        let run = out.join(format!("val_unseen_{id}"));
+        assert!(!run.join("explore").exists(), "episode {id} explored again");
+        for f in ["occ.png", "sem.png", "map.ron"] {
+            assert_eq!(
+                std::fs::read(run.join("map").join(f)).unwrap(),
+                std::fs::read(built.join(f)).unwrap(),
+                "episode {id}'s {f} is not the house's"
+            );
+        }
+        let (ne, stopped) = (
+            e["navigation_error"].as_f64().unwrap(),
+            mission["goal_distance_m"].as_f64().unwrap(),
+        );
+        assert!(
+            (ne - stopped).abs() < 0.05,
+            "NE {ne} vs the mission's {stopped}"
+        );
+    }
+    assert!(
+        stdout.contains("closed loop on val_unseen (3 episodes)"),
         "{stdout}"
     );
 }
