@@ -291,3 +291,20 @@ pub fn alive(pid: u32) -> bool {
         Err(_) => false,
     }
 }
+
+/// The mission report of an episode of a batch report (`navone-supervisor --episodes`),
+/// after checking that the episode is scored where the robot stopped: its navigation error
+/// is the mission's own final distance to the goal.
+pub fn mission_of_batch_episode(e: &serde_json::Value) -> serde_json::Value {
+    let path = e["report"].as_str().expect("an episode names its report");
+    let mission: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    let (ne, stopped) = (
+        e["navigation_error"].as_f64().unwrap(),
+        mission["goal_distance_m"].as_f64().unwrap(),
+    );
+    assert!(
+        (ne - stopped).abs() < 0.05,
+        "NE {ne} vs the mission's {stopped}"
+    );
+    mission
+}

@@ -170,8 +170,7 @@ fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
             ["reached", "failed"].contains(&e["result"].as_str().unwrap()),
             "{e}"
         );
-        let mission: Value =
-            serde_json::from_slice(&std::fs::read(e["report"].as_str().unwrap()).unwrap()).unwrap();
+        let mission = mission_of_batch_episode(e);
         let names: Vec<&str> = mission["phases"]
             .as_array()
             .unwrap()
@@ -193,14 +192,6 @@ fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
                 "episode {id}'s {f} is not the house's"
             );
         }
-        let (ne, stopped) = (
-            e["navigation_error"].as_f64().unwrap(),
-            mission["goal_distance_m"].as_f64().unwrap(),
-        );
-        assert!(
-            (ne - stopped).abs() < 0.05,
-            "NE {ne} vs the mission's {stopped}"
-        );
     }
     assert!(
         stdout.contains("closed loop on val_unseen (3 episodes)"),

@@ -4,8 +4,8 @@
 
 use navone_runtime::DatasetLayout;
 use navone_tests::{
-    binary, dataset, episode_ids, namespace, navone_episodes, one_mission_at_a_time, report,
-    run_ok, show, Launch, Running,
+    binary, dataset, episode_ids, mission_of_batch_episode, namespace, navone_episodes,
+    one_mission_at_a_time, report, run_ok, show, Launch, Running,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -251,16 +251,8 @@ fn a_closed_loop_batch_scores_the_paths_the_robot_drove() {
     for (e, id) in episodes.iter().zip(&ids) {
         assert_eq!(&e["episode_id"], id);
         // Scored where the robot stopped: the mission's own final distance to the goal.
-        let mission: Value =
-            serde_json::from_slice(&std::fs::read(e["report"].as_str().unwrap()).unwrap()).unwrap();
-        let (ne, stopped) = (
-            e["navigation_error"].as_f64().unwrap(),
-            mission["goal_distance_m"].as_f64().unwrap(),
-        );
-        assert!(
-            (ne - stopped).abs() < 0.05,
-            "NE {ne} vs the mission's {stopped}"
-        );
+        mission_of_batch_episode(e);
+        let ne = e["navigation_error"].as_f64().unwrap();
         assert_eq!(e["success"].as_bool().unwrap(), ne <= 3.0);
         assert!(e["trajectory_length"].as_f64().unwrap() > 0.5, "{e}");
     }

@@ -28,8 +28,9 @@ use std::collections::VecDeque;
 pub const LIVE_FOOT_RANGE_M: f64 = 5.0;
 
 /// Most rows the floor's far edge may step between neighbouring image columns for a foot
-/// to count (a contact line up to 45° in the image). On the test houses 1 gave free IoU
-/// 0.956, 2 0.932; 3 and above let the side edges of furniture through.
+/// to count (a contact line up to 45° in the image). On the two houses of the README's
+/// `evaluate --depth live` (before the frame count below) 1 gave free IoU 0.949, 2 0.932;
+/// more lets the side edges of furniture through.
 const CONTACT_LINE_STEP: u32 = 1;
 
 /// A foot whose contact line in the image lies within this (sine of an angle) of the
@@ -37,7 +38,7 @@ const CONTACT_LINE_STEP: u32 = 1;
 const VERTICAL_EDGE_SIN: f64 = 0.2;
 
 /// Frames that must see a foot in a cell before it is marked. A foot seen past the side
-/// edge of something moves as the camera does; a real one stays. On the test houses: 1
+/// edge of something moves as the camera does; a real one stays. On the same houses 1
 /// frame gave free IoU 0.949, 2 0.962, 3 0.964, 5 0.963.
 const FOOT_FRAMES: u16 = 3;
 

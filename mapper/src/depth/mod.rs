@@ -1,7 +1,9 @@
 //! Where the fused depth comes from. `sensor`: each frame's own depth image. `multiview`:
 //! from posed RGB alone — plane-sweep stereo on key frames ([`planesweep`]) plus the floor by
-//! inverse perspective mapping once the floor plane is known ([`multiview`]). A learned
-//! depth network plugs in by implementing [`DepthEstimator`]; nothing else changes.
+//! inverse perspective mapping once the floor plane is known ([`multiview`], over a whole
+//! sequence), or frame by frame as a camera sends them, with the feet of what stands on the
+//! floor ([`live`], the mapper node's). A learned depth network plugs in by implementing
+//! [`DepthEstimator`]; nothing else changes.
 
 pub mod live;
 pub mod multiview;
