@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::multiview::{integrate_multiview, MultiviewStats};
 use navone_mapper::depth::planesweep::PlaneSweep;
-use navone_mapper::depth::DepthSource;
+use navone_mapper::depth::{DepthEstimator, DepthSource};
 use navone_mapper::ply::read_ply;
 use navone_mapper::sequence::integrate_sequence;
 use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
@@ -31,6 +31,10 @@ pub struct BuildArgs {
     /// Depth from the frames' depth images, or from the posed RGB images alone.
     #[arg(long, value_enum, default_value = "sensor")]
     pub depth: DepthSource,
+    /// With `--depth live`: plane-sweep stereo on key frames (`--stereo false`: the floor
+    /// and the feet of what stands on it only, as `serve --stereo false`).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub stereo: bool,
     #[command(flatten)]
     pub overrides: Overrides,
 }
@@ -101,13 +105,14 @@ pub struct Built {
     pub seconds: f64,
 }
 
-/// Fuses a sequence folder with depth from `depth`.
+/// Fuses a sequence folder with depth from `depth` (with `Live`, stereo on key frames if
+/// `stereo`).
 pub fn build_sequence(
     dir: &Path,
     cfg: MapperConfig,
     skip_unmatched: bool,
     bar: bool,
-    depth: DepthSource,
+    (depth, stereo_on): (DepthSource, bool),
 ) -> Result<Built> {
     let seq = Sequence::open(
         dir,
@@ -146,7 +151,8 @@ pub fn build_sequence(
         }
         DepthSource::Live => {
             pb.set_message("frames, as the live mapper");
-            let sweep = Box::new(PlaneSweep::new(stereo.clone()));
+            let sweep: Option<Box<dyn DepthEstimator + Send>> =
+                stereo_on.then(|| Box::new(PlaneSweep::new(stereo.clone())) as _);
             let mut live = LiveMultiview::new(stereo, 0.0, LIVE_FOOT_RANGE_M, sweep);
             for i in 0..seq.frames.len() {
                 live.integrate(&mut mapper, seq.load(i)?, &seq.camera)?;
@@ -201,7 +207,13 @@ fn build_ply(path: &Path, cfg: MapperConfig) -> Result<Built> {
 pub fn run(a: BuildArgs) -> Result<()> {
     let cfg = a.overrides.config(a.config.as_deref())?;
     let built = match (&a.seq, &a.ply) {
-        (Some(seq), _) => build_sequence(seq, cfg, a.overrides.skip_unmatched, true, a.depth)?,
+        (Some(seq), _) => build_sequence(
+            seq,
+            cfg,
+            a.overrides.skip_unmatched,
+            true,
+            (a.depth, a.stereo),
+        )?,
         (None, Some(ply)) => build_ply(ply, cfg)?,
         (None, None) => anyhow::bail!("give --seq or --ply"),
     };

@@ -32,6 +32,10 @@ pub struct EvaluateArgs {
     /// side.
     #[arg(long, value_enum, default_value = "sensor")]
     depth: DepthSource,
+    /// With `--depth live`: plane-sweep stereo on key frames (`--stereo false`: the floor
+    /// and the feet of what stands on it only).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    stereo: bool,
     /// The JSON report.
     #[arg(long)]
     out: PathBuf,
@@ -150,7 +154,7 @@ fn map_house(
         ..Default::default()
     };
     let cfg = overrides.config(a.config.as_deref())?;
-    let built = build_sequence(seq, cfg, false, true, depth)?;
+    let built = build_sequence(seq, cfg, false, true, (depth, a.stereo))?;
     write_scene(&built.snapshot.map, out_dir)?;
     let mv = built.multiview.as_ref();
     Ok((

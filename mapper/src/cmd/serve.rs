@@ -7,7 +7,7 @@
 use anyhow::{Context, Result};
 use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::planesweep::PlaneSweep;
-use navone_mapper::depth::DepthSource;
+use navone_mapper::depth::{DepthEstimator, DepthSource};
 use navone_mapper::output::write_scene;
 use navone_mapper::segment::{RenderedLabels, Segmenter};
 use navone_mapper::{LabelSet, Mapper, MapperConfig};
@@ -57,6 +57,10 @@ pub struct ServeArgs {
     /// along the ray grows uncertain with the square of the distance).
     #[arg(long, default_value_t = LIVE_FOOT_RANGE_M)]
     foot_range: f64,
+    /// With `--depth multiview`: plane-sweep stereo on key frames for what is not floor
+    /// (`--stereo false`: the floor and the feet of what stands on it only).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    stereo: bool,
 }
 
 pub fn run(a: ServeArgs) -> Result<()> {
@@ -87,7 +91,9 @@ pub fn run(a: ServeArgs) -> Result<()> {
             // As offline: matched voxels seen once are left out of the projection.
             let stereo = config.stereo.clone();
             config.min_voxel_points = config.min_voxel_points.max(stereo.min_voxel_points);
-            let sweep = Box::new(PlaneSweep::new(stereo.clone()));
+            let sweep: Option<Box<dyn DepthEstimator + Send>> = a
+                .stereo
+                .then(|| Box::new(PlaneSweep::new(stereo.clone())) as _);
             Fusion::Multiview(Box::new(LiveMultiview::new(
                 stereo,
                 a.floor_y,

@@ -66,7 +66,8 @@ pub struct LiveMultiview {
     floor: Plane,
     /// Largest distance at which an obstacle's foot is marked, m.
     foot_range_m: f64,
-    estimator: Box<dyn DepthEstimator + Send>,
+    /// Stereo on key frames, if any.
+    estimator: Option<Box<dyn DepthEstimator + Send>>,
     /// The last `search_frames` frames, oldest first: the key frames' neighbours.
     recent: VecDeque<ScaledFrame>,
     last_key: Option<Pose>,
@@ -88,7 +89,7 @@ impl LiveMultiview {
         cfg: StereoConfig,
         floor_y: f64,
         foot_range_m: f64,
-        estimator: Box<dyn DepthEstimator + Send>,
+        estimator: Option<Box<dyn DepthEstimator + Send>>,
     ) -> Self {
         Self {
             floor: Plane {
@@ -135,27 +136,34 @@ impl LiveMultiview {
                 problem: "multiview depth needs the frame's labels (floor or not)".into(),
             });
         }
-        let f = ScaledFrame::new(frame, camera, self.cfg.scale);
+        // The floor and the feet at the camera's resolution (far floor is sparse enough
+        // as it is), stereo at the configured scale.
+        let small = ScaledFrame::new(frame.clone(), camera, self.cfg.scale);
+        let full = ScaledFrame::new(frame, camera, 1.0);
         let max_depth = self.cfg.max_depth_m;
-        self.stats.floor_pixels += f.floor_depth(&self.floor, max_depth, &mut self.depth) as u64;
-        if is_key_frame(&f.frame().pose, self.last_key.as_ref(), &self.cfg) {
-            self.last_key = Some(f.frame().pose);
+        self.stats.floor_pixels += full.floor_depth(&self.floor, max_depth, &mut self.depth) as u64;
+        if is_key_frame(&small.frame().pose, self.last_key.as_ref(), &self.cfg) {
+            self.last_key = Some(small.frame().pose);
             self.stats.key_frames += 1;
-            self.stereo_on_key(&f);
+            self.stereo_on_key(&small, &full);
         }
-        f.integrate(mapper, &self.depth)?;
-        self.mark_feet(&f, mapper);
+        full.integrate(mapper, &self.depth)?;
+        self.mark_feet(&full, mapper);
         mapper.integrate_points(self.feet.iter().copied());
         self.stats.frames += 1;
         if self.recent.len() == self.cfg.search_frames.max(1) {
             self.recent.pop_front();
         }
-        self.recent.push_back(f);
+        self.recent.push_back(small);
         Ok(())
     }
 
-    /// Plane-sweep depth for the key frame's non-floor pixels, from the recent frames.
-    fn stereo_on_key(&mut self, key: &ScaledFrame) {
+    /// Plane-sweep depth for the key frame's non-floor pixels (`key` at the stereo scale,
+    /// `full` the same frame at the camera's resolution), from the recent frames.
+    fn stereo_on_key(&mut self, key: &ScaledFrame, full: &ScaledFrame) {
+        let Some(estimator) = self.estimator.as_mut() else {
+            return;
+        };
         let pose = &key.frame().pose;
         let nbs = neighbours(
             pose,
@@ -170,27 +178,28 @@ impl LiveMultiview {
         }
         self.stats.stereo_key_frames += 1;
         let views: Vec<DepthView> = nbs.iter().map(|&j| self.recent[j].depth_view()).collect();
+        let (sw, sh) = (key.camera().width as usize, key.camera().height as usize);
         self.stereo.clear();
-        self.stereo.resize(self.depth.len(), 0.0);
+        self.stereo.resize(sw * sh, 0.0);
         let started = std::time::Instant::now();
-        self.estimator
-            .estimate(&key.depth_view(), &views, &mut self.stereo);
+        estimator.estimate(&key.depth_view(), &views, &mut self.stereo);
         self.stats.estimate_seconds += started.elapsed().as_secs_f64();
-        let labels = key.frame().labels.as_ref().expect("checked on entry");
-        let recorded = &key.frame().depth;
-        for (((d, &s), l), &truth) in self
-            .depth
-            .iter_mut()
-            .zip(&self.stereo)
-            .zip(labels.as_raw())
-            .zip(recorded)
-        {
+        for (&s, &truth) in self.stereo.iter().zip(&key.frame().depth) {
+            if s > 0.0 && truth > 0.0 {
+                self.errors.push((s - truth).abs());
+            }
+        }
+        // Each full-resolution pixel that is not floor takes the depth of the stereo pixel
+        // it lies in.
+        let labels = full.frame().labels.as_ref().expect("checked on entry");
+        let (fw, fh) = labels.dimensions();
+        for (i, (d, l)) in self.depth.iter_mut().zip(labels.as_raw()).enumerate() {
+            let (u, v) = (i % fw as usize, i / fw as usize);
+            let (su, sv) = (u * sw / fw as usize, v * sh / fh as usize);
+            let s = self.stereo[sv * sw + su];
             if s > 0.0 && *l != FLOOR {
                 *d = s;
                 self.stats.stereo_pixels += 1;
-                if truth > 0.0 {
-                    self.errors.push((s - truth).abs());
-                }
             }
         }
     }
@@ -373,7 +382,7 @@ mod tests {
             scale: 1.0,
             ..Default::default()
         };
-        LiveMultiview::new(cfg.clone(), 0.0, 5.0, Box::new(PlaneSweep::new(cfg)))
+        LiveMultiview::new(cfg.clone(), 0.0, 5.0, Some(Box::new(PlaneSweep::new(cfg))))
     }
 
     #[test]
