@@ -190,12 +190,12 @@ fn the_live_mapper_maps_what_the_sim_camera_sees() {
 
 #[test]
 fn the_live_mapper_maps_from_the_camera_images_alone() {
-    // The camera and mapper of configs/explore.ron. About FREE_N free cells, FREE_PCT % of them
+    // The camera and mapper of configs/explore.ron. About 10 400 free cells, 98.0 % of them
     // free in the house (2026-12-17): the map's cells straddle the house's (whose grid is
     // not on whole cells of the origin), and a foot marks the cell half a cell past it.
     live_mapping(
         &["--camera", "320x240", "--camera-pitch", "45"],
-        &["--depth", "multiview", "--stereo", "false"],
+        &["--depth", "multiview"],
         0.97,
     );
 }

@@ -136,31 +136,27 @@ impl LiveMultiview {
                 problem: "multiview depth needs the frame's labels (floor or not)".into(),
             });
         }
-        // The floor and the feet at the camera's resolution (far floor is sparse enough
-        // as it is), stereo at the configured scale.
-        let small = ScaledFrame::new(frame.clone(), camera, self.cfg.scale);
-        let full = ScaledFrame::new(frame, camera, 1.0);
+        let f = ScaledFrame::new(frame, camera, self.cfg.scale);
         let max_depth = self.cfg.max_depth_m;
-        self.stats.floor_pixels += full.floor_depth(&self.floor, max_depth, &mut self.depth) as u64;
-        if is_key_frame(&small.frame().pose, self.last_key.as_ref(), &self.cfg) {
-            self.last_key = Some(small.frame().pose);
+        self.stats.floor_pixels += f.floor_depth(&self.floor, max_depth, &mut self.depth) as u64;
+        if is_key_frame(&f.frame().pose, self.last_key.as_ref(), &self.cfg) {
+            self.last_key = Some(f.frame().pose);
             self.stats.key_frames += 1;
-            self.stereo_on_key(&small, &full);
+            self.stereo_on_key(&f);
         }
-        full.integrate(mapper, &self.depth)?;
-        self.mark_feet(&full, mapper);
+        f.integrate(mapper, &self.depth)?;
+        self.mark_feet(&f, mapper);
         mapper.integrate_points(self.feet.iter().copied());
         self.stats.frames += 1;
         if self.recent.len() == self.cfg.search_frames.max(1) {
             self.recent.pop_front();
         }
-        self.recent.push_back(small);
+        self.recent.push_back(f);
         Ok(())
     }
 
-    /// Plane-sweep depth for the key frame's non-floor pixels (`key` at the stereo scale,
-    /// `full` the same frame at the camera's resolution), from the recent frames.
-    fn stereo_on_key(&mut self, key: &ScaledFrame, full: &ScaledFrame) {
+    /// Plane-sweep depth for the key frame's non-floor pixels, from the recent frames.
+    fn stereo_on_key(&mut self, key: &ScaledFrame) {
         let Some(estimator) = self.estimator.as_mut() else {
             return;
         };
@@ -178,28 +174,26 @@ impl LiveMultiview {
         }
         self.stats.stereo_key_frames += 1;
         let views: Vec<DepthView> = nbs.iter().map(|&j| self.recent[j].depth_view()).collect();
-        let (sw, sh) = (key.camera().width as usize, key.camera().height as usize);
         self.stereo.clear();
-        self.stereo.resize(sw * sh, 0.0);
+        self.stereo.resize(self.depth.len(), 0.0);
         let started = std::time::Instant::now();
         estimator.estimate(&key.depth_view(), &views, &mut self.stereo);
         self.stats.estimate_seconds += started.elapsed().as_secs_f64();
-        for (&s, &truth) in self.stereo.iter().zip(&key.frame().depth) {
-            if s > 0.0 && truth > 0.0 {
-                self.errors.push((s - truth).abs());
-            }
-        }
-        // Each full-resolution pixel that is not floor takes the depth of the stereo pixel
-        // it lies in.
-        let labels = full.frame().labels.as_ref().expect("checked on entry");
-        let (fw, fh) = labels.dimensions();
-        for (i, (d, l)) in self.depth.iter_mut().zip(labels.as_raw()).enumerate() {
-            let (u, v) = (i % fw as usize, i / fw as usize);
-            let (su, sv) = (u * sw / fw as usize, v * sh / fh as usize);
-            let s = self.stereo[sv * sw + su];
+        let labels = key.frame().labels.as_ref().expect("checked on entry");
+        let recorded = &key.frame().depth;
+        for (((d, &s), l), &truth) in self
+            .depth
+            .iter_mut()
+            .zip(&self.stereo)
+            .zip(labels.as_raw())
+            .zip(recorded)
+        {
             if s > 0.0 && *l != FLOOR {
                 *d = s;
                 self.stats.stereo_pixels += 1;
+                if truth > 0.0 {
+                    self.errors.push((s - truth).abs());
+                }
             }
         }
     }
