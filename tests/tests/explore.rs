@@ -6,8 +6,8 @@
 //! figures).
 
 use navone_tests::{
-    binary, dataset, episode_ids, namespace, navone_episodes, one_mission_at_a_time, run_ok, show,
-    workspace, Running,
+    binary, dataset, episode_ids, mission_of_batch_episode, namespace, navone_episodes,
+    one_mission_at_a_time, run_ok, show, workspace, Running,
 };
 use serde_json::Value;
 
