@@ -129,48 +129,8 @@ pub fn run(
             ep.split = sel.split.clone();
             ep.id = id.clone();
         }
-        let score = |driven: &[[f64; 2]]| {
-            let mut path: Vec<[f64; 3]> = driven.iter().map(|p| [p[0], 0.0, p[1]]).collect();
-            if path.is_empty() {
-                path.push(e.start_position);
-            }
-            EpisodeMetrics::score(&path, e.goal_position(), e.info.geodesic_distance)
-        };
-        let run = match houses.explored(&one, &e.scene_id, &bar)? {
-            HouseMap::Unexplored { reason, report } => EpisodeRun {
-                episode_id: id,
-                result: "aborted",
-                reason: format!("its house was not explored: {reason}"),
-                metrics: score(&[]),
-                duration_s: 0.0,
-                plans: 0,
-                replans: 0,
-                restarts: 0,
-                report,
-            },
-            house => {
-                let outcome = match house {
-                    HouseMap::Explored(found) => {
-                        let n = cfg.phases.len();
-                        phases::run_phases(cfg_path, &one, houses.split..n, None, found)
-                    }
-                    _ => mission::run(cfg_path, one, None),
-                }
-                .with_context(|| format!("episode {id} of {}", sel.split))?;
-                let r = &outcome.report;
-                EpisodeRun {
-                    episode_id: id,
-                    result: r.result,
-                    reason: r.reason.clone(),
-                    metrics: score(&r.driven_path),
-                    duration_s: r.duration_s,
-                    plans: r.plans.len(),
-                    replans: r.replans.len(),
-                    restarts: r.restarts,
-                    report: outcome.report_path.clone(),
-                }
-            }
-        };
+        let run = run_episode(cfg_path, cfg, one, e, &mut houses, &bar)
+            .with_context(|| format!("episode {id} of {}", sel.split))?;
         runs.push(run);
         let sr = runs.iter().filter(|r| r.metrics.success).count() as f64 / runs.len() as f64;
         bar.set_message(format!("SR {:.1}", 100.0 * sr));
@@ -181,6 +141,58 @@ pub fn run(
     }
     bar.finish_and_clear();
     Ok(BatchReport::of(cfg_path, &sel.split, runs, houses.done))
+}
+
+/// Runs episode `e` with its config `one` (after its house's exploration, when the config
+/// explores) and scores the driven path.
+fn run_episode(
+    cfg_path: &Path,
+    cfg: &LaunchConfig,
+    one: LaunchConfig,
+    e: &navone_runtime::Episode,
+    houses: &mut Houses,
+    bar: &ProgressBar,
+) -> Result<EpisodeRun> {
+    let score = |driven: &[[f64; 2]]| {
+        let mut path: Vec<[f64; 3]> = driven.iter().map(|p| [p[0], 0.0, p[1]]).collect();
+        if path.is_empty() {
+            path.push(e.start_position);
+        }
+        EpisodeMetrics::score(&path, e.goal_position(), e.info.geodesic_distance)
+    };
+    let episode_id = e.episode_id.to_string();
+    let outcome = match houses.explored(&one, &e.scene_id, bar)? {
+        HouseMap::Unexplored { reason, report } => {
+            return Ok(EpisodeRun {
+                episode_id,
+                result: "aborted",
+                reason: format!("its house was not explored: {reason}"),
+                metrics: score(&[]),
+                duration_s: 0.0,
+                plans: 0,
+                replans: 0,
+                restarts: 0,
+                report,
+            })
+        }
+        HouseMap::Explored(found) => {
+            let n = cfg.phases.len();
+            phases::run_phases(cfg_path, &one, houses.split..n, None, found)?
+        }
+        HouseMap::NotExploring => mission::run(cfg_path, one, None)?,
+    };
+    let r = &outcome.report;
+    Ok(EpisodeRun {
+        episode_id,
+        result: r.result,
+        reason: r.reason.clone(),
+        metrics: score(&r.driven_path),
+        duration_s: r.duration_s,
+        plans: r.plans.len(),
+        replans: r.replans.len(),
+        restarts: r.restarts,
+        report: outcome.report_path.clone(),
+    })
 }
 
 /// A house as the batch explored it, once for all its episodes.
