@@ -71,10 +71,17 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     let e = &r["exploration"];
     assert!(e["path_length_m"].as_f64().unwrap() > 2.0, "{e}");
     assert!(e["targets"].as_u64().unwrap() >= 3, "{e}");
-    // The map the robot built from its camera lies where the house is and names what it
-    // saw rightly; navigation ran on it.
+    // The map the robot built from its camera lies where the house is (to within a cell:
+    // the house's grid is not on whole cells of the origin, and runs have come out (0, 0),
+    // (1, 0) and (0, 1)) and names what it saw rightly; navigation ran on it.
     let m = &r["map"];
-    assert_eq!(m["alignment_cells"], serde_json::json!([0, 0]), "{m}");
+    let off: Vec<i64> = m["alignment_cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_i64().unwrap())
+        .collect();
+    assert!(off.iter().all(|d| d.abs() <= 1), "{m}");
     assert!(m["semantic_accuracy"].as_f64().unwrap() >= 0.95, "{m}");
     for f in [
         "occ.png", "sem.png", "rgb.png", "map.ron", "map.pgm", "map.yaml",
