@@ -204,18 +204,12 @@ pub struct HouseRun {
     /// `explored`, or why the exploration did not end well (its episodes then fail).
     pub result: &'static str,
     pub reason: String,
-    #[serde(flatten)]
-    pub explored: ExploredFigures,
+    pub exploration: Option<crate::report::Exploration>,
+    /// The built map's score against the true house.
+    pub map: Option<crate::report::MapQuality>,
     /// The built map, which every episode of the house navigates on.
     pub map_dir: PathBuf,
     pub report: PathBuf,
-}
-
-/// The exploration and the built map's score.
-#[derive(Debug, Clone, Serialize)]
-pub struct ExploredFigures {
-    pub exploration: Option<crate::report::Exploration>,
-    pub map: Option<crate::report::MapQuality>,
 }
 
 /// With a config that explores: each house's exploration, run the first time one of its
@@ -285,10 +279,8 @@ impl<'a> Houses<'a> {
             explored_from: one.episode.as_ref().map_or(String::new(), |e| e.id.clone()),
             result: if explored { "explored" } else { r.result },
             reason: r.reason.clone(),
-            explored: ExploredFigures {
-                exploration: r.exploration.clone(),
-                map: r.map.clone(),
-            },
+            exploration: r.exploration.clone(),
+            map: r.map.clone(),
             map_dir: house.out.join(phases::BUILT_MAP),
             report: o.report_path.clone(),
         });

@@ -112,16 +112,13 @@ fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
         .unwrap_or_else(|| cfg.out.join("batch.json"));
     let report = navone_supervisor::batch::run(path, &cfg, sel, &out)?;
     for h in &report.houses {
-        let e = h.explored.exploration.as_ref();
-        let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
         println!(
             "house {}: {} ({}), {} of the reachable free area seen, built map free IoU {}",
             h.scene_id,
             h.result,
             h.reason,
-            pct(e.and_then(|e| e.coverage)),
-            h.explored
-                .map
+            percent(h.exploration.as_ref().and_then(|e| e.coverage)),
+            h.map
                 .as_ref()
                 .map_or("–".into(), |m| format!("{:.3}", m.free_iou))
         );
@@ -140,6 +137,11 @@ fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// A share as a percentage, or "–" where there is none.
+fn percent(v: Option<f64>) -> String {
+    v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v))
 }
 
 /// The launch config with the command line's overrides.
@@ -176,13 +178,12 @@ fn run(cli: &Cli) -> Result<Outcome> {
         );
     }
     if let Some(e) = &r.exploration {
-        let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
         println!(
             "explored: {} plans to frontiers, {:.1} m in {:.1} s, {} of the reachable free area seen",
             e.targets,
             e.path_length_m,
             e.duration_s,
-            pct(e.coverage)
+            percent(e.coverage)
         );
     }
     if let Some(m) = &r.map {

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::multiview::{integrate_multiview, MultiviewStats};
 use navone_mapper::depth::planesweep::PlaneSweep;
-use navone_mapper::depth::{DepthEstimator, DepthSource};
+use navone_mapper::depth::DepthSource;
 use navone_mapper::ply::read_ply;
 use navone_mapper::sequence::integrate_sequence;
 use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
@@ -151,9 +151,8 @@ pub fn build_sequence(
         }
         DepthSource::Live => {
             pb.set_message("frames, as the live mapper");
-            let sweep: Option<Box<dyn DepthEstimator + Send>> =
-                stereo_on.then(|| Box::new(PlaneSweep::new(stereo.clone())) as _);
-            let mut live = LiveMultiview::new(stereo, 0.0, LIVE_FOOT_RANGE_M, sweep);
+            let mut live =
+                LiveMultiview::with_plane_sweep(stereo, 0.0, LIVE_FOOT_RANGE_M, stereo_on);
             for i in 0..seq.frames.len() {
                 live.integrate(&mut mapper, seq.load(i)?, &seq.camera)?;
                 pb.set_position(i as u64 + 1);

@@ -6,8 +6,7 @@
 
 use anyhow::{Context, Result};
 use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
-use navone_mapper::depth::planesweep::PlaneSweep;
-use navone_mapper::depth::{DepthEstimator, DepthSource};
+use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
 use navone_mapper::segment::{RenderedLabels, Segmenter};
 use navone_mapper::{LabelSet, Mapper, MapperConfig};
@@ -91,14 +90,11 @@ pub fn run(a: ServeArgs) -> Result<()> {
             // As offline: matched voxels seen once are left out of the projection.
             let stereo = config.stereo.clone();
             config.min_voxel_points = config.min_voxel_points.max(stereo.min_voxel_points);
-            let sweep: Option<Box<dyn DepthEstimator + Send>> = a
-                .stereo
-                .then(|| Box::new(PlaneSweep::new(stereo.clone())) as _);
-            Fusion::Multiview(Box::new(LiveMultiview::new(
+            Fusion::Multiview(Box::new(LiveMultiview::with_plane_sweep(
                 stereo,
                 a.floor_y,
                 a.foot_range,
-                sweep,
+                a.stereo,
             )))
         }
     };
@@ -131,7 +127,7 @@ impl Fusion {
         Ok(())
     }
 
-    fn describe(&mut self) -> String {
+    fn describe(&self) -> String {
         match self {
             Fusion::Sensor => "sensor depth".into(),
             Fusion::Multiview(live) => {

@@ -13,6 +13,7 @@
 //!   from the frames just before it ([`neighbours`]), as offline.
 
 use super::multiview::{is_key_frame, neighbours, ScaledFrame};
+use super::planesweep::PlaneSweep;
 use super::{DepthEstimator, DepthView};
 use crate::config::StereoConfig;
 use crate::floor::Plane;
@@ -41,6 +42,10 @@ const VERTICAL_EDGE_SIN: f64 = 0.2;
 /// edge of something moves as the camera does; a real one stays. On the same houses 1
 /// frame gave free IoU 0.949, 2 0.962, 3 0.964, 5 0.963.
 const FOOT_FRAMES: u16 = 3;
+
+/// The stereo error's histogram: bins of 0.1 mm out to 1 m.
+const ERROR_BIN_M: f64 = 1e-4;
+const ERROR_BINS: usize = 10_001;
 
 /// Height at which an obstacle's foot is marked, m above the floor (inside the projected
 /// band, above the floor tolerance).
@@ -78,8 +83,10 @@ pub struct LiveMultiview {
     rows: Vec<Option<u32>>,
     /// Per map cell, the frames that saw a foot in it.
     marks: std::collections::HashMap<(i64, i64), u16>,
-    /// |stereo − recorded depth| per stereo pixel, where the frame has depth.
-    errors: Vec<f32>,
+    /// |stereo − recorded depth| per stereo pixel, where the frame has depth, in bins of
+    /// [`ERROR_BIN_M`] (the last one for all beyond): a node that runs for hours keeps a
+    /// fixed amount of it.
+    errors: Vec<u64>,
     stats: LiveStats,
 }
 
@@ -106,9 +113,21 @@ impl LiveMultiview {
             feet: Vec::new(),
             rows: Vec::new(),
             marks: Default::default(),
-            errors: Vec::new(),
+            errors: vec![0; ERROR_BINS],
             stats: LiveStats::default(),
         }
+    }
+
+    /// As [`Self::new`], with plane-sweep stereo on key frames if `stereo`.
+    pub fn with_plane_sweep(
+        cfg: StereoConfig,
+        floor_y: f64,
+        foot_range_m: f64,
+        stereo: bool,
+    ) -> Self {
+        let sweep: Option<Box<dyn DepthEstimator + Send>> =
+            stereo.then(|| Box::new(PlaneSweep::new(cfg.clone())) as _);
+        Self::new(cfg, floor_y, foot_range_m, sweep)
     }
 
     pub fn stats(&self) -> &LiveStats {
@@ -117,10 +136,14 @@ impl LiveMultiview {
 
     /// The median |stereo − recorded depth| so far, where the frames had depth (the
     /// simulator's do), m.
-    pub fn median_abs_error_m(&mut self) -> Option<f64> {
-        let mid = self.errors.len() / 2;
-        (!self.errors.is_empty())
-            .then(|| *self.errors.select_nth_unstable_by(mid, f32::total_cmp).1 as f64)
+    pub fn median_abs_error_m(&self) -> Option<f64> {
+        let n: u64 = self.errors.iter().sum();
+        let mut below = 0;
+        let bin = self.errors.iter().position(|&c| {
+            below += c;
+            n > 0 && 2 * below > n
+        })?;
+        Some((bin as f64 + 0.5) * ERROR_BIN_M)
     }
 
     /// Fuses `frame`, taken by `camera` (with labels), into `mapper`.
@@ -192,7 +215,8 @@ impl LiveMultiview {
                 *d = s;
                 self.stats.stereo_pixels += 1;
                 if truth > 0.0 {
-                    self.errors.push((s - truth).abs());
+                    let bin = ((s - truth).abs() as f64 / ERROR_BIN_M) as usize;
+                    self.errors[bin.min(ERROR_BINS - 1)] += 1;
                 }
             }
         }
@@ -216,31 +240,10 @@ impl LiveMultiview {
         self.rows
             .extend((0..w).map(|u| foot_row(|v| labels.get_pixel(u, v).0[0] == FLOOR, h)));
         let mut cells: Vec<(i64, i64, [u8; 3], u8)> = Vec::new();
-        let to_image = |q: Vector3<f64>| {
-            f.camera()
-                .project(&(pose.rotation.inverse() * (q - pose.position)))
-        };
         for u in 2..w.saturating_sub(2) {
-            let Some(line) = self.contact_line(u as usize) else {
+            let Some((p, v)) = self.foot(f, u) else {
                 continue;
             };
-            let v = self.rows[u as usize].expect("a contact line has its row");
-            let (uf, vf) = (u as f64, v as f64 + 0.5);
-            let Some(t) = f.floor_hit(&self.floor, uf, vf, self.foot_range_m) else {
-                continue;
-            };
-            let p = pose.position + pose.rotation * (f.camera().ray(uf, vf) * t);
-            // The side edge of something standing on the floor is a vertical line; the floor
-            // seen below it lies beside and behind the thing, so its "foot" is not one.
-            let up = p + self.floor.normal * 0.1;
-            if let (Some(a), Some(b)) = (to_image(p), to_image(up)) {
-                let vertical = (b.0 - a.0, b.1 - a.1);
-                let sin = (line.0 * vertical.1 - line.1 * vertical.0).abs()
-                    / (line.0.hypot(line.1) * vertical.0.hypot(vertical.1)).max(1e-12);
-                if sin < VERTICAL_EDGE_SIN {
-                    continue;
-                }
-            }
             // Half a cell on along the ray: the thing fills at least half of that cell.
             let (dx, dz) = (p.x - pose.position.x, p.z - pose.position.z);
             let on = 0.5 * cell / dx.hypot(dz).max(1e-9);
@@ -270,6 +273,30 @@ impl LiveMultiview {
                 }
             }
         }
+    }
+
+    /// The foot in image column `u` of `f` (world point, and the row of the thing's
+    /// lowest pixel), if the floor's far edge there is a contact line: it runs on smoothly
+    /// and not along the image of a vertical line (the side edge of something standing on
+    /// the floor, whose floor below lies beside and behind it), within the foot range.
+    fn foot(&self, f: &ScaledFrame, u: u32) -> Option<(Vector3<f64>, u32)> {
+        let line = self.contact_line(u as usize)?;
+        let v = self.rows[u as usize]?;
+        let (uf, vf) = (u as f64, v as f64 + 0.5);
+        let t = f.floor_hit(&self.floor, uf, vf, self.foot_range_m)?;
+        let pose = &f.frame().pose;
+        let p = pose.position + pose.rotation * (f.camera().ray(uf, vf) * t);
+        let inverse = pose.rotation.inverse();
+        let to_image = |q: Vector3<f64>| f.camera().project(&(inverse * (q - pose.position)));
+        if let (Some(a), Some(b)) = (to_image(p), to_image(p + self.floor.normal * 0.1)) {
+            let vertical = (b.0 - a.0, b.1 - a.1);
+            let sin = (line.0 * vertical.1 - line.1 * vertical.0).abs()
+                / (line.0.hypot(line.1) * vertical.0.hypot(vertical.1)).max(1e-12);
+            if sin < VERTICAL_EDGE_SIN {
+                return None;
+            }
+        }
+        Some((p, v))
     }
 
     /// The direction in the image of the floor's far edge at column `u`, from the columns
@@ -309,7 +336,6 @@ fn foot_row(floor: impl Fn(u32) -> bool, h: u32) -> Option<u32> {
 mod tests {
     use super::*;
     use crate::config::MapperConfig;
-    use crate::depth::planesweep::PlaneSweep;
     use crate::voxels::NO_LABEL;
     use image::{GrayImage, Luma, RgbImage};
     use nalgebra::UnitQuaternion;
@@ -376,7 +402,7 @@ mod tests {
             scale: 1.0,
             ..Default::default()
         };
-        LiveMultiview::new(cfg.clone(), 0.0, 5.0, Some(Box::new(PlaneSweep::new(cfg))))
+        LiveMultiview::with_plane_sweep(cfg, 0.0, 5.0, true)
     }
 
     #[test]
