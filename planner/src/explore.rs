@@ -7,11 +7,11 @@
 //! or ten targets in a row add under 1 % of the seen area (`navone_runtime::frontier`, which
 //! the simulator's offline explorer shares).
 
-use crate::extract::{CostModel, Extractor};
+use crate::extract::{CostModel, Extractor, EPSILON};
 use crate::planner::{Plan, PlanError};
 use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
 use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
-use navone_runtime::map::{footprint_fits, OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::map::{clearance_cells, footprint_fits, OCC_FREE, OCC_OBSTACLE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,8 +34,18 @@ pub struct ExploreConfig {
     /// it, m/rad (a robot that keeps turning to the nearest frontier spends its time on
     /// the spot).
     pub turn_cost_m: f64,
+    /// Ways prefer cells this far from everything not seen to be free, m: a cell at the
+    /// footprint's limit costs [`EDGE_COST`] times one this clear, in between it falls
+    /// linearly. The shortest way hugs every corner at exactly the footprint's limit, where
+    /// the controller (which reads clearance to the cell's edge, and unseen cells as
+    /// obstacles) finds no arc that keeps to it and stands still until it gives up.
+    pub prefer_clear_m: f64,
     pub stop: StopRule,
 }
+
+/// How much more a step at the footprint's limit costs than one [clear
+/// enough](ExploreConfig::prefer_clear_m).
+pub const EDGE_COST: f32 = 8.0;
 
 impl Default for ExploreConfig {
     fn default() -> Self {
@@ -47,6 +57,7 @@ impl Default for ExploreConfig {
             blacklist_m: 1.0,
             choice_m: 2.0,
             turn_cost_m: 0.5,
+            prefer_clear_m: 0.45,
             stop: StopRule::default(),
         }
     }
@@ -188,10 +199,11 @@ impl Explorer {
         let before = kept.filter(|k| k.0 == target).map_or(seen, |k| k.1);
         let mut goal = vec![0f32; w * h];
         goal[target] = 1.0;
-        // No path belief: every cell costs the same, so the extractor finds the shortest way,
-        // on the map with every cell the footprint does not fit in made an obstacle (the way
-        // between waypoints keeps the robot's clearance, not only the cells of the search).
-        let maps = (vec![0f32; w * h], goal);
+        // The path belief is the clearance preference, so the extractor finds the shortest
+        // way that keeps clear where it can, on the map with every cell the footprint does
+        // not fit in made an obstacle (the way between waypoints keeps the robot's
+        // clearance, not only the cells of the search).
+        let maps = (self.clearance_belief(map), goal);
         let mut fitted = map.clone();
         for (v, fits) in fitted.occ.iter_mut().zip(&passable) {
             if !fits {
@@ -209,6 +221,24 @@ impl Explorer {
         let centre = t.pixel_center_to_world(Pixel::new((target / w) as i64, (target % w) as i64));
         self.target = Some(((centre.x, centre.y), before));
         Ok(Step::Goto(Box::new(plan)))
+    }
+
+    /// Per cell, a path belief in `(0, 1]` whose extraction cost `1 / (P + ε)` is
+    /// [`EDGE_COST`] times higher at the footprint's limit than at
+    /// [`ExploreConfig::prefer_clear_m`] from the nearest cell not seen to be free.
+    fn clearance_belief(&self, map: &TopDownMap) -> Vec<f32> {
+        let s = map.meta.meters_per_pixel;
+        let limit = self.cfg.robot_radius_m + self.cfg.margin_m;
+        let band = (self.cfg.prefer_clear_m - limit).max(s);
+        // P at the limit, so that 1 / (P + ε) is EDGE_COST times 1 / (1 + ε).
+        let edge = (1.0 + EPSILON) / EDGE_COST - EPSILON;
+        clearance_cells(map, |v| v != OCC_FREE)
+            .into_iter()
+            .map(|d| {
+                let k = ((d as f64 * s - limit) / band).clamp(0.0, 1.0) as f32;
+                edge + (1.0 - edge) * k
+            })
+            .collect()
     }
 }
 
@@ -373,6 +403,62 @@ mod tests {
             }
         }
         panic!("still exploring after 10 targets given up");
+    }
+
+    /// The least distance (m) from a point of `way` (sampled every half cell) to the centre
+    /// of a cell `map` has not seen to be free.
+    fn least_clearance(map: &TopDownMap, way: &[[f64; 3]]) -> f64 {
+        let t = map.transform();
+        let clear = clearance_cells(map, |v| v != OCC_FREE);
+        let step = t.meters_per_pixel / 2.0;
+        way.windows(2)
+            .flat_map(|s| {
+                let (a, b) = (s[0], s[1]);
+                let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
+                (0..=n).map(move |i| {
+                    let f = i as f64 / n as f64;
+                    (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]))
+                })
+            })
+            .map(|(x, z)| {
+                let p = t.world_to_pixel(x, z);
+                clear[p.row as usize * map.width() as usize + p.col as usize] as f64
+                    * t.meters_per_pixel
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn the_way_keeps_clear_of_corners_where_the_room_allows() {
+        // A 3 m wide room, unseen beyond its far end (x = 6.5 m), with a 1 m box in the
+        // middle between the robot and the frontier: the shortest way grazes the box's
+        // corners at the footprint's limit, 1 m of floor lies on either side of it.
+        let m = map(
+            &[
+                "##############",
+                "#............?",
+                "#............?",
+                "#...##.......?",
+                "#...##.......?",
+                "#............?",
+                "#............?",
+                "##############",
+            ],
+            10,
+        );
+        let start = Pose::from_yaw(1.25, 0.0, 2.0, -std::f64::consts::FRAC_PI_2);
+        let way = |prefer_clear_m| {
+            let cfg = ExploreConfig {
+                prefer_clear_m,
+                ..Default::default()
+            };
+            plan_of(Explorer::new(cfg).next(&m, &start).unwrap()).waypoints
+        };
+        let kept = least_clearance(&m, &way(ExploreConfig::default().prefer_clear_m));
+        assert!(kept >= 0.4, "the way passes {kept:.2} m from something");
+        // Without the preference the way is the shortest, at the limit (0.23 m).
+        let grazing = least_clearance(&m, &way(0.23));
+        assert!(grazing < 0.3, "the shortest way keeps {grazing:.2} m");
     }
 
     #[test]

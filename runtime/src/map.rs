@@ -305,18 +305,31 @@ impl TopDownMap {
 /// seen to be an obstacle: where a round robot's centre may be. Unknown cells are no
 /// obstacle here (an explorer plans through them).
 pub fn footprint_fits(map: &TopDownMap, radius_cells: f64) -> Vec<bool> {
-    let obstacles = GrayImage::from_fn(map.width(), map.height(), |x, y| {
-        Luma([if map.occ.get_pixel(x, y).0[0] == OCC_OBSTACLE {
+    let r2 = radius_cells * radius_cells;
+    squared_clearance(map, |v| v == OCC_OBSTACLE)
+        .map(|d2| d2 >= r2)
+        .collect()
+}
+
+/// Per cell (row-major), the distance in cells from its centre to the centre of the nearest
+/// cell whose occupancy value is `blocking` (unbounded when there is none).
+pub fn clearance_cells(map: &TopDownMap, blocking: impl Fn(u8) -> bool) -> Vec<f32> {
+    squared_clearance(map, blocking)
+        .map(|d2| d2.sqrt() as f32)
+        .collect()
+}
+
+fn squared_clearance(map: &TopDownMap, blocking: impl Fn(u8) -> bool) -> impl Iterator<Item = f64> {
+    let cells = GrayImage::from_fn(map.width(), map.height(), |x, y| {
+        Luma([if blocking(map.occ.get_pixel(x, y).0[0]) {
             255
         } else {
             0
         }])
     });
-    let r2 = radius_cells * radius_cells;
-    imageproc::distance_transform::euclidean_squared_distance_transform(&obstacles)
-        .pixels()
-        .map(|d| d.0[0] >= r2)
-        .collect()
+    imageproc::distance_transform::euclidean_squared_distance_transform(&cells)
+        .into_raw()
+        .into_iter()
 }
 
 /// Whether a circular footprint at `(x, z)` overlaps an obstacle cell (or leaves the map).
