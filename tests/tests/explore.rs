@@ -117,7 +117,9 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
         assert!(
             log.contains(", 0 steps in collision"),
             "{phase}: the robot touched an obstacle: {}",
-            log.lines().last().unwrap_or("")
+            log.lines()
+                .find(|l| l.contains("steps in collision"))
+                .unwrap_or("(no count in the log)")
         );
     }
     let stdout = String::from_utf8_lossy(&o.stdout);
