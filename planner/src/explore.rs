@@ -358,24 +358,29 @@ mod tests {
         "############",
     ];
 
-    /// The points along `way` (world waypoints, sampled every half cell) on cells `map` has
-    /// not seen.
-    fn unseen_on(map: &TopDownMap, way: &[[f64; 3]]) -> usize {
+    /// The cells of `map` under the points of `way` (world waypoints), sampled every half
+    /// cell along each segment.
+    fn cells_along(map: &TopDownMap, way: &[[f64; 3]]) -> Vec<Pixel> {
         let t = map.transform();
         let step = t.meters_per_pixel / 2.0;
         way.windows(2)
-            .map(|s| {
+            .flat_map(|s| {
                 let (a, b) = (s[0], s[1]);
                 let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
-                (0..=n)
-                    .filter(|&i| {
-                        let f = i as f64 / n as f64;
-                        let (x, z) = (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]));
-                        !map.is_observed(t.world_to_pixel(x, z))
-                    })
-                    .count()
+                (0..=n).map(move |i| {
+                    let f = i as f64 / n as f64;
+                    t.world_to_pixel(a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]))
+                })
             })
-            .sum()
+            .collect()
+    }
+
+    /// The points along `way` on cells `map` has not seen.
+    fn unseen_on(map: &TopDownMap, way: &[[f64; 3]]) -> usize {
+        cells_along(map, way)
+            .into_iter()
+            .filter(|&p| !map.is_observed(p))
+            .count()
     }
 
     #[test]
@@ -405,25 +410,15 @@ mod tests {
         panic!("still exploring after 10 targets given up");
     }
 
-    /// The least distance (m) from a point of `way` (sampled every half cell) to the centre
-    /// of a cell `map` has not seen to be free.
+    /// The least distance (m) from a point along `way` to the centre of a cell `map` has
+    /// not seen to be free.
     fn least_clearance(map: &TopDownMap, way: &[[f64; 3]]) -> f64 {
-        let t = map.transform();
         let clear = clearance_cells(map, |v| v != OCC_FREE);
-        let step = t.meters_per_pixel / 2.0;
-        way.windows(2)
-            .flat_map(|s| {
-                let (a, b) = (s[0], s[1]);
-                let n = ((b[0] - a[0]).hypot(b[2] - a[2]) / step).ceil().max(1.0) as usize;
-                (0..=n).map(move |i| {
-                    let f = i as f64 / n as f64;
-                    (a[0] + f * (b[0] - a[0]), a[2] + f * (b[2] - a[2]))
-                })
-            })
-            .map(|(x, z)| {
-                let p = t.world_to_pixel(x, z);
-                clear[p.row as usize * map.width() as usize + p.col as usize] as f64
-                    * t.meters_per_pixel
+        cells_along(map, way)
+            .into_iter()
+            .map(|p| {
+                let i = p.row as usize * map.width() as usize + p.col as usize;
+                clear[i] as f64 * map.meta.meters_per_pixel
             })
             .fold(f64::INFINITY, f64::min)
     }
