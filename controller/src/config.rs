@@ -101,10 +101,14 @@ pub struct ControllerConfig {
     /// Turning in place, the turn rate is this times the heading error (1/s).
     #[serde(default = "defaults::rotate_gain")]
     pub rotate_gain: f64,
-    /// Turn rate of the turn once round on the spot at the end of an exploration plan, rad/s
+    /// Turn rate of the turn round on the spot at the end of an exploration plan, rad/s
     /// (slow enough for the camera's frames to overlap).
     #[serde(default = "defaults::look_around_w")]
     pub look_around_w: f64,
+    /// How far that turn goes, degrees: a full circle by default; a camera that sees
+    /// `fov` degrees across has seen all about it after `360 - fov`.
+    #[serde(default = "defaults::look_around_deg")]
+    pub look_around_deg: f64,
     pub weights: Weights,
 }
 
@@ -148,6 +152,9 @@ mod defaults {
     }
     pub fn look_around_w() -> f64 {
         1.5
+    }
+    pub fn look_around_deg() -> f64 {
+        360.0
     }
 }
 
@@ -201,6 +208,7 @@ impl Default for ControllerConfig {
             align_ahead: defaults::align_ahead(),
             rotate_gain: defaults::rotate_gain(),
             look_around_w: defaults::look_around_w(),
+            look_around_deg: defaults::look_around_deg(),
             weights: Weights {
                 obstacle: 0.05,
                 path_distance: 1.0,
@@ -283,6 +291,13 @@ impl ControllerConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(field, v.to_string(), "a finite number ≥ 0");
             }
+        }
+        if !(self.look_around_deg > 0.0 && self.look_around_deg <= 360.0) {
+            return bad(
+                "look_around_deg",
+                self.look_around_deg.to_string(),
+                "degrees in (0, 360]",
+            );
         }
         if self.dt > self.sim_time {
             return bad("dt", self.dt.to_string(), "dt ≤ sim_time");

@@ -87,7 +87,7 @@ pub struct Dwa {
     flip_count: usize,
     last_turn: f64,
     latched: Option<Status>,
-    /// At the goal, turn once round on the spot before reporting `reached`.
+    /// At the goal, turn round on the spot (`look_around_deg`) before reporting `reached`.
     look_around: Option<LookAround>,
 }
 
@@ -145,8 +145,8 @@ impl Dwa {
         self.look_around = None;
     }
 
-    /// The current plan ends at an exploration target: once there, turn once round on the
-    /// spot (so that the camera sees all about it), then report `reached`.
+    /// The current plan ends at an exploration target: once there, turn round on the spot
+    /// (`look_around_deg`, so that the camera sees all about it), then report `reached`.
     pub fn look_around_at_goal(&mut self) {
         self.look_around = Some(LookAround::default());
     }
@@ -290,21 +290,22 @@ impl Dwa {
     }
 
     /// At the goal of a plan that asks to look around: brake and turn left until the robot
-    /// has turned a full circle; `None` once it has (the turn stays done for a new plan to
+    /// has turned `look_around_deg`; `None` once it has (the turn stays done for a new plan to
     /// the same goal) or when the plan does not ask.
     fn turn_round(&mut self, pose: &UnicycleState) -> Option<Command> {
+        let c = self.cfg;
+        let full = c.look_around_deg.to_radians();
         let turn = self.look_around.as_mut()?;
-        if turn.turned >= std::f64::consts::TAU {
+        if turn.turned >= full {
             return None;
         }
         if let Some(last) = turn.last_yaw {
             turn.turned += wrap_angle(pose.yaw - last).abs();
         }
         turn.last_yaw = Some(pose.yaw);
-        if turn.turned >= std::f64::consts::TAU {
+        if turn.turned >= full {
             return None;
         }
-        let c = self.cfg;
         let period = 1.0 / c.rate_hz;
         let (w_lo, w_hi) = self.turn_window();
         Some(Command {

@@ -229,16 +229,20 @@ fn bad_config_is_refused_with_file_line_and_field() {
     assert!(e.contains("c.ron") && e.contains("v_max is -0.5"), "{e}");
 }
 
-/// At the end of an exploration plan the robot turns once round on the spot (so the camera
-/// sees all about it) and only then reports `reached`; at the end of any other plan it
-/// reports `reached` at once.
+/// At the end of an exploration plan the robot turns on the spot as far as configured (a
+/// full circle, or less for a camera whose view covers the rest) and only then reports
+/// `reached`; at the end of any other plan it reports `reached` at once.
 #[test]
-fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
+fn at_an_exploration_target_it_turns_round_before_it_reports_reached() {
     let m = corridor();
     let plan = [[0.5, 0.0, 1.0], [2.0, 0.0, 1.0]];
-    let c = cfg();
-    let period = 1.0 / c.rate_hz;
-    for look in [false, true] {
+    for look_deg in [None, Some(360.0), Some(270.0)] {
+        let c = ControllerConfig {
+            look_around_deg: look_deg.unwrap_or(360.0),
+            ..cfg()
+        };
+        let period = 1.0 / c.rate_hz;
+        let look = look_deg.is_some();
         let mut dwa = Dwa::new(c);
         dwa.set_map(&m);
         dwa.set_plan(&plan, 0.0);
@@ -266,11 +270,15 @@ fn at_an_exploration_target_it_turns_once_round_before_it_reports_reached() {
             }
             (s, t) = (next, t + period);
         }
-        if look {
-            assert!(turned >= 2.0 * PI, "turned {turned:.2} rad at the goal");
+        if let Some(deg) = look_deg {
+            let full = f64::to_radians(deg);
             assert!(
-                turned < 2.0 * PI + 0.3,
-                "turned {turned:.2} rad at the goal"
+                turned >= full,
+                "turned {turned:.2} rad at the goal, not {deg}°"
+            );
+            assert!(
+                turned < full + 0.3,
+                "turned {turned:.2} rad at the goal, not {deg}°"
             );
         } else {
             assert!(turned < 0.3, "turned {turned:.2} rad at a plain goal");

@@ -26,7 +26,10 @@ pub struct ExploreConfig {
     /// A target is a reachable cell within this distance of a frontier, m.
     pub reach_m: f64,
     /// Frontier cells within this distance of a visited or unreachable target are not
-    /// chased again, m.
+    /// chased again, m. The robot has looked round there: what is still unseen so close is
+    /// mostly the inside of furniture, whose feet a monocular map draws and whose tops it
+    /// does not (at 1.0 m, one run on house_007 spent its last 40 s visiting such edges of
+    /// one room and saw 82.9 % of the house; at 1.5 m, 95.5 %).
     pub blacklist_m: f64,
     /// A new target is chosen among those up to this much further than the nearest, m…
     pub choice_m: f64,
@@ -54,7 +57,7 @@ impl Default for ExploreConfig {
             margin_m: 0.05,
             min_frontier_m: 0.4,
             reach_m: 0.5,
-            blacklist_m: 1.0,
+            blacklist_m: 1.5,
             choice_m: 2.0,
             turn_cost_m: 0.5,
             prefer_clear_m: 0.45,

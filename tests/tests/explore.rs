@@ -38,6 +38,10 @@ fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> S
             format!("{:?}", root.join("configs/controller.ron")),
         ),
         (
+            r#""configs/controller-explore.ron""#.to_string(),
+            format!("{:?}", root.join("configs/controller-explore.ron")),
+        ),
+        (
             r#""models/navone-tiny.safetensors""#.to_string(),
             format!("{:?}", root.join("models/navone-tiny.safetensors")),
         ),

@@ -6,7 +6,7 @@
 //! supervisor says the loop is whole (`ready`): a node down, a supervisor holding or gone
 //! all hold the robot still. Whatever ends the node (a signal, an error, a panic unwinding,
 //! a lost supervisor) ends with a zero command. At the end of an exploration plan (`explore`)
-//! it turns once round on the spot before it reports `reached`.
+//! it turns round on the spot (`look_around_deg`) before it reports `reached`.
 
 use anyhow::Result;
 use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
