@@ -98,6 +98,10 @@ pub struct ControllerConfig {
     /// The path-alignment critic looks this far ahead of an arc's end, m.
     #[serde(default = "defaults::align_ahead")]
     pub align_ahead: f64,
+    /// Where the plan runs closer to an obstacle than the footprint and the inflation, it
+    /// is followed bent away from it by up to this much, m (0: as sent).
+    #[serde(default = "defaults::plan_push")]
+    pub plan_push: f64,
     /// Turning in place, the turn rate is this times the heading error (1/s).
     #[serde(default = "defaults::rotate_gain")]
     pub rotate_gain: f64,
@@ -146,6 +150,9 @@ mod defaults {
     }
     pub fn align_ahead() -> f64 {
         0.3
+    }
+    pub fn plan_push() -> f64 {
+        0.15
     }
     pub fn rotate_gain() -> f64 {
         2.0
@@ -206,6 +213,7 @@ impl Default for ControllerConfig {
             watch_margin: defaults::watch_margin(),
             brake_margin: defaults::brake_margin(),
             align_ahead: defaults::align_ahead(),
+            plan_push: defaults::plan_push(),
             rotate_gain: defaults::rotate_gain(),
             look_around_w: defaults::look_around_w(),
             look_around_deg: defaults::look_around_deg(),
@@ -286,6 +294,7 @@ impl ControllerConfig {
             ("watch_margin", self.watch_margin),
             ("brake_margin", self.brake_margin),
             ("align_ahead", self.align_ahead),
+            ("plan_push", self.plan_push),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

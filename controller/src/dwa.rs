@@ -124,9 +124,25 @@ impl Dwa {
         &self.cfg
     }
 
-    /// Takes a new map (computes its distance field once).
+    /// Takes a new map (computes its distance field once); the plan is followed clear of
+    /// what it shows.
     pub fn set_map(&mut self, map: &TopDownMap) {
         self.field = Some(ObstacleField::new(map));
+        self.keep_plan_clear();
+    }
+
+    /// Bends the plan followed away from obstacles it runs too close to, on the map there
+    /// is ([`PlanPath::keep_clear`]).
+    fn keep_plan_clear(&mut self) {
+        let (Some(field), c) = (&self.field, &self.cfg) else {
+            return;
+        };
+        if c.plan_push > 0.0 {
+            let need = c.radius + c.inflation;
+            let spacing = field.cell_size();
+            self.plan
+                .keep_clear(spacing, |p| field.push_clear(p, need, c.plan_push));
+        }
     }
 
     pub fn clear_map(&mut self) {
@@ -136,6 +152,7 @@ impl Dwa {
     /// Takes a new plan (world waypoints) received at `now`; following starts over.
     pub fn set_plan(&mut self, waypoints: &[[f64; 3]], now: f64) {
         self.plan.set(waypoints);
+        self.keep_plan_clear();
         self.plan_stamp = Some(now);
         self.progress = 0.0;
         self.progress_mark = (0.0, now);

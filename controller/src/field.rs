@@ -49,6 +49,36 @@ impl ObstacleField {
         }
     }
 
+    /// The map's cell size, m.
+    pub fn cell_size(&self) -> f64 {
+        self.transform.meters_per_pixel
+    }
+
+    /// `p` moved up the clearance's slope until it has `need` metres of clearance, or has
+    /// moved `max_push` metres, or the slope ends (the middle of a passage narrower than
+    /// twice `need`); `p` itself where it already has `need`.
+    pub fn push_clear(&self, p: [f64; 2], need: f64, max_push: f64) -> [f64; 2] {
+        let h = self.cell_size();
+        let step = h / 4.0;
+        let (mut q, mut here) = (p, self.clearance(p[0], p[1]));
+        let mut moved = 0.0;
+        while here < need && moved + step <= max_push {
+            let gx = self.clearance(q[0] + h, q[1]) - self.clearance(q[0] - h, q[1]);
+            let gz = self.clearance(q[0], q[1] + h) - self.clearance(q[0], q[1] - h);
+            let g = gx.hypot(gz);
+            if g < 1e-9 {
+                break;
+            }
+            let next = [q[0] + step * gx / g, q[1] + step * gz / g];
+            let there = self.clearance(next[0], next[1]);
+            if there <= here {
+                break;
+            }
+            (q, here, moved) = (next, there, moved + step);
+        }
+        q
+    }
+
     /// Clearance in metres at a world point, interpolated bilinearly between cell centres
     /// (0 outside the map).
     pub fn clearance(&self, x: f64, z: f64) -> f64 {
@@ -63,5 +93,52 @@ impl ObstacleField {
         let top = at(r0, c0) * (1.0 - ac) + at(r0, c0 + 1) * ac;
         let bottom = at(r0 + 1, c0) * (1.0 - ac) + at(r0 + 1, c0 + 1) * ac;
         top * (1.0 - ar) + bottom * ar
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{Rgb, RgbImage};
+    use navone_runtime::map::OCC_OBSTACLE;
+    use navone_runtime::MapMeta;
+
+    /// 3 m × 2 m of 5 cm cells, walls along z < 0.2 and z ≥ 1.8: a passage 1.6 m wide.
+    fn passage() -> ObstacleField {
+        let (w, h) = (60, 40);
+        let occ = GrayImage::from_fn(w, h, |_, y| {
+            Luma([if (4..36).contains(&y) {
+                OCC_FREE
+            } else {
+                OCC_OBSTACLE
+            }])
+        });
+        let rgb = RgbImage::from_pixel(w, h, Rgb([128, 128, 128]));
+        let sem = GrayImage::new(w, h);
+        let map = TopDownMap::new(MapMeta::at_origin(w, h, 0.05), rgb, sem, occ).unwrap();
+        ObstacleField::new(&map)
+    }
+
+    #[test]
+    fn a_point_too_near_a_wall_is_pushed_away_from_it_and_no_further_than_asked() {
+        let f = passage();
+        // Already clear: stays.
+        assert_eq!(f.push_clear([1.5, 1.0], 0.3, 0.15), [1.5, 1.0]);
+        // Near the lower wall, 0.3 m asked: pushed straight up, a step past it at most.
+        let p = f.push_clear([1.5, 0.3], 0.3, 0.5);
+        assert!((p[0] - 1.5).abs() < 0.01, "{p:?}");
+        assert!(f.clearance(p[0], p[1]) >= 0.3, "{p:?}");
+        let over = f.clearance(p[0], p[1]) - 0.3;
+        assert!(
+            over < 0.05 / 4.0 + 1e-6,
+            "pushed on past the clearance asked: {p:?}"
+        );
+        // No further than max_push.
+        let p = f.push_clear([1.5, 0.3], 0.3, 0.1);
+        assert!((p[1] - 0.3).abs() <= 0.1 + 1e-9, "{p:?}");
+        assert!(p[1] > 0.35, "{p:?}");
+        // Asked for more than the passage has: stops near its middle, never through it.
+        let p = f.push_clear([1.5, 0.3], 2.0, 3.0);
+        assert!((p[1] - 1.0).abs() < 0.1, "{p:?}");
     }
 }

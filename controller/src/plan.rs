@@ -1,6 +1,7 @@
 //! The plan as the controller follows it: a ground-plane polyline with cumulative arc
 //! lengths, projection of the robot onto it (searched only just ahead of the progress made,
-//! so that a plan that passes a place twice is not short-cut) and the look-ahead point.
+//! so that a plan that passes a place twice is not short-cut) and the look-ahead point; and
+//! the same plan bent clear of obstacles where it runs closer than the robot should.
 
 /// A polyline of `(x, z)` points.
 #[derive(Debug, Clone, Default)]
@@ -8,6 +9,8 @@ pub struct PlanPath {
     pub points: Vec<[f64; 2]>,
     /// Arc length at each point.
     pub arc: Vec<f64>,
+    /// The waypoints as the planner sent them.
+    sent: Vec<[f64; 2]>,
 }
 
 fn project(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2]) {
@@ -28,21 +31,55 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 impl PlanPath {
     /// Replaces the points (`[x, y, z]` world waypoints), reusing the buffers.
     pub fn set(&mut self, waypoints: &[[f64; 3]]) {
+        self.sent.clear();
+        self.sent.extend(waypoints.iter().map(|w| [w[0], w[2]]));
         self.points.clear();
         self.arc.clear();
-        for w in waypoints {
-            let p = [w[0], w[2]];
-            if let Some(&last) = self.points.last() {
-                if dist(last, p) < 1e-9 {
-                    continue;
-                }
-                self.arc
-                    .push(self.arc.last().copied().unwrap_or(0.0) + dist(last, p));
-            } else {
-                self.arc.push(0.0);
-            }
-            self.points.push(p);
+        for i in 0..self.sent.len() {
+            self.push(self.sent[i]);
         }
+    }
+
+    /// The plan as sent, sampled every `spacing` metres along each leg, with every sample
+    /// but the first and the goal moved by `clear` (the obstacle field's push out of the
+    /// robot's inflation band): a planner's path may cut round a door frame closer than the
+    /// controller's footprint, and followed as it is, every arc along it then looks like a
+    /// collision and the robot stands before the door.
+    pub fn keep_clear(&mut self, spacing: f64, clear: impl Fn([f64; 2]) -> [f64; 2]) {
+        self.points.clear();
+        self.arc.clear();
+        let n = self.sent.len();
+        for i in 0..n {
+            let a = self.sent[i];
+            if i == 0 || i + 1 == n {
+                self.push(a);
+            }
+            let Some(&b) = self.sent.get(i + 1) else {
+                break;
+            };
+            let k = (dist(a, b) / spacing).ceil().max(1.0) as usize;
+            for j in 1..k {
+                let t = j as f64 / k as f64;
+                self.push(clear([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]));
+            }
+            if i + 2 < n {
+                self.push(clear(b));
+            }
+        }
+    }
+
+    /// Appends a point unless it repeats the last.
+    fn push(&mut self, p: [f64; 2]) {
+        if let Some(&last) = self.points.last() {
+            if dist(last, p) < 1e-9 {
+                return;
+            }
+            let s = self.arc.last().copied().unwrap_or(0.0) + dist(last, p);
+            self.arc.push(s);
+        } else {
+            self.arc.push(0.0);
+        }
+        self.points.push(p);
     }
 
     pub fn is_empty(&self) -> bool {
@@ -137,5 +174,35 @@ mod tests {
         // A window that starts past the first leg does not see it.
         let (s, _) = p.locate([1.0, 0.1], 2.5, 1.0);
         assert!(s >= 2.0);
+    }
+
+    /// Kept clear, the plan is sampled along its legs and every sample but the two ends
+    /// moved; done again (a new map), it starts from the plan as sent, not the moved one.
+    #[test]
+    fn kept_clear_the_ends_stay_and_the_rest_moves_from_the_plan_as_sent() {
+        let mut p = PlanPath::default();
+        p.set(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.5]]);
+        let up = |q: [f64; 2]| [q[0], q[1] + 0.1];
+        for _ in 0..2 {
+            p.keep_clear(0.25, up);
+            let want = [
+                [0.0, 0.0],
+                [0.25, 0.1],
+                [0.5, 0.1],
+                [0.75, 0.1],
+                [1.0, 0.1],
+                [1.0, 0.35],
+                [1.0, 0.5],
+            ];
+            assert_eq!(p.points.len(), want.len(), "{:?}", p.points);
+            for (q, w) in p.points.iter().zip(want) {
+                assert!(dist(*q, w) < 1e-12, "{:?}", p.points);
+            }
+            let along: f64 = want.windows(2).map(|w| dist(w[0], w[1])).sum();
+            assert!(
+                (p.length() - along).abs() < 1e-12,
+                "arc lengths of the moved plan"
+            );
+        }
     }
 }

@@ -83,6 +83,38 @@ fn ninety_degree_turn_through_a_door() {
     }
 }
 
+/// A plan that comes at a door diagonally and runs through it 0.16 m from the left jamb,
+/// closer than the footprint's 0.18 m (as a planner's path on a coarse grid does), the
+/// robot starting at rest 0.35 m from the wall: followed as sent, every arc that turns
+/// into the door either touches the jamb or leaves the plan, and the robot gives up
+/// (`no_progress`); followed bent clear of the jamb, it drives through.
+#[test]
+fn a_plan_that_cuts_round_a_door_frame_is_followed_clear_of_it() {
+    let m = two_rooms();
+    let plan = [[1.2, 0.0, 2.55], [2.16, 0.0, 2.9], [2.16, 0.0, 4.5]];
+    // Facing along the first leg: forward (-sin yaw, -cos yaw) ∥ (0.96, 0.35).
+    let heading = f64::atan2(-0.96, -0.35);
+    for push in [0.0, cfg().plan_push] {
+        let c = ControllerConfig {
+            plan_push: push,
+            ..cfg()
+        };
+        let d = drive(&mut Dwa::new(c), &m, &plan, &facing(1.2, 2.55, heading));
+        if push == 0.0 {
+            assert!(!d.reached, "reached along the plan as sent");
+            assert_eq!(d.status, Status::Blocked(BlockReason::NoProgress));
+            continue;
+        }
+        assert!(
+            d.reached,
+            "{:?} {:.2} m from the goal",
+            d.status, d.final_goal_distance
+        );
+        assert_eq!(d.collision_steps, 0);
+        assert_clears_the_door(&d.trajectory, c.radius);
+    }
+}
+
 /// Measured from the geometry, not by the check `drive` counts with: wherever the robot is
 /// level with the wall (z in [2.9, 3.1], within its radius) its footprint lies inside the
 /// door's x ∈ [2.0, 2.8], and it did go through.
