@@ -73,41 +73,57 @@ pub fn episode_ids(data: &Path, split: &str) -> Vec<String> {
         .collect()
 }
 
-/// `val_unseen` episodes of [`dataset`] that the shipped checkpoint solves open-loop (its
-/// plan ends within the success radius), shortest route first: the missions of the fault
-/// tests run the main job's own planner and need goals it reaches.
+/// An episode of [`dataset`] that the shipped checkpoint solves open-loop.
+#[derive(Debug, Clone)]
+pub struct Solved {
+    pub id: String,
+    pub scene_id: String,
+    /// Length of the network's path, m.
+    pub tl: f64,
+}
+
+/// The episodes of `split` of [`dataset`] that the shipped checkpoint solves open-loop (its
+/// plan ends within the success radius) along a route of at least 2 m, shortest first.
+pub fn solved_episodes(split: &str) -> Vec<Solved> {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("eval.json");
+    run_ok(
+        Command::new(binary("navone-planner"))
+            .current_dir(workspace())
+            .args(["eval", "--planner", "navone", "--cost", "paper"])
+            .args(["--split", split, "--data"])
+            .arg(dataset())
+            .arg("--out")
+            .arg(&report),
+    );
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let mut ok: Vec<Solved> = r["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["success"] == true && e["tl"].as_f64().unwrap() >= 2.0)
+        .map(|e| Solved {
+            id: e["episode_id"].as_str().unwrap().to_string(),
+            scene_id: e["scene_id"].as_str().unwrap().to_string(),
+            tl: e["tl"].as_f64().unwrap(),
+        })
+        .collect();
+    ok.sort_by(|a, b| a.tl.total_cmp(&b.tl));
+    ok
+}
+
+/// `val_unseen` episodes of [`dataset`] that the shipped checkpoint solves open-loop,
+/// shortest route first: the missions of the fault tests run the main job's own planner and
+/// need goals it reaches.
 pub fn navone_episodes() -> &'static [String] {
     static IDS: OnceLock<Vec<String>> = OnceLock::new();
     IDS.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let report = dir.path().join("eval.json");
-        run_ok(
-            Command::new(binary("navone-planner"))
-                .current_dir(workspace())
-                .args(["eval", "--planner", "navone", "--cost", "paper"])
-                .args(["--split", "val_unseen", "--data"])
-                .arg(dataset())
-                .arg("--out")
-                .arg(&report),
-        );
-        let r: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
-        let mut ok: Vec<(f64, String)> = r["episodes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|e| e["success"] == true && e["tl"].as_f64().unwrap() >= 2.0)
-            .map(|e| {
-                let id = e["episode_id"].as_str().unwrap().to_string();
-                (e["tl"].as_f64().unwrap(), id)
-            })
-            .collect();
-        ok.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let ok = solved_episodes("val_unseen");
         assert!(
             ok.len() >= 4,
             "the shipped checkpoint solves only {ok:?} of the test dataset"
         );
-        ok.into_iter().map(|(_, id)| id).collect()
+        ok.into_iter().map(|s| s.id).collect()
     })
 }
 

@@ -1,19 +1,25 @@
 //! Explore, map, navigate as a user runs it: `configs/explore.ron` (the shipped config, on a
 //! house of the test dataset) explores with the sim camera, the live mapper mapping from its
 //! images alone and the frontier planner, saves the map it built, then drives the episode on
-//! that map with NavOne. The mission's success on the built map is not asserted yet: a short
-//! exploration covers too little of the test house (the README's explore section has the
-//! figures).
+//! that map with NavOne: on the test dataset's smallest house it must reach the goal on the
+//! map it built.
 
+use navone_runtime::map::OCC_FREE;
+use navone_runtime::{DatasetLayout, TopDownMap};
 use navone_tests::{
-    binary, dataset, episode_ids, mission_of_batch_episode, namespace, navone_episodes,
-    one_mission_at_a_time, run_ok, show, workspace, Running,
+    binary, dataset, episode_ids, mission_of_batch_episode, namespace, one_mission_at_a_time,
+    run_ok, show, solved_episodes, workspace, Running,
 };
 use serde_json::Value;
 
-/// `configs/explore.ron` for episode `id` of the test dataset, with a test's namespace and
-/// output folder and an exploration budget of `budget_s`.
-fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> String {
+/// `configs/explore.ron` for episode `id` of `split` of the test dataset, with a test's
+/// namespace and output folder and an exploration budget of `budget_s`.
+fn explore_config(
+    ns: &str,
+    (split, id): (&str, &str),
+    out: &std::path::Path,
+    budget_s: f64,
+) -> String {
     let root = workspace();
     let text = std::fs::read_to_string(root.join("configs/explore.ron")).unwrap();
     let swaps = [
@@ -23,7 +29,7 @@ fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> S
         ),
         (
             r#"data: "out/data", split: "val_unseen", id: "3""#.to_string(),
-            format!(r#"data: {:?}, split: "val_unseen", id: {id:?}"#, dataset()),
+            format!(r#"data: {:?}, split: {split:?}, id: {id:?}"#, dataset()),
         ),
         (
             r#"out: "out/explore""#.to_string(),
@@ -55,15 +61,33 @@ fn explore_config(ns: &str, id: &str, out: &std::path::Path, budget_s: f64) -> S
     })
 }
 
+/// The shortest route the shipped checkpoint solves among the `val_seen` episodes (new
+/// instructions in houses it was trained in) of the house with the least free floor.
+fn episode_in_the_smallest_house() -> String {
+    let layout = DatasetLayout::new(dataset());
+    let free_cells = |scene: &str| {
+        let map = TopDownMap::load(&layout.scene_dir(scene)).unwrap();
+        map.occ.pixels().filter(|p| p.0[0] == OCC_FREE).count()
+    };
+    let solved = solved_episodes("val_seen");
+    let smallest = solved
+        .iter()
+        .map(|s| &s.scene_id)
+        .min_by_key(|scene| free_cells(scene))
+        .expect("the shipped checkpoint solves no val_seen episode of the test dataset");
+    let ep = solved.iter().find(|s| &s.scene_id == smallest).unwrap();
+    ep.id.clone()
+}
+
 #[test]
 fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     let _one = one_mission_at_a_time();
-    // The shortest route the shipped checkpoint solves on the generated map.
-    let id = &navone_episodes()[0];
+    let ep = episode_in_the_smallest_house();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let cfg = tmp.path().join("explore.ron");
-    std::fs::write(&cfg, explore_config(&namespace("explore"), id, &out, 90.0)).unwrap();
+    let text = explore_config(&namespace("explore"), ("val_seen", &ep), &out, 200.0);
+    std::fs::write(&cfg, text).unwrap();
     let o = Running::supervisor(&cfg).wait();
     let r: Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
@@ -103,17 +127,17 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
         nav_log.contains(&*out.join("map").to_string_lossy()),
         "{nav_log}"
     );
-    // The navigate phase ran its course on that map (reached or not: a 90 s exploration
-    // covers about 45 % of this house, and the goal may lie outside it), and neither phase
-    // touched anything.
-    assert!(
-        ["reached", "failed"].contains(&r["result"].as_str().unwrap()),
+    // 200 s see most of this house (95 % in one run) and map it well enough for the robot to
+    // reach the goal on its own map; neither phase touched anything.
+    assert_eq!(
+        r["result"],
+        "reached",
         "{}: exploration {e}, map {m}, {}",
         r["reason"],
         show(&o)
     );
-    assert!(m["free_iou"].as_f64().unwrap() > 0.3, "{m}");
-    assert!(e["coverage"].as_f64().unwrap() > 0.3, "{e}");
+    assert!(m["free_iou"].as_f64().unwrap() >= 0.8, "{m}");
+    assert!(e["coverage"].as_f64().unwrap() >= 0.8, "{e}");
     // The simulator checks the footprint against the true house (the supervisor's own
     // count is against the map it is sent, in exploration a map still being made).
     for phase in ["explore", "navigate"] {
@@ -140,11 +164,8 @@ fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
     let out = tmp.path().join("batch");
     let cfg = tmp.path().join("explore.ron");
     let ids = episode_ids(dataset(), "val_unseen");
-    std::fs::write(
-        &cfg,
-        explore_config(&namespace("xbatch"), &ids[0], &out, 45.0),
-    )
-    .unwrap();
+    let text = explore_config(&namespace("xbatch"), ("val_unseen", &ids[0]), &out, 45.0);
+    std::fs::write(&cfg, text).unwrap();
     let report = tmp.path().join("batch.json");
     let stdout = run_ok(
         std::process::Command::new(binary("navone-supervisor"))
