@@ -3,6 +3,11 @@
 //! so that a plan that passes a place twice is not short-cut) and the look-ahead point; and
 //! the same plan bent clear of obstacles where it runs closer than the robot should.
 
+/// Most samples along a plan kept clear (plus its waypoints): a plan whose waypoints lie
+/// far apart (finite, so valid, but kilometres off) is sampled more coarsely rather than
+/// into an unbounded path on the node's event loop.
+pub const MAX_CLEAR_SAMPLES: usize = 4096;
+
 /// A polyline of `(x, z)` points.
 #[derive(Debug, Clone, Default)]
 pub struct PlanPath {
@@ -44,27 +49,26 @@ impl PlanPath {
     /// but the first and the goal moved by `clear` (the obstacle field's push out of the
     /// robot's inflation band): a planner's path may cut round a door frame closer than the
     /// controller's footprint, and followed as it is, every arc along it then looks like a
-    /// collision and the robot stands before the door.
+    /// collision and the robot stands before the door. A plan longer than
+    /// [`MAX_CLEAR_SAMPLES`] spacings is sampled more coarsely.
     pub fn keep_clear(&mut self, spacing: f64, clear: impl Fn([f64; 2]) -> [f64; 2]) {
         self.points.clear();
         self.arc.clear();
-        let n = self.sent.len();
-        for i in 0..n {
-            let a = self.sent[i];
-            if i == 0 || i + 1 == n {
-                self.push(a);
-            }
-            let Some(&b) = self.sent.get(i + 1) else {
-                break;
-            };
+        let Some(&first) = self.sent.first() else {
+            return;
+        };
+        let length: f64 = self.sent.windows(2).map(|w| dist(w[0], w[1])).sum();
+        let spacing = spacing.max(length / MAX_CLEAR_SAMPLES as f64);
+        self.push(first);
+        let last = self.sent.len() - 1;
+        for i in 0..last {
+            let (a, b) = (self.sent[i], self.sent[i + 1]);
             let k = (dist(a, b) / spacing).ceil().max(1.0) as usize;
             for j in 1..k {
                 let t = j as f64 / k as f64;
                 self.push(clear([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]));
             }
-            if i + 2 < n {
-                self.push(clear(b));
-            }
+            self.push(if i + 1 == last { b } else { clear(b) });
         }
     }
 
@@ -204,5 +208,14 @@ mod tests {
                 "arc lengths of the moved plan"
             );
         }
+        // A waypoint a million kilometres off: sampled coarsely, not into 2e10 points.
+        p.set(&[[0.0, 0.0, 0.0], [1e9, 0.0, 0.0], [1e9, 0.0, 1.0]]);
+        p.keep_clear(0.05, up);
+        assert!(
+            p.points.len() <= MAX_CLEAR_SAMPLES + 3,
+            "{}",
+            p.points.len()
+        );
+        assert_eq!(p.points.last(), Some(&[1e9, 1.0]));
     }
 }

@@ -70,9 +70,10 @@ fn episode_in_the_smallest_house() -> String {
         map.occ.pixels().filter(|p| p.0[0] == OCC_FREE).count()
     };
     let solved = solved_episodes("val_seen");
-    let smallest = solved
-        .iter()
-        .map(|s| &s.scene_id)
+    // Each house once (its map is read from disk), not once per episode.
+    let houses: std::collections::BTreeSet<&String> = solved.iter().map(|s| &s.scene_id).collect();
+    let smallest = houses
+        .into_iter()
         .min_by_key(|scene| free_cells(scene))
         .expect("the shipped checkpoint solves no val_seen episode of the test dataset");
     let ep = solved.iter().find(|s| &s.scene_id == smallest).unwrap();
