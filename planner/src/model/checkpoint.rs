@@ -4,7 +4,6 @@
 //! shapes. Written atomically.
 
 use super::config::{ConfigError, ModelConfig};
-use super::layers::{column_major, is_linear_weight};
 use super::navone::NavOne;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
@@ -56,7 +55,8 @@ pub struct Loaded {
 
 impl Loaded {
     /// The model rebuilt for inference only: its tensors are copies, detached from the
-    /// variables, with every linear weight stored column-major (see [`column_major`]).
+    /// variables (so that nothing tracks ops, the fused inference kernels run, linear
+    /// weights are packed once and the variables can be freed).
     pub fn into_inference(self) -> Result<NavOne, CheckpointError> {
         let config = self.model.config.clone();
         let tensors = inference_tensors(&self.vars)?;
@@ -72,20 +72,11 @@ impl Loaded {
     }
 }
 
-/// Copies of the variables for a model that only infers: detached (so that nothing tracks
-/// ops, the fused inference kernels run and the variables can be freed), with every linear
-/// weight stored column-major (see [`column_major`]).
+/// Copies of the variables for a model that only infers, detached from them.
 pub fn inference_tensors(vars: &VarMap) -> candle_core::Result<HashMap<String, Tensor>> {
     named_tensors(vars)
         .into_iter()
-        .map(|(name, t)| {
-            let t = if is_linear_weight(&name, &t) {
-                column_major(&t)?
-            } else {
-                t.copy()?.detach()
-            };
-            Ok((name, t))
-        })
+        .map(|(name, t)| Ok((name, t.copy()?.detach())))
         .collect()
 }
 

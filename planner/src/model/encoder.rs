@@ -60,7 +60,7 @@ impl Encoder {
             let vb = vb.pp("spatial_query");
             let w = vb.get_with_hints((c.dim, c.dim), "weight", candle_nn::Init::Const(0.0))?;
             let b = vb.get_with_hints(c.dim, "bias", candle_nn::Init::Const(0.0))?;
-            Some(Linear::new(w, Some(b)))
+            Some(Linear::new(w, Some(b))?)
         } else {
             None
         };

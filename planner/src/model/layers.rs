@@ -10,22 +10,34 @@ use candle_nn::VarBuilder;
 
 /// A fully connected layer (candle-nn's variables and initialisation) that multiplies the
 /// input as one `[rows, in]` matrix: candle-nn's `Linear` broadcasts its weight over a 3-D
-/// input's batch, whose backward then sums a `[B, out, in]` gradient over the batch.
-pub struct Linear {
-    weight: Tensor,
-    bias: Option<Tensor>,
+/// input's batch, whose backward then sums a `[B, out, in]` gradient over the batch. A
+/// weight no gradient reaches (a model rebuilt for inference, the frozen text encoder), on
+/// the CPU in f32, is packed once when the layer is made and the tensors dropped
+/// ([`kernels::PackedLinear`]).
+pub enum Linear {
+    Tensors {
+        weight: Tensor,
+        bias: Option<Tensor>,
+    },
+    Packed(kernels::PackedLinear),
 }
 
 impl Linear {
-    pub fn new(weight: Tensor, bias: Option<Tensor>) -> Self {
-        Self { weight, bias }
+    pub fn new(weight: Tensor, bias: Option<Tensor>) -> Result<Self> {
+        let frozen = kernels::untracked(&[&weight])
+            && bias.as_ref().is_none_or(|b| kernels::untracked(&[b]));
+        Ok(if frozen {
+            Self::Packed(kernels::PackedLinear::new(&weight, bias.as_ref())?)
+        } else {
+            Self::Tensors { weight, bias }
+        })
     }
 }
 
 /// `Linear(in, out)` with a bias, initialised as candle-nn's `linear`.
 pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
     let l = candle_nn::linear(in_dim, out_dim, vb)?;
-    Ok(Linear::new(l.weight().clone(), l.bias().cloned()))
+    Linear::new(l.weight().clone(), l.bias().cloned())
 }
 
 impl Linear {
@@ -38,24 +50,30 @@ impl Linear {
         let dims = x.dims();
         let rows = dims[..dims.len() - 1].iter().product::<usize>();
         let x = x.reshape((rows, dims[dims.len() - 1]))?;
-        // Nothing to differentiate (a model rebuilt for inference): one fused gemm call.
-        let y = if kernels::untracked(&[&x, &self.weight]) {
-            kernels::frozen_linear(&x, &self.weight, self.bias.as_ref(), gelu)?
-        } else {
-            let y = x.matmul(&self.weight.t()?)?;
-            let y = match &self.bias {
-                Some(b) => kernels::add_rows(&y, b)?,
-                None => y,
-            };
-            if gelu {
-                kernels::gelu_erf(&y)?
-            } else {
-                y
+        let (y, out_dim) = match self {
+            Self::Packed(p) => (p.forward(&x, gelu)?, p.out_dim()),
+            Self::Tensors { weight, bias } => {
+                (tracked(&x, weight, bias.as_ref(), gelu)?, weight.dim(0)?)
             }
         };
         let mut out = dims.to_vec();
-        *out.last_mut().expect("rank ≥ 1") = self.weight.dim(0)?;
+        *out.last_mut().expect("rank ≥ 1") = out_dim;
         y.reshape(out)
+    }
+}
+
+/// A linear layer on tensors (training): candle's matmul, then the training kernels' bias
+/// and GELU.
+fn tracked(x: &Tensor, weight: &Tensor, bias: Option<&Tensor>, gelu: bool) -> Result<Tensor> {
+    let y = x.matmul(&weight.t()?)?;
+    let y = match bias {
+        Some(b) => kernels::add_rows(&y, b)?,
+        None => y,
+    };
+    if gelu {
+        kernels::gelu_erf(&y)
+    } else {
+        Ok(y)
     }
 }
 
@@ -63,24 +81,6 @@ impl Module for Linear {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         self.apply(x, false)
     }
-}
-
-/// Whether the tensor `name` is a linear layer's `[out, in]` weight (embedding tables, which
-/// are looked up by row, are not).
-pub fn is_linear_weight(name: &str, t: &Tensor) -> bool {
-    t.rank() == 2 && name.ends_with(".weight") && !name.contains("embed")
-}
-
-/// The same `[out, in]` matrix stored column-major. A linear layer multiplies by its
-/// transpose, which is then a row-major `[in, out]` matrix: gemm reads it in place (a few
-/// rows, as in an instruction's tokens) or packs it by plain copies. A row-major weight is
-/// gathered column by column into gemm's packed layout on every call, which cost half of the
-/// text encoder's time and a seventh of the paper model's forward pass.
-///
-/// The copy is detached: a variable's copy would otherwise record the transposes as ops of
-/// the variable, keeping the variable alive and every product on the tracked path.
-pub fn column_major(w: &Tensor) -> Result<Tensor> {
-    Ok(w.t()?.contiguous()?.t()?.detach())
 }
 
 /// Layer normalisation over the last dimension.

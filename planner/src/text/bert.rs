@@ -7,7 +7,7 @@
 //! state), without its per-op split of heads, separate bias and activation passes and
 //! fresh buffers, which made a 40-token instruction through MiniLM take 15 ms here.
 
-use crate::model::layers::{column_major, Linear, MultiHeadAttention};
+use crate::model::layers::{Linear, MultiHeadAttention};
 use candle_core::{DType, Result, Tensor};
 use candle_nn::VarBuilder;
 use serde::Deserialize;
@@ -68,6 +68,14 @@ impl BertConfig {
         }
         Ok(())
     }
+
+    /// Multiply-add FLOPs (×2) of the encoder's layers for `t` tokens: the four attention
+    /// projections, the feed-forward block, and the scores and weighted sums.
+    pub fn flops(&self, t: usize) -> f64 {
+        let (t, d, f) = (t as f64, self.hidden_size as f64, self.intermediate_size as f64);
+        let per_layer = 2.0 * t * (4.0 * d * d + 2.0 * d * f) + 2.0 * 2.0 * t * t * d;
+        self.num_hidden_layers as f64 * per_layer
+    }
 }
 
 /// Layer normalisation with the model's epsilon (inference only).
@@ -91,10 +99,12 @@ impl Norm {
     }
 }
 
-/// A linear layer from a checkpoint's `[out, in]` weight and bias, stored column-major.
+/// A linear layer from a checkpoint's `[out, in]` weight and bias (packed: see [`Linear`]).
 fn dense(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
-    let w = column_major(&vb.get((out_dim, in_dim), "weight")?)?;
-    Ok(Linear::new(w, Some(vb.get(out_dim, "bias")?)))
+    Linear::new(
+        vb.get((out_dim, in_dim), "weight")?,
+        Some(vb.get(out_dim, "bias")?),
+    )
 }
 
 /// One Post-LN encoder layer.

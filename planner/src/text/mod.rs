@@ -34,6 +34,7 @@ pub struct TextEncoder {
     bert: Bert,
     pub hidden: usize,
     pub max_tokens: usize,
+    pub config: BertConfig,
     device: Device,
 }
 
@@ -98,6 +99,7 @@ impl TextEncoder {
             bert,
             hidden: config.hidden_size,
             max_tokens,
+            config,
             device: device.clone(),
         })
     }

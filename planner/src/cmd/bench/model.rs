@@ -132,15 +132,25 @@ fn write_parity_files(
     Ok((input.text.dim(1)?, m))
 }
 
-const NO_PYTHON: &str = "cannot run python3 (PyTorch is needed for this comparison: python3 -m pip install torch safetensors)";
+const NO_PYTHON: &str = "cannot run the Python with PyTorch (NAVONE_TORCH_PYTHON, else python3; scripts/torch-env.sh makes one)";
 
-fn torch_script() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/navone_torch.py")
+/// The Python that runs the PyTorch side: `NAVONE_TORCH_PYTHON` (`scripts/torch-env.sh`
+/// prints one), else `python3`.
+fn python() -> Command {
+    Command::new(std::env::var_os("NAVONE_TORCH_PYTHON").unwrap_or_else(|| "python3".into()))
 }
 
-/// `python3 bench/navone_torch.py MODE DIR --threads N`.
+fn bench_script(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench").join(name)
+}
+
+fn torch_script() -> std::path::PathBuf {
+    bench_script("navone_torch.py")
+}
+
+/// `bench/navone_torch.py MODE DIR --threads N`.
 fn torch_command(mode: &str, dir: &Path, threads: usize) -> Command {
-    let mut c = Command::new("python3");
+    let mut c = python();
     c.arg(torch_script())
         .arg(mode)
         .arg(dir)
@@ -172,32 +182,30 @@ fn torch(
     Ok(serde_json::from_slice(&out.stdout)?)
 }
 
-/// `bench/navone_torch.py serve`: a PyTorch process that runs blocks of forward passes on
-/// request.
-struct TorchServer {
+/// A Python process of `bench/` that answers one line per request line, after `ready`.
+struct PyServer {
     child: std::process::Child,
     replies: std::io::BufReader<std::process::ChildStdout>,
+    script: std::path::PathBuf,
 }
 
-impl TorchServer {
-    fn start(dir: &Path, threads: usize) -> Result<Self> {
+impl PyServer {
+    fn start(mut command: Command, script: std::path::PathBuf) -> Result<Self> {
         use std::process::Stdio;
-        let mut child = torch_command("serve", dir, threads)
+        let mut child = command
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
             .context(NO_PYTHON)?;
-        let stdout = child.stdout.take().context("python3's stdout")?;
+        let stdout = child.stdout.take().context("python's stdout")?;
         let mut server = Self {
             child,
             replies: std::io::BufReader::new(stdout),
+            script,
         };
         let line = server.reply()?;
         if line != "ready" {
-            bail!(
-                "{} serve: expected ready, got {line:?}",
-                torch_script().display()
-            );
+            bail!("{}: expected ready, got {line:?}", server.script.display());
         }
         Ok(server)
     }
@@ -207,18 +215,45 @@ impl TorchServer {
         let mut line = String::new();
         if self.replies.read_line(&mut line)? == 0 {
             let status = self.child.wait()?;
-            bail!("bench/navone_torch.py serve ended ({status}); its errors are above");
+            bail!(
+                "{} ended ({status}); its errors are above",
+                self.script.display()
+            );
         }
         Ok(line.trim().to_owned())
     }
 
+    fn ask(&mut self, request: &str) -> Result<String> {
+        use std::io::Write;
+        let stdin = self.child.stdin.as_mut().context("python's stdin")?;
+        writeln!(stdin, "{request}")?;
+        stdin.flush()?;
+        self.reply()
+    }
+}
+
+impl Drop for PyServer {
+    fn drop(&mut self) {
+        // Closing stdin ends its loop.
+        drop(self.child.stdin.take());
+        let _ = self.child.wait();
+    }
+}
+
+/// `bench/navone_torch.py serve`: blocks of PyTorch forward passes on request.
+struct TorchServer(PyServer);
+
+impl TorchServer {
+    fn start(dir: &Path, threads: usize) -> Result<Self> {
+        Ok(Self(PyServer::start(
+            torch_command("serve", dir, threads),
+            torch_script(),
+        )?))
+    }
+
     /// A warm-up forward pass, then `n` timed ones back to back: their times in ms.
     fn block(&mut self, n: usize) -> Result<Vec<f64>> {
-        use std::io::Write;
-        let stdin = self.child.stdin.as_mut().context("python3's stdin")?;
-        writeln!(stdin, "{n}")?;
-        stdin.flush()?;
-        let line = self.reply()?;
+        let line = self.0.ask(&n.to_string())?;
         let times = line
             .split_whitespace()
             .map(str::parse)
@@ -234,12 +269,44 @@ impl TorchServer {
     }
 }
 
-impl Drop for TorchServer {
-    fn drop(&mut self) {
-        // Closing stdin ends its loop.
-        drop(self.child.stdin.take());
-        let _ = self.child.wait();
+/// `bench/text_torch.py`: the text encoder in sentence-transformers on the same files.
+struct SentenceTransformers(PyServer);
+
+/// What sentence-transformers measured for a list of sentences, one entry each.
+#[derive(serde::Deserialize, Default)]
+struct SentenceTimes {
+    /// `SentenceTransformer.encode`: tokenise, forward, pooling.
+    encode_ms: Vec<f64>,
+    /// The bare BERT forward on the tokenised input.
+    forward_ms: Vec<f64>,
+    embeddings: Vec<Vec<f32>>,
+}
+
+impl SentenceTransformers {
+    fn start(threads: usize) -> Result<Self> {
+        let script = bench_script("text_torch.py");
+        let mut c = python();
+        c.arg(&script)
+            .arg(default_dir())
+            .args(["--threads", &threads.to_string()]);
+        Ok(Self(PyServer::start(c, script)?))
     }
+
+    fn encode(&mut self, sentences: &[&str]) -> Result<SentenceTimes> {
+        let line = self.0.ask(&serde_json::to_string(sentences)?)?;
+        let t: SentenceTimes = serde_json::from_str(&line)
+            .with_context(|| format!("bench/text_torch.py replied {line:?}"))?;
+        if t.encode_ms.len() != sentences.len() || t.embeddings.len() != sentences.len() {
+            bail!("bench/text_torch.py answered for another number of sentences: {line:?}");
+        }
+        Ok(t)
+    }
+}
+
+/// Cosine similarity.
+fn cosine(a: &[f32], b: &[f32]) -> f64 {
+    let dot = |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| f64::from(p * q)).sum::<f64>();
+    dot(a, b) / (dot(a, a) * dot(b, b)).sqrt()
 }
 
 /// `bench parity`: the largest logit difference between candle and PyTorch.
@@ -329,6 +396,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let dir = tempfile_dir()?;
     // The model the files were written from is the one timed: no second copy in memory.
     let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
+    let mut text_side = TextSide::new(&text, with_torch.then_some(threads))?;
     let mut planner = NavOnePlanner::new(loaded.into_inference()?, text, dev)?;
     let map = BenchGrid::building(config.grid, 11).top_down_map();
     let start = bench_start();
@@ -354,6 +422,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
             planner.plan_map(&map, &start, text, CostModel::Paper)?;
             fresh.push(planner.last_times);
         }
+        text_side.compare(b * BLOCK, BLOCK)?;
         for i in 0..=BLOCK {
             planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
             if i > 0 {
@@ -399,6 +468,7 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
             quantile(&runs.iter().map(StageTimes::total_ms).collect::<Vec<_>>(), 0.99)
         );
     }
+    text_side.report(&mut s, &fresh, rate);
     let _ = writeln!(
         s,
         "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",
@@ -425,6 +495,85 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     }
     std::fs::remove_dir_all(&dir).ok();
     Ok(s)
+}
+
+/// The text encoder's side of `bench model`: its FLOPs per new instruction, and
+/// sentence-transformers on the same sentences, in blocks that alternate with the plans.
+struct TextSide {
+    /// Our sentence embedding and the encoder's FLOPs, per [`NEW_INSTRUCTIONS`] entry.
+    ours: Vec<(Vec<f32>, f64)>,
+    theirs: Option<SentenceTransformers>,
+    measured: SentenceTimes,
+    /// The lowest cosine between our embedding and theirs.
+    min_cosine: f64,
+}
+
+impl TextSide {
+    /// With `threads`, sentence-transformers runs beside (on that many threads).
+    fn new(text: &TextEncoder, threads: Option<usize>) -> Result<Self> {
+        let ours = NEW_INSTRUCTIONS
+            .iter()
+            .map(|s| {
+                let t = text.token_ids(s)?.len();
+                Ok((text.sentence_embedding(s)?, text.config.flops(t)))
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            ours,
+            theirs: threads.map(SentenceTransformers::start).transpose()?,
+            measured: SentenceTimes::default(),
+            min_cosine: f64::INFINITY,
+        })
+    }
+
+    /// sentence-transformers on the `n` new instructions from `first` (cyclic).
+    fn compare(&mut self, first: usize, n: usize) -> Result<()> {
+        let Some(st) = &mut self.theirs else {
+            return Ok(());
+        };
+        let index = |i: usize| (first + i) % NEW_INSTRUCTIONS.len();
+        let sentences: Vec<&str> = (0..n).map(|i| NEW_INSTRUCTIONS[index(i)]).collect();
+        let t = st.encode(&sentences)?;
+        for (i, e) in t.embeddings.iter().enumerate() {
+            self.min_cosine = self.min_cosine.min(cosine(&self.ours[index(i)].0, e));
+        }
+        self.measured.encode_ms.extend(t.encode_ms);
+        self.measured.forward_ms.extend(t.forward_ms);
+        Ok(())
+    }
+
+    /// The encoder's lines: its rate and floor, and the ratios to sentence-transformers.
+    fn report(&self, s: &mut String, fresh: &[StageTimes], rate: f64) {
+        let flops = self.ours.iter().map(|o| o.1).sum::<f64>() / self.ours.len() as f64;
+        let encoder: Vec<f64> = fresh.iter().map(|t| t.text_encoder_ms).collect();
+        let with_tokens: Vec<f64> = fresh
+            .iter()
+            .map(|t| t.tokenize_ms + t.text_encoder_ms)
+            .collect();
+        let (enc, ours) = (quantile(&encoder, 0.5), quantile(&with_tokens, 0.5));
+        let _ = writeln!(
+            s,
+            "  text encoder: {:.3} GFLOP a new instruction (mean), {:.1} GFLOP/s achieved (floor {:.2} ms at the matmul rate below)",
+            flops / 1e9,
+            flops / (enc / 1e3) / 1e9,
+            flops / (rate * 1e9) * 1e3
+        );
+        if self.theirs.is_none() {
+            return;
+        }
+        let (m, p99) = (&self.measured, |v: &[f64]| quantile(v, 0.99));
+        let (st, fwd) = (quantile(&m.encode_ms, 0.5), quantile(&m.forward_ms, 0.5));
+        let _ = writeln!(
+            s,
+            "  sentence-transformers on the same sentences, blocks alternating: encode() {st:.2} ms (p99 {:.2}), its BERT forward {fwd:.2} ms (p99 {:.2}) | ours tokenise + encoder {ours:.2} ms (p99 {:.2}): ours / encode() = {:.2}, our encoder / its forward = {:.2}; embeddings' 1 − cosine ≤ {:.1e}",
+            p99(&m.encode_ms),
+            p99(&m.forward_ms),
+            p99(&with_tokens),
+            ours / st,
+            enc / fwd,
+            1.0 - self.min_cosine
+        );
+    }
 }
 
 fn tempfile_dir() -> Result<std::path::PathBuf> {

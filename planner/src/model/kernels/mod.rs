@@ -13,8 +13,8 @@ mod attention;
 mod broadcast;
 mod conv;
 mod depth_mix;
-mod linear;
 mod norm;
+mod packed;
 #[cfg(test)]
 mod tests;
 mod upsample;
@@ -24,8 +24,8 @@ pub use attention::{attention, frozen_attention};
 pub use broadcast::{add_channels, add_rows, mul_rows};
 pub use conv::conv_same;
 pub use depth_mix::frozen_depth_mix;
-pub use linear::frozen_linear;
 pub use norm::{batch_norm_train, layer_norm};
+pub use packed::PackedLinear;
 pub use upsample::scatter_affine_relu;
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};

@@ -193,26 +193,25 @@ fn broadcasts_layer_norm_batch_norm_and_attention_match_candle() {
 }
 
 #[test]
-fn frozen_linear_matches_matmul_plus_bias_and_gelu_in_either_weight_layout() {
+fn a_packed_linear_layer_computes_the_training_layer_with_and_without_gelu() {
+    use crate::model::layers::Linear;
+    use candle_core::Module;
     let dev = Device::Cpu;
-    // Enough work to split 100 outputs between two threads, in uneven blocks (64 + 36).
+    // Enough work to split 100 outputs (seven panels) between two threads.
     let x = Tensor::randn(0f32, 1.0, (300, 97), &dev).unwrap();
     let w = Tensor::randn(0f32, 1.0, (100, 97), &dev).unwrap();
     let b = Tensor::randn(0f32, 1.0, 100, &dev).unwrap();
-    let want = x
-        .matmul(&w.t().unwrap())
-        .unwrap()
-        .broadcast_add(&b)
-        .unwrap();
-    let column_major = crate::model::layers::column_major(&w).unwrap();
-    for w in [&w, &column_major] {
-        assert!(max_diff(&frozen_linear(&x, w, Some(&b), false).unwrap(), &want) < 1e-4);
-        let fused = frozen_linear(&x, w, Some(&b), true).unwrap();
-        assert!(max_diff(&fused, &gelu_erf(&want).unwrap()) < 1e-4);
-    }
-    let no_bias = x.matmul(&w.t().unwrap()).unwrap();
-    assert!(max_diff(&frozen_linear(&x, &w, None, false).unwrap(), &no_bias) < 1e-4);
-    assert!(frozen_linear(&x, &w.t().unwrap(), None, false).is_err());
+    let var = |t: &Tensor| Var::from_tensor(t).unwrap().as_tensor().clone();
+    let training = Linear::new(var(&w), Some(var(&b))).unwrap();
+    let packed = Linear::new(w.clone(), Some(b.clone())).unwrap();
+    assert!(matches!(packed, Linear::Packed(_)) && matches!(training, Linear::Tensors { .. }));
+    let x3 = x.reshape((3, 100, 97)).unwrap();
+    let want = training.forward(&x3).unwrap();
+    assert!(max_diff(&packed.forward(&x3).unwrap(), &want) < 1e-4);
+    let fused = packed.forward_gelu(&x3).unwrap();
+    assert!(max_diff(&fused, &training.forward_gelu(&x3).unwrap()) < 1e-4);
+    let no_bias = Linear::new(w.clone(), None).unwrap().forward(&x).unwrap();
+    assert!(max_diff(&no_bias, &x.matmul(&w.t().unwrap()).unwrap()) < 1e-4);
 }
 
 #[test]
