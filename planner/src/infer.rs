@@ -43,6 +43,20 @@ pub struct StageTimes {
     pub extract_ms: f64,
 }
 
+impl std::fmt::Display for StageTimes {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "resample {:.1}, tokenise {:.1}, text encoder {:.1}, network {:.1}, extractor {:.1} ms",
+            self.resample_ms,
+            self.tokenize_ms,
+            self.text_encoder_ms,
+            self.network_ms,
+            self.extract_ms
+        )
+    }
+}
+
 impl StageTimes {
     pub fn total_ms(&self) -> f64 {
         self.resample_ms
@@ -192,6 +206,38 @@ impl Planner for NavOnePlanner {
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
         self.plan_map(req.map, &req.start, req.instruction, cost)
     }
+
+    fn stage_times(&self) -> Option<StageTimes> {
+        Some(self.last_times)
+    }
+
+    /// One plan on an empty square room of the model's grid for an instruction of a typical
+    /// length; the cached text features are dropped after it.
+    fn warm_up(&mut self) -> Result<(), PlanError> {
+        let side = self.model.config.grid as u32;
+        let (w, f) = (
+            image::Luma([navone_runtime::WALL]),
+            image::Luma([navone_runtime::FLOOR]),
+        );
+        let edge = |x: u32, y: u32| x == 0 || y == 0 || x == side - 1 || y == side - 1;
+        let sem = image::GrayImage::from_fn(side, side, |x, y| if edge(x, y) { w } else { f });
+        let map = TopDownMap::new(
+            navone_runtime::MapMeta::at_origin(side, side, 0.1),
+            image::RgbImage::from_pixel(side, side, image::Rgb([128, 128, 128])),
+            sem.clone(),
+            TopDownMap::occupancy_from_semantics(&sem),
+        )
+        .map_err(|e| PlanError::Planner {
+            planner: "navone".into(),
+            problem: format!("warm-up map: {e}"),
+        })?;
+        let centre = f64::from(side) * 0.05;
+        let start = Pose::from_yaw(centre, 0.0, centre, 0.0);
+        const TEXT: &str = "Walk out of the bedroom, turn left down the hallway, go past the sofa in the living room and stop next to the fridge in the kitchen.";
+        self.plan_map(&map, &start, TEXT, CostModel::Paper)?;
+        self.forget_text();
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -202,7 +248,8 @@ mod tests {
     use crate::text::default_dir;
 
     #[test]
-    fn a_repeated_instruction_reuses_its_features_and_a_new_one_is_encoded() {
+    fn a_repeated_instruction_reuses_its_features_a_new_one_is_encoded_and_a_warm_up_leaves_nothing(
+    ) {
         let dev = Device::Cpu;
         let c = ModelConfig::load(
             &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
@@ -233,5 +280,10 @@ mod tests {
         planner.forget_text();
         let (fresh, _) = plan(&mut planner, bedroom);
         assert_eq!(other, fresh);
+        // The node's warm-up plan changes no later plan and keeps no text features.
+        planner.warm_up().unwrap();
+        let (after, ms) = plan(&mut planner, kitchen);
+        assert!(ms > 0.0, "after a warm-up the instruction must be encoded");
+        assert_eq!(first, after);
     }
 }

@@ -130,4 +130,14 @@ pub trait Planner {
     /// Keeps extracted paths this far (m) from obstacles where the map allows: the robot's
     /// radius plus a margin. 0 is the paper's formulation (what the evaluation uses).
     fn set_inflation(&mut self, metres: f64);
+    /// Runs the planner once on made-up input, so that its first real plan finds its
+    /// buffers allocated, its pages mapped and its threads awake (a node calls it before it
+    /// says it is ready). Nothing of the made-up plan is kept.
+    fn warm_up(&mut self) -> Result<(), PlanError> {
+        Ok(())
+    }
+    /// How long the last plan's stages took, for planners that run stages.
+    fn stage_times(&self) -> Option<crate::infer::StageTimes> {
+        None
+    }
 }

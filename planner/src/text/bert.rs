@@ -72,7 +72,11 @@ impl BertConfig {
     /// Multiply-add FLOPs (×2) of the encoder's layers for `t` tokens: the four attention
     /// projections, the feed-forward block, and the scores and weighted sums.
     pub fn flops(&self, t: usize) -> f64 {
-        let (t, d, f) = (t as f64, self.hidden_size as f64, self.intermediate_size as f64);
+        let (t, d, f) = (
+            t as f64,
+            self.hidden_size as f64,
+            self.intermediate_size as f64,
+        );
         let per_layer = 2.0 * t * (4.0 * d * d + 2.0 * d * f) + 2.0 * 2.0 * t * t * d;
         self.num_hidden_layers as f64 * per_layer
     }

@@ -14,7 +14,8 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 31)]
         reps: usize,
     },
-    /// End-to-end planning by stage, FLOPs, memory, and the PyTorch forward (ratio).
+    /// End-to-end planning by stage, FLOPs, memory, the PyTorch forward and
+    /// sentence-transformers' text encoder (ratios; PyTorch from `NAVONE_TORCH_PYTHON`).
     Model {
         /// Model config (configs/model/*.ron).
         #[arg(long, default_value = "configs/model/tiny.ron")]
@@ -22,7 +23,7 @@ pub enum BenchWhat {
         /// Timed plans.
         #[arg(long, default_value_t = 20)]
         reps: usize,
-        /// Skip the PyTorch comparison.
+        /// Skip the PyTorch comparisons (network and text encoder).
         #[arg(long)]
         no_torch: bool,
     },

@@ -2,7 +2,8 @@
 //! (tokenise, text encoder, network, extractor) for a model config, the forward pass's FLOPs
 //! and achieved rate next to this machine's measured matmul rate, peak memory, and the same
 //! network in PyTorch (`bench/navone_torch.py`) on the same weights, input and thread count:
-//! its forward time (the ratio) and the largest logit difference (parity).
+//! its forward time (the ratio) and the largest logit difference (parity); and the text
+//! encoder beside sentence-transformers on the same sentences (`bench/text_torch.py`).
 
 use anyhow::{bail, Context, Result};
 use candle_core::{DType, Device, Tensor};
@@ -141,7 +142,9 @@ fn python() -> Command {
 }
 
 fn bench_script(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../bench")
+        .join(name)
 }
 
 fn torch_script() -> std::path::PathBuf {

@@ -91,6 +91,9 @@ impl Planning {
                     .load(&args.checkpoint, layout.as_ref(), 0)
                     .context("the planner could not be loaded")?;
                 planner.set_inflation(args.inflation);
+                planner
+                    .warm_up()
+                    .context("the planner's warm-up plan failed")?;
                 let mut extractor = Extractor::new();
                 extractor.inflation_m = args.inflation;
                 Mode::Follow {
@@ -126,9 +129,14 @@ impl Planning {
             }
         };
         let plan_ms = t.elapsed().as_secs_f64() * 1e3;
+        let stages = match (&self.mode, kind) {
+            (Mode::Follow { planner, .. }, PlanKind::NETWORK) => planner.stage_times(),
+            _ => None,
+        };
+        let stages = stages.map_or(String::new(), |s| format!(": {s}"));
         match self.publish(job, &plan, kind, plan_ms) {
             Ok(msg) => tracing::info!(
-                "planner: plan {} ({}, {}, {} waypoints, {plan_ms:.1} ms; request {} for {})",
+                "planner: plan {} ({}, {}, {} waypoints, {plan_ms:.1} ms{stages}; request {} for {})",
                 msg.id,
                 kind.name(),
                 match &plan {
