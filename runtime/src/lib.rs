@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod occupancy;
 pub mod progress;
 pub mod raster;
+pub mod realtime;
 pub mod recording;
 pub mod rgbd;
 pub mod ron_file;

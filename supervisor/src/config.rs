@@ -48,6 +48,11 @@ pub struct NodeConfig {
     /// When this node exits on its own with success (a replay that ran out), the mission ends.
     #[serde(default)]
     pub ends_mission: bool,
+    /// Runs the node under `SCHED_FIFO` at this priority (1–99; `navone_runtime::realtime`):
+    /// for the nodes on the control path, whose wake-ups must not wait behind other work.
+    /// Checked before anything starts.
+    #[serde(default)]
+    pub realtime_priority: Option<u8>,
 }
 
 impl NodeConfig {
@@ -83,6 +88,9 @@ impl NodeConfig {
             )
         })?;
         self.command = path.display().to_string();
+        if let Some(p) = self.realtime_priority {
+            navone_runtime::realtime::check(p).map_err(|e| format!("realtime_priority: {e}"))?;
+        }
         Ok(())
     }
 }

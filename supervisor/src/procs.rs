@@ -63,6 +63,11 @@ impl Proc {
             .stdout(log.try_clone()?)
             .stderr(log);
         die_with_parent(&mut cmd);
+        if let Some(priority) = self.cfg.realtime_priority {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: set_fifo is one system call, async-signal-safe.
+            unsafe { cmd.pre_exec(move || navone_runtime::realtime::set_fifo(priority)) };
+        }
         let child = cmd.spawn()?;
         tracing::info!("{}: started (pid {})", self.cfg.name, child.id());
         self.child = Some(child);
@@ -212,6 +217,7 @@ mod tests {
             max_restarts,
             backoff_s: 0.5,
             ends_mission: false,
+            realtime_priority: None,
         }
     }
 

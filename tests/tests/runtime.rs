@@ -176,6 +176,20 @@ fn bad_configs_are_refused_before_anything_starts() {
         err.contains("node mapper") && err.contains("--scene maps/building"),
         "{err}"
     );
+    // A real-time priority SCHED_FIFO does not have.
+    let err = refused(
+        "realtime.ron",
+        good.replace(
+            r#"(name: "controller","#,
+            r#"(name: "controller", realtime_priority: Some(0),"#,
+        ),
+    );
+    assert!(
+        err.contains("node controller")
+            && err.contains("realtime_priority")
+            && err.contains("1 to 99"),
+        "{err}"
+    );
     assert!(
         !out.exists(),
         "something was started: {} exists",

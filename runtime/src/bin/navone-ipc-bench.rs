@@ -39,6 +39,10 @@ struct Cli {
     /// Gap between messages, µs (so that each is measured on its own, not queued).
     #[arg(long, default_value_t = 1000)]
     gap_us: u64,
+    /// Run sender and receivers under SCHED_FIFO at this priority (1–99), as a launch
+    /// config's `realtime_priority` runs a node: both transports alike.
+    #[arg(long)]
+    realtime: Option<u8>,
     /// Internal: run as the receiving process of one run (`waitset:pose`, `socket:map`, …).
     #[arg(long, hide = true)]
     peer: Option<String>,
@@ -481,10 +485,17 @@ fn main() -> Result<()> {
     if let Some(which) = &cli.peer {
         return peer(&cli, which);
     }
+    if let Some(p) = cli.realtime {
+        // The peers inherit the policy across fork and exec.
+        navone_runtime::realtime::enter(p)?;
+    }
     println!(
-        "{} messages per case and transport, one every {} µs; latency = the sender has the \
+        "{} messages per case and transport, one every {} µs{}; latency = the sender has the \
          message complete in memory -> the receiver holds it",
-        cli.n, cli.gap_us
+        cli.n,
+        cli.gap_us,
+        cli.realtime
+            .map_or(String::new(), |p| format!(", all processes SCHED_FIFO {p}"))
     );
     println!(
         "{:<6} {:<19} {:>10} {:>10} {:>14} {:>14}",
