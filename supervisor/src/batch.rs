@@ -6,6 +6,7 @@
 use crate::config::LaunchConfig;
 use crate::mission;
 use crate::phases::{self, Explored};
+use crate::report::Percentiles;
 use anyhow::{bail, Context, Result};
 use navone_runtime::atomic_file::write_json;
 use navone_runtime::metrics::{EpisodeMetrics, MetricsSummary};
@@ -64,6 +65,8 @@ pub struct EpisodeRun {
     pub plans: usize,
     pub replans: usize,
     pub restarts: usize,
+    /// Instruction sent to the first plan, ms.
+    pub first_plan_ms: Option<f64>,
     /// The mission's own report.
     pub report: PathBuf,
 }
@@ -76,6 +79,9 @@ pub struct Summary {
     /// start-up): they count as failures in SR.
     pub aborted: usize,
     pub mean_duration_s: f64,
+    /// Instruction sent to the first plan over the episodes, ms: one mission's figure is
+    /// mostly its start-up's contention, many give the spread.
+    pub first_plan_ms: Percentiles,
 }
 
 #[derive(Debug, Serialize)]
@@ -172,6 +178,7 @@ fn run_episode(
                 plans: 0,
                 replans: 0,
                 restarts: 0,
+                first_plan_ms: None,
                 report,
             })
         }
@@ -191,6 +198,7 @@ fn run_episode(
         plans: r.plans.len(),
         replans: r.replans.len(),
         restarts: r.restarts,
+        first_plan_ms: r.latencies.first_plan_ms,
         report: outcome.report_path.clone(),
     })
 }
@@ -335,6 +343,9 @@ impl BatchReport {
                 aborted: runs.iter().filter(|r| r.result == "aborted").count(),
                 mean_duration_s: runs.iter().map(|r| r.duration_s).sum::<f64>()
                     / runs.len().max(1) as f64,
+                first_plan_ms: Percentiles::of(
+                    runs.iter().filter_map(|r| r.first_plan_ms).collect(),
+                ),
             },
             episodes: runs,
             houses,

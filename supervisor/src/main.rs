@@ -125,7 +125,7 @@ fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
     }
     let s = &report.summary;
     println!(
-        "closed loop on {} ({} episodes): SR {:.1}, SPL {:.1}, NE {:.2} m, TL {:.2} m, {} aborted, {:.1} s per episode; report {}",
+        "closed loop on {} ({} episodes): SR {:.1}, SPL {:.1}, NE {:.2} m, TL {:.2} m, {} aborted, {:.1} s per episode, first plan {:.1} ms (p50; max {:.1}); report {}",
         report.split,
         s.metrics.episodes,
         100.0 * s.metrics.sr,
@@ -134,6 +134,8 @@ fn batch(cli: &Cli, sel: &navone_supervisor::batch::Selection) -> Result<()> {
         s.metrics.tl,
         s.aborted,
         s.mean_duration_s,
+        s.first_plan_ms.p50,
+        s.first_plan_ms.max,
         out.display()
     );
     Ok(())

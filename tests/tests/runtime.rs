@@ -272,4 +272,13 @@ fn a_closed_loop_batch_scores_the_paths_the_robot_drove() {
     }
     let sr = episodes.iter().filter(|e| e["success"] == true).count() as f64 / 2.0;
     assert_eq!(r["summary"]["sr"].as_f64(), Some(sr));
+    // The first plan's latency, per episode and over the batch.
+    let first: Vec<f64> = episodes
+        .iter()
+        .map(|e| e["first_plan_ms"].as_f64().expect("every mission plans"))
+        .collect();
+    assert!(first.iter().all(|&ms| ms > 0.0 && ms < 10_000.0), "{first:?}");
+    let summary = &r["summary"]["first_plan_ms"];
+    assert_eq!(summary["count"].as_u64(), Some(2), "{summary}");
+    assert_eq!(summary["max"].as_f64(), Some(first[0].max(first[1])));
 }
