@@ -277,7 +277,10 @@ fn a_closed_loop_batch_scores_the_paths_the_robot_drove() {
         .iter()
         .map(|e| e["first_plan_ms"].as_f64().expect("every mission plans"))
         .collect();
-    assert!(first.iter().all(|&ms| ms > 0.0 && ms < 10_000.0), "{first:?}");
+    assert!(
+        first.iter().all(|&ms| ms > 0.0 && ms < 10_000.0),
+        "{first:?}"
+    );
     let summary = &r["summary"]["first_plan_ms"];
     assert_eq!(summary["count"].as_u64(), Some(2), "{summary}");
     assert_eq!(summary["max"].as_f64(), Some(first[0].max(first[1])));
