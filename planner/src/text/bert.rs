@@ -7,8 +7,10 @@
 //! state), without its per-op split of heads, separate bias and activation passes and
 //! fresh buffers, which made a 40-token instruction through MiniLM take 15 ms here.
 
-use crate::model::layers::{Linear, MultiHeadAttention};
+use crate::model::kernels;
+use crate::model::layers::Linear;
 use candle_core::{DType, Result, Tensor};
+use candle_nn::Module;
 use candle_nn::VarBuilder;
 use serde::Deserialize;
 
@@ -111,9 +113,66 @@ fn dense(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
     )
 }
 
+/// BERT's self-attention, its query, key and value projections packed as one linear layer:
+/// one product over the input and one hand-over to the threads instead of three (the
+/// encoder on 20 tokens: 8.2 → 6.6–7.0 ms on one thread, 4.4 → 3.5 ms on two).
+struct SelfAttention {
+    qkv: Linear,
+    out: Linear,
+    heads: usize,
+}
+
+impl SelfAttention {
+    fn new(c: &BertConfig, vb: VarBuilder) -> Result<Self> {
+        let (d, s) = (c.hidden_size, vb.pp("self"));
+        // The three projections' outputs side by side: [3D, D] weights, [3D] biases.
+        let stacked = |get: &dyn Fn(&VarBuilder) -> Result<Tensor>| -> Result<Tensor> {
+            let parts = ["query", "key", "value"].map(|n| get(&s.pp(n)));
+            Tensor::cat(&parts.into_iter().collect::<Result<Vec<_>>>()?, 0)
+        };
+        Ok(Self {
+            qkv: Linear::new(
+                stacked(&|p| p.get((d, d), "weight"))?,
+                Some(stacked(&|p| p.get(d, "bias"))?),
+            )?,
+            out: dense(d, d, vb.pp("output").pp("dense"))?,
+            heads: c.num_attention_heads,
+        })
+    }
+
+    /// `x` `[B, T, D]` attends to itself; `mask` additive, `[B, 1, 1, T]`.
+    fn forward(&self, x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, t, d) = x.dims3()?;
+        let y = self.qkv.forward(x)?;
+        let part = |i: usize| y.narrow(2, i * d, d);
+        let scale = 1.0 / ((d / self.heads) as f64).sqrt();
+        let o = if kernels::untracked(&[&y]) {
+            kernels::frozen_attention(
+                &part(0)?,
+                &part(1)?,
+                &part(2)?,
+                self.heads,
+                scale,
+                Some(mask),
+            )?
+        } else {
+            let split = |x: Tensor| {
+                x.reshape((b, t, self.heads, d / self.heads))?
+                    .transpose(1, 2)?
+                    .contiguous()
+            };
+            let (q, k, v) = (split(part(0)?)?, split(part(1)?)?, split(part(2)?)?);
+            kernels::attention(&q, &k, &v, scale, Some(mask), None)?
+                .transpose(1, 2)?
+                .reshape((b, t, d))?
+        };
+        self.out.forward(&o)
+    }
+}
+
 /// One Post-LN encoder layer.
 struct Layer {
-    attn: MultiHeadAttention,
+    attn: SelfAttention,
     attn_norm: Norm,
     up: Linear,
     down: Linear,
@@ -123,17 +182,9 @@ struct Layer {
 impl Layer {
     fn new(c: &BertConfig, vb: VarBuilder) -> Result<Self> {
         let (d, eps) = (c.hidden_size, c.layer_norm_eps);
-        let (a, s) = (vb.pp("attention"), vb.pp("attention").pp("self"));
+        let a = vb.pp("attention");
         Ok(Self {
-            attn: MultiHeadAttention::from_parts(
-                [
-                    dense(d, d, s.pp("query"))?,
-                    dense(d, d, s.pp("key"))?,
-                    dense(d, d, s.pp("value"))?,
-                    dense(d, d, a.pp("output").pp("dense"))?,
-                ],
-                c.num_attention_heads,
-            ),
+            attn: SelfAttention::new(c, a.clone())?,
             attn_norm: Norm::new(d, eps, a.pp("output").pp("LayerNorm"))?,
             up: dense(d, c.intermediate_size, vb.pp("intermediate").pp("dense"))?,
             down: dense(c.intermediate_size, d, vb.pp("output").pp("dense"))?,
@@ -144,8 +195,8 @@ impl Layer {
     fn forward(&self, x: &Tensor, mask: &Tensor) -> Result<Tensor> {
         let x = self
             .attn_norm
-            .forward(&(self.attn.forward(x, x, Some(mask), false)? + x)?)?;
-        let y = candle_nn::Module::forward(&self.down, &self.up.forward_gelu(&x)?)?;
+            .forward(&(self.attn.forward(x, mask)? + x)?)?;
+        let y = self.down.forward(&self.up.forward_gelu(&x)?)?;
         self.out_norm.forward(&(y + x)?)
     }
 }
