@@ -133,9 +133,9 @@ fn write_parity_files(
     Ok((input.text.dim(1)?, m))
 }
 
-const NO_PYTHON: &str = "cannot run the Python with PyTorch (NAVONE_TORCH_PYTHON, else python3; scripts/torch-env.sh makes one)";
+const NO_PYTHON: &str = "cannot run the Python with PyTorch (NAVONE_TORCH_PYTHON, else python3; `scripts/python-env.sh torch` makes one)";
 
-/// The Python that runs the PyTorch side: `NAVONE_TORCH_PYTHON` (`scripts/torch-env.sh`
+/// The Python that runs the PyTorch side: `NAVONE_TORCH_PYTHON` (`scripts/python-env.sh torch`
 /// prints one), else `python3`.
 fn python() -> Command {
     Command::new(std::env::var_os("NAVONE_TORCH_PYTHON").unwrap_or_else(|| "python3".into()))
