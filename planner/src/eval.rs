@@ -119,6 +119,7 @@ pub fn evaluate(
             .ok_or_else(|| EvalError::BadStart(id.clone()))?;
         let req = PlanRequest {
             map,
+            map_seq: None,
             start,
             instruction: &ep.instruction.instruction_text,
             episode: Some(ep),

@@ -1,7 +1,10 @@
 //! NavOne inference: `plan(map, start pose, instruction)` resamples the map to the model grid,
 //! runs tokenizer → text encoder → network → Path Extractor and returns the probability maps,
 //! the path in pixels and world coordinates, and the time of each stage. It is the `navone`
-//! planner of the evaluation harness and what the runtime's planner node calls.
+//! planner of the evaluation harness and what the runtime's planner node calls. What depends
+//! on the map alone (the resampled grid, its tensors, the network's visual tokens) is kept
+//! for a map named by its sequence number, and a node prepares it when the map arrives, so
+//! that the first plan for an instruction waits only for the work the instruction needs.
 
 use crate::extract::{CostModel, Extractor};
 use crate::inputs::{batch, pose_features, MapLayers, MapTensors};
@@ -10,7 +13,7 @@ use crate::model::NavOne;
 use crate::noise::corrupt;
 use crate::planner::{Plan, PlanError, PlanRequest, Planner};
 use crate::text::{TextEncoder, TextError, TextFeatures};
-use candle_core::Device;
+use candle_core::{Device, Tensor};
 use navone_runtime::{Pose, TopDownMap};
 use serde::Serialize;
 use std::path::Path;
@@ -36,7 +39,11 @@ pub enum InferError {
 /// Milliseconds spent in each stage of one plan.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct StageTimes {
-    pub resample_ms: f64,
+    /// The map resampled to the model grid and its tensors; 0 when the map was prepared
+    /// before the plan (on its arrival, or by an earlier plan).
+    pub map_ms: f64,
+    /// The network's visual tokens of the map (patch embedding); 0 when prepared.
+    pub visual_ms: f64,
     pub tokenize_ms: f64,
     pub text_encoder_ms: f64,
     pub network_ms: f64,
@@ -47,8 +54,9 @@ impl std::fmt::Display for StageTimes {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         write!(
             f,
-            "resample {:.1}, tokenise {:.1}, text encoder {:.1}, network {:.1}, extractor {:.1} ms",
-            self.resample_ms,
+            "map {:.1}, visual tokens {:.1}, tokenise {:.1}, text encoder {:.1}, network {:.1}, extractor {:.1} ms",
+            self.map_ms,
+            self.visual_ms,
             self.tokenize_ms,
             self.text_encoder_ms,
             self.network_ms,
@@ -59,7 +67,8 @@ impl std::fmt::Display for StageTimes {
 
 impl StageTimes {
     pub fn total_ms(&self) -> f64 {
-        self.resample_ms
+        self.map_ms
+            + self.visual_ms
             + self.tokenize_ms
             + self.text_encoder_ms
             + self.network_ms
@@ -80,6 +89,19 @@ pub struct NavOnePlanner {
     /// The last instruction's token ids and features: a replan for the same instruction (the
     /// runtime's network replans) skips the text encoder.
     last_text: Option<(Vec<u32>, TextFeatures)>,
+    /// The last map planned on or prepared, when it came with a sequence number.
+    prepared: Option<PreparedMap>,
+}
+
+/// What a plan needs from its map alone.
+struct PreparedMap {
+    /// The map channel's sequence number it was made for.
+    seq: u64,
+    /// The map resampled to the model grid (poses and paths are read on it).
+    grid: TopDownMap,
+    maps: MapTensors,
+    /// `[1, N, D]`, the network's visual tokens of `maps`.
+    visual: Tensor,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -103,6 +125,7 @@ impl NavOnePlanner {
             noise: 0.0,
             noise_rng: rand::SeedableRng::seed_from_u64(0),
             last_text: None,
+            prepared: None,
         })
     }
 
@@ -124,6 +147,8 @@ impl NavOnePlanner {
 
     /// Plans on `map` from `start` for `instruction`; the text encoder runs only when the
     /// instruction differs from the last one's (`last_times.text_encoder_ms` is 0 otherwise).
+    /// Everything is computed from `map` (see [`plan_on`](Self::plan_on) for a map that
+    /// stays).
     pub fn plan_map(
         &mut self,
         map: &TopDownMap,
@@ -131,25 +156,48 @@ impl NavOnePlanner {
         instruction: &str,
         cost: CostModel,
     ) -> Result<Plan, PlanError> {
-        crate::model::kernels::on_workers(|| self.plan_on_workers(map, start, instruction, cost))
+        self.plan_on(map, None, start, instruction, cost)
     }
 
-    fn plan_on_workers(
+    /// As [`plan_map`](Self::plan_map), on a map the caller names by `seq` (a map channel's
+    /// sequence number): while `seq` stays the same, what depends on the map alone is reused
+    /// (`last_times.map_ms` is 0), whether an earlier plan or [`prepare_map`](Self::prepare_map)
+    /// computed it.
+    pub fn plan_on(
         &mut self,
         map: &TopDownMap,
+        seq: Option<u64>,
         start: &Pose,
         instruction: &str,
         cost: CostModel,
     ) -> Result<Plan, PlanError> {
-        let wrap = |e: &dyn std::fmt::Display| PlanError::Planner {
-            planner: "navone".into(),
-            problem: e.to_string(),
-        };
-        let mut times = StageTimes::default();
+        crate::model::kernels::on_workers(|| {
+            self.plan_on_workers(map, seq, start, instruction, cost)
+        })
+    }
+
+    /// Does the work of a plan that depends on `map` alone, for the plans that name it by
+    /// `seq`; nothing when that map is prepared already, or when noise makes every plan's
+    /// input its own. Returns how long it took, ms.
+    pub fn prepare_map(&mut self, map: &TopDownMap, seq: u64) -> Result<f64, PlanError> {
+        let t = Instant::now();
+        if self.noise == 0.0 && self.prepared.as_ref().is_none_or(|p| p.seq != seq) {
+            let (p, _) = crate::model::kernels::on_workers(|| self.compute_map(map, seq))?;
+            self.prepared = Some(p);
+        }
+        Ok(ms(t))
+    }
+
+    /// The prepared map for `map`, with the times of its two stages (`map_ms`, `visual_ms`).
+    fn compute_map(
+        &mut self,
+        map: &TopDownMap,
+        seq: u64,
+    ) -> Result<(PreparedMap, [f64; 2]), PlanError> {
         let t = Instant::now();
         let grid = map
             .resample_square(self.model.config.grid as u32)
-            .map_err(|e| wrap(&e))?;
+            .map_err(|e| navone_error(&e))?;
         let mut layers = MapLayers::from_map(&grid);
         corrupt(
             self.noise,
@@ -158,10 +206,62 @@ impl NavOnePlanner {
             &mut layers.rgb,
             &mut self.noise_rng,
         );
-        let maps = MapTensors::from_layers(layers, &self.device).map_err(|e| wrap(&e))?;
-        times.resample_ms = ms(t);
+        let maps = MapTensors::from_layers(layers, &self.device).map_err(|e| navone_error(&e))?;
+        let map_ms = ms(t);
         let t = Instant::now();
-        let ids = self.text.token_ids(instruction).map_err(|e| wrap(&e))?;
+        let one = |t: &Tensor| t.unsqueeze(0);
+        let visual = (|| {
+            self.model
+                .visual_tokens(&one(&maps.rgb)?, &one(&maps.occ)?, &one(&maps.sem)?)
+        })()
+        .map_err(|e| navone_error(&e))?;
+        let prepared = PreparedMap {
+            seq,
+            grid,
+            maps,
+            visual,
+        };
+        Ok((prepared, [map_ms, ms(t)]))
+    }
+
+    fn plan_on_workers(
+        &mut self,
+        map: &TopDownMap,
+        seq: Option<u64>,
+        start: &Pose,
+        instruction: &str,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let keep = seq.filter(|_| self.noise == 0.0);
+        let (prepared, [map_ms, visual_ms]) = match self.prepared.take() {
+            Some(p) if keep == Some(p.seq) => (p, [0.0; 2]),
+            other => {
+                self.prepared = other;
+                self.compute_map(map, keep.unwrap_or(0))?
+            }
+        };
+        let plan = self.plan_prepared(&prepared, start, instruction, cost);
+        (self.last_times.map_ms, self.last_times.visual_ms) = (map_ms, visual_ms);
+        if keep.is_some() {
+            self.prepared = Some(prepared);
+        }
+        plan
+    }
+
+    /// The stages after the map's: text, network, extractor.
+    fn plan_prepared(
+        &mut self,
+        p: &PreparedMap,
+        start: &Pose,
+        instruction: &str,
+        cost: CostModel,
+    ) -> Result<Plan, PlanError> {
+        let mut times = StageTimes::default();
+        let t = Instant::now();
+        let ids = self
+            .text
+            .token_ids(instruction)
+            .map_err(|e| navone_error(&e))?;
         times.tokenize_ms = ms(t);
         let text = match self.last_text.take() {
             Some((last, features)) if last == ids => (last, features),
@@ -169,28 +269,40 @@ impl NavOnePlanner {
                 let t = Instant::now();
                 let features = self.text.encode_ids(std::slice::from_ref(&ids));
                 times.text_encoder_ms = ms(t);
-                (ids, features.map_err(|e| wrap(&e))?)
+                (ids, features.map_err(|e| navone_error(&e))?)
             }
         };
         let text = &self.last_text.insert(text).1;
         let t = Instant::now();
-        let input = batch(&[&maps], &[pose_features(&grid, start)], text, &self.device)
-            .map_err(|e| wrap(&e))?;
         let probs = (|| -> candle_core::Result<(Vec<f32>, Vec<f32>)> {
-            let p = candle_nn::ops::sigmoid(&self.model.forward(&input, false)?)?.squeeze(0)?;
+            let input = batch(
+                &[&p.maps],
+                &[pose_features(&p.grid, start)],
+                text,
+                &self.device,
+            )?;
+            let logits = self.model.forward_from_visual(&p.visual, &input, false)?;
+            let probs = candle_nn::ops::sigmoid(&logits)?.squeeze(0)?;
             Ok((
-                p.get(0)?.flatten_all()?.to_vec1()?,
-                p.get(1)?.flatten_all()?.to_vec1()?,
+                probs.get(0)?.flatten_all()?.to_vec1()?,
+                probs.get(1)?.flatten_all()?.to_vec1()?,
             ))
         })()
-        .map_err(|e| wrap(&e))?;
+        .map_err(|e| navone_error(&e))?;
         times.network_ms = ms(t);
         let t = Instant::now();
         let lethal = navone_runtime::UnknownCells::Lethal;
-        let plan = Plan::extract(&mut self.extractor, &grid, probs, start, cost, lethal)?;
+        let plan = Plan::extract(&mut self.extractor, &p.grid, probs, start, cost, lethal)?;
         times.extract_ms = ms(t);
         self.last_times = times;
         Ok(plan)
+    }
+}
+
+fn navone_error(e: &dyn std::fmt::Display) -> PlanError {
+    PlanError::Planner {
+        planner: "navone".into(),
+        problem: e.to_string(),
     }
 }
 
@@ -204,7 +316,11 @@ impl Planner for NavOnePlanner {
     }
 
     fn plan(&mut self, req: &PlanRequest, cost: CostModel) -> Result<Plan, PlanError> {
-        self.plan_map(req.map, &req.start, req.instruction, cost)
+        self.plan_on(req.map, req.map_seq, &req.start, req.instruction, cost)
+    }
+
+    fn prepare(&mut self, map: &TopDownMap, seq: u64) -> Result<(), PlanError> {
+        self.prepare_map(map, seq).map(|_| ())
     }
 
     fn stage_times(&self) -> Option<StageTimes> {
@@ -285,5 +401,53 @@ mod tests {
         let (after, ms) = plan(&mut planner, kitchen);
         assert!(ms > 0.0, "after a warm-up the instruction must be encoded");
         assert_eq!(first, after);
+    }
+
+    #[test]
+    fn a_prepared_map_gives_the_plan_of_a_fresh_one_until_its_number_changes() {
+        let dev = Device::Cpu;
+        let c = ModelConfig::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
+        )
+        .unwrap();
+        let text = TextEncoder::load(&default_dir(), c.max_text_tokens, &dev).unwrap();
+        let model = checkpoint::init(&c, 0, &dev)
+            .unwrap()
+            .into_inference()
+            .unwrap();
+        let mut planner = NavOnePlanner::new(model, text, dev).unwrap();
+        let (a, b) = (
+            BenchGrid::building(c.grid, 11).top_down_map(),
+            BenchGrid::building(c.grid, 12).top_down_map(),
+        );
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
+        let kitchen = "Walk down the hall and stop by the fridge in the kitchen.";
+        let plan = |p: &mut NavOnePlanner, map, seq| {
+            let plan = p.plan_on(map, seq, &start, kitchen, CostModel::Paper);
+            (plan.unwrap().path_prob, p.last_times.map_ms)
+        };
+        let (fresh_a, _) = plan(&mut planner, &a, None);
+        let (fresh_b, _) = plan(&mut planner, &b, None);
+        assert_ne!(
+            fresh_a, fresh_b,
+            "the two maps must give different predictions"
+        );
+        planner.prepare_map(&a, 1).unwrap();
+        let (on_a, ms) = plan(&mut planner, &a, Some(1));
+        assert_eq!(ms, 0.0, "a prepared map is not computed again");
+        assert_eq!(on_a, fresh_a);
+        // A plan on an unnamed map leaves the prepared one in place.
+        assert_eq!(plan(&mut planner, &b, None).0, fresh_b);
+        assert_eq!(plan(&mut planner, &a, Some(1)), (fresh_a.clone(), 0.0));
+        // A new number is a new map, computed and then kept.
+        let (on_b, ms) = plan(&mut planner, &b, Some(2));
+        assert!(ms > 0.0, "a new map number must be computed");
+        assert_eq!(on_b, fresh_b);
+        assert_eq!(plan(&mut planner, &b, Some(2)), (fresh_b, 0.0));
+        // With map noise every plan's input is its own: nothing is kept.
+        planner.noise = 0.5;
+        planner.prepare_map(&a, 3).unwrap();
+        let (_, ms) = plan(&mut planner, &a, Some(3));
+        assert!(ms > 0.0, "a noisy map must be drawn again for every plan");
     }
 }

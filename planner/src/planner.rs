@@ -11,6 +11,9 @@ use thiserror::Error;
 /// One planning request.
 pub struct PlanRequest<'a> {
     pub map: &'a TopDownMap,
+    /// The map's sequence number on a map channel, when it has one: a planner may keep
+    /// what it computed from the map for the next request that names the same number.
+    pub map_seq: Option<u64>,
     pub start: Pose,
     pub instruction: &'a str,
     /// The episode, when planning one from a dataset (the oracle needs its reference path).
@@ -134,6 +137,12 @@ pub trait Planner {
     /// buffers allocated, its pages mapped and its threads awake (a node calls it before it
     /// says it is ready). Nothing of the made-up plan is kept.
     fn warm_up(&mut self) -> Result<(), PlanError> {
+        Ok(())
+    }
+    /// Does the work that depends on the map alone for the requests that will name it by
+    /// `seq` (a node calls it when a map arrives, so that the next plan does not wait for
+    /// it). Planners with no such work do nothing.
+    fn prepare(&mut self, _map: &TopDownMap, _seq: u64) -> Result<(), PlanError> {
         Ok(())
     }
     /// How long the last plan's stages took, for planners that run stages.

@@ -84,18 +84,20 @@ impl NavOne {
         })
     }
 
-    /// The fused map `[B, C_in, H, W]` cut into patches and embedded: `[B, N, D]`.
-    fn visual_tokens(&self, x: &ModelInput) -> Result<Tensor> {
+    /// The fused map `[B, C_in, H, W]` cut into patches and embedded: `[B, N, D]`. It reads
+    /// the map layers alone (`rgb`, `occ`, `sem` as in [`ModelInput`]), so a planner can
+    /// compute it once per map.
+    pub fn visual_tokens(&self, rgb: &Tensor, occ: &Tensor, sem: &Tensor) -> Result<Tensor> {
         let c = &self.config;
-        let (b, _, h, w) = x.rgb.dims4()?;
+        let (b, _, h, w) = rgb.dims4()?;
         let sem = match &self.sem_embed {
-            Some(e) => Some(e.forward(&x.sem)?.permute((0, 3, 1, 2))?),
+            Some(e) => Some(e.forward(sem)?.permute((0, 3, 1, 2))?),
             None => None,
         };
         let fused = match (c.modalities, sem) {
-            (Modalities::All, Some(sem)) => Tensor::cat(&[&x.rgb, &x.occ, &sem], 1)?,
+            (Modalities::All, Some(sem)) => Tensor::cat(&[rgb, occ, &sem], 1)?,
             (Modalities::Sem, Some(sem)) => sem,
-            _ => x.rgb.clone(),
+            _ => rgb.clone(),
         };
         let (p, s) = (c.patch, c.side());
         let patches = fused
@@ -110,7 +112,7 @@ impl NavOne {
     /// (mean over patches, positional embedding included), the projected instruction (mean
     /// over its tokens), `h_rot` and `h_pos`.
     pub fn features(&self, x: &ModelInput) -> Result<[Tensor; 4]> {
-        let visual = self.visual_tokens(x)?.mean(1)?;
+        let visual = self.visual_tokens(&x.rgb, &x.occ, &x.sem)?.mean(1)?;
         let m = x.text_mask.unsqueeze(2)?;
         let text = self
             .text_proj
@@ -128,7 +130,18 @@ impl NavOne {
 
     /// Logits `[B, 2, H, W]` (channel 0 path, 1 goal).
     pub fn forward(&self, x: &ModelInput, train: bool) -> Result<Tensor> {
-        let visual = self.visual_tokens(x)?;
+        let visual = self.visual_tokens(&x.rgb, &x.occ, &x.sem)?;
+        self.forward_from_visual(&visual, x, train)
+    }
+
+    /// [`forward`](Self::forward) on visual tokens computed before (`visual_tokens` of the
+    /// same map layers); `x`'s map layers are not read.
+    pub fn forward_from_visual(
+        &self,
+        visual: &Tensor,
+        x: &ModelInput,
+        train: bool,
+    ) -> Result<Tensor> {
         let pose = (self.pose_position.forward(&x.position)?
             + self.pose_rotation.forward(&x.rotation)?)?
         .unsqueeze(1)?;

@@ -390,6 +390,9 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
     ))
 }
 
+/// How long the planner waits before each plan of the idle case.
+const IDLE: std::time::Duration = std::time::Duration::from_millis(200);
+
 /// `bench model`: stage times of `reps` plans, FLOPs and rates, and the PyTorch forward.
 pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String> {
     let config = ModelConfig::load(config_path)?;
@@ -416,32 +419,54 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         None
     };
     const BLOCK: usize = 5;
-    let (mut fresh, mut runs): (Vec<StageTimes>, Vec<StageTimes>) = (Vec::new(), Vec::new());
+    // The cases, in blocks: a new instruction on a new map (nothing kept), a new instruction
+    // on a map prepared when it arrived, the same after the planner sat idle (a mission's
+    // first plan: the instruction finds the planner waiting, and the cores come back from
+    // idle at their own pace), replans of one instruction on a map the planner has not seen
+    // (everything but the text encoder), and replans on the prepared map.
+    let mut cases: [Vec<StageTimes>; 5] = Default::default();
+    let mut prepare_ms = Vec::new();
     let mut torch_ms = Vec::new();
+    const SEQ: u64 = 1;
     for b in 0..reps.div_ceil(BLOCK) {
-        // A block of plans for new instructions, then a block of replans of one.
         for i in 0..BLOCK {
             let text = NEW_INSTRUCTIONS[(b * BLOCK + i) % NEW_INSTRUCTIONS.len()];
             planner.plan_map(&map, &start, text, CostModel::Paper)?;
-            fresh.push(planner.last_times);
+            cases[0].push(planner.last_times);
         }
         text_side.compare(b * BLOCK, BLOCK)?;
-        for i in 0..=BLOCK {
-            planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
-            if i > 0 {
-                runs.push(planner.last_times);
+        // A map with another number each block: its preparation is timed, not kept.
+        let seq = SEQ + 1 + b as u64;
+        prepare_ms.push(planner.prepare_map(&map, seq)?);
+        for i in 0..BLOCK {
+            let text = NEW_INSTRUCTIONS[(b * BLOCK + i + 1) % NEW_INSTRUCTIONS.len()];
+            planner.plan_on(&map, Some(seq), &start, text, CostModel::Paper)?;
+            cases[1].push(planner.last_times);
+        }
+        for i in 0..BLOCK {
+            let text = NEW_INSTRUCTIONS[(b * BLOCK + i + 1) % NEW_INSTRUCTIONS.len()];
+            std::thread::sleep(IDLE);
+            planner.plan_on(&map, Some(seq), &start, text, CostModel::Paper)?;
+            cases[2].push(planner.last_times);
+        }
+        for (case, seq) in [(3, None), (4, Some(seq))] {
+            for i in 0..=BLOCK {
+                planner.plan_on(&map, seq, &start, INSTRUCTION, CostModel::Paper)?;
+                if i > 0 {
+                    cases[case].push(planner.last_times);
+                }
             }
         }
         if let Some(t) = &mut torch {
             torch_ms.extend(t.block(BLOCK)?);
         }
     }
-    let reps = runs.len();
+    let reps = cases[0].len();
     let median_of = |runs: &[StageTimes], f: &dyn Fn(&StageTimes) -> f64| {
         quantile(&runs.iter().map(f).collect::<Vec<_>>(), 0.5)
     };
-    let med = |f: &dyn Fn(&StageTimes) -> f64| median_of(&runs, f);
-    let network = med(&|t| t.network_ms);
+    // The whole forward pass (visual tokens and the rest), text features cached.
+    let network = median_of(&cases[3], &|t| t.visual_ms + t.network_ms);
     let flops = forward_flops(&config, tokens);
     let rate = matmul_rate()?;
     let mut s = String::new();
@@ -451,27 +476,39 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         config_path.display(),
         threads
     );
-    for (what, runs) in [
-        ("a new instruction", &fresh),
-        (
-            "a replan of the same instruction (text features cached)",
-            &runs,
-        ),
-    ] {
+    let _ = writeln!(
+        s,
+        "  a map prepared when it arrives (resample, visual tokens): {:.2} ms (p99 {:.2} ms)",
+        quantile(&prepare_ms, 0.5),
+        quantile(&prepare_ms, 0.99)
+    );
+    let idle = format!(
+        "the same after {} ms idle (a mission's first plan)",
+        IDLE.as_millis()
+    );
+    let names = [
+        "a new instruction on a new map (nothing kept)",
+        "a new instruction on a map prepared when it arrived",
+        &idle,
+        "a replan on a new map (text features cached)",
+        "a replan on the prepared map (text features cached)",
+    ];
+    for (what, runs) in names.iter().zip(&cases) {
         let m = |f: &dyn Fn(&StageTimes) -> f64| median_of(runs, f);
         let _ = writeln!(
             s,
-            "  {what}: tokenise {:.2} ms | text encoder {:.2} ms | resample {:.2} ms | network {:.2} ms | extractor {:.2} ms | total {:.2} ms (p99 {:.2} ms)",
+            "  {what}: tokenise {:.2} ms | text encoder {:.2} ms | map {:.2} ms | visual tokens {:.2} ms | network {:.2} ms | extractor {:.2} ms | total {:.2} ms (p99 {:.2} ms)",
             m(&|t| t.tokenize_ms),
             m(&|t| t.text_encoder_ms),
-            m(&|t| t.resample_ms),
+            m(&|t| t.map_ms),
+            m(&|t| t.visual_ms),
             m(&|t| t.network_ms),
             m(&|t| t.extract_ms),
             m(&|t| t.total_ms()),
             quantile(&runs.iter().map(StageTimes::total_ms).collect::<Vec<_>>(), 0.99)
         );
     }
-    text_side.report(&mut s, &fresh, rate);
+    text_side.report(&mut s, &cases[0], rate);
     let _ = writeln!(
         s,
         "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",

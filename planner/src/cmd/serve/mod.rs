@@ -1,10 +1,12 @@
 //! `navone-planner serve`: the planner as a node. The event loop keeps the newest pose and
 //! map, takes instructions and replan requests, and hands jobs to a worker that owns the
 //! planner, so that the node keeps its heartbeat while the network runs. The worker caches
-//! the last prediction (probability maps, the map they were made on): a `reextract` request
-//! on an unchanged map re-runs A* from the current pose to the predicted goal in
-//! milliseconds; anything else (a new instruction, a changed map, a `network` request) runs
-//! the network again. A restarted planner gets the current instruction from the channel's
+//! the last prediction (probability maps, the map they were made on), and prepares each new
+//! map as it arrives (the planner's work on the map alone: for NavOne, the resampled grid and
+//! the network's visual tokens), so that the next plan waits only for the instruction's and
+//! the pose's part. A `reextract` request on an unchanged map re-runs A* from the current
+//! pose to the predicted goal in milliseconds; anything else (a new instruction, a changed
+//! map, a `network` request) runs the network again. A restarted planner gets the current instruction from the channel's
 //! history and plans from wherever the robot is. With `--planner frontier` the node explores
 //! instead (`worker`'s explorer): each plan goes to the nearest frontier it can reach.
 
@@ -22,7 +24,7 @@ use navone_runtime::ipc::{NodeHarness, NodeRole, Receiver, SliceReceiver, Worker
 use navone_runtime::{Episode, Pose, TopDownMap};
 use std::path::PathBuf;
 use std::sync::Arc;
-use worker::Job;
+use worker::{Job, PlanJob};
 
 /// What the node plans: an instruction with one of `eval`'s planners, or exploration. The
 /// explorer is a mode of the planner node rather than a node of its own: it takes the same
@@ -124,6 +126,8 @@ struct Request {
 #[derive(Default)]
 struct Inputs {
     map: Option<(Arc<TopDownMap>, u64)>,
+    /// The map is newer than the last one handed to the worker to prepare.
+    map_unprepared: bool,
     pose: Option<Pose>,
     instruction: Option<(u64, Arc<str>)>,
     /// A request that came before the map, pose or model were there.
@@ -169,6 +173,7 @@ impl Inputs {
             if let Some((m, seq)) = node.valid(ports.map.name(), decoded) {
                 tracing::info!("planner: map {seq} ({}×{})", m.width(), m.height());
                 self.map = Some((Arc::new(m), seq));
+                self.map_unprepared = true;
             }
         }
         if let Some(p) = node.latest(&ports.pose)? {
@@ -208,9 +213,16 @@ impl Inputs {
         });
     }
 
-    /// Once the map and the pose are there the node is ready, and a pending request goes to
-    /// the worker.
+    /// A new map goes to the worker to be prepared; once the map and the pose are there the
+    /// node is ready, and a pending request goes to the worker.
     fn dispatch(&mut self, node: &NodeHarness, worker: &Worker<Job>) -> Result<()> {
+        if let Some((map, map_seq)) = self.map.as_ref().filter(|_| self.map_unprepared) {
+            self.map_unprepared = false;
+            let (map, map_seq) = (map.clone(), *map_seq);
+            if !worker.send(Job::Map { map, map_seq }) {
+                bail!("the planner worker has stopped");
+            }
+        }
         let (Some((map, map_seq)), Some(pose)) = (&self.map, self.pose) else {
             return Ok(());
         };
@@ -220,14 +232,14 @@ impl Inputs {
             return Ok(());
         };
         self.pending = None;
-        let job = Job {
+        let job = Job::Plan(PlanJob {
             instruction_id: *instruction_id,
             text: text.clone(),
             request,
             map: map.clone(),
             map_seq: *map_seq,
             pose,
-        };
+        });
         if !worker.send(job) {
             bail!("the planner worker has stopped");
         }

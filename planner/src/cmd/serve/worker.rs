@@ -1,6 +1,8 @@
 //! The planner node's worker: it loads the planner, then turns jobs into plans on the plan
-//! channel. Queued jobs are folded into the newest (a network request among them wins); a
-//! `reextract` job on the cached prediction's map and instruction re-runs only A*. The
+//! channel. Queued plan jobs are folded into the newest (a network request among them wins);
+//! a `reextract` job on the cached prediction's map and instruction re-runs only A*. A new
+//! map is prepared (the planner's work on the map alone) as it arrives, after any plan
+//! queued before it, so that the next plan on it does not wait for that work. The
 //! frontier explorer answers by the request's reason instead: an arrival asks for the next
 //! target, a blocked robot gives the target up, anything else (a new map) keeps the target
 //! while it still is one, on a new way; when exploration is over its plan is `explored`.
@@ -17,7 +19,17 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// One piece of work for the worker.
-pub struct Job {
+pub enum Job {
+    /// A map arrived: prepare it.
+    Map {
+        map: Arc<TopDownMap>,
+        map_seq: u64,
+    },
+    Plan(PlanJob),
+}
+
+/// A plan to make.
+pub struct PlanJob {
     pub instruction_id: u64,
     pub text: Arc<str>,
     pub request: Request,
@@ -64,17 +76,32 @@ pub fn start(node: &NodeHarness, args: ServeArgs, episode: Option<Episode>) -> R
         move |ctx| {
             let mut p = Planning::load(&ctx, args, episode)?;
             ctx.ready();
-            while let Some(mut job) = ctx.next() {
-                while let Some(newer) = ctx.try_next() {
-                    let kind = job.request.kind.stronger(newer.request.kind);
-                    job = newer;
-                    job.request.kind = kind;
+            while let Some(job) = ctx.next() {
+                let (mut plan, mut map) = (None, None);
+                for job in std::iter::once(job).chain(std::iter::from_fn(|| ctx.try_next())) {
+                    match job {
+                        Job::Plan(newer) => plan = Some(fold(plan, newer)),
+                        Job::Map { map: m, map_seq } => map = Some((m, map_seq)),
+                    }
                 }
-                p.answer(&job);
+                if let Some(job) = plan {
+                    p.answer(&job);
+                }
+                if let Some((m, seq)) = map {
+                    p.prepare(&m, seq);
+                }
             }
             Ok::<_, anyhow::Error>(())
         },
     )?)
+}
+
+/// `newer` with the stronger kind of the two: a network request among queued ones wins.
+fn fold(older: Option<PlanJob>, mut newer: PlanJob) -> PlanJob {
+    if let Some(older) = older {
+        newer.request.kind = older.request.kind.stronger(newer.request.kind);
+    }
+    newer
 }
 
 impl Planning {
@@ -118,8 +145,23 @@ impl Planning {
         })
     }
 
+    /// Prepares a new map for the plans to come; a failure is logged (the next plan on the
+    /// map computes what it needs itself).
+    fn prepare(&mut self, map: &TopDownMap, seq: u64) {
+        if let Mode::Follow { planner, .. } = &mut self.mode {
+            let t = Instant::now();
+            match planner.prepare(map, seq) {
+                Ok(()) => tracing::debug!(
+                    "planner: map {seq} prepared in {:.1} ms",
+                    t.elapsed().as_secs_f64() * 1e3
+                ),
+                Err(e) => tracing::warn!("planner: map {seq} could not be prepared: {e:#}"),
+            }
+        }
+    }
+
     /// Plans for `job` and publishes the plan; a failure is logged and the worker goes on.
-    fn answer(&mut self, job: &Job) {
+    fn answer(&mut self, job: &PlanJob) {
         let t = Instant::now();
         let (plan, kind) = match self.plan(job) {
             Ok(v) => v,
@@ -166,7 +208,7 @@ impl Planning {
 
     /// The plan for `job` and its kind, `None` for the explorer's end (no plan, the robot
     /// stays where it is).
-    fn plan(&mut self, job: &Job) -> Result<(Option<Plan>, PlanKind)> {
+    fn plan(&mut self, job: &PlanJob) -> Result<(Option<Plan>, PlanKind)> {
         let cost = self.args.cost;
         match &mut self.mode {
             Mode::Explore(explorer) => explore(explorer, job),
@@ -186,6 +228,7 @@ impl Planning {
                 }
                 let req = PlanRequest {
                     map: &job.map,
+                    map_seq: Some(job.map_seq),
                     start: job.pose,
                     instruction: &job.text,
                     episode: self.episode.as_ref(),
@@ -197,7 +240,7 @@ impl Planning {
 
     fn publish(
         &mut self,
-        job: &Job,
+        job: &PlanJob,
         plan: &Option<Plan>,
         kind: PlanKind,
         plan_ms: f64,
@@ -224,7 +267,7 @@ impl Planning {
 
 /// The explorer's answer to `job`, by why it was asked: the next target on an arrival, another
 /// one when the robot could not get to this one, the nearest again on a changed map.
-fn explore(explorer: &mut Explorer, job: &Job) -> Result<(Option<Plan>, PlanKind)> {
+fn explore(explorer: &mut Explorer, job: &PlanJob) -> Result<(Option<Plan>, PlanKind)> {
     let (map, pose) = (&*job.map, &job.pose);
     let step = match job.request.reason {
         ReplanReason::ARRIVED => explorer.next(map, pose)?,
