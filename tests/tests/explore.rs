@@ -80,6 +80,31 @@ fn episode_in_the_smallest_house() -> String {
     ep.id.clone()
 }
 
+/// How the explore phase in `out` went, for a failure's message: why it ended, the
+/// planner's last word on it, the replan requests by reason, and what the mapper dropped.
+fn how_exploration_went(out: &std::path::Path) -> String {
+    let read = |p: &str| std::fs::read_to_string(out.join(p)).unwrap_or_default();
+    let phase: Value = serde_json::from_str(&read("explore/report.json")).unwrap_or_default();
+    let mut reasons = std::collections::BTreeMap::<String, usize>::new();
+    for r in phase["replans"].as_array().into_iter().flatten() {
+        *reasons.entry(r["reason"].to_string()).or_default() += 1;
+    }
+    let last = |log: &str, what: &str| {
+        read(log)
+            .lines()
+            .rfind(|l| l.contains(what))
+            .unwrap_or("(none)")
+            .to_string()
+    };
+    format!(
+        "explore phase: {} ({}); replans by reason {reasons:?}; planner: {}; mapper: {}",
+        phase["result"],
+        phase["reason"],
+        last("explore/logs/planner.log", "exploration over"),
+        last("explore/logs/mapper.log", "dropped"),
+    )
+}
+
 #[test]
 fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     let _one = one_mission_at_a_time();
@@ -136,11 +161,13 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     let reason = r["reason"].as_str().unwrap();
     assert!(
         reason.starts_with("the controller reached the plan's goal"),
-        "{reason}: exploration {e}, map {m}, {}",
+        "{reason}: exploration {e}, map {m}, {}; {}",
+        how_exploration_went(&out),
         show(&o)
     );
-    assert!(m["free_iou"].as_f64().unwrap() >= 0.8, "{m}");
-    assert!(e["coverage"].as_f64().unwrap() >= 0.8, "{e}");
+    let story = how_exploration_went(&out);
+    assert!(m["free_iou"].as_f64().unwrap() >= 0.8, "{m}; {story}");
+    assert!(e["coverage"].as_f64().unwrap() >= 0.8, "{e}; {story}");
     // The simulator checks the footprint against the true house (the supervisor's own
     // count is against the map it is sent, in exploration a map still being made).
     for phase in ["explore", "navigate"] {
