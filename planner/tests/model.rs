@@ -158,7 +158,8 @@ fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
         let mut c = config("tiny.ron");
         c.attention = attention;
         let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
-        let x = random_input(&c, 1, 6, 4);
+        // Two samples: the inference decoder's pixel-major stages index the batch too.
+        let x = random_input(&c, 2, 6, 4);
         m.model.forward(&x, true).unwrap();
         let trained = m.model.forward(&x, false).unwrap();
         let frozen = m.into_inference().unwrap().forward(&x, false).unwrap();

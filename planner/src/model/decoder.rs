@@ -2,10 +2,17 @@
 //! each followed by BatchNorm and ReLU → a final K×K convolution to 2 logit channels (path,
 //! goal). The transposed convolution is written as one matmul and reshapes (it is exactly
 //! that when kernel = stride), which is faster on the CPU than candle's conv op; its weight
-//! keeps PyTorch's `ConvTranspose2d` layout `[C_in, C_out, 2, 2]`.
+//! keeps PyTorch's `ConvTranspose2d` layout `[C_in, C_out, 2, 2]`. A model that only infers
+//! packs each stage's weight once as a linear layer from a cell's channels to its 4·C_out
+//! taps, and runs the stages pixel-major from the encoder's tokens on: no transposed copy
+//! of the tokens, and the packed product rather than gemm's, which packs its operands on
+//! every call.
 
 use super::config::ModelConfig;
-use super::kernels::{add_channels, batch_norm_train, conv_same, scatter_affine_relu, untracked};
+use super::kernels::{
+    add_channels, batch_norm_train, conv_same, scatter_affine_relu, untracked, GridLayout,
+    PackedLinear,
+};
 use candle_core::{Module, Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
 
@@ -112,26 +119,36 @@ impl BatchNorm2d {
     }
 }
 
-/// One inference stage in two passes: the transposed convolution as a matmul on the
-/// channel-major input (no permute), then its taps scattered into the doubled grid with the
-/// bias, BatchNorm and ReLU applied on the way (separately, they were four more passes over
-/// the stage's output and two permuting copies).
-fn stage_inference(up: &Upsample2x, bn: &BatchNorm2d, x: &Tensor) -> Result<Tensor> {
-    let (b, c_in, h, w) = x.dims4()?;
-    let c = up.c_out;
-    // [4C, C_in] · [C_in, h·w] per batch element; the weight's [C_in, C, 2, 2] read transposed.
-    let taps = up.weight.reshape((c_in, c * 4))?.t()?;
-    let y = taps
-        .broadcast_left(b)?
-        .matmul(&x.reshape((b, c_in, h * w))?)?;
+impl Upsample2x {
+    /// The weight as a packed layer from `C_in` channels to the `4·C_out` taps (channel, dy,
+    /// dx), without the bias (inference folds it into the BatchNorm's affine).
+    fn packed_taps(&self) -> Result<PackedLinear> {
+        let c_in = self.weight.dim(0)?;
+        PackedLinear::new(&self.weight.reshape((c_in, self.c_out * 4))?.t()?, None)
+    }
+}
+
+/// One inference stage in two passes on a pixel-major input `[B·h·w, C_in]`: the taps of
+/// every cell by the packed product, then scattered into the doubled grid with the bias,
+/// BatchNorm and ReLU applied on the way (separately, they were four more passes over the
+/// stage's output and two permuting copies).
+fn stage_inference(
+    (up, bn, taps): (&Upsample2x, &BatchNorm2d, &PackedLinear),
+    x: &Tensor,
+    (b, h, w): (usize, usize, usize),
+    layout: GridLayout,
+) -> Result<Tensor> {
+    let y = taps.forward(x, false)?.reshape((b, h * w, 4 * up.c_out))?;
     let (scale, shift) = bn.affine()?;
     // max(0, scale·(y + bias) + shift)
     let shift = ((&up.bias * &scale)? + shift)?;
-    scatter_affine_relu(&y, (h, w), scale.to_vec1()?, shift.to_vec1()?)
+    scatter_affine_relu(&y, (h, w), (scale.to_vec1()?, shift.to_vec1()?), layout)
 }
 
 pub struct Decoder {
     stages: Vec<(Upsample2x, BatchNorm2d)>,
+    /// Each stage's packed taps, for a model that only infers (and has stages).
+    packed: Option<Vec<PackedLinear>>,
     head_weight: Tensor,
     head_bias: Tensor,
     side: usize,
@@ -147,12 +164,27 @@ impl Decoder {
             stages.push((Upsample2x::new(c_in, c_out, vb.pp("up"))?, bn));
             c_in = c_out;
         }
+        let frozen = !stages.is_empty()
+            && stages
+                .iter()
+                .all(|(up, bn)| untracked(&[&up.weight, &up.bias, &bn.weight, &bn.bias]));
+        let packed = if frozen {
+            Some(
+                stages
+                    .iter()
+                    .map(|(up, _)| up.packed_taps())
+                    .collect::<Result<_>>()?,
+            )
+        } else {
+            None
+        };
         // candle-nn's default initialisation of a convolution.
         let k = c.final_kernel;
         let bound = 1.0 / (c_in as f64).sqrt();
         let vb = vb.pp("head");
         Ok(Self {
             stages,
+            packed,
             head_weight: vb.get_with_hints(
                 (2, c_in, k, k),
                 "weight",
@@ -173,16 +205,41 @@ impl Decoder {
     /// Tokens `[B, N, D]` → logits `[B, 2, H, W]`.
     pub fn forward(&self, tokens: &Tensor, train: bool) -> Result<Tensor> {
         let (b, _, d) = tokens.dims3()?;
-        let mut x = tokens
-            .transpose(1, 2)?
-            .reshape((b, d, self.side, self.side))?;
-        for (up, bn) in &self.stages {
-            x = if !train && untracked(&[&x, &up.weight, &bn.weight]) {
-                stage_inference(up, bn, &x)?
-            } else {
-                bn.forward(&up.forward(&x)?, train)?.relu()?
-            };
-        }
+        let x = match &self.packed {
+            Some(packed) if !train && untracked(&[tokens]) => {
+                self.stages_inference(packed, tokens)?
+            }
+            _ => {
+                let mut x = tokens
+                    .transpose(1, 2)?
+                    .reshape((b, d, self.side, self.side))?;
+                for (up, bn) in &self.stages {
+                    x = bn.forward(&up.forward(&x)?, train)?.relu()?;
+                }
+                x
+            }
+        };
         add_channels(&conv_same(&x, &self.head_weight)?, &self.head_bias)
+    }
+
+    /// The stages of a model that only infers: tokens `[B, N, D]` (pixel-major already) →
+    /// the last stage's grid `[B, C, H, W]`.
+    fn stages_inference(&self, packed: &[PackedLinear], tokens: &Tensor) -> Result<Tensor> {
+        let (b, n, d) = tokens.dims3()?;
+        let mut x = tokens.reshape((b * n, d))?;
+        let mut side = self.side;
+        for (i, ((up, bn), taps)) in self.stages.iter().zip(packed).enumerate() {
+            let last = i + 1 == self.stages.len();
+            let layout = match last {
+                true => GridLayout::ChannelMajor,
+                false => GridLayout::PixelMajor,
+            };
+            x = stage_inference((up, bn, taps), &x, (b, side, side), layout)?;
+            side *= 2;
+            if !last {
+                x = x.reshape((b * side * side, up.c_out))?;
+            }
+        }
+        Ok(x)
     }
 }

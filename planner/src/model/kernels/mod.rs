@@ -26,7 +26,7 @@ pub use conv::conv_same;
 pub use depth_mix::frozen_depth_mix;
 pub use norm::{batch_norm_train, layer_norm};
 pub use packed::PackedLinear;
-pub use upsample::scatter_affine_relu;
+pub use upsample::{scatter_affine_relu, GridLayout};
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
 use rayon::prelude::*;

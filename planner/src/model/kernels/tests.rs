@@ -277,3 +277,41 @@ fn frozen_depth_mix_matches_the_training_mix() {
     let wrong = Tensor::zeros((n + 1, d), DType::F32, &dev).unwrap();
     assert!(frozen_depth_mix(&sources, &wrong).is_err());
 }
+
+#[test]
+fn the_decoder_scatter_places_every_tap_in_both_layouts() {
+    let dev = Device::Cpu;
+    let (b, h, w, c) = (2, 3, 5, 4);
+    let y = Tensor::randn(0f32, 1.0, (b, h * w, 4 * c), &dev).unwrap();
+    let scale: Vec<f32> = (0..c).map(|i| 0.5 + i as f32).collect();
+    let shift: Vec<f32> = (0..c).map(|i| 0.3 - 0.2 * i as f32).collect();
+    // The reference by reshapes: taps [B, h, w, C, dy, dx] → [B, C, h, dy, w, dx].
+    let grid = y
+        .reshape((b, h, w, c, 2, 2))
+        .unwrap()
+        .permute((0, 3, 1, 4, 2, 5))
+        .unwrap()
+        .reshape((b, c, 2 * h, 2 * w))
+        .unwrap();
+    let per_channel = |v: &[f32]| Tensor::from_slice(v, (1, c, 1, 1), &dev).unwrap();
+    let want = grid
+        .broadcast_mul(&per_channel(&scale))
+        .unwrap()
+        .broadcast_add(&per_channel(&shift))
+        .unwrap()
+        .relu()
+        .unwrap();
+    let affine = || (scale.clone(), shift.clone());
+    let planes = scatter_affine_relu(&y, (h, w), affine(), GridLayout::ChannelMajor).unwrap();
+    assert_eq!(planes.dims(), &[b, c, 2 * h, 2 * w]);
+    assert_eq!(max_diff(&planes, &want), 0.0);
+    let cells = scatter_affine_relu(&y, (h, w), affine(), GridLayout::PixelMajor).unwrap();
+    let want_cells = want
+        .permute((0, 2, 3, 1))
+        .unwrap()
+        .reshape((b, 4 * h * w, c))
+        .unwrap();
+    assert_eq!(max_diff(&cells, &want_cells), 0.0);
+    // Taps that do not match the channels are refused.
+    assert!(scatter_affine_relu(&y, (h, w + 1), affine(), GridLayout::PixelMajor).is_err());
+}
