@@ -172,7 +172,20 @@ impl NavOnePlanner {
         cost: CostModel,
     ) -> Result<Plan, PlanError> {
         crate::model::kernels::on_workers(|| {
-            self.plan_on_workers(map, seq, start, instruction, cost)
+            let keep = seq.filter(|_| self.noise == 0.0);
+            let (prepared, [map_ms, visual_ms]) = match self.prepared.take() {
+                Some(p) if keep == Some(p.seq) => (p, [0.0; 2]),
+                other => {
+                    self.prepared = other;
+                    self.compute_map(map, keep.unwrap_or(0))?
+                }
+            };
+            let plan = self.plan_prepared(&prepared, start, instruction, cost);
+            (self.last_times.map_ms, self.last_times.visual_ms) = (map_ms, visual_ms);
+            if keep.is_some() {
+                self.prepared = Some(prepared);
+            }
+            plan
         })
     }
 
@@ -222,30 +235,6 @@ impl NavOnePlanner {
             visual,
         };
         Ok((prepared, [map_ms, ms(t)]))
-    }
-
-    fn plan_on_workers(
-        &mut self,
-        map: &TopDownMap,
-        seq: Option<u64>,
-        start: &Pose,
-        instruction: &str,
-        cost: CostModel,
-    ) -> Result<Plan, PlanError> {
-        let keep = seq.filter(|_| self.noise == 0.0);
-        let (prepared, [map_ms, visual_ms]) = match self.prepared.take() {
-            Some(p) if keep == Some(p.seq) => (p, [0.0; 2]),
-            other => {
-                self.prepared = other;
-                self.compute_map(map, keep.unwrap_or(0))?
-            }
-        };
-        let plan = self.plan_prepared(&prepared, start, instruction, cost);
-        (self.last_times.map_ms, self.last_times.visual_ms) = (map_ms, visual_ms);
-        if keep.is_some() {
-            self.prepared = Some(prepared);
-        }
-        plan
     }
 
     /// The stages after the map's: text, network, extractor.
@@ -363,9 +352,8 @@ mod tests {
     use crate::model::ModelConfig;
     use crate::text::default_dir;
 
-    #[test]
-    fn a_repeated_instruction_reuses_its_features_a_new_one_is_encoded_and_a_warm_up_leaves_nothing(
-    ) {
+    /// A freshly initialised tiny NavOne with the text encoder, as a planner.
+    fn tiny_planner() -> NavOnePlanner {
         let dev = Device::Cpu;
         let c = ModelConfig::load(
             &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
@@ -376,8 +364,15 @@ mod tests {
             .unwrap()
             .into_inference()
             .unwrap();
-        let mut planner = NavOnePlanner::new(model, text, dev).unwrap();
-        let map = BenchGrid::building(c.grid, 11).top_down_map();
+        NavOnePlanner::new(model, text, dev).unwrap()
+    }
+
+    #[test]
+    fn a_repeated_instruction_reuses_its_features_a_new_one_is_encoded_and_a_warm_up_leaves_nothing(
+    ) {
+        let mut planner = tiny_planner();
+        let grid = planner.model.config.grid;
+        let map = BenchGrid::building(grid, 11).top_down_map();
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
         let plan = |p: &mut NavOnePlanner, instruction: &str| {
             let plan = p.plan_map(&map, &start, instruction, CostModel::Paper);
@@ -405,20 +400,11 @@ mod tests {
 
     #[test]
     fn a_prepared_map_gives_the_plan_of_a_fresh_one_until_its_number_changes() {
-        let dev = Device::Cpu;
-        let c = ModelConfig::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
-        )
-        .unwrap();
-        let text = TextEncoder::load(&default_dir(), c.max_text_tokens, &dev).unwrap();
-        let model = checkpoint::init(&c, 0, &dev)
-            .unwrap()
-            .into_inference()
-            .unwrap();
-        let mut planner = NavOnePlanner::new(model, text, dev).unwrap();
+        let mut planner = tiny_planner();
+        let grid = planner.model.config.grid;
         let (a, b) = (
-            BenchGrid::building(c.grid, 11).top_down_map(),
-            BenchGrid::building(c.grid, 12).top_down_map(),
+            BenchGrid::building(grid, 11).top_down_map(),
+            BenchGrid::building(grid, 12).top_down_map(),
         );
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.7);
         let kitchen = "Walk down the hall and stop by the fridge in the kitchen.";
