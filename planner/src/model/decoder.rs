@@ -230,9 +230,10 @@ impl Decoder {
         let mut side = self.side;
         for (i, ((up, bn), taps)) in self.stages.iter().zip(packed).enumerate() {
             let last = i + 1 == self.stages.len();
-            let layout = match last {
-                true => GridLayout::ChannelMajor,
-                false => GridLayout::PixelMajor,
+            let layout = if last {
+                GridLayout::ChannelMajor
+            } else {
+                GridLayout::PixelMajor
             };
             x = stage_inference((up, bn, taps), &x, (b, side, side), layout)?;
             side *= 2;

@@ -123,18 +123,6 @@ pub struct MultiHeadAttention {
 }
 
 impl MultiHeadAttention {
-    /// From its query, key, value and output projections, in that order.
-    pub fn from_parts([q, k, v, out]: [Linear; 4], heads: usize) -> Self {
-        Self {
-            q,
-            k,
-            v,
-            out,
-            heads,
-            dropout_p: 0.0,
-        }
-    }
-
     pub fn new(
         dim: usize,
         kv_dim: usize,

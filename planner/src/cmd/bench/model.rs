@@ -427,7 +427,6 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let mut cases: [Vec<StageTimes>; 5] = Default::default();
     let mut prepare_ms = Vec::new();
     let mut torch_ms = Vec::new();
-    const SEQ: u64 = 1;
     for b in 0..reps.div_ceil(BLOCK) {
         for i in 0..BLOCK {
             let text = NEW_INSTRUCTIONS[(b * BLOCK + i) % NEW_INSTRUCTIONS.len()];
@@ -435,19 +434,19 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
             cases[0].push(planner.last_times);
         }
         text_side.compare(b * BLOCK, BLOCK)?;
-        // A map with another number each block: its preparation is timed, not kept.
-        let seq = SEQ + 1 + b as u64;
+        // The map under a new number each block, so that each block times its preparation;
+        // the block's plans on that number then reuse it.
+        let seq = b as u64 + 1;
         prepare_ms.push(planner.prepare_map(&map, seq)?);
-        for i in 0..BLOCK {
-            let text = NEW_INSTRUCTIONS[(b * BLOCK + i + 1) % NEW_INSTRUCTIONS.len()];
-            planner.plan_on(&map, Some(seq), &start, text, CostModel::Paper)?;
-            cases[1].push(planner.last_times);
-        }
-        for i in 0..BLOCK {
-            let text = NEW_INSTRUCTIONS[(b * BLOCK + i + 1) % NEW_INSTRUCTIONS.len()];
-            std::thread::sleep(IDLE);
-            planner.plan_on(&map, Some(seq), &start, text, CostModel::Paper)?;
-            cases[2].push(planner.last_times);
+        for (case, idle) in [(1, false), (2, true)] {
+            for i in 0..BLOCK {
+                let text = NEW_INSTRUCTIONS[(b * BLOCK + i + 1) % NEW_INSTRUCTIONS.len()];
+                if idle {
+                    std::thread::sleep(IDLE);
+                }
+                planner.plan_on(&map, Some(seq), &start, text, CostModel::Paper)?;
+                cases[case].push(planner.last_times);
+            }
         }
         for (case, seq) in [(3, None), (4, Some(seq))] {
             for i in 0..=BLOCK {

@@ -6,8 +6,8 @@
 //! the network's visual tokens), so that the next plan waits only for the instruction's and
 //! the pose's part. A `reextract` request on an unchanged map re-runs A* from the current
 //! pose to the predicted goal in milliseconds; anything else (a new instruction, a changed
-//! map, a `network` request) runs the network again. A restarted planner gets the current instruction from the channel's
-//! history and plans from wherever the robot is. With `--planner frontier` the node explores
+//! map, a `network` request) runs the network again. A restarted planner gets the current
+//! instruction from the channel's history and plans from wherever the robot is. With `--planner frontier` the node explores
 //! instead (`worker`'s explorer): each plan goes to the nearest frontier it can reach.
 
 mod worker;
