@@ -89,6 +89,12 @@ pub struct StereoConfig {
     /// With multiview depth, voxels seen fewer times than this are left out of the
     /// projection (isolated mismatches are seen once; surfaces again and again).
     pub min_voxel_points: u8,
+    /// The same for the live path (`--depth live`, `serve --frames --depth multiview`). Its
+    /// key frames come one at a time, and a surface they match, at a median error of
+    /// 1.5 cm, seldom lands twice in one 1 cm voxel: at 2 the tops of furniture were left
+    /// out and the map drew only their feet; at 1 they are in, and each cell's majority
+    /// vote over its columns keeps a lone mismatch off the floor.
+    pub live_min_voxel_points: u8,
 }
 
 impl Default for StereoConfig {
@@ -111,6 +117,7 @@ impl Default for StereoConfig {
             key_baseline_m: 0.45,
             key_angle_deg: 15.0,
             min_voxel_points: 2,
+            live_min_voxel_points: 1,
         }
     }
 }

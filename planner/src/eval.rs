@@ -12,6 +12,7 @@ use navone_runtime::{
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write;
+use std::path::PathBuf;
 use std::time::Instant;
 use thiserror::Error;
 
@@ -81,10 +82,13 @@ pub struct Report<'a> {
 
 pub use navone_runtime::metrics::quantile;
 
-/// Runs `planner` on the first `limit` episodes (all by default) of `split`.
+/// Runs `planner` on the first `limit` episodes (all by default) of `split`, each on its
+/// house's scene folder: the dataset's, or with `maps` the folder that path names once its
+/// `{scene}` is replaced by the house's id (maps a robot built).
 pub fn evaluate(
     planner: &mut dyn Planner,
     data: &DatasetLayout,
+    maps: Option<&str>,
     split: &str,
     cost: CostModel,
     limit: Option<usize>,
@@ -102,18 +106,21 @@ pub fn evaluate(
         ProgressBar::hidden()
     };
     bar.set_message(format!("{} ({}) on {split}", planner.name(), cost.name()));
-    let mut maps: HashMap<String, TopDownMap> = HashMap::new();
+    let mut loaded: HashMap<String, TopDownMap> = HashMap::new();
     let mut results = Vec::with_capacity(episodes.len());
     let mut metrics = Vec::with_capacity(episodes.len());
     for ep in episodes {
         let id = ep.episode_id.to_string();
-        if !maps.contains_key(&ep.scene_id) {
-            maps.insert(
+        if !loaded.contains_key(&ep.scene_id) {
+            loaded.insert(
                 ep.scene_id.clone(),
-                TopDownMap::load(&data.scene_dir(&ep.scene_id))?,
+                TopDownMap::load(&match maps {
+                    Some(template) => PathBuf::from(template.replace("{scene}", &ep.scene_id)),
+                    None => data.scene_dir(&ep.scene_id),
+                })?,
             );
         }
-        let map = &maps[&ep.scene_id];
+        let map = &loaded[&ep.scene_id];
         let start = ep
             .start_pose()
             .ok_or_else(|| EvalError::BadStart(id.clone()))?;

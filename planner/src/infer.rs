@@ -1,4 +1,5 @@
-//! NavOne inference: `plan(map, start pose, instruction)` resamples the map to the model grid,
+//! NavOne inference: `plan(map, start pose, instruction)` crops the map to the house and
+//! resamples it to the model grid,
 //! runs tokenizer → text encoder → network → Path Extractor and returns the probability maps,
 //! the path in pixels and world coordinates, and the time of each stage. It is the `navone`
 //! planner of the evaluation harness and what the runtime's planner node calls. What depends
@@ -7,7 +8,7 @@
 //! that the first plan for an instruction waits only for the work the instruction needs.
 
 use crate::extract::{CostModel, Extractor};
-use crate::inputs::{batch, pose_features, MapLayers, MapTensors};
+use crate::inputs::{batch, model_grid, pose_features, MapLayers, MapTensors};
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::NavOne;
 use crate::noise::corrupt;
@@ -208,9 +209,7 @@ impl NavOnePlanner {
         seq: u64,
     ) -> Result<(PreparedMap, [f64; 2]), PlanError> {
         let t = Instant::now();
-        let grid = map
-            .resample_square(self.model.config.grid as u32)
-            .map_err(|e| navone_error(&e))?;
+        let grid = model_grid(map, self.model.config.grid as u32).map_err(|e| navone_error(&e))?;
         let mut layers = MapLayers::from_map(&grid);
         corrupt(
             self.noise,

@@ -5,9 +5,30 @@
 use crate::model::ModelInput;
 use crate::text::TextFeatures;
 use candle_core::{Device, Result, Tensor};
+use navone_runtime::extent::house_extent;
 use navone_runtime::map::{OCC_FREE, OCC_UNKNOWN};
 use navone_runtime::VOID;
-use navone_runtime::{Pose, TopDownMap};
+use navone_runtime::{MapError, Pose, TopDownMap};
+
+/// How far the network's view of a map reaches past the house's floor, m: a generated map's
+/// margin (0.6 m) and its outer walls, so that a generated map is seen whole and any other
+/// map (a robot's, with a wide unknown border and specks far out) at the same scale.
+pub const HOUSE_MARGIN_M: f64 = 0.7;
+
+/// Pieces of floor smaller than this do not widen the view, m² (floor seen through a door or
+/// matched wrongly, far from the rest).
+pub const MIN_FLOOR_PIECE_M2: f64 = 1.0;
+
+/// `map` as the network sees it: cropped to the house ([`house_extent`]: its floor and
+/// [`HOUSE_MARGIN_M`] round it) and resampled to a `size`² grid.
+pub fn model_grid(map: &TopDownMap, size: u32) -> std::result::Result<TopDownMap, MapError> {
+    match house_extent(map, HOUSE_MARGIN_M, MIN_FLOOR_PIECE_M2) {
+        Some(r) if (r.width(), r.height()) != (map.width(), map.height()) => {
+            map.crop(r)?.resample_square(size)
+        }
+        _ => map.resample_square(size),
+    }
+}
 
 /// Map layers of one sample: `rgb [3, H, W]` in [0, 1], `occ [1, H, W]`, `sem [H, W]` u32.
 pub struct MapTensors {
@@ -112,7 +133,53 @@ pub fn batch(
 mod tests {
     use super::*;
     use image::{GrayImage, Luma, Rgb, RgbImage};
+    use navone_runtime::map::OCC_OBSTACLE;
     use navone_runtime::{MapMeta, FLOOR};
+
+    /// A generated-looking house: free floor in walls two cells thick and the generator's
+    /// 0.6 m of void outside, `w × h` cells of 5 cm, its origin at `(x, z)` and, with
+    /// `border`, that many unknown cells more on every side and a free speck in the corner.
+    fn house(w: u32, h: u32, (x, z): (f64, f64), border: u32) -> TopDownMap {
+        let (bw, bh) = (w + 2 * border, h + 2 * border);
+        let mut meta = MapMeta::at_origin(bw, bh, 0.05);
+        (meta.origin_x, meta.origin_z) = (x - border as f64 * 0.05, z - border as f64 * 0.05);
+        let class = |c: u32, r: u32| {
+            let inside = |lo: u32, n: u32, v: u32| v >= border + lo && v < border + n - lo;
+            match (
+                inside(14, w, c) && inside(14, h, r),
+                inside(12, w, c) && inside(12, h, r),
+            ) {
+                (true, _) => (FLOOR, OCC_FREE),
+                (false, true) => (1, OCC_OBSTACLE),
+                _ if border > 0 && (c, r) == (1, 1) => (FLOOR, OCC_FREE),
+                _ if border > 0 && (c < border || r < border) => (VOID, OCC_UNKNOWN),
+                _ if border > 0 && (c >= border + w || r >= border + h) => (VOID, OCC_UNKNOWN),
+                _ => (VOID, OCC_OBSTACLE),
+            }
+        };
+        let sem = GrayImage::from_fn(bw, bh, |c, r| Luma([class(c, r).0]));
+        let occ = GrayImage::from_fn(bw, bh, |c, r| Luma([class(c, r).1]));
+        let rgb = RgbImage::from_fn(bw, bh, |c, r| {
+            Rgb([
+                c.wrapping_sub(border) as u8,
+                r.wrapping_sub(border) as u8,
+                7,
+            ])
+        });
+        TopDownMap::new(meta, rgb, sem, occ).unwrap()
+    }
+
+    #[test]
+    fn the_network_sees_a_generated_map_whole_and_a_wider_one_cropped_to_the_same_house() {
+        let generated = house(90, 70, (-2.0, 1.0), 0);
+        let seen = model_grid(&generated, 32).unwrap();
+        assert_eq!(seen, generated.resample_square(32).unwrap());
+        // The same house in a map three times as wide, unknown round it, with a speck of
+        // floor seen far out: the network sees exactly what it saw of the generated map.
+        let built = house(90, 70, (-2.0, 1.0), 90);
+        assert_eq!(model_grid(&built, 32).unwrap(), seen);
+        assert_ne!(built.resample_square(32).unwrap(), seen);
+    }
 
     #[test]
     fn an_unknown_cell_is_void_whatever_its_layers_hold() {

@@ -12,6 +12,7 @@ pub mod clock;
 pub mod dataset;
 pub mod episode;
 pub mod exit;
+pub mod extent;
 pub mod frontier;
 pub mod geometry;
 pub mod ipc;

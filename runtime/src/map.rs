@@ -72,6 +72,14 @@ pub enum MapError {
     OccupancyValue { row: u32, col: u32, value: u8 },
     #[error("resampling to {0}×{0} asked for; expected a grid size ≥ 1")]
     BadGrid(u32),
+    #[error(
+        "crop to {rect} asked for; expected a non-empty rectangle inside the {width}×{height} map"
+    )]
+    BadCrop {
+        rect: String,
+        width: u32,
+        height: u32,
+    },
 }
 
 /// Aligned RGB / semantic / occupancy layers of one floor.

@@ -123,9 +123,11 @@ pub fn build_sequence(
     )?;
     let stereo = cfg.stereo.clone();
     let mut cfg = cfg;
-    if depth != DepthSource::Sensor {
-        cfg.min_voxel_points = cfg.min_voxel_points.max(stereo.min_voxel_points);
-    }
+    cfg.min_voxel_points = cfg.min_voxel_points.max(match depth {
+        DepthSource::Sensor => 0,
+        DepthSource::Multiview => stereo.min_voxel_points,
+        DepthSource::Live => stereo.live_min_voxel_points,
+    });
     let mut mapper = Mapper::new(cfg)?;
     let pb = if bar {
         navone_runtime::progress::bar(seq.frames.len() as u64, "frames")

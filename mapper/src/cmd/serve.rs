@@ -87,9 +87,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
                     a.foot_range
                 )));
             }
-            // As offline: matched voxels seen once are left out of the projection.
             let stereo = config.stereo.clone();
-            config.min_voxel_points = config.min_voxel_points.max(stereo.min_voxel_points);
+            config.min_voxel_points = config.min_voxel_points.max(stereo.live_min_voxel_points);
             Fusion::Multiview(Box::new(LiveMultiview::with_plane_sweep(
                 stereo,
                 a.floor_y,

@@ -3,7 +3,7 @@
 //! of a trained network over a split's episodes.
 
 use navone_planner::infer::NavOnePlanner;
-use navone_planner::inputs::{batch, pose_features, MapTensors};
+use navone_planner::inputs::{batch, model_grid, pose_features, MapTensors};
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
 use std::collections::HashMap;
 use std::fmt::Write;
@@ -32,7 +32,7 @@ pub fn angle_matrix(
         if !maps.contains_key(&ep.scene_id) {
             maps.insert(
                 ep.scene_id.clone(),
-                TopDownMap::load(&data.scene_dir(&ep.scene_id))?.resample_square(grid)?,
+                model_grid(&TopDownMap::load(&data.scene_dir(&ep.scene_id))?, grid)?,
             );
         }
         let g = &maps[&ep.scene_id];

@@ -37,12 +37,27 @@ pub struct EvalArgs {
     /// Combined noise levels for extra navone rows (paper Table 5), e.g. 0.05,0.1,0.2,0.3.
     #[arg(long, value_name = "LEVELS", value_delimiter = ',', value_parser = noise_level)]
     noise: Vec<f64>,
+    /// Plan on these scene folders instead of the dataset's: a path in which `{scene}`
+    /// stands for the house's id, e.g. a batch's `out/batch/explore_{scene}/map` (the maps
+    /// the robot built).
+    #[arg(long, value_parser = scene_template)]
+    maps: Option<String>,
     /// NavOne checkpoint (for --planner navone).
     #[arg(long, default_value = "models/navone-tiny.safetensors")]
     checkpoint: PathBuf,
     /// Write the first run's summary and episodes, and the other runs' summaries (JSON).
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+/// A path that names each house's folder through `{scene}`.
+fn scene_template(text: &str) -> Result<String, String> {
+    match text.contains("{scene}") {
+        true => Ok(text.to_owned()),
+        false => Err(format!(
+            "{text:?} has no {{scene}}; expected a path such as out/batch/explore_{{scene}}/map"
+        )),
+    }
 }
 
 /// One noise level: a number in [0, 1].
@@ -66,6 +81,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         runs.push(evaluate(
             planner.as_mut(),
             &layout,
+            a.maps.as_deref(),
             &a.split,
             model,
             a.limit,
@@ -77,7 +93,15 @@ pub fn run(a: EvalArgs) -> Result<()> {
         let mut noisy = PlannerKind::navone(&a.checkpoint)?;
         for &p in &levels {
             noisy.noise = p;
-            let mut run = evaluate(&mut noisy, &layout, &a.split, a.cost[0], a.limit, true)?;
+            let mut run = evaluate(
+                &mut noisy,
+                &layout,
+                a.maps.as_deref(),
+                &a.split,
+                a.cost[0],
+                a.limit,
+                true,
+            )?;
             run.summary.planner = format!("navone+{p}");
             runs.push(run);
         }

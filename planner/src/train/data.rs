@@ -4,7 +4,7 @@
 //! text encoder and cached. Missing scenes and broken episode files are refused before
 //! training starts, naming the file.
 
-use crate::inputs::MapLayers;
+use crate::inputs::{model_grid, MapLayers};
 use crate::targets::{goal_target, path_target};
 use crate::text::{TextEncoder, TextError};
 use crate::train::augment::GridSample;
@@ -80,7 +80,7 @@ impl TrainData {
                     }
                 })?;
                 scene_index.insert(e.scene_id.clone(), grids.len());
-                grids.push(map.resample_square(grid as u32)?);
+                grids.push(model_grid(&map, grid as u32)?);
             }
         }
         let scenes = grids.iter().map(MapLayers::from_map).collect();

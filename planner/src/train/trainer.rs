@@ -418,6 +418,7 @@ impl<'a> Run<'a> {
         let run = evaluate(
             &mut planner,
             &self.layout,
+            None,
             "val_seen",
             CostModel::Paper,
             Some(self.cfg.val_episodes),
