@@ -43,8 +43,11 @@ pub struct MapperConfig {
     /// Floor within this radius of every camera's ground point is free even if unseen (the
     /// robot stood there; a camera never sees the floor under its robot), m; 0 = off.
     pub footprint_radius_m: f64,
-    /// Voxels with fewer observations than this are not projected (floor voxels excepted).
+    /// Voxels with fewer observations than this are not projected (floor voxels excepted)...
     pub min_voxel_points: u8,
+    /// ...unless seen at least this often over a column whose floor no frame saw: the top
+    /// of something standing there, which hides the floor below it; 0 = no exception.
+    pub min_points_unseen_floor: u8,
     /// The world point the voxel and output grids are aligned to (x, z), m.
     pub grid_anchor: (f64, f64),
     pub labels: LabelSet,
@@ -89,12 +92,12 @@ pub struct StereoConfig {
     /// With multiview depth, voxels seen fewer times than this are left out of the
     /// projection (isolated mismatches are seen once; surfaces again and again).
     pub min_voxel_points: u8,
-    /// The same for the live path (`--depth live`, `serve --frames --depth multiview`). Its
-    /// key frames come one at a time, and a surface they match, at a median error of
-    /// 1.5 cm, seldom lands twice in one 1 cm voxel: at 2 the tops of furniture were left
-    /// out and the map drew only their feet; at 1 they are in, and each cell's majority
-    /// vote over its columns keeps a lone mismatch off the floor.
-    pub live_min_voxel_points: u8,
+    /// On the live path (`--depth live`, `serve --frames --depth multiview`), voxels seen
+    /// this often count over floor nothing saw (`MapperConfig::min_points_unseen_floor`).
+    /// Its key frames come one at a time, and a surface they match, at a median error of
+    /// 1.5 cm, seldom lands twice in one 1 cm voxel: with `min_voxel_points` alone the
+    /// tops of furniture were left out and the map drew only their feet.
+    pub live_min_points_unseen_floor: u8,
 }
 
 impl Default for StereoConfig {
@@ -117,7 +120,7 @@ impl Default for StereoConfig {
             key_baseline_m: 0.45,
             key_angle_deg: 15.0,
             min_voxel_points: 2,
-            live_min_voxel_points: 1,
+            live_min_points_unseen_floor: 1,
         }
     }
 }
@@ -161,6 +164,7 @@ impl Default for MapperConfig {
             robot_height_m: 1.2,
             footprint_radius_m: 0.0,
             min_voxel_points: 1,
+            min_points_unseen_floor: 0,
             grid_anchor: (0.0, 0.0),
             labels: LabelSet::Mp3d,
             floor: FloorConfig::default(),

@@ -369,6 +369,44 @@ mod tests {
     }
 
     #[test]
+    fn once_seen_voxels_count_over_floor_nothing_saw_and_nowhere_else() {
+        // The table top of `downward_frame` is seen once; so is a mismatch that fills cell
+        // (0, 0) 0.5 m over the floor the camera saw there.
+        let map_with = |min_voxel_points, min_points_unseen_floor| {
+            let mut mapper = Mapper::new(MapperConfig {
+                min_voxel_points,
+                min_points_unseen_floor,
+                ..Default::default()
+            })
+            .unwrap();
+            integrate_one(&mut mapper, true);
+            let cm = |i: u32| (i as f64 + 0.5) * 0.01;
+            let mismatch =
+                (0..25).map(|i| ([cm(i % 5), 0.5, cm(i / 5)], [9; 3], navone_runtime::WALL));
+            mapper.integrate_points(mismatch);
+            mapper.snapshot().unwrap().map
+        };
+        let class = |m: &TopDownMap, r: u32, c: u32| {
+            (m.sem.get_pixel(c, r).0[0], m.occ.get_pixel(c, r).0[0])
+        };
+        // Every voxel counts: the mismatch is a wall.
+        let all = map_with(1, 0);
+        assert_eq!(class(&all, 0, 0), (navone_runtime::WALL, OCC_OBSTACLE));
+        assert_eq!(class(&all, 9, 9), (TABLE, OCC_OBSTACLE));
+        // Twice-seen voxels only: the table is gone with the mismatch.
+        let strict = map_with(2, 0);
+        assert_eq!(class(&strict, 0, 0), (FLOOR, OCC_FREE));
+        assert_eq!(
+            strict.occupancy_at(Pixel::new(9, 9)),
+            Some(Occupancy::Unknown)
+        );
+        // Once-seen voxels over floor nothing saw: the table is back, the mismatch not.
+        let tops = map_with(2, 1);
+        assert_eq!(class(&tops, 0, 0), (FLOOR, OCC_FREE));
+        assert_eq!(class(&tops, 9, 9), (TABLE, OCC_OBSTACLE));
+    }
+
+    #[test]
     fn without_labels_the_table_is_an_obstacle_by_its_height() {
         let cfg = MapperConfig {
             labels: LabelSet::None,

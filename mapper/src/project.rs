@@ -7,7 +7,7 @@
 //! (which no camera sees) is marked free from the camera poses.
 
 use crate::config::MapperConfig;
-use crate::voxels::{VoxelGrid, NO_LABEL};
+use crate::voxels::{Voxel, VoxelGrid, NO_LABEL};
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use nalgebra::{Isometry3, Point3, Vector3};
 use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
@@ -78,6 +78,22 @@ struct Columns {
 impl Columns {
     fn at(&mut self, c: i64, r: i64) -> &mut Column {
         &mut self.cols[((r - self.r0) * self.cw + (c - self.c0)) as usize]
+    }
+
+    /// The output cell (row-major index) of column `(c, r)`.
+    fn cell_of(&self, c: i64, r: i64) -> usize {
+        let k = self.k;
+        (((r - self.r0) / k) * (self.cw / k) + (c - self.c0) / k) as usize
+    }
+
+    /// Per output cell, whether any of its columns holds floor.
+    fn cells_with_floor(&self) -> Vec<bool> {
+        let mut cells = vec![false; self.cols.len() / (self.k * self.k) as usize];
+        for (i, col) in self.cols.iter().enumerate() {
+            let (r, c) = (i as i64 / self.cw, i as i64 % self.cw);
+            cells[self.cell_of(c + self.c0, r + self.r0)] |= col.floor;
+        }
+        cells
     }
 }
 
@@ -165,18 +181,24 @@ fn columns(
 }
 
 /// Each column keeps the top-most voxel of the band, and whether it holds floor and
-/// anything up to the robot's height.
+/// anything up to the robot's height. Voxels seen fewer than `min_voxel_points` times are
+/// left out, but for those seen `min_points_unseen_floor` times in an output cell where
+/// nothing saw floor: the top of something standing there, which hides the floor below it
+/// (a stereo mismatch over seen floor is dropped; a table top seen once over floor seen
+/// below it waits for a second sighting).
 fn fill_columns(grid: &VoxelGrid, lattice: &Lattice, cfg: &MapperConfig, columns: &mut Columns) {
     let (lo, hi) = cfg.band;
     let floor_tol = cfg.floor_tolerance_m;
-    grid.for_each(|i, vox| {
+    let weak = cfg.min_points_unseen_floor.max(1)..cfg.min_voxel_points;
+    let place = |columns: &mut Columns, i: [i64; 3], vox: &Voxel, floor_cells: &[bool]| {
         let p = lattice.centre(i);
-        // Floor voxels are exempt from the count: with multiview depth they come from the
-        // floor plane, not from matching.
-        if p.y < lo || p.y > hi || (vox.count < cfg.min_voxel_points && vox.label != FLOOR) {
+        if p.y < lo || p.y > hi {
             return;
         }
         let (c, r) = lattice.col_of(p.x, p.z);
+        if floor_cells.get(columns.cell_of(c, r)) == Some(&true) {
+            return;
+        }
         let col = columns.at(c, r);
         let y = p.y as f32;
         if y > col.top {
@@ -189,7 +211,22 @@ fn fill_columns(grid: &VoxelGrid, lattice: &Lattice, cfg: &MapperConfig, columns
         } else if p.y > floor_tol && p.y <= cfg.robot_height_m {
             col.obstacle = true;
         }
+    };
+    // Floor voxels are exempt from the count: with multiview depth they come from the floor
+    // plane, not from matching.
+    grid.for_each(|i, vox| {
+        if vox.count >= cfg.min_voxel_points || vox.label == FLOOR {
+            place(columns, i, vox, &[]);
+        }
     });
+    if cfg.min_points_unseen_floor > 0 && !weak.is_empty() {
+        let floor_cells = columns.cells_with_floor();
+        grid.for_each(|i, vox| {
+            if weak.contains(&vox.count) && vox.label != FLOOR {
+                place(columns, i, vox, &floor_cells);
+            }
+        });
+    }
 }
 
 /// Unobserved columns within `footprint` of a camera's ground point become floor.

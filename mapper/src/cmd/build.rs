@@ -123,11 +123,12 @@ pub fn build_sequence(
     )?;
     let stereo = cfg.stereo.clone();
     let mut cfg = cfg;
-    cfg.min_voxel_points = cfg.min_voxel_points.max(match depth {
-        DepthSource::Sensor => 0,
-        DepthSource::Multiview => stereo.min_voxel_points,
-        DepthSource::Live => stereo.live_min_voxel_points,
-    });
+    if depth != DepthSource::Sensor {
+        cfg.min_voxel_points = cfg.min_voxel_points.max(stereo.min_voxel_points);
+    }
+    if depth == DepthSource::Live {
+        cfg.min_points_unseen_floor = stereo.live_min_points_unseen_floor;
+    }
     let mut mapper = Mapper::new(cfg)?;
     let pb = if bar {
         navone_runtime::progress::bar(seq.frames.len() as u64, "frames")
