@@ -45,8 +45,8 @@ pub struct MapperConfig {
     pub footprint_radius_m: f64,
     /// Voxels with fewer observations than this are not projected (floor voxels excepted)...
     pub min_voxel_points: u8,
-    /// ...unless seen at least this often over a column whose floor no frame saw: the top
-    /// of something standing there, which hides the floor below it; 0 = no exception.
+    /// ...unless seen at least this often in an output cell where no frame saw floor: the
+    /// top of something standing there, which hides the floor below it; 0 = no exception.
     pub min_points_unseen_floor: u8,
     /// The world point the voxel and output grids are aligned to (x, z), m.
     pub grid_anchor: (f64, f64),
@@ -93,7 +93,8 @@ pub struct StereoConfig {
     /// projection (isolated mismatches are seen once; surfaces again and again).
     pub min_voxel_points: u8,
     /// On the live path (`--depth live`, `serve --frames --depth multiview`), voxels seen
-    /// this often count over floor nothing saw (`MapperConfig::min_points_unseen_floor`).
+    /// this often count in cells where no frame saw floor
+    /// (`MapperConfig::min_points_unseen_floor`).
     /// Its key frames come one at a time, and a surface they match, at a median error of
     /// 1.5 cm, seldom lands twice in one 1 cm voxel: with `min_voxel_points` alone the
     /// tops of furniture were left out and the map drew only their feet.

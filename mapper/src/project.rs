@@ -4,7 +4,8 @@
 //! columns, and is free iff that label is floor (paper, Steps 3–5) or, without labels,
 //! iff most of its columns hold floor points and nothing up to the robot's height; a cell
 //! none of whose columns saw anything is unknown. Optionally the floor under the robot
-//! (which no camera sees) is marked free from the camera poses.
+//! (which no camera sees) is marked free from the camera poses. Voxels seen too seldom are
+//! left out, optionally but for those in cells where nothing saw floor (the tops of things).
 
 use crate::config::MapperConfig;
 use crate::voxels::{Voxel, VoxelGrid, NO_LABEL};
@@ -189,14 +190,15 @@ fn columns(
 fn fill_columns(grid: &VoxelGrid, lattice: &Lattice, cfg: &MapperConfig, columns: &mut Columns) {
     let (lo, hi) = cfg.band;
     let floor_tol = cfg.floor_tolerance_m;
-    let weak = cfg.min_points_unseen_floor.max(1)..cfg.min_voxel_points;
-    let place = |columns: &mut Columns, i: [i64; 3], vox: &Voxel, floor_cells: &[bool]| {
+    let weak = cfg.min_points_unseen_floor..cfg.min_voxel_points;
+    // Places a voxel in its column, unless its output cell is one that `skip` marks.
+    let place = |columns: &mut Columns, i: [i64; 3], vox: &Voxel, skip: &[bool]| {
         let p = lattice.centre(i);
         if p.y < lo || p.y > hi {
             return;
         }
         let (c, r) = lattice.col_of(p.x, p.z);
-        if floor_cells.get(columns.cell_of(c, r)) == Some(&true) {
+        if skip.get(columns.cell_of(c, r)) == Some(&true) {
             return;
         }
         let col = columns.at(c, r);

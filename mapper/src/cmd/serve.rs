@@ -87,8 +87,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
                     a.foot_range
                 )));
             }
-            // As offline: matched voxels seen once are left out of the projection, but
-            // over floor nothing saw (the tops of things).
+            // As offline: matched voxels seen once are left out of the projection, but in
+            // cells where no frame saw floor (the tops of things).
             let stereo = config.stereo.clone();
             config.min_voxel_points = config.min_voxel_points.max(stereo.min_voxel_points);
             config.min_points_unseen_floor = stereo.live_min_points_unseen_floor;

@@ -52,11 +52,12 @@ pub struct EvalArgs {
 
 /// A path that names each house's folder through `{scene}`.
 fn scene_template(text: &str) -> Result<String, String> {
-    match text.contains("{scene}") {
-        true => Ok(text.to_owned()),
-        false => Err(format!(
+    if text.contains("{scene}") {
+        Ok(text.to_owned())
+    } else {
+        Err(format!(
             "{text:?} has no {{scene}}; expected a path such as out/batch/explore_{{scene}}/map"
-        )),
+        ))
     }
 }
 
