@@ -104,8 +104,8 @@ impl TopDownMap {
     /// The cells of `rect` as a map of their own, its origin moved so that every cell keeps
     /// its place in the world.
     pub fn crop(&self, rect: CellRect) -> Result<TopDownMap, MapError> {
-        let (x, y, w, h) = (rect.c0, rect.r0, rect.width(), rect.height());
-        if rect.c1 > self.width() || rect.r1 > self.height() || w == 0 || h == 0 {
+        let empty = rect.c1 <= rect.c0 || rect.r1 <= rect.r0;
+        if empty || rect.c1 > self.width() || rect.r1 > self.height() {
             return Err(MapError::BadCrop {
                 rect: format!(
                     "rows {}..{}, columns {}..{}",
@@ -115,6 +115,7 @@ impl TopDownMap {
                 height: self.height(),
             });
         }
+        let (x, y, w, h) = (rect.c0, rect.r0, rect.width(), rect.height());
         let gray = |img: &GrayImage| image::imageops::crop_imm(img, x, y, w, h).to_image();
         let rgb: RgbImage = image::imageops::crop_imm(&self.rgb, x, y, w, h).to_image();
         let m = self.meta.meters_per_pixel;
@@ -197,5 +198,13 @@ mod tests {
             err.contains("columns 30..41") && err.contains("40"),
             "{err}"
         );
+        // Rows that run backwards: refused, not wrapped round.
+        let backwards = CellRect {
+            r0: 5,
+            c0: 2,
+            r1: 2,
+            c1: 8,
+        };
+        assert!(map.crop(backwards).is_err());
     }
 }
