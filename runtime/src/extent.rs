@@ -5,8 +5,8 @@
 //! such a map shows the house at a fraction of the size the network learned it at.
 
 use crate::map::{MapError, MapMeta, TopDownMap, OCC_FREE};
-use crate::raster::NEIGHBOURS_8;
-use image::{GrayImage, RgbImage};
+use image::{GrayImage, Luma, RgbImage};
+use imageproc::region_labelling::{connected_components, Connectivity};
 
 /// A rectangle of cells: rows `r0..r1`, columns `c0..c1` (ends excluded).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,53 +22,38 @@ pub struct CellRect {
 /// wrongly, do not count), grown by `margin_m` on every side and clipped to the map; `None`
 /// when no piece is large enough.
 pub fn house_extent(map: &TopDownMap, margin_m: f64, min_piece_m2: f64) -> Option<CellRect> {
-    let (w, h) = (map.width() as usize, map.height() as usize);
-    let occ = map.occ.as_raw();
+    let (w, h) = (map.width(), map.height());
     let cell_m2 = map.meta.meters_per_pixel.powi(2);
     let min_cells = (min_piece_m2 / cell_m2).ceil().max(1.0) as usize;
-    let mut seen = vec![false; w * h];
-    let mut queue = Vec::new();
-    let mut bbox: Option<CellRect> = None;
-    for seed in 0..w * h {
-        if occ[seed] != OCC_FREE || seen[seed] {
-            continue;
-        }
-        seen[seed] = true;
-        queue.clear();
-        queue.push(seed);
-        let mut piece = CellRect {
-            r0: u32::MAX,
-            c0: u32::MAX,
-            r1: 0,
-            c1: 0,
-        };
-        let mut head = 0;
-        while let Some(&i) = queue.get(head) {
-            head += 1;
-            let (r, c) = ((i / w) as i64, (i % w) as i64);
-            piece = piece.including(r as u32, c as u32);
-            for (dr, dc) in NEIGHBOURS_8 {
-                let (nr, nc) = (r + dr, c + dc);
-                if nr < 0 || nc < 0 || nr >= h as i64 || nc >= w as i64 {
-                    continue;
-                }
-                let j = nr as usize * w + nc as usize;
-                if occ[j] == OCC_FREE && !seen[j] {
-                    seen[j] = true;
-                    queue.push(j);
-                }
-            }
-        }
-        if queue.len() >= min_cells {
-            bbox = Some(bbox.map_or(piece, |b| b.union(&piece)));
-        }
+    let free = GrayImage::from_fn(w, h, |c, r| {
+        Luma([u8::from(map.occ.get_pixel(c, r).0[0] == OCC_FREE)])
+    });
+    let labels = connected_components(&free, Connectivity::Eight, Luma([0u8]));
+    let pieces = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
+    let none = CellRect {
+        r0: u32::MAX,
+        c0: u32::MAX,
+        r1: 0,
+        c1: 0,
+    };
+    // Per piece (label 1..), its cell count and bounding box.
+    let mut extent = vec![(0usize, none); pieces + 1];
+    for (c, r, l) in labels.enumerate_pixels() {
+        let (count, rect) = &mut extent[l.0[0] as usize];
+        *count += 1;
+        *rect = rect.including(r, c);
     }
+    let bbox = extent[1..]
+        .iter()
+        .filter(|(count, _)| *count >= min_cells)
+        .map(|&(_, rect)| rect)
+        .reduce(|a, b| a.union(&b));
     let grow = (margin_m / map.meta.meters_per_pixel).round() as u32;
     bbox.map(|b| CellRect {
         r0: b.r0.saturating_sub(grow),
         c0: b.c0.saturating_sub(grow),
-        r1: (b.r1 + grow).min(h as u32),
-        c1: (b.c1 + grow).min(w as u32),
+        r1: (b.r1 + grow).min(h),
+        c1: (b.c1 + grow).min(w),
     })
 }
 
@@ -134,7 +119,6 @@ impl TopDownMap {
 mod tests {
     use super::*;
     use crate::map::{OCC_OBSTACLE, OCC_UNKNOWN};
-    use image::Luma;
 
     /// A 40 × 30 map, unknown but for a free room at rows 10..20, columns 5..25 in walls,
     /// and one free speck at (2, 38).
