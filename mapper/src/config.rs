@@ -99,6 +99,13 @@ pub struct StereoConfig {
     /// 1.5 cm, seldom lands twice in one 1 cm voxel: with `min_voxel_points` alone the
     /// tops of furniture were left out and the map drew only their feet.
     pub live_min_points_unseen_floor: u8,
+    /// On the live path, stereo depths beyond this are dropped, m. The planes are uniform
+    /// in inverse depth, so one plane's step in depth grows as its square: 1.3 cm at 0.5 m,
+    /// 20 cm at 2 m, 46 cm at 3 m with the defaults. A far surface's points land cells
+    /// away from it, each seen once, in cells whose floor no frame saw up close: they
+    /// speckled rooms seen through their doors with obstacles, which the explorer's
+    /// footprint could not pass, and it never went in.
+    pub live_max_depth_m: f64,
 }
 
 impl Default for StereoConfig {
@@ -122,6 +129,7 @@ impl Default for StereoConfig {
             key_angle_deg: 15.0,
             min_voxel_points: 2,
             live_min_points_unseen_floor: 1,
+            live_max_depth_m: 2.5,
         }
     }
 }
@@ -261,6 +269,13 @@ impl MapperConfig {
                 "stereo.max_depth_m",
                 st.max_depth_m,
                 "expected greater than stereo.min_depth_m (> 0)",
+            );
+        }
+        if !positive(st.live_max_depth_m - st.min_depth_m) {
+            return bad(
+                "stereo.live_max_depth_m",
+                st.live_max_depth_m,
+                "expected greater than stereo.min_depth_m",
             );
         }
         if st.neighbours == 0 || !positive(st.max_baseline_m - st.min_baseline_m) {

@@ -211,7 +211,7 @@ impl LiveMultiview {
             .zip(labels.as_raw())
             .zip(recorded)
         {
-            if s > 0.0 && *l != FLOOR {
+            if s > 0.0 && *l != FLOOR && s as f64 <= self.cfg.live_max_depth_m {
                 *d = s;
                 self.stats.stereo_pixels += 1;
                 if truth > 0.0 {
@@ -509,6 +509,42 @@ mod tests {
             marked >= 10,
             "only {marked} cells of the chest's front marked"
         );
+    }
+
+    /// Stereo that puts every pixel at one depth.
+    struct FlatDepth(f32);
+
+    impl DepthEstimator for FlatDepth {
+        fn estimate(&mut self, _: &DepthView, _: &[DepthView], out: &mut [f32]) {
+            out.fill(self.0);
+        }
+    }
+
+    #[test]
+    fn stereo_depths_beyond_the_live_range_are_dropped() {
+        let cfg = StereoConfig::default();
+        let stereo_pixels = |depth: f64| {
+            let mut mapper = Mapper::new(MapperConfig::default()).unwrap();
+            let mut live = LiveMultiview::new(
+                cfg.clone(),
+                0.0,
+                5.0,
+                Some(Box::new(FlatDepth(depth as f32))),
+            );
+            // Key frames at 0 and -0.5 m: the second has two neighbours, 0.5 and 0.3 m back.
+            for z0 in [0.0, -0.2, -0.5] {
+                let (frame, cam) = frame_at(z0, |o, d| match floor_t(o, d) {
+                    Some(t) if o.z + t * d.z > -2.0 => FLOOR,
+                    _ => WALL,
+                });
+                live.integrate(&mut mapper, frame, &cam).unwrap();
+            }
+            assert_eq!(live.stats().stereo_key_frames, 1);
+            live.stats().stereo_pixels
+        };
+        let range = cfg.live_max_depth_m;
+        assert!(stereo_pixels(range - 0.1) > 0, "within the range");
+        assert_eq!(stereo_pixels(range + 0.1), 0, "beyond the range");
     }
 
     #[test]

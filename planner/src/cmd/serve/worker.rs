@@ -272,6 +272,10 @@ fn explore(explorer: &mut Explorer, job: &PlanJob) -> Result<(Option<Plan>, Plan
     let step = match job.request.reason {
         ReplanReason::ARRIVED => explorer.next(map, pose)?,
         ReplanReason::BLOCKED | ReplanReason::NO_PROGRESS => {
+            tracing::info!(
+                "planner: the robot cannot get to its target ({}): its frontier is blacklisted",
+                job.request.reason.name()
+            );
             explorer.unreachable();
             explorer.next(map, pose)?
         }
