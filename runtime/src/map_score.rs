@@ -2,7 +2,8 @@
 //! should reproduce: free-space IoU, semantic accuracy on the cells the map observed,
 //! coverage of the true free area, and the map's registration (the shift that would fit it
 //! best: a map 10 cm off still has a free IoU above 0.9, so IoU alone does not catch it).
-//! Cells are compared at the ground truth's cell centres, looked up in the mapped grid.
+//! Cells are compared at the ground truth's cell centres, looked up in the mapped grid; an
+//! image of where they disagree, and how much of each kind, shows what to look at.
 
 use crate::frontier::disc;
 use crate::map::{footprint_fits, OCC_FREE};
@@ -156,6 +157,68 @@ pub fn coverage_of(m: &TopDownMap, truth: &TopDownMap, area: &[bool]) -> f64 {
     }
 }
 
+/// Where a map disagrees with the truth, on the truth's grid ([`disagreement`]).
+#[derive(Debug, Clone)]
+pub struct Disagreement {
+    /// Per true cell: [`AGREE_FREE`], [`FREE_UNSEEN`], [`FREE_AS_OBSTACLE`],
+    /// [`OBSTACLE_AS_FREE`] or [`AGREE_NOT_FREE`].
+    pub image: image::RgbImage,
+    pub areas: MistakeAreas,
+}
+
+/// The area of each kind of mistake a map makes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MistakeAreas {
+    /// True free floor the map has not observed, m².
+    pub free_unseen_m2: f64,
+    /// True free floor the map marks an obstacle, m² (what stops a robot that could pass).
+    pub free_as_obstacle_m2: f64,
+    /// Cells not free in truth (obstacles, the inside of things) that the map marks free, m².
+    pub obstacle_as_free_m2: f64,
+}
+
+/// True free, mapped free: light grey.
+pub const AGREE_FREE: [u8; 3] = [200, 200, 200];
+/// True free, not observed: red.
+pub const FREE_UNSEEN: [u8; 3] = [230, 0, 0];
+/// True free, mapped an obstacle: blue.
+pub const FREE_AS_OBSTACLE: [u8; 3] = [0, 60, 255];
+/// Not free in truth, mapped free: orange.
+pub const OBSTACLE_AS_FREE: [u8; 3] = [255, 160, 0];
+/// Not free in truth nor in the map: black.
+pub const AGREE_NOT_FREE: [u8; 3] = [0, 0, 0];
+
+/// [`Disagreement`] of the map `m` with `truth`, each true cell looked up in `m` at its
+/// centre, as [`score`] does.
+pub fn disagreement(m: &TopDownMap, truth: &TopDownMap) -> Disagreement {
+    use crate::occupancy::Occupancy;
+    let (mt, tt) = (m.transform(), truth.transform());
+    let mut counts = [0usize; 3];
+    let image = image::RgbImage::from_fn(truth.width(), truth.height(), |c, r| {
+        let w = tt.pixel_center_to_world(Pixel::new(r as i64, c as i64));
+        let mapped = m.occupancy_at(mt.world_to_pixel(w.x, w.y));
+        let colour = match (truth.occ.get_pixel(c, r).0[0] == OCC_FREE, mapped) {
+            (true, Some(Occupancy::Free)) => AGREE_FREE,
+            (true, Some(Occupancy::Obstacle)) => FREE_AS_OBSTACLE,
+            (true, _) => FREE_UNSEEN,
+            (false, Some(Occupancy::Free)) => OBSTACLE_AS_FREE,
+            (false, _) => AGREE_NOT_FREE,
+        };
+        let kinds = [FREE_UNSEEN, FREE_AS_OBSTACLE, OBSTACLE_AS_FREE];
+        if let Some(k) = kinds.iter().position(|&k| k == colour) {
+            counts[k] += 1;
+        }
+        image::Rgb(colour)
+    });
+    let cell = truth.meta.meters_per_pixel.powi(2);
+    let areas = MistakeAreas {
+        free_unseen_m2: counts[0] as f64 * cell,
+        free_as_obstacle_m2: counts[1] as f64 * cell,
+        obstacle_as_free_m2: counts[2] as f64 * cell,
+    };
+    Disagreement { image, areas }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,6 +263,34 @@ mod tests {
         let s = score(&off, &truth);
         assert!(s.free_iou > 0.85, "IoU {} alone would pass it", s.free_iou);
         assert_eq!(s.alignment_cells, [-1, 2]);
+    }
+
+    #[test]
+    fn the_disagreement_image_names_each_kind_of_mistake_where_it_is() {
+        let truth = room();
+        let mut m = truth.clone();
+        // A free cell left unseen, one marked an obstacle, a wall cell marked free.
+        m.occ.put_pixel(10, 10, Luma([crate::map::OCC_UNKNOWN]));
+        m.occ.put_pixel(20, 10, Luma([OCC_OBSTACLE]));
+        m.occ.put_pixel(0, 10, Luma([OCC_FREE]));
+        let d = disagreement(&m, &truth);
+        let at = |x, y| d.image.get_pixel(x, y).0;
+        assert_eq!(at(10, 10), FREE_UNSEEN);
+        assert_eq!(at(20, 10), FREE_AS_OBSTACLE);
+        assert_eq!(at(0, 10), OBSTACLE_AS_FREE);
+        assert_eq!((at(11, 10), at(1, 10)), (AGREE_FREE, AGREE_NOT_FREE));
+        let cell = 0.05 * 0.05;
+        let a = d.areas;
+        for area in [
+            a.free_unseen_m2,
+            a.free_as_obstacle_m2,
+            a.obstacle_as_free_m2,
+        ] {
+            assert!((area - cell).abs() < 1e-12, "{area} m², one cell each");
+        }
+        let same = disagreement(&truth, &truth).areas;
+        let total = same.free_unseen_m2 + same.free_as_obstacle_m2 + same.obstacle_as_free_m2;
+        assert_eq!(total, 0.0);
     }
 
     /// Two 1.4 m rooms side by side, the wall between them open at rows 28..28 + `gap`.

@@ -193,6 +193,11 @@ fn run(cli: &Cli) -> Result<Outcome> {
             "built map: free IoU {:.3}, semantic accuracy {:.3}, coverage {:.3}, {:?} cells off ({})",
             m.free_iou, m.semantic_accuracy, m.coverage, m.alignment_cells, m.path
         );
+        let a = &m.mistakes;
+        println!(
+            "the house's floor {:.1} m² unseen, {:.1} m² marked an obstacle; {:.1} m² marked free that is not ({})",
+            a.free_unseen_m2, a.free_as_obstacle_m2, a.obstacle_as_free_m2, m.disagreement
+        );
     }
     println!(
         "mission {}: {} ({:.1} s, {:.1} m driven, {} plans, {} replans, {} restarts, {} pose samples in collision); report {}",

@@ -11,14 +11,17 @@ use crate::config::{LaunchConfig, Task};
 use crate::mission::{self, Outcome};
 use crate::report::{Exploration, MapQuality, PhaseSummary, RunReport};
 use anyhow::{Context, Result};
-use navone_runtime::atomic_file::write_json;
+use navone_runtime::atomic_file::{write_json, write_png};
 use navone_runtime::ipc::messages::PlanKind;
-use navone_runtime::map_score::{coverage_of, reachable_free, score};
+use navone_runtime::map_score::{coverage_of, disagreement, reachable_free, score};
 use navone_runtime::{DatasetLayout, TopDownMap};
 use std::path::{Path, PathBuf};
 
 /// Where an explore phase's mapper saves the map it built, under the run's folder.
 pub const BUILT_MAP: &str = "map";
+
+/// Where the built map disagrees with the true house, an image under the run's folder.
+pub const MAP_VS_HOUSE: &str = "map_vs_house.png";
 
 /// Runs every phase of `cfg` in order; `instruction` goes to the navigate phases.
 pub fn run(cfg_path: &Path, cfg: &LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
@@ -156,12 +159,18 @@ fn score_exploration(
     e.reachable_free_m2 = Some(area.iter().filter(|&&a| a).count() as f64 * cell);
     e.coverage = Some(coverage_of(&built, &truth, &area));
     let s = score(&built, &truth);
+    let diff = disagreement(&built, &truth);
+    let diff_path = cfg.out.join(MAP_VS_HOUSE);
+    write_png(&diff_path, &diff.image)
+        .with_context(|| format!("writing {}", diff_path.display()))?;
     let quality = MapQuality {
         path: built_dir.display().to_string(),
         free_iou: s.free_iou,
         semantic_accuracy: s.semantic_accuracy,
         coverage: s.coverage,
         alignment_cells: s.alignment_cells,
+        mistakes: diff.areas,
+        disagreement: diff_path.display().to_string(),
     };
     Ok((e, Some(quality)))
 }

@@ -4,6 +4,7 @@
 
 use image::{Rgb, RgbImage};
 use navone_runtime::ipc::messages::PlanKind;
+use navone_runtime::map_score::MistakeAreas;
 use navone_runtime::TopDownMap;
 use serde::Serialize;
 
@@ -209,6 +210,11 @@ pub struct MapQuality {
     pub coverage: f64,
     /// Rows, columns by which it lies off the truth ((0, 0): in register).
     pub alignment_cells: [i64; 2],
+    #[serde(flatten)]
+    pub mistakes: MistakeAreas,
+    /// An image of where the map disagrees with the house, on the house's grid
+    /// (`navone_runtime::map_score::disagreement`'s colours).
+    pub disagreement: String,
 }
 
 impl RunReport {

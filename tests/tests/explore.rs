@@ -144,6 +144,12 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     ] {
         assert!(out.join("map").join(f).exists(), "no {f} in the built map");
     }
+    // Where it disagrees with the house, drawn and measured.
+    assert!(out.join("map_vs_house.png").exists(), "no map_vs_house.png");
+    let unseen = m["free_unseen_m2"].as_f64().unwrap();
+    assert!(m["free_as_obstacle_m2"].as_f64().is_some(), "{m}");
+    let coverage = m["coverage"].as_f64().unwrap();
+    assert_eq!(unseen > 0.0, coverage < 1.0, "{m}");
     // …from the camera's images alone (the shipped config's `--depth multiview`).
     let explore_log = std::fs::read_to_string(out.join("explore/logs/mapper.log")).unwrap();
     assert!(

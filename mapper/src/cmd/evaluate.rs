@@ -8,8 +8,8 @@ use super::build::{build_sequence, Overrides};
 use anyhow::{bail, ensure, Context, Result};
 use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
-use navone_mapper::score::{score, Score};
-use navone_runtime::atomic_file::write_json;
+use navone_mapper::score::{disagreement, score, MistakeAreas, Score};
+use navone_runtime::atomic_file::{write_json, write_png};
 use navone_runtime::progress::ProgressBar;
 use navone_runtime::{DatasetLayout, EpisodeFile, TopDownMap};
 use serde::Serialize;
@@ -65,6 +65,8 @@ pub struct EvaluateArgs {
 struct Mapped {
     #[serde(flatten)]
     score: Score,
+    #[serde(flatten)]
+    mistakes: MistakeAreas,
     map_seconds: f64,
     frames_per_second: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -156,10 +158,19 @@ fn map_house(
     let cfg = overrides.config(a.config.as_deref())?;
     let built = build_sequence(seq, cfg, false, true, (depth, a.stereo))?;
     write_scene(&built.snapshot.map, out_dir)?;
+    // Beside the map: where it disagrees with the house.
+    let diff = disagreement(&built.snapshot.map, truth);
+    let name = out_dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned());
+    let diff_path = out_dir.with_file_name(format!("{}_vs_house.png", name.unwrap_or_default()));
+    write_png(&diff_path, &diff.image)
+        .with_context(|| format!("writing {}", diff_path.display()))?;
     let mv = built.multiview.as_ref();
     Ok((
         Mapped {
             score: score(&built.snapshot.map, truth),
+            mistakes: diff.areas,
             map_seconds: built.seconds,
             frames_per_second: built.frames as f64 / built.seconds.max(1e-9),
             median_abs_depth_error_m: mv.and_then(|m| m.median_abs_error_m),
