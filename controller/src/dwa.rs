@@ -363,9 +363,12 @@ impl Dwa {
         }
         let field = self.field.as_ref().expect("checked by preflight");
         // Collision means the footprint reaching an obstacle. A robot that already stands
-        // closer than that (by the map's estimate) may still take arcs that do not go deeper.
-        let lethal = (field.clearance(pose.x, pose.z) - c.radius).min(0.0) - 1e-3;
+        // closer than that (by the map's estimate) may still take arcs that do not go deeper,
+        // and gets out first ([`Escape`]).
+        let here = field.clearance(pose.x, pose.z) - c.radius;
+        let lethal = here.min(0.0) - 1e-3;
         let mut best: Option<(f64, Command)> = None;
+        let mut escape = (here < 0.0).then(|| Escape::new(field, pose, here));
         let mut arcs = 0;
         for i in 0..c.samples_v {
             let v = v_lo + (v_hi - v_lo) * i as f64 / (c.samples_v - 1) as f64;
@@ -380,12 +383,19 @@ impl Dwa {
                     .iter()
                     .map(|k| k.weight * k.critic.score(&arc, &view))
                     .sum();
+                if let Some(e) = escape.as_mut() {
+                    e.consider(&arc, cost, c.radius, i == 0);
+                }
                 if best.is_none_or(|b| cost < b.0) {
                     best = Some((cost, Command { v, w }));
                 }
             }
         }
-        (best.map(|b| b.1), arcs)
+        let chosen = match escape {
+            Some(e) => e.out(),
+            None => best.map(|b| b.1),
+        };
+        (chosen, arcs)
     }
 
     /// Whether the last turn-direction reversal was recent, with little progress since.
@@ -420,6 +430,67 @@ impl Dwa {
         }
         self.last_turn = turn;
         false
+    }
+}
+
+/// The way out for a robot inside its footprint's clearance (by the map's estimate: a live
+/// map that grew an obstacle beside it), which comes before following the plan. Of the
+/// admissible arcs (none goes deeper), the critics' best among those that end clearer than
+/// the robot stands; where none does, the turn on the spot (of the slowest speed's arcs)
+/// towards where the clearance rises, until one does. Weighing the plan against clearance
+/// alone, the critics had kept such a robot still, facing a way that ran on past the
+/// obstacle: every arc along it first went a few millimetres deeper.
+struct Escape<'a> {
+    field: &'a ObstacleField,
+    pose: UnicycleState,
+    /// Clearance beyond the footprint where the robot stands (negative), m.
+    here: f64,
+    /// The cheapest arc that ends clearer.
+    out: Option<(f64, Command)>,
+    /// The slowest speed's admissible arcs that turn furthest each way.
+    turns: Option<(Command, Command)>,
+}
+
+impl<'a> Escape<'a> {
+    fn new(field: &'a ObstacleField, pose: &UnicycleState, here: f64) -> Self {
+        Self {
+            field,
+            pose: *pose,
+            here,
+            out: None,
+            turns: None,
+        }
+    }
+
+    /// An admissible arc and its critics' cost; `slowest` if of the lowest speed sampled.
+    fn consider(&mut self, arc: &Arc, cost: f64, radius: f64, slowest: bool) {
+        let cmd = Command { v: arc.v, w: arc.w };
+        let gain = self.field.clearance(arc.end.x, arc.end.z) - radius - self.here;
+        if gain > 1e-3 && self.out.is_none_or(|(c, _)| cost < c) {
+            self.out = Some((cost, cmd));
+        }
+        if slowest {
+            let (lo, hi) = self.turns.get_or_insert((cmd, cmd));
+            if cmd.w < lo.w {
+                *lo = cmd;
+            }
+            if cmd.w > hi.w {
+                *hi = cmd;
+            }
+        }
+    }
+
+    /// The command out; `None` when nothing is admissible.
+    fn out(&self) -> Option<Command> {
+        if let Some((_, cmd)) = self.out {
+            return Some(cmd);
+        }
+        let (lo, hi) = self.turns?;
+        let (f, p, h) = (self.field, self.pose, self.field.cell_size());
+        let gx = f.clearance(p.x + h, p.z) - f.clearance(p.x - h, p.z);
+        let gz = f.clearance(p.x, p.z + h) - f.clearance(p.x, p.z - h);
+        let towards = wrap_angle(yaw_of_direction(gx, gz) - p.yaw);
+        Some(if towards > 0.0 { hi } else { lo })
     }
 }
 

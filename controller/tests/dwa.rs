@@ -361,3 +361,27 @@ fn renewing_a_plan_does_not_hide_a_robot_that_cannot_move() {
     );
     assert!(t >= c.blocked_time, "blocked after {t:.1} s");
 }
+
+/// A robot whose map grew an obstacle beside it, inside its footprint's clearance, with its
+/// plan running on past that obstacle (as in a live exploration, where the robot stood 100 s
+/// facing its way and gave up 20 targets): it drives out, clear of the obstacle, and on.
+#[test]
+fn a_robot_inside_its_clearance_drives_out_and_on() {
+    // The corridor with one obstacle cell at x 1.10–1.15, z 0.65–0.70, in front of the
+    // robot and to its right.
+    let m = map(200, 40, |r, c| {
+        (10..30).contains(&r) && (2..198).contains(&c) && (r, c) != (13, 22)
+    });
+    let c = cfg();
+    let field = navone_controller::field::ObstacleField::new(&m);
+    let (x, z) = (1.0, 0.86);
+    assert!(
+        field.clearance(x, z) < c.radius,
+        "the robot starts inside its clearance: {:.3}",
+        field.clearance(x, z)
+    );
+    let plan = [[x, 0.0, z], [4.0, 0.0, z]];
+    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
+}
