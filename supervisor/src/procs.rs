@@ -22,6 +22,8 @@ pub struct Proc {
     pub spawned_at: Instant,
     /// The current process has said `ready` at least once.
     pub was_ready: bool,
+    /// Spawned at least once in this mission.
+    started: bool,
 }
 
 /// What happened to a process since the last look.
@@ -45,15 +47,23 @@ impl Proc {
             restart_at: None,
             spawned_at: Instant::now(),
             was_ready: false,
+            started: false,
         }
     }
 
-    /// Starts the node on `namespace` with `extra_env` beside its own environment.
+    /// Starts the node on `namespace` with `extra_env` beside its own environment. Its log
+    /// starts empty on the mission's first start (a run into the same folder replaces the
+    /// last one's, as its report and recording do) and a restart appends to it, after the
+    /// exit it follows.
     pub fn spawn(&mut self, namespace: &str, extra_env: &[(&str, String)]) -> std::io::Result<()> {
+        let first = !self.started;
         let log: File = OpenOptions::new()
             .create(true)
-            .append(true)
+            .write(true)
+            .truncate(first)
+            .append(!first)
             .open(&self.log)?;
+        self.started = true;
         let mut cmd = Command::new(&self.cfg.command);
         cmd.args(&self.cfg.args)
             .envs(&self.cfg.env)
@@ -228,6 +238,28 @@ mod tests {
 
     fn killed(sig: i32) -> ExitStatus {
         ExitStatus::from_raw(sig)
+    }
+
+    #[test]
+    fn a_mission_starts_its_node_log_afresh_and_a_restart_appends_to_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("planner.log");
+        std::fs::write(&log, "the last run's lines\n").unwrap();
+        let mut p = Proc::new(
+            NodeConfig {
+                command: "sh".into(),
+                args: vec!["-c".into(), "echo started".into()],
+                ..node(Restart::OnFailure, 3)
+            },
+            dir.path(),
+        );
+        let wait = |p: &mut Proc| p.child.take().unwrap().wait().unwrap();
+        p.spawn("ns", &[]).unwrap();
+        wait(&mut p);
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), "started\n");
+        p.spawn("ns", &[]).unwrap();
+        wait(&mut p);
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), "started\nstarted\n");
     }
 
     #[test]
