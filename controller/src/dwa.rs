@@ -486,10 +486,8 @@ impl<'a> Escape<'a> {
             return Some(cmd);
         }
         let (lo, hi) = self.turns?;
-        let (f, p, h) = (self.field, self.pose, self.field.cell_size());
-        let gx = f.clearance(p.x + h, p.z) - f.clearance(p.x - h, p.z);
-        let gz = f.clearance(p.x, p.z + h) - f.clearance(p.x, p.z - h);
-        let towards = wrap_angle(yaw_of_direction(gx, gz) - p.yaw);
+        let (gx, gz) = self.field.slope(self.pose.x, self.pose.z);
+        let towards = wrap_angle(yaw_of_direction(gx, gz) - self.pose.yaw);
         Some(if towards > 0.0 { hi } else { lo })
     }
 }

@@ -63,8 +63,7 @@ impl ObstacleField {
         let (mut q, mut here) = (p, self.clearance(p[0], p[1]));
         let mut moved = 0.0;
         while here < need && moved + step <= max_push {
-            let gx = self.clearance(q[0] + h, q[1]) - self.clearance(q[0] - h, q[1]);
-            let gz = self.clearance(q[0], q[1] + h) - self.clearance(q[0], q[1] - h);
+            let (gx, gz) = self.slope(q[0], q[1]);
             let g = gx.hypot(gz);
             if g < 1e-9 {
                 break;
@@ -77,6 +76,16 @@ impl ObstacleField {
             (q, here, moved) = (next, there, moved + step);
         }
         q
+    }
+
+    /// Which way the clearance rises at a world point: its central differences one cell
+    /// either side along x and z (not normalised).
+    pub fn slope(&self, x: f64, z: f64) -> (f64, f64) {
+        let h = self.cell_size();
+        (
+            self.clearance(x + h, z) - self.clearance(x - h, z),
+            self.clearance(x, z + h) - self.clearance(x, z - h),
+        )
     }
 
     /// Clearance in metres at a world point, interpolated bilinearly between cell centres
