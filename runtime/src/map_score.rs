@@ -193,29 +193,31 @@ pub const AGREE_NOT_FREE: [u8; 3] = [0, 0, 0];
 pub fn disagreement(m: &TopDownMap, truth: &TopDownMap) -> Disagreement {
     use crate::occupancy::Occupancy;
     let (mt, tt) = (m.transform(), truth.transform());
-    let mut counts = [0usize; 3];
+    let cell = truth.meta.meters_per_pixel.powi(2);
+    let mut areas = MistakeAreas {
+        free_unseen_m2: 0.0,
+        free_as_obstacle_m2: 0.0,
+        obstacle_as_free_m2: 0.0,
+    };
     let image = image::RgbImage::from_fn(truth.width(), truth.height(), |c, r| {
         let w = tt.pixel_center_to_world(Pixel::new(r as i64, c as i64));
         let mapped = m.occupancy_at(mt.world_to_pixel(w.x, w.y));
-        let colour = match (truth.occ.get_pixel(c, r).0[0] == OCC_FREE, mapped) {
-            (true, Some(Occupancy::Free)) => AGREE_FREE,
-            (true, Some(Occupancy::Obstacle)) => FREE_AS_OBSTACLE,
-            (true, _) => FREE_UNSEEN,
-            (false, Some(Occupancy::Free)) => OBSTACLE_AS_FREE,
-            (false, _) => AGREE_NOT_FREE,
+        let (colour, area) = match (truth.occ.get_pixel(c, r).0[0] == OCC_FREE, mapped) {
+            (true, Some(Occupancy::Free)) => (AGREE_FREE, None),
+            (true, Some(Occupancy::Obstacle)) => {
+                (FREE_AS_OBSTACLE, Some(&mut areas.free_as_obstacle_m2))
+            }
+            (true, _) => (FREE_UNSEEN, Some(&mut areas.free_unseen_m2)),
+            (false, Some(Occupancy::Free)) => {
+                (OBSTACLE_AS_FREE, Some(&mut areas.obstacle_as_free_m2))
+            }
+            (false, _) => (AGREE_NOT_FREE, None),
         };
-        let kinds = [FREE_UNSEEN, FREE_AS_OBSTACLE, OBSTACLE_AS_FREE];
-        if let Some(k) = kinds.iter().position(|&k| k == colour) {
-            counts[k] += 1;
+        if let Some(a) = area {
+            *a += cell;
         }
         image::Rgb(colour)
     });
-    let cell = truth.meta.meters_per_pixel.powi(2);
-    let areas = MistakeAreas {
-        free_unseen_m2: counts[0] as f64 * cell,
-        free_as_obstacle_m2: counts[1] as f64 * cell,
-        obstacle_as_free_m2: counts[2] as f64 * cell,
-    };
     Disagreement { image, areas }
 }
 
