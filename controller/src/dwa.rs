@@ -42,6 +42,10 @@ pub enum Status {
     Following,
     /// Turning in place towards the plan.
     Rotating,
+    /// No arc is admissible at the speeds the robot can reach this period (something turned
+    /// up close ahead in the map): braking straight. Slower arcs come within reach as it
+    /// slows, so this is not `Blocked` until the robot could stop and still finds none.
+    Braking,
     Reached,
     Blocked(BlockReason),
     Stopped(StopReason),
@@ -240,11 +244,16 @@ impl Dwa {
         let (best, arcs) = self.search(&pose, to_goal, now);
         let Some(cmd) = best else {
             let period = 1.0 / c.rate_hz;
+            let slowest = self.last.v - c.acc_lin * period;
             let brake = Command {
-                v: (self.last.v - c.acc_lin * period).max(0.0),
+                v: slowest.max(0.0),
                 w: 0.0,
             };
-            let status = Status::Blocked(BlockReason::NoAdmissibleVelocity);
+            let status = if slowest > c.v_min {
+                Status::Braking
+            } else {
+                Status::Blocked(BlockReason::NoAdmissibleVelocity)
+            };
             return self.out(brake, status, cross_track, arcs);
         };
         if self.oscillating(cmd, now) {

@@ -3,7 +3,7 @@
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use navone_controller::follow::drive;
 use navone_controller::{BlockReason, ControllerConfig, Dwa, Status, StopReason};
-use navone_runtime::map::OCC_UNKNOWN;
+use navone_runtime::map::{OCC_OBSTACLE, OCC_UNKNOWN};
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{MapMeta, Pose, TopDownMap};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -384,4 +384,76 @@ fn a_robot_inside_its_clearance_drives_out_and_on() {
     let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
     assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
     assert_eq!(d.collision_steps, 0);
+}
+
+/// An obstacle that turns up in the map just ahead of a robot at speed (a live map's new
+/// cells) leaves it no admissible arc at the speeds it can reach this period: it brakes
+/// straight and says so, and is `blocked` only once it could stop and still finds no way
+/// (an explorer gives its target up on `blocked`: on the first such period, one exploration
+/// gave up the target beside a bedroom's door and never saw the room). It stops short of
+/// the obstacle.
+#[test]
+fn an_obstacle_turning_up_ahead_at_speed_is_braked_for_not_blocked() {
+    let c = cfg();
+    let open = corridor();
+    // A box across the corridor at x = 3.0–3.2 m.
+    let mut closed = corridor();
+    for r in 10..30 {
+        for col in 60..64 {
+            closed.occ.put_pixel(col, r, Luma([OCC_OBSTACLE]));
+        }
+    }
+    let plan = [[0.5, 0.0, 1.0], [9.5, 0.0, 1.0]];
+    let mut dwa = Dwa::new(c);
+    dwa.set_map(&open);
+    dwa.set_plan(&plan, 0.0);
+    let mut s = UnicycleState::from_pose(&facing(0.5, 1.0, -FRAC_PI_2));
+    let period = 1.0 / c.rate_hz;
+    let (mut t, mut v, mut speed_when_seen) = (0.0, 0.0, None);
+    let mut braked = 0;
+    let status = loop {
+        // The box is seen with the footprint's front 0.14 m from it: braking from
+        // `v_max` takes 0.11 m, more than the arcs' conservative reading of the clearance
+        // leaves, so no arc at the speeds within reach is admissible.
+        if speed_when_seen.is_none() && s.x + c.radius >= 3.0 - 0.14 {
+            dwa.set_map(&closed);
+            speed_when_seen = Some(v);
+        }
+        dwa.update_pose(s, t);
+        dwa.touch_plan(t);
+        let out = dwa.step(t);
+        if let Status::Blocked(_) = out.status {
+            assert!(
+                v <= c.acc_lin * period + 1e-9,
+                "{:?} at {v:.2} m/s, x = {:.3}",
+                out.status,
+                s.x
+            );
+            break out.status;
+        }
+        assert!(t < 3.0 * c.blocked_time, "never blocked: {:?}", out.status);
+        if out.status == Status::Braking {
+            assert!(out.cmd.v < v && out.cmd.w == 0.0, "{:?} at {v:.2}", out.cmd);
+            braked += 1;
+        }
+        s = s.step(out.cmd.v, out.cmd.w, period);
+        v = out.cmd.v;
+        assert!(
+            !navone_runtime::map::footprint_collides(&closed, s.x, s.z, c.radius),
+            "touched the box at x = {:.3}",
+            s.x
+        );
+        t += period;
+    };
+    let seen = speed_when_seen.expect("the box never turned up");
+    assert!(seen >= 0.9 * c.v_max, "the box turned up at {seen:.2} m/s");
+    assert!(
+        braked > 0,
+        "no arc was ever inadmissible: the test's box is too far"
+    );
+    assert!(s.x + c.radius < 3.0, "stopped at x = {:.3}", s.x);
+    println!(
+        "{status:?} after {t:.2} s at x = {:.3}, {braked} periods braking",
+        s.x
+    );
 }

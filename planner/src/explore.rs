@@ -43,6 +43,11 @@ pub struct ExploreConfig {
     /// the controller (which reads clearance to the cell's edge, and unseen cells as
     /// obstacles) finds no arc that keeps to it and stands still until it gives up.
     pub prefer_clear_m: f64,
+    /// Before its first target the robot turns round where it starts (a plan to where it
+    /// stands, whose look round the controller drives, as at every target): its camera sees
+    /// 90° ahead, and a first target chosen from that one view is the nearest frontier in
+    /// front of it, however much lies behind.
+    pub look_round_first: bool,
     pub stop: StopRule,
 }
 
@@ -61,6 +66,7 @@ impl Default for ExploreConfig {
             choice_m: 2.0,
             turn_cost_m: 0.5,
             prefer_clear_m: 0.45,
+            look_round_first: true,
             stop: StopRule::default(),
         }
     }
@@ -93,6 +99,8 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
+    /// Whether a target has been reached or given up (the look round at the start too).
+    moved_on: bool,
 }
 
 impl Explorer {
@@ -105,6 +113,7 @@ impl Explorer {
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
+            moved_on: false,
         }
     }
 
@@ -117,6 +126,7 @@ impl Explorer {
     pub fn unreachable(&mut self) {
         if let Some((at, _)) = self.target.take() {
             self.progress.give_up(at);
+            self.moved_on = true;
         }
     }
 
@@ -159,6 +169,7 @@ impl Explorer {
         let mut kept = None;
         match self.target.take() {
             Some((at, before)) if arrived => {
+                self.moved_on = true;
                 if self.progress.visited(at, seen.saturating_sub(before), seen) {
                     return Ok(Step::Done(Done::Stalled));
                 }
@@ -195,9 +206,13 @@ impl Explorer {
             let turn = wrap_angle(yaw_of_direction(dx, dz) - start.yaw()).abs();
             steps as f64 * cell_m + self.cfg.turn_cost_m * turn
         };
-        let Some(target) = grid.target_by(from, kept.map(|k| k.0), reach, slack, cost) else {
+        let Some(mut target) = grid.target_by(from, kept.map(|k| k.0), reach, slack, cost) else {
             return Ok(Step::Done(Done::NoFrontier));
         };
+        if self.cfg.look_round_first && !self.moved_on {
+            // Where the robot started (kept through replans while it turns there).
+            target = kept.map_or(from, |k| k.0);
+        }
         // A kept target keeps the free area seen when it was chosen.
         let before = kept.filter(|k| k.0 == target).map_or(seen, |k| k.1);
         let mut goal = vec![0f32; w * h];
@@ -282,6 +297,15 @@ mod tests {
         "###########",
     ];
 
+    /// The default explorer but for the look round at the start: the tests of which target
+    /// comes next.
+    fn targets_only() -> ExploreConfig {
+        ExploreConfig {
+            look_round_first: false,
+            ..Default::default()
+        }
+    }
+
     fn plan_of(step: Step) -> Box<Plan> {
         match step {
             Step::Goto(plan) => plan,
@@ -292,7 +316,7 @@ mod tests {
     #[test]
     fn the_first_plan_goes_through_the_door_to_the_unseen_room() {
         let m = map(&SEEN_ONE_ROOM, 10);
-        let mut ex = Explorer::new(ExploreConfig::default());
+        let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let plan = plan_of(ex.next(&m, &start).unwrap());
         let goal = plan.goal;
@@ -320,9 +344,37 @@ mod tests {
     }
 
     #[test]
-    fn an_unreachable_target_is_given_up_and_a_fully_seen_house_is_done() {
+    fn the_robot_first_looks_round_where_it_starts_then_goes_for_the_door() {
         let m = map(&SEEN_ONE_ROOM, 10);
         let mut ex = Explorer::new(ExploreConfig::default());
+        let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
+        let here = |p: &Plan| (p.goal[0] - 1.0).hypot(p.goal[2] - 1.0);
+        let look = plan_of(ex.next(&m, &start).unwrap());
+        assert!(here(&look) < 0.05, "first plan to {:?}", look.goal);
+        // A new map while it turns: the same spot, from where the robot has got to.
+        let turned = Pose::from_yaw(1.02, 0.0, 1.01, 2.0);
+        let again = plan_of(ex.replan(&m, &turned).unwrap());
+        assert!(here(&again) < 0.05, "replanned to {:?}", again.goal);
+        // Looked round: the door, as without the look.
+        let door = plan_of(ex.next(&m, &turned).unwrap());
+        assert!((2.4..=3.0).contains(&door.goal[0]), "{:?}", door.goal);
+        assert_eq!(ex.targets(), 1, "the look round counts as a visit");
+        // A house with nothing left to see needs no look round.
+        let seen = map(
+            &["###########", "#....#....#", "#.........#", "###########"],
+            10,
+        );
+        let mut ex = Explorer::new(ExploreConfig::default());
+        assert!(matches!(
+            ex.next(&seen, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
+    }
+
+    #[test]
+    fn an_unreachable_target_is_given_up_and_a_fully_seen_house_is_done() {
+        let m = map(&SEEN_ONE_ROOM, 10);
+        let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
         ex.unreachable();
@@ -335,7 +387,7 @@ mod tests {
             &["###########", "#....#....#", "#.........#", "###########"],
             10,
         );
-        let mut ex = Explorer::new(ExploreConfig::default());
+        let mut ex = Explorer::new(targets_only());
         assert!(matches!(
             ex.next(&seen, &start).unwrap(),
             Step::Done(Done::NoFrontier)
@@ -389,7 +441,7 @@ mod tests {
     #[test]
     fn the_way_keeps_to_seen_floor_and_a_door_hidden_from_the_camera_is_no_way() {
         let m = map(&CURTAIN, 10);
-        let mut ex = Explorer::new(ExploreConfig::default());
+        let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.75, 0.0);
         // Targets beside the hidden door, each given up; never one beyond it, nor a way
         // through unseen cells; then nothing is left.
@@ -448,7 +500,7 @@ mod tests {
         let way = |prefer_clear_m| {
             let cfg = ExploreConfig {
                 prefer_clear_m,
-                ..Default::default()
+                ..targets_only()
             };
             plan_of(Explorer::new(cfg).next(&m, &start).unwrap()).waypoints
         };
@@ -462,7 +514,7 @@ mod tests {
     #[test]
     fn a_replan_on_a_changed_map_is_no_visit() {
         let m = map(&SEEN_ONE_ROOM, 10);
-        let mut ex = Explorer::new(ExploreConfig::default());
+        let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
         let again = plan_of(ex.replan(&m, &start).unwrap()).goal;
@@ -499,7 +551,7 @@ mod tests {
         // Frontiers of any length: the footprint alone decides.
         let wide = ExploreConfig {
             min_frontier_m: 0.0,
-            ..Default::default()
+            ..targets_only()
         };
         let mut ex = Explorer::new(wide);
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);

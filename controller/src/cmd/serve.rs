@@ -234,6 +234,7 @@ impl ControlLoop {
 fn describe(out: &StepOutput, status: &mut ControllerStatusMsg) {
     let (state, reason) = match out.status {
         Status::Following | Status::Rotating => (ControllerState::FOLLOWING, ""),
+        Status::Braking => (ControllerState::FOLLOWING, "braking"),
         Status::Reached => (ControllerState::REACHED, ""),
         Status::Blocked(why) => (
             ControllerState::BLOCKED,
