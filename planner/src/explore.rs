@@ -1,11 +1,11 @@
 //! The live explorer (the paper's Step 1 on the mapper's growing map): the nearest place the
 //! robot's footprint can reach beside a frontier of the map's unknown space, as a plan the
 //! controller drives like any other. Targets and ways keep to seen floor, as the controller
-//! only drives into cells seen to be free: the robot goes to the edge of what it has seen,
-//! looks, and the map grows. A target the robot cannot get to, or whose frontier is still
-//! there once it has arrived, is blacklisted; exploration is done when no frontier is left
-//! or ten targets in a row add under 1 % of the seen area (`navone_runtime::frontier`, which
-//! the simulator's offline explorer shares).
+//! only drives into cells seen to be free: the robot looks round where it starts, goes to
+//! the edge of what it has seen, looks, and the map grows. A target the robot cannot get
+//! to, or whose frontier is still there once it has arrived, is blacklisted; exploration is
+//! done when no frontier is left or ten targets in a row add under 1 % of the seen area
+//! (`navone_runtime::frontier`, which the simulator's offline explorer shares).
 
 use crate::extract::{CostModel, Extractor, EPSILON};
 use crate::planner::{Plan, PlanError};
