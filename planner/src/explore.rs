@@ -99,8 +99,6 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
-    /// Whether a target has been reached or given up (the look round at the start too).
-    moved_on: bool,
 }
 
 impl Explorer {
@@ -113,7 +111,6 @@ impl Explorer {
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
-            moved_on: false,
         }
     }
 
@@ -126,7 +123,6 @@ impl Explorer {
     pub fn unreachable(&mut self) {
         if let Some((at, _)) = self.target.take() {
             self.progress.give_up(at);
-            self.moved_on = true;
         }
     }
 
@@ -169,7 +165,6 @@ impl Explorer {
         let mut kept = None;
         match self.target.take() {
             Some((at, before)) if arrived => {
-                self.moved_on = true;
                 if self.progress.visited(at, seen.saturating_sub(before), seen) {
                     return Ok(Step::Done(Done::Stalled));
                 }
@@ -209,7 +204,7 @@ impl Explorer {
         let Some(mut target) = grid.target_by(from, kept.map(|k| k.0), reach, slack, cost) else {
             return Ok(Step::Done(Done::NoFrontier));
         };
-        if self.cfg.look_round_first && !self.moved_on {
+        if self.cfg.look_round_first && !self.progress.any_done() {
             // Where the robot started (kept through replans while it turns there).
             target = kept.map_or(from, |k| k.0);
         }

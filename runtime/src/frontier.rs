@@ -332,6 +332,11 @@ impl Progress {
         self.gains.len()
     }
 
+    /// Whether any target has been visited or given up.
+    pub fn any_done(&self) -> bool {
+        !self.done.is_empty()
+    }
+
     /// Blacklists the frontier around a target the robot cannot reach (world `(x, z)`).
     pub fn give_up(&mut self, at: (f64, f64)) {
         self.done.push(at);
