@@ -360,22 +360,21 @@ impl Dwa {
         let v_lo = (self.last.v - c.acc_lin * period).max(c.v_min);
         let v_hi = (self.last.v + c.acc_lin * period).min(v_cap).max(v_lo);
         let (w_lo, w_hi) = self.turn_window();
-        let field = self.field.as_ref().expect("checked by preflight");
-        // Collision means the footprint reaching an obstacle. A robot that already stands
-        // closer than that (by the map's estimate) may still take arcs that do not go deeper,
-        // and gets out first ([`Escape`]).
-        let here = field.clearance(pose.x, pose.z) - c.radius;
         let view = StepView {
             plan: &self.plan,
             from: (self.progress - c.plan_backtrack).max(0.0),
             window: c.lookahead + c.arc_locate_margin,
             last_turn: self.last_turn,
             recent_flip: self.recent_flip(now),
-            clearance_here: here,
         };
         for k in &mut self.critics {
             k.critic.prepare(&view);
         }
+        let field = self.field.as_ref().expect("checked by preflight");
+        // Collision means the footprint reaching an obstacle. A robot that already stands
+        // closer than that (by the map's estimate) may still take arcs that do not go deeper,
+        // and gets out first ([`Escape`]).
+        let here = field.clearance(pose.x, pose.z) - c.radius;
         let lethal = here.min(0.0) - 1e-3;
         let mut best: Option<(f64, Command)> = None;
         let mut escape = (here < 0.0).then(|| Escape::new(field, pose, here));

@@ -457,31 +457,3 @@ fn an_obstacle_turning_up_ahead_at_speed_is_braked_for_not_blocked() {
         s.x
     );
 }
-
-/// A robot at rest 0.1 m before a passage 0.5 m wide, narrower than its footprint and the
-/// inflation (as a live map's way between a bed and a wardrobe): every arc it can reach from
-/// rest gains a few centimetres along the plan and comes a few millimetres closer to the
-/// passage's walls. Weighing that closeness in full at any speed, the controller kept it
-/// there, `following` at zero speed, until it gave the plan up (`no_progress`, one
-/// exploration stood 48 s and gave up every target); approached slowly, the closeness costs
-/// in proportion to the speed, and it drives through without touching either wall.
-#[test]
-fn a_robot_at_rest_before_a_narrow_passage_drives_through_it() {
-    let m = map(200, 40, |r, c| {
-        let room = (10..30).contains(&r) && (2..20).contains(&c);
-        let passage = (15..25).contains(&r) && (2..198).contains(&c);
-        room || passage
-    });
-    let plan = [[0.9, 0.0, 1.0], [8.0, 0.0, 1.0]];
-    let start = facing(0.9, 1.0, -FRAC_PI_2);
-    let d = drive(&mut Dwa::new(cfg()), &m, &plan, &start);
-    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
-    assert_eq!(d.collision_steps, 0);
-    // The same robot weighing closeness in full at every speed stays at the mouth.
-    let mut full = cfg();
-    full.obstacle_full_speed = 0.0;
-    let d = drive(&mut Dwa::new(full), &m, &plan, &start);
-    assert_eq!(d.status, Status::Blocked(BlockReason::NoProgress));
-    let last = d.trajectory.last().unwrap();
-    assert!((last[0] - 0.9).abs() < 0.05, "{last:?}");
-}

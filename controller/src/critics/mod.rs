@@ -33,8 +33,6 @@ pub struct StepView<'a> {
     pub last_turn: f64,
     /// The turn direction reversed recently with little progress since.
     pub recent_flip: bool,
-    /// Clearance beyond the footprint where the robot stands, m.
-    pub clearance_here: f64,
 }
 
 /// One simulated arc, with its end located on the plan once for every critic.
@@ -69,10 +67,7 @@ pub struct Weighted {
 pub fn from_config(cfg: &ControllerConfig) -> Vec<Weighted> {
     let w = cfg.weights;
     let list: [(f64, Box<dyn Critic + Send>); 7] = [
-        (
-            w.obstacle,
-            Box::new(Obstacle::new(cfg.inflation, cfg.obstacle_full_speed)),
-        ),
+        (w.obstacle, Box::new(Obstacle::new(cfg.inflation))),
         (w.path_distance, Box::new(PathDistance)),
         (
             w.path_alignment,
@@ -121,7 +116,6 @@ pub(crate) mod testing {
             window: 20.0,
             last_turn: 0.0,
             recent_flip: false,
-            clearance_here: f64::INFINITY,
         }
     }
 
