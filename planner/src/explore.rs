@@ -31,6 +31,12 @@ pub struct ExploreConfig {
     /// does not (at 1.0 m, one run on house_007 spent its last 40 s visiting such edges of
     /// one room and saw 82.9 % of the house; at 1.5 m, 95.5 %).
     pub blacklist_m: f64,
+    /// Frontier cells within this distance of a target the robot could not get to are not
+    /// chased again, m: the frontier it was sent to (the target is within `reach_m` of it),
+    /// not the room around it, where the robot has not looked. At `blacklist_m`, one run on
+    /// the explore test's house gave up twice where the controller stood still, and the
+    /// two discs hid every frontier left: exploration ended at 23 % seen.
+    pub give_up_m: f64,
     /// A new target is chosen among those up to this much further than the nearest, m…
     pub choice_m: f64,
     /// …each costing its distance plus this for every radian the robot must turn to face
@@ -63,6 +69,7 @@ impl Default for ExploreConfig {
             min_frontier_m: 0.4,
             reach_m: 0.5,
             blacklist_m: 1.5,
+            give_up_m: 0.5,
             choice_m: 2.0,
             turn_cost_m: 0.5,
             prefer_clear_m: 0.45,
@@ -122,7 +129,7 @@ impl Explorer {
     /// The robot cannot get to the last target: its frontier is blacklisted.
     pub fn unreachable(&mut self) {
         if let Some((at, _)) = self.target.take() {
-            self.progress.give_up(at);
+            self.progress.give_up(at, self.cfg.give_up_m);
         }
     }
 
@@ -394,6 +401,37 @@ mod tests {
             Step::Done(Done::NoFrontier)
         ));
         assert_eq!(ex.finished(), Some(Done::NoFrontier));
+    }
+
+    #[test]
+    fn giving_up_drops_that_frontier_not_the_next_one_along_the_wall() {
+        // A room with two openings 1 m apart in its right wall, both unseen beyond.
+        let m = map(
+            &[
+                "###########",
+                "#.........?",
+                "#........##",
+                "#........##",
+                "#.........?",
+                "###########",
+            ],
+            10,
+        );
+        let mut ex = Explorer::new(targets_only());
+        let start = Pose::from_yaw(1.0, 0.0, 1.5, 0.0);
+        let first = plan_of(ex.next(&m, &start).unwrap()).goal;
+        ex.unreachable();
+        let second = plan_of(ex.next(&m, &start).unwrap()).goal;
+        // One opening each (z 0.5-1 m and 2-2.5 m).
+        assert!(
+            (first[2] - second[2]).abs() > 1.0,
+            "{first:?} then {second:?}"
+        );
+        ex.unreachable();
+        assert!(matches!(
+            ex.next(&m, &start).unwrap(),
+            Step::Done(Done::NoFrontier)
+        ));
     }
 
     /// A door hidden by something the camera cannot map (a curtain): unseen space in the

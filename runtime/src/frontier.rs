@@ -298,14 +298,16 @@ impl Default for StopRule {
 /// chased again, and the free area each visited target added.
 #[derive(Debug, Clone)]
 pub struct Progress {
-    done: Vec<(f64, f64)>,
+    /// Each target visited or given up on, world `(x, z)`, and the radius blacklisted
+    /// around it, m.
+    done: Vec<((f64, f64), f64)>,
     radius_m: f64,
     gains: Vec<usize>,
     rule: StopRule,
 }
 
 impl Progress {
-    /// Frontier cells within `radius_m` of a target visited or given up on are blacklisted.
+    /// Frontier cells within `radius_m` of a visited target are blacklisted.
     pub fn new(radius_m: f64, rule: StopRule) -> Self {
         Self {
             done: Vec::new(),
@@ -316,12 +318,12 @@ impl Progress {
     }
 
     /// The blacklisted cells of a `width × height` grid on `t`: those whose centre is within
-    /// the radius (in whole cells from the target's cell) of a target visited or given up on.
+    /// its radius (in whole cells from the target's cell) of a target visited or given up on.
     pub fn blacklist(&self, t: &GridTransform, width: usize, height: usize) -> Vec<bool> {
         let mut black = vec![false; width * height];
-        let radius = self.radius_m / t.meters_per_pixel;
-        for &(x, z) in &self.done {
+        for &((x, z), radius_m) in &self.done {
             let p = t.world_to_pixel(x, z);
+            let radius = radius_m / t.meters_per_pixel;
             disc((width, height), (p.row, p.col), radius, |j| black[j] = true);
         }
         black
@@ -337,16 +339,17 @@ impl Progress {
         !self.done.is_empty()
     }
 
-    /// Blacklists the frontier around a target the robot cannot reach (world `(x, z)`).
-    pub fn give_up(&mut self, at: (f64, f64)) {
-        self.done.push(at);
+    /// Blacklists the frontier within `radius_m` of a target the robot cannot reach (world
+    /// `(x, z)`).
+    pub fn give_up(&mut self, at: (f64, f64), radius_m: f64) {
+        self.done.push((at, radius_m));
     }
 
     /// Records a visited target (world `(x, z)`) that added `gain` free cells to `seen` (free
     /// cells seen in all) and blacklists around it (a frontier still there after looking
     /// around is one the camera cannot resolve); whether exploration should stop.
     pub fn visited(&mut self, at: (f64, f64), gain: usize, seen: usize) -> bool {
-        self.done.push(at);
+        self.done.push((at, self.radius_m));
         self.gains.push(gain);
         let n = self.rule.targets;
         let recent: usize = self.gains.iter().rev().take(n).sum();
@@ -537,7 +540,7 @@ mod tests {
         let open = vec![true; N];
         // 10 cm cells: a radius of 2 cells.
         let t = GridTransform::new(-1.0, 3.0, 0.1);
-        let mut progress = Progress::new(0.2, StopRule::default());
+        let mut progress = Progress::new(1.0, StopRule::default());
         let mut order = Vec::new();
         loop {
             let black = progress.blacklist(&t, W, ROOM.len());
@@ -548,10 +551,10 @@ mod tests {
             order.push(target);
             let cell = crate::Pixel::new((target / W) as i64, (target % W) as i64);
             let p = t.pixel_center_to_world(cell);
-            progress.give_up((p.x, p.y));
+            progress.give_up((p.x, p.y), 0.2);
         }
-        // Nearest first; giving up on one blacklists the frontier within 2 cells of it (the
-        // one beside it), not the next one along.
+        // Nearest first; giving up on one blacklists the frontier within its own 2 cells of
+        // it (the one beside it; not the 1 m of a visited target), not the next one along.
         assert_eq!(
             order,
             [2 * W + 10, 4 * W + 7, 6 * W + 10, 7 * W + 3, 5 * W + 1]
