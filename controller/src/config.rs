@@ -89,9 +89,19 @@ pub struct ControllerConfig {
     /// …and up to `lookahead` plus this for the arcs' ends, m.
     #[serde(default = "defaults::arc_locate_margin")]
     pub arc_locate_margin: f64,
+    /// Speed from which coming closer to obstacles than the robot stands costs in full;
+    /// below it the obstacle critic counts that closeness in proportion to the speed, m/s
+    /// (0: in full at any speed). In full, a robot at rest before a passage narrower than
+    /// its inflation stayed there: every arc it could reach cost more closeness than it
+    /// gained along the plan.
+    #[serde(default = "defaults::obstacle_full_speed")]
+    pub obstacle_full_speed: f64,
     /// The obstacle critic watches the braking distance plus this, m.
     #[serde(default = "defaults::watch_margin")]
     pub watch_margin: f64,
+    /// A robot found inside its footprint's clearance is to be out within this long, s.
+    #[serde(default = "defaults::escape_s")]
+    pub escape_s: f64,
     /// An arc is admissible if the robot can stop this far before its first collision, m.
     #[serde(default = "defaults::brake_margin")]
     pub brake_margin: f64,
@@ -142,8 +152,14 @@ mod defaults {
     pub fn arc_locate_margin() -> f64 {
         1.5
     }
+    pub fn obstacle_full_speed() -> f64 {
+        0.2
+    }
     pub fn watch_margin() -> f64 {
         0.3
+    }
+    pub fn escape_s() -> f64 {
+        1.0
     }
     pub fn brake_margin() -> f64 {
         0.02
@@ -210,7 +226,9 @@ impl Default for ControllerConfig {
             plan_backtrack: defaults::plan_backtrack(),
             robot_locate_margin: defaults::robot_locate_margin(),
             arc_locate_margin: defaults::arc_locate_margin(),
+            obstacle_full_speed: defaults::obstacle_full_speed(),
             watch_margin: defaults::watch_margin(),
+            escape_s: defaults::escape_s(),
             brake_margin: defaults::brake_margin(),
             align_ahead: defaults::align_ahead(),
             plan_push: defaults::plan_push(),
@@ -291,8 +309,10 @@ impl ControllerConfig {
             ("plan_backtrack", self.plan_backtrack),
             ("robot_locate_margin", self.robot_locate_margin),
             ("arc_locate_margin", self.arc_locate_margin),
+            ("obstacle_full_speed", self.obstacle_full_speed),
             ("watch_margin", self.watch_margin),
             ("brake_margin", self.brake_margin),
+            ("escape_s", self.escape_s),
             ("align_ahead", self.align_ahead),
             ("plan_push", self.plan_push),
         ];

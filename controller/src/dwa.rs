@@ -93,6 +93,8 @@ pub struct Dwa {
     latched: Option<Status>,
     /// At the goal, turn round on the spot (`look_around_deg`) before reporting `reached`.
     look_around: Option<LookAround>,
+    /// Inside the footprint's clearance: the time the robot is to be out by.
+    escape_by: Option<f64>,
 }
 
 /// The turn on the spot at an exploration target: how far it has turned so far, rad, and
@@ -121,6 +123,7 @@ impl Dwa {
             last_turn: 0.0,
             latched: None,
             look_around: None,
+            escape_by: None,
         }
     }
 
@@ -360,24 +363,31 @@ impl Dwa {
         let v_lo = (self.last.v - c.acc_lin * period).max(c.v_min);
         let v_hi = (self.last.v + c.acc_lin * period).min(v_cap).max(v_lo);
         let (w_lo, w_hi) = self.turn_window();
+        let field = self.field.as_ref().expect("checked by preflight");
+        // Collision means the footprint reaching an obstacle. A robot that already stands
+        // closer than that (by the map's estimate) may still take arcs that do not go deeper,
+        // and gets out first ([`Escape`]).
+        let here = field.clearance(pose.x, pose.z) - c.radius;
         let view = StepView {
             plan: &self.plan,
             from: (self.progress - c.plan_backtrack).max(0.0),
             window: c.lookahead + c.arc_locate_margin,
             last_turn: self.last_turn,
             recent_flip: self.recent_flip(now),
+            clearance_here: here,
         };
         for k in &mut self.critics {
             k.critic.prepare(&view);
         }
-        let field = self.field.as_ref().expect("checked by preflight");
-        // Collision means the footprint reaching an obstacle. A robot that already stands
-        // closer than that (by the map's estimate) may still take arcs that do not go deeper,
-        // and gets out first ([`Escape`]).
-        let here = field.clearance(pose.x, pose.z) - c.radius;
         let lethal = here.min(0.0) - 1e-3;
         let mut best: Option<(f64, Command)> = None;
-        let mut escape = (here < 0.0).then(|| Escape::new(field, pose, here));
+        let mut escape = if here < 0.0 {
+            let by = *self.escape_by.get_or_insert(now + c.escape_s);
+            Some(Escape::new(field, pose, here, by - now, period))
+        } else {
+            self.escape_by = None;
+            None
+        };
         let mut arcs = 0;
         for i in 0..c.samples_v {
             let v = v_lo + (v_hi - v_lo) * i as f64 / (c.samples_v - 1) as f64;
@@ -443,30 +453,59 @@ impl Dwa {
 }
 
 /// The way out for a robot inside its footprint's clearance (by the map's estimate: a live
-/// map that grew an obstacle beside it), which comes before following the plan. Of the
-/// admissible arcs (none goes deeper), the critics' best among those that end clearer than
-/// the robot stands; where none does, the turn on the spot (of the slowest speed's arcs)
-/// towards where the clearance rises, until one does. Weighing the plan against clearance
-/// alone, the critics had kept such a robot still, facing a way that ran on past the
-/// obstacle: every arc along it first went a few millimetres deeper.
+/// map that grew an obstacle beside it), which comes before following the plan, by a
+/// deadline (`escape_s` from when the robot found itself inside). Of the admissible arcs
+/// (none goes deeper), the critics' best among those that have the robot out by then; while
+/// none does (from rest, say), the one that has it clearest by then; past the deadline (or
+/// where none has it any clearer by then), the critics' best among those that end clearer,
+/// then among those that drive on no deeper (a stretch narrower than the footprint, to where
+/// it widens); where none does, the turn on the spot (of the slowest speed's arcs) towards
+/// where the clearance rises. Weighing the plan
+/// against clearance alone, the critics had kept such a robot still, facing a way that ran
+/// on past the obstacle: every arc along it first went a few millimetres deeper. Taking the
+/// critics' best of every arc that ended any clearer, or that would be out within a time
+/// counted afresh each step, a robot beside a wall its way ran along slid on inside its
+/// clearance for metres, since the best such arc leaves the getting out to its end (one
+/// touched the true house so, past a monocular map's error).
 struct Escape<'a> {
     field: &'a ObstacleField,
     pose: UnicycleState,
     /// Clearance beyond the footprint where the robot stands (negative), m.
     here: f64,
-    /// The cheapest arc that ends clearer.
+    /// The time left until the robot is to be out (one period once that time is past), s,
+    /// and whether it is still ahead.
+    within: f64,
+    soon: bool,
+    /// The cheapest arc that has the robot out by then.
     out: Option<(f64, Command)>,
+    /// Before then: the arc that has it clearest by then, and its clearance.
+    clearest: Option<(f64, Command)>,
+    /// The cheapest arc that ends clearer than the robot stands.
+    clearer: Option<(f64, Command)>,
+    /// The cheapest arc that drives on no deeper than the robot stands.
+    along: Option<(f64, Command)>,
     /// The slowest speed's admissible arcs that turn furthest each way.
     turns: Option<(Command, Command)>,
 }
 
 impl<'a> Escape<'a> {
-    fn new(field: &'a ObstacleField, pose: &UnicycleState, here: f64) -> Self {
+    fn new(
+        field: &'a ObstacleField,
+        pose: &UnicycleState,
+        here: f64,
+        left: f64,
+        period: f64,
+    ) -> Self {
         Self {
             field,
             pose: *pose,
             here,
+            within: left.max(period),
+            soon: left > 0.0,
             out: None,
+            clearest: None,
+            clearer: None,
+            along: None,
             turns: None,
         }
     }
@@ -474,9 +513,22 @@ impl<'a> Escape<'a> {
     /// An admissible arc and its critics' cost; `slowest` if of the lowest speed sampled.
     fn consider(&mut self, arc: &Arc, cost: f64, radius: f64, slowest: bool) {
         let cmd = Command { v: arc.v, w: arc.w };
-        let gain = self.field.clearance(arc.end.x, arc.end.z) - radius - self.here;
-        if gain > 1e-3 && self.out.is_none_or(|(c, _)| cost < c) {
+        let clear = |p: UnicycleState| self.field.clearance(p.x, p.z) - radius;
+        // Where the arc has the robot by then (its end, if it ends sooner on a collision).
+        let then = clear(self.pose.step(arc.v, arc.w, self.within)).min(clear(arc.end));
+        if then >= 0.0 && self.out.is_none_or(|(c, _)| cost < c) {
             self.out = Some((cost, cmd));
+        }
+        if self.soon && then - self.here > 1e-3 && self.clearest.is_none_or(|(c, _)| then > c) {
+            self.clearest = Some((then, cmd));
+        }
+        let gain = clear(arc.end) - self.here;
+        if gain > 1e-3 && self.clearer.is_none_or(|(c, _)| cost < c) {
+            self.clearer = Some((cost, cmd));
+        }
+        let level = then.min(arc.min_clearance) >= self.here - 1e-4;
+        if arc.v > 0.0 && gain >= 0.0 && level && self.along.is_none_or(|(c, _)| cost < c) {
+            self.along = Some((cost, cmd));
         }
         if slowest {
             let (lo, hi) = self.turns.get_or_insert((cmd, cmd));
@@ -491,7 +543,7 @@ impl<'a> Escape<'a> {
 
     /// The command out; `None` when nothing is admissible.
     fn out(&self) -> Option<Command> {
-        if let Some((_, cmd)) = self.out {
+        if let Some((_, cmd)) = self.out.or(self.clearest).or(self.clearer).or(self.along) {
             return Some(cmd);
         }
         let (lo, hi) = self.turns?;

@@ -457,3 +457,101 @@ fn an_obstacle_turning_up_ahead_at_speed_is_braked_for_not_blocked() {
         s.x
     );
 }
+
+/// A robot that a map update left inside its footprint's clearance beside a long wall, its
+/// way running on along that wall at the same depth (a live exploration: the robot, braking
+/// from speed for a wall that came into the map, slid along it inside its padding for 3 s
+/// and touched the true house): it gets out before it goes on and never goes deeper in.
+#[test]
+fn a_robot_inside_its_clearance_beside_a_wall_gets_out_before_it_drives_along() {
+    let m = corridor();
+    let c = cfg();
+    let field = navone_controller::field::ObstacleField::new(&m);
+    let depth = |p: [f64; 2]| field.clearance(p[0], p[1]) - c.radius;
+    // 0.17 m from the wall along z = 0.5 (the field reads a lower bound).
+    let (x, z) = (1.0, 0.67);
+    let here = depth([x, z]);
+    assert!(
+        here < -0.02,
+        "the robot starts inside its clearance: {here:.3}"
+    );
+    let plan = [[x, 0.0, z], [8.0, 0.0, z]];
+    // Followed as sent: the push moves neither the plan's start nor a stretch it cannot clear.
+    let c = ControllerConfig {
+        plan_push: 0.0,
+        ..c
+    };
+    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
+    let deepest = d
+        .trajectory
+        .iter()
+        .map(|&p| depth(p))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        deepest >= here - 1e-3,
+        "went deeper: {deepest:.4} from {here:.4}"
+    );
+    // Out within 0.6 m along (0.39 m with the escape's deadline; 4.7 m taking the best arc
+    // that ends any clearer).
+    let out_at = d.trajectory.iter().position(|&p| depth(p) >= 0.0);
+    let along = out_at.map(|i| d.trajectory[i][0] - x);
+    assert!(
+        along.is_some_and(|a| a < 0.6),
+        "out after {along:?} m along"
+    );
+    assert!(d.reached, "{:?}", d.status);
+}
+
+/// A robot inside its footprint's clearance in a stretch narrower than the footprint and
+/// the map's conservative reading (a live map's way into a narrow passage): no arc has it out
+/// soon, so it drives on along the stretch to where it widens (the arc that ends clearer),
+/// rather than turning on the spot until `no_progress`, and touches nothing.
+#[test]
+fn a_robot_inside_its_clearance_in_a_narrow_stretch_drives_through() {
+    // The corridor pinched to 0.4 m (rows 16..24) over x 1.0–3.0 m.
+    let m = map(200, 40, |r, c| {
+        let pinch = (20..60).contains(&c);
+        let rows = if pinch { 16..24 } else { 10..30 };
+        rows.contains(&r) && (2..198).contains(&c)
+    });
+    let c = cfg();
+    let field = navone_controller::field::ObstacleField::new(&m);
+    let (x, z) = (1.2, 1.0);
+    let here = field.clearance(x, z) - c.radius;
+    assert!(
+        here < 0.0,
+        "the robot starts inside its clearance: {here:.3}"
+    );
+    let plan = [[x, 0.0, z], [5.0, 0.0, z]];
+    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
+}
+
+/// A robot at rest 0.1 m before a passage 0.5 m wide, narrower than its footprint and the
+/// inflation (as a live map's way between a bed and a wardrobe): every arc it can reach from
+/// rest gains a few centimetres along the plan and comes a few millimetres closer to the
+/// passage's walls. Weighing that closeness in full at any speed, the controller kept it
+/// there, `following` at zero speed, until it gave the plan up (`no_progress`, one
+/// exploration stood 48 s and gave up every target); approached slowly, the closeness costs
+/// in proportion to the speed, and it drives through without touching either wall.
+#[test]
+fn a_robot_at_rest_before_a_narrow_passage_drives_through_it() {
+    let m = map(200, 40, |r, c| {
+        let room = (10..30).contains(&r) && (2..20).contains(&c);
+        let passage = (15..25).contains(&r) && (2..198).contains(&c);
+        room || passage
+    });
+    let plan = [[0.9, 0.0, 1.0], [8.0, 0.0, 1.0]];
+    let start = facing(0.9, 1.0, -FRAC_PI_2);
+    let d = drive(&mut Dwa::new(cfg()), &m, &plan, &start);
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
+    // The same robot weighing closeness in full at every speed stays at the mouth.
+    let mut full = cfg();
+    full.obstacle_full_speed = 0.0;
+    let d = drive(&mut Dwa::new(full), &m, &plan, &start);
+    assert_eq!(d.status, Status::Blocked(BlockReason::NoProgress));
+    let last = d.trajectory.last().unwrap();
+    assert!((last[0] - 0.9).abs() < 0.05, "{last:?}");
+}

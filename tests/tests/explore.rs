@@ -87,7 +87,7 @@ fn how_exploration_went(out: &std::path::Path) -> String {
     let phase: Value = serde_json::from_str(&read("explore/report.json")).unwrap_or_default();
     let mut reasons = std::collections::BTreeMap::<String, usize>::new();
     for r in phase["replans"].as_array().into_iter().flatten() {
-        *reasons.entry(r["reason"].to_string()).or_default() += 1;
+        *reasons.entry(r["trigger"].to_string()).or_default() += 1;
     }
     let last = |log: &str, what: &str| {
         read(log)

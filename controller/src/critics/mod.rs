@@ -33,6 +33,8 @@ pub struct StepView<'a> {
     pub last_turn: f64,
     /// The turn direction reversed recently with little progress since.
     pub recent_flip: bool,
+    /// Clearance beyond the footprint where the robot stands, m.
+    pub clearance_here: f64,
 }
 
 /// One simulated arc, with its end located on the plan once for every critic.
@@ -67,7 +69,10 @@ pub struct Weighted {
 pub fn from_config(cfg: &ControllerConfig) -> Vec<Weighted> {
     let w = cfg.weights;
     let list: [(f64, Box<dyn Critic + Send>); 7] = [
-        (w.obstacle, Box::new(Obstacle::new(cfg.inflation))),
+        (
+            w.obstacle,
+            Box::new(Obstacle::new(cfg.inflation, cfg.obstacle_full_speed)),
+        ),
         (w.path_distance, Box::new(PathDistance)),
         (
             w.path_alignment,
@@ -116,6 +121,7 @@ pub(crate) mod testing {
             window: 20.0,
             last_turn: 0.0,
             recent_flip: false,
+            clearance_here: f64::INFINITY,
         }
     }
 
