@@ -40,6 +40,27 @@ fn along_the_corridor(m: &TopDownMap) -> navone_controller::follow::Drive {
     drive(&mut Dwa::new(cfg()), m, &plan, &start)
 }
 
+/// Drives `m` along +X (yaw −90°) from `(x, z)`, where the robot starts inside its
+/// footprint's clearance, to `to_x`; it must get there touching nothing.
+fn drive_from_inside(
+    m: &TopDownMap,
+    c: ControllerConfig,
+    (x, z): (f64, f64),
+    to_x: f64,
+) -> navone_controller::follow::Drive {
+    let field = navone_controller::field::ObstacleField::new(m);
+    let here = field.clearance(x, z) - c.radius;
+    assert!(
+        here < 0.0,
+        "the robot starts inside its clearance: {here:.3}"
+    );
+    let plan = [[x, 0.0, z], [to_x, 0.0, z]];
+    let d = drive(&mut Dwa::new(c), m, &plan, &facing(x, z, -FRAC_PI_2));
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
+    d
+}
+
 #[test]
 fn straight_corridor() {
     let m = corridor();
@@ -372,18 +393,7 @@ fn a_robot_inside_its_clearance_drives_out_and_on() {
     let m = map(200, 40, |r, c| {
         (10..30).contains(&r) && (2..198).contains(&c) && (r, c) != (13, 22)
     });
-    let c = cfg();
-    let field = navone_controller::field::ObstacleField::new(&m);
-    let (x, z) = (1.0, 0.86);
-    assert!(
-        field.clearance(x, z) < c.radius,
-        "the robot starts inside its clearance: {:.3}",
-        field.clearance(x, z)
-    );
-    let plan = [[x, 0.0, z], [4.0, 0.0, z]];
-    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
-    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
-    assert_eq!(d.collision_steps, 0);
+    drive_from_inside(&m, cfg(), (1.0, 0.86), 4.0);
 }
 
 /// An obstacle that turns up in the map just ahead of a robot at speed (a live map's new
@@ -468,20 +478,16 @@ fn a_robot_inside_its_clearance_beside_a_wall_gets_out_before_it_drives_along() 
     let c = cfg();
     let field = navone_controller::field::ObstacleField::new(&m);
     let depth = |p: [f64; 2]| field.clearance(p[0], p[1]) - c.radius;
-    // 0.17 m from the wall along z = 0.5 (the field reads a lower bound).
-    let (x, z) = (1.0, 0.67);
+    // 0.19 m from the wall along z = 0.5, 1 cm clear of it (the field reads a lower bound).
+    let (x, z) = (1.0, 0.69);
     let here = depth([x, z]);
-    assert!(
-        here < -0.02,
-        "the robot starts inside its clearance: {here:.3}"
-    );
-    let plan = [[x, 0.0, z], [8.0, 0.0, z]];
+    assert!(here < -0.01, "a centimetre or more inside: {here:.3}");
     // Followed as sent: the push moves neither the plan's start nor a stretch it cannot clear.
     let c = ControllerConfig {
         plan_push: 0.0,
         ..c
     };
-    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
+    let d = drive_from_inside(&m, c, (x, z), 8.0);
     let deepest = d
         .trajectory
         .iter()
@@ -491,21 +497,21 @@ fn a_robot_inside_its_clearance_beside_a_wall_gets_out_before_it_drives_along() 
         deepest >= here - 1e-3,
         "went deeper: {deepest:.4} from {here:.4}"
     );
-    // Out within 0.6 m along (0.39 m with the escape's deadline; 4.7 m taking the best arc
-    // that ends any clearer).
+    // Out within 0.6 m along (0.39 m with the escape's deadline; 2.1 m with `escape_s` 0,
+    // taking the best arc that ends any clearer).
     let out_at = d.trajectory.iter().position(|&p| depth(p) >= 0.0);
     let along = out_at.map(|i| d.trajectory[i][0] - x);
     assert!(
         along.is_some_and(|a| a < 0.6),
         "out after {along:?} m along"
     );
-    assert!(d.reached, "{:?}", d.status);
 }
 
 /// A robot inside its footprint's clearance in a stretch narrower than the footprint and
 /// the map's conservative reading (a live map's way into a narrow passage): no arc has it out
-/// soon, so it drives on along the stretch to where it widens (the arc that ends clearer),
-/// rather than turning on the spot until `no_progress`, and touches nothing.
+/// or any clearer soon, so it drives on no deeper along the stretch to where it widens,
+/// rather than turning on the spot until `no_progress` (as it did before), and touches
+/// nothing.
 #[test]
 fn a_robot_inside_its_clearance_in_a_narrow_stretch_drives_through() {
     // The corridor pinched to 0.4 m (rows 16..24) over x 1.0–3.0 m.
@@ -514,18 +520,7 @@ fn a_robot_inside_its_clearance_in_a_narrow_stretch_drives_through() {
         let rows = if pinch { 16..24 } else { 10..30 };
         rows.contains(&r) && (2..198).contains(&c)
     });
-    let c = cfg();
-    let field = navone_controller::field::ObstacleField::new(&m);
-    let (x, z) = (1.2, 1.0);
-    let here = field.clearance(x, z) - c.radius;
-    assert!(
-        here < 0.0,
-        "the robot starts inside its clearance: {here:.3}"
-    );
-    let plan = [[x, 0.0, z], [5.0, 0.0, z]];
-    let d = drive(&mut Dwa::new(c), &m, &plan, &facing(x, z, -FRAC_PI_2));
-    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
-    assert_eq!(d.collision_steps, 0);
+    drive_from_inside(&m, cfg(), (1.2, 1.0), 5.0);
 }
 
 /// A robot at rest 0.1 m before a passage 0.5 m wide, narrower than its footprint and the
