@@ -460,13 +460,13 @@ impl Dwa {
 /// where none has it any clearer by then), the critics' best among those that end clearer,
 /// then among those that drive on no deeper (a stretch narrower than the footprint, to where
 /// it widens); where none does, the turn on the spot (of the slowest speed's arcs) towards
-/// where the clearance rises. Weighing the plan
-/// against clearance alone, the critics had kept such a robot still, facing a way that ran
-/// on past the obstacle: every arc along it first went a few millimetres deeper. Taking the
-/// critics' best of every arc that ended any clearer, or that would be out within a time
-/// counted afresh each step, a robot beside a wall its way ran along slid on inside its
-/// clearance for metres, since the best such arc leaves the getting out to its end (one
-/// touched the true house so, past a monocular map's error).
+/// where the clearance rises. Weighing the plan against clearance alone, the critics had
+/// kept such a robot still, facing a way that ran on past the obstacle: every arc along it
+/// first went a few millimetres deeper. Taking the critics' best of every arc that ended any
+/// clearer, or that would be out within a time counted afresh each step, a robot beside a
+/// wall its way ran along slid on inside its clearance for metres, since the best such arc
+/// leaves the getting out to its end (one touched the true house so, past a monocular map's
+/// error).
 struct Escape<'a> {
     field: &'a ObstacleField,
     pose: UnicycleState,
