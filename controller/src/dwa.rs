@@ -514,15 +514,16 @@ impl<'a> Escape<'a> {
     fn consider(&mut self, arc: &Arc, cost: f64, radius: f64, slowest: bool) {
         let cmd = Command { v: arc.v, w: arc.w };
         let clear = |p: UnicycleState| self.field.clearance(p.x, p.z) - radius;
+        let end = clear(arc.end);
         // Where the arc has the robot by then (its end, if it ends sooner on a collision).
-        let then = clear(self.pose.step(arc.v, arc.w, self.within)).min(clear(arc.end));
+        let then = clear(self.pose.step(arc.v, arc.w, self.within)).min(end);
         if then >= 0.0 && self.out.is_none_or(|(c, _)| cost < c) {
             self.out = Some((cost, cmd));
         }
         if self.soon && then - self.here > 1e-3 && self.clearest.is_none_or(|(c, _)| then > c) {
             self.clearest = Some((then, cmd));
         }
-        let gain = clear(arc.end) - self.here;
+        let gain = end - self.here;
         if gain > 1e-3 && self.clearer.is_none_or(|(c, _)| cost < c) {
             self.clearer = Some((cost, cmd));
         }
