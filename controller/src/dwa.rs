@@ -74,6 +74,30 @@ pub struct StepOutput {
 
 const FLIPS: usize = 32;
 
+/// One arc sampled in a step's search: its command, the arc where admissible (`None`: it
+/// could not brake before the first collision), each critic's weighted score (in the order
+/// of [`critics::from_config`]) and their sum.
+#[derive(Debug, Clone, Copy)]
+pub struct Sampled<'a> {
+    pub v: f64,
+    pub w: f64,
+    pub arc: Option<Arc>,
+    pub scores: &'a [f64],
+    pub cost: f64,
+}
+
+impl Sampled<'_> {
+    fn inadmissible(v: f64, w: f64) -> Self {
+        Self {
+            v,
+            w,
+            arc: None,
+            scores: &[],
+            cost: f64::INFINITY,
+        }
+    }
+}
+
 pub struct Dwa {
     cfg: ControllerConfig,
     critics: Vec<Weighted>,
@@ -203,6 +227,13 @@ impl Dwa {
         self.last = Command { v, w };
     }
 
+    /// Clearance beyond the footprint where the robot stands by the map, m (negative
+    /// inside it), once there is a map and a pose.
+    pub fn clearance_here(&self) -> Option<f64> {
+        let (field, (pose, _)) = (self.field.as_ref()?, self.pose?);
+        Some(field.clearance(pose.x, pose.z) - self.cfg.radius)
+    }
+
     fn out(&mut self, cmd: Command, status: Status, cross_track: f64, arcs: usize) -> StepOutput {
         self.last = cmd;
         StepOutput {
@@ -223,6 +254,11 @@ impl Dwa {
 
     /// One control step at time `now` (seconds, the clock of the pose and plan stamps).
     pub fn step(&mut self, now: f64) -> StepOutput {
+        self.step_observed(now, &mut |_| {})
+    }
+
+    /// [`Dwa::step`], handing every arc its search samples to `seen` (to explain a step).
+    pub fn step_observed(&mut self, now: f64, seen: &mut impl FnMut(&Sampled)) -> StepOutput {
         let (pose, cross_track) = match self.preflight(now) {
             Ok(v) => v,
             Err(out) => return out,
@@ -244,7 +280,7 @@ impl Dwa {
         if let Some(cmd) = self.rotation(&pose) {
             return self.out(cmd, Status::Rotating, cross_track, 0);
         }
-        let (best, arcs) = self.search(&pose, to_goal, now);
+        let (best, arcs) = self.search(&pose, to_goal, now, seen);
         let Some(cmd) = best else {
             let period = 1.0 / c.rate_hz;
             let slowest = self.last.v - c.acc_lin * period;
@@ -356,7 +392,13 @@ impl Dwa {
 
     /// Samples `V_s ∩ V_d` (speed capped so that the robot can stop at the goal), keeps the
     /// admissible arcs and returns the cheapest by the critics, with the number of arcs.
-    fn search(&mut self, pose: &UnicycleState, to_goal: f64, now: f64) -> (Option<Command>, usize) {
+    fn search(
+        &mut self,
+        pose: &UnicycleState,
+        to_goal: f64,
+        now: f64,
+        seen: &mut impl FnMut(&Sampled),
+    ) -> (Option<Command>, usize) {
         let c = self.cfg;
         let period = 1.0 / c.rate_hz;
         let v_cap = c.v_max.min((2.0 * c.acc_lin * to_goal).sqrt());
@@ -395,13 +437,21 @@ impl Dwa {
                 let w = w_lo + (w_hi - w_lo) * j as f64 / (c.samples_w - 1) as f64;
                 arcs += 1;
                 let Some(arc) = simulate(&c, field, &view, pose, lethal, (v, w)) else {
+                    seen(&Sampled::inadmissible(v, w));
                     continue;
                 };
-                let cost: f64 = self
-                    .critics
-                    .iter()
-                    .map(|k| k.weight * k.critic.score(&arc, &view))
-                    .sum();
+                let mut scores = [0.0; critics::COUNT];
+                for (s, k) in scores.iter_mut().zip(&self.critics) {
+                    *s = k.weight * k.critic.score(&arc, &view);
+                }
+                let cost: f64 = scores.iter().sum();
+                seen(&Sampled {
+                    v,
+                    w,
+                    arc: Some(arc),
+                    scores: &scores,
+                    cost,
+                });
                 if let Some(e) = escape.as_mut() {
                     e.consider(&arc, cost, c.radius, i == 0);
                 }

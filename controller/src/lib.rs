@@ -8,7 +8,11 @@ pub mod critics;
 pub mod dwa;
 pub mod field;
 pub mod follow;
+pub mod intake;
 pub mod plan;
+pub mod replay;
+pub mod report;
 
 pub use config::ControllerConfig;
 pub use dwa::{BlockReason, Command, Dwa, Status, StepOutput, StopReason};
+pub use intake::PlanIntake;

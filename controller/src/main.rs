@@ -1,5 +1,6 @@
 //! `navone-controller`: drive a simulated robot along episodes' reference paths with the DWA
-//! controller, run as the controller node of the loop, and benchmark its control step.
+//! controller, run as the controller node of the loop, benchmark its control step, and replay
+//! the node along a run's recording.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -34,6 +35,9 @@ enum Command {
     },
     /// Time the control step (median, p99) with the configured samples.
     Bench(cmd::bench::BenchArgs),
+    /// Step the controller again along a run's recording and set its commands beside the
+    /// recorded ones.
+    Replay(cmd::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +46,7 @@ fn main() -> ExitCode {
         Command::Follow(a) => cmd::follow::run(a),
         Command::Serve { config, padding } => cmd::serve::serve(&config, padding),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Replay(a) => cmd::replay::run(a),
     })
 }
 

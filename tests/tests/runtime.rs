@@ -5,7 +5,7 @@
 use navone_runtime::DatasetLayout;
 use navone_tests::{
     binary, dataset, episode_ids, mission_of_batch_episode, namespace, navone_episodes,
-    one_mission_at_a_time, report, run_ok, show, Launch, Running,
+    one_mission_at_a_time, report, run_ok, show, workspace, Launch, Running,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -42,6 +42,31 @@ fn distance_to_polyline(p: [f64; 2], pts: &[Value]) -> f64 {
     }
 }
 
+/// The controller replayed along a run's recording with the live node's settings gives the
+/// commands the node sent (all but a few, where a map or pose came in while it stepped):
+/// what a run recorded is enough to look into what the controller did offline.
+fn assert_replay_commands_as_recorded(bag: &Path) {
+    let config = workspace().join("configs/controller.ron");
+    let stdout = run_ok(
+        std::process::Command::new(binary("navone-controller"))
+            .args(["replay", "--bag"])
+            .arg(bag)
+            .arg("--config")
+            .arg(config),
+    );
+    let last = stdout.lines().last().unwrap_or_default();
+    // "replayed N commands (H held, not stepped): S of T as recorded, D otherwise…"
+    let numbers: Vec<usize> = last
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let [commands, _, same, stepped, ..] = numbers[..] else {
+        panic!("replay's summary reads {last:?}");
+    };
+    assert!(commands > 50, "{last}");
+    assert!(same as f64 >= 0.98 * stepped as f64, "{last}");
+}
+
 #[test]
 fn the_sim_loop_reaches_the_goal_of_a_val_unseen_episode() {
     let _one = one_mission_at_a_time();
@@ -59,6 +84,7 @@ fn the_sim_loop_reaches_the_goal_of_a_val_unseen_episode() {
     assert!(r["recording"]["complete"] == true, "{}", r["recording"]);
     assert!(out.join("run.png").exists());
     assert!(out.join("run/run_0.mcap").exists() && out.join("run/metadata.yaml").exists());
+    assert_replay_commands_as_recorded(&out.join("run"));
     // Every node logged into its own file, in plain text, every line through `tracing`
     // (iceoryx2's own messages included) and without iceoryx2's defaults notice.
     for n in ["mapper", "sim", "planner", "controller"] {

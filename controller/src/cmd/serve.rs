@@ -9,9 +9,9 @@
 //! it turns round on the spot (`look_around_deg`) before it reports `reached`.
 
 use anyhow::Result;
-use navone_controller::dwa::{BlockReason, Dwa, Status, StepOutput, StopReason};
-use navone_controller::ControllerConfig;
-use navone_runtime::exit::misconfigured;
+use navone_controller::dwa::{Dwa, StepOutput};
+use navone_controller::report::{reported, Hold};
+use navone_controller::{ControllerConfig, PlanIntake};
 use navone_runtime::ipc::messages::{
     now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanKind, PlanMsg,
     PoseMsg, VelocityMsg, MAX_WAYPOINTS,
@@ -33,13 +33,7 @@ struct Ports {
 }
 
 pub fn serve(config: &Path, padding: f64) -> Result<()> {
-    let mut cfg = ControllerConfig::load(config).map_err(misconfigured)?;
-    if !(padding.is_finite() && padding >= 0.0) {
-        return Err(misconfigured(format!(
-            "--padding {padding}: expected a number of metres ≥ 0"
-        )));
-    }
-    cfg.radius += padding;
+    let cfg = super::node_config(config, padding)?;
     let node = NodeHarness::new(NodeRole::CONTROLLER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {
@@ -95,10 +89,7 @@ struct ControlLoop {
     dwa: Dwa,
     planner: HeartbeatWatch,
     waypoints: Vec<[f64; 3]>,
-    plan_id: u64,
-    /// The kind and goal of the plan followed.
-    plan_kind: PlanKind,
-    goal: [f64; 3],
+    intake: PlanIntake,
     seq: u64,
     has_map: bool,
     has_pose: bool,
@@ -110,9 +101,7 @@ impl ControlLoop {
             dwa: Dwa::new(cfg),
             planner,
             waypoints: Vec::with_capacity(MAX_WAYPOINTS),
-            plan_id: 0,
-            plan_kind: PlanKind::NETWORK,
-            goal: [0.0; 3],
+            intake: PlanIntake::default(),
             seq: 0,
             has_map: false,
             has_pose: false,
@@ -149,24 +138,18 @@ impl ControlLoop {
 
     /// Follows `plan` from now on, unless it is the one followed; whether it is new.
     fn take_plan(&mut self, plan: &PlanMsg) -> bool {
-        if plan.id == self.plan_id {
+        if plan.id == self.intake.id() {
             return false;
         }
-        // A new way to the exploration target of the last plan (the map grew) neither
-        // starts the turn on the spot there over again nor the blocked timer.
-        let same_target = self.plan_kind == PlanKind::EXPLORE
-            && (plan.goal[0] - self.goal[0]).hypot(plan.goal[2] - self.goal[2])
-                < self.dwa.config().goal_tolerance;
         plan.waypoints_xyz(&mut self.waypoints);
-        if same_target && plan.kind == PlanKind::EXPLORE {
-            self.dwa.renew_plan(&self.waypoints, now_s());
-        } else {
-            self.dwa.set_plan(&self.waypoints, now_s());
-            if plan.kind == PlanKind::EXPLORE {
-                self.dwa.look_around_at_goal();
-            }
+        let explore = plan.kind == PlanKind::EXPLORE;
+        let what = (plan.id, explore, plan.goal);
+        if !self
+            .intake
+            .take(&mut self.dwa, what, &self.waypoints, now_s())
+        {
+            return false;
         }
-        (self.plan_id, self.plan_kind, self.goal) = (plan.id, plan.kind, plan.goal);
         tracing::info!(
             "controller: plan {} ({} waypoints, {})",
             plan.id,
@@ -190,7 +173,7 @@ impl ControlLoop {
         let mut status = ControllerStatusMsg {
             stamp_ns: now_ns(),
             seq: self.seq,
-            plan_id: self.plan_id,
+            plan_id: self.intake.id(),
             ..Default::default()
         };
         let (v, w) = match self.hold_reason(node) {
@@ -204,7 +187,7 @@ impl ControlLoop {
             Some(reason) => {
                 self.dwa.update_velocity(0.0, 0.0);
                 status.state = ControllerState::STOPPED;
-                status.set_reason(reason);
+                status.set_reason(reason.reason());
                 (0.0, 0.0)
             }
         };
@@ -219,41 +202,20 @@ impl ControlLoop {
 
     /// Why the robot must hold still now, if it must: the supervisor does not say the loop
     /// is whole, or the planner's heartbeat is missing.
-    fn hold_reason(&self, node: &NodeHarness) -> Option<&'static str> {
+    fn hold_reason(&self, node: &NodeHarness) -> Option<Hold> {
         match node.supervision() {
             Supervision::Ready if self.planner.ready(HOLD_AFTER) => None,
-            Supervision::Ready => Some("planner_down"),
-            Supervision::Holding => Some("supervisor_holding"),
-            Supervision::Lost => Some("supervisor_lost"),
-            Supervision::Absent => Some("no_supervisor"),
+            Supervision::Ready => Some(Hold::PlannerDown),
+            Supervision::Holding => Some(Hold::SupervisorHolding),
+            Supervision::Lost => Some(Hold::SupervisorLost),
+            Supervision::Absent => Some(Hold::NoSupervisor),
         }
     }
 }
 
 /// A step's outcome as the status message says it.
 fn describe(out: &StepOutput, status: &mut ControllerStatusMsg) {
-    let (state, reason) = match out.status {
-        Status::Following | Status::Rotating => (ControllerState::FOLLOWING, ""),
-        Status::Braking => (ControllerState::FOLLOWING, "braking"),
-        Status::Reached => (ControllerState::REACHED, ""),
-        Status::Blocked(why) => (
-            ControllerState::BLOCKED,
-            match why {
-                BlockReason::NoAdmissibleVelocity => "no_admissible_velocity",
-                BlockReason::NoProgress => "no_progress",
-                BlockReason::Oscillation => "oscillation",
-            },
-        ),
-        Status::Stopped(why) => (
-            ControllerState::STOPPED,
-            match why {
-                StopReason::NoMap => "no_map",
-                StopReason::NoPlan => "no_plan",
-                StopReason::StalePose => "stale_pose",
-                StopReason::StalePlan => "stale_plan",
-            },
-        ),
-    };
+    let (state, reason) = reported(out.status);
     status.state = state;
     status.set_reason(reason);
     status.cross_track_m = out.cross_track;

@@ -65,10 +65,13 @@ pub struct Weighted {
     pub critic: Box<dyn Critic + Send>,
 }
 
+/// How many critics a controller has.
+pub const COUNT: usize = 7;
+
 /// The critics of `cfg` with their weights, in the order their scores are summed.
 pub fn from_config(cfg: &ControllerConfig) -> Vec<Weighted> {
     let w = cfg.weights;
-    let list: [(f64, Box<dyn Critic + Send>); 7] = [
+    let list: [(f64, Box<dyn Critic + Send>); COUNT] = [
         (
             w.obstacle,
             Box::new(Obstacle::new(cfg.inflation, cfg.obstacle_full_speed)),

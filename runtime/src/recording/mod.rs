@@ -8,12 +8,14 @@
 //! robot and `camera_optical` the camera.
 
 pub mod bag;
+mod control;
 pub mod encode;
 mod read;
 pub mod ros_msgs;
 pub mod schemas;
 pub mod zup;
 
+pub use control::{read_control, Logged, RecordedPlan, Seen};
 pub use read::read_poses;
 use std::path::PathBuf;
 use thiserror::Error;
