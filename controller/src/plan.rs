@@ -46,11 +46,14 @@ impl PlanPath {
     }
 
     /// The plan as sent, sampled every `spacing` metres along each leg, with every sample
-    /// but the first and the goal moved by `clear` (the obstacle field's push out of the
-    /// robot's inflation band): a planner's path may cut round a door frame closer than the
+    /// but the goal moved by `clear` (the obstacle field's push out of the robot's
+    /// inflation band): a planner's path may cut round a door frame closer than the
     /// controller's footprint, and followed as it is, every arc along it then looks like a
-    /// collision and the robot stands before the door. A plan longer than
-    /// [`MAX_CLEAR_SAMPLES`] spacings is sampled more coarsely.
+    /// collision and the robot stands before the door. The start moves with the rest: where
+    /// the robot stands inside the band, a start kept where it is turned the first leg off
+    /// the robot's way (50° at a cupboard's corner), every arc forward ended off that leg,
+    /// and the robot stood. A plan longer than [`MAX_CLEAR_SAMPLES`] spacings is sampled
+    /// more coarsely.
     pub fn keep_clear(&mut self, spacing: f64, clear: impl Fn([f64; 2]) -> [f64; 2]) {
         self.points.clear();
         self.arc.clear();
@@ -59,7 +62,7 @@ impl PlanPath {
         };
         let length: f64 = self.sent.windows(2).map(|w| dist(w[0], w[1])).sum();
         let spacing = spacing.max(length / MAX_CLEAR_SAMPLES as f64);
-        self.push(first);
+        self.push(clear(first));
         let last = self.sent.len() - 1;
         for i in 0..last {
             let (a, b) = (self.sent[i], self.sent[i + 1]);
@@ -180,17 +183,17 @@ mod tests {
         assert!(s >= 2.0);
     }
 
-    /// Kept clear, the plan is sampled along its legs and every sample but the two ends
-    /// moved; done again (a new map), it starts from the plan as sent, not the moved one.
+    /// Kept clear, the plan is sampled along its legs and every sample but the goal moved;
+    /// done again (a new map), it starts from the plan as sent, not the moved one.
     #[test]
-    fn kept_clear_the_ends_stay_and_the_rest_moves_from_the_plan_as_sent() {
+    fn kept_clear_the_goal_stays_and_the_rest_moves_from_the_plan_as_sent() {
         let mut p = PlanPath::default();
         p.set(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.5]]);
         let up = |q: [f64; 2]| [q[0], q[1] + 0.1];
         for _ in 0..2 {
             p.keep_clear(0.25, up);
             let want = [
-                [0.0, 0.0],
+                [0.0, 0.1],
                 [0.25, 0.1],
                 [0.5, 0.1],
                 [0.75, 0.1],

@@ -482,7 +482,7 @@ fn a_robot_inside_its_clearance_beside_a_wall_gets_out_before_it_drives_along() 
     let (x, z) = (1.0, 0.69);
     let here = depth([x, z]);
     assert!(here < -0.01, "a centimetre or more inside: {here:.3}");
-    // Followed as sent: the push moves neither the plan's start nor a stretch it cannot clear.
+    // Followed as sent, not bent clear of the wall: the escape alone has it out.
     let c = ControllerConfig {
         plan_push: 0.0,
         ..c
@@ -549,4 +549,44 @@ fn a_robot_at_rest_before_a_narrow_passage_drives_through_it() {
     assert_eq!(d.status, Status::Blocked(BlockReason::NoProgress));
     let last = d.trajectory.last().unwrap();
     assert!((last[0] - 0.9).abs() < 0.05, "{last:?}");
+}
+
+/// A robot at rest clear of its footprint but inside the inflation band of a cupboard's
+/// corner ahead and to its left, facing along a way that leaves the corner behind it to the
+/// right and then turns round it (an exploration's way, as the recording of a run that
+/// stood there 7 s at a time and gave up 31 targets had it: the explore controller padded to
+/// 0.23 m; the way passes the corner 3 mm inside that footprint, as the controller reads the
+/// map): bent clear of the corner, the plan must still start along the robot's way. Bent all
+/// but its first point, its first leg turned 50° to the right, every arc forward ended off
+/// it, and the robot turned on the spot until `no_progress`; followed as sent, the robot
+/// crept to the edge of its footprint and stood there.
+#[test]
+fn a_robot_at_rest_inside_a_corners_inflation_drives_off_along_its_way() {
+    // A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
+    let m = map(80, 80, |r, c| {
+        let border = r < 2 || c < 2 || r >= 78 || c >= 78;
+        !border && !((45..55).contains(&r) && (30..38).contains(&c))
+    });
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../configs/controller-explore.ron");
+    let mut c = ControllerConfig::load(&path).unwrap();
+    c.radius += 0.05;
+    let (x, z) = (2.007, 2.002);
+    let field = navone_controller::field::ObstacleField::new(&m);
+    let here = field.clearance(x, z) - c.radius;
+    assert!(
+        (0.0..c.inflation).contains(&here),
+        "clear of the footprint, inside the inflation: {here:.3}"
+    );
+    let plan = [
+        [x, 0.0, z],
+        [2.318, 0.0, 2.373],
+        [2.268, 0.0, 2.773],
+        [1.768, 0.0, 3.223],
+    ];
+    // Facing 57° to the left of the first leg: forward (-sin yaw, -cos yaw) ∥ (-0.294, 0.956).
+    let start = facing(x, z, f64::atan2(0.294, -0.956));
+    let d = drive(&mut Dwa::new(c), &m, &plan, &start);
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
 }
