@@ -1,7 +1,7 @@
 //! The controller node replayed along a recording of it: a fresh [`Dwa`] takes in the
 //! recorded maps, plans and poses as the node took them in ([`PlanIntake`]), steps where the
-//! node sent each command (at the command's stamp), and its command and status are set
-//! beside the recorded ones. After each step it is told the recorded command, so that it
+//! node sent each command (at the time of the node's step, its status's stamp), and its
+//! command and status are set beside the recorded ones. After each step it is told the recorded command, so that it
 //! stays on the live run's track and a difference shows where it arises, not after it. Steps
 //! where the node held the robot still without stepping ([`Hold`]) are held again.
 //! With the live node's settings a replay gives the recorded commands; with others, what
@@ -29,8 +29,9 @@ pub struct Compared<'a> {
     pub replay: Option<StepOutput>,
     /// Clearance beyond the footprint where the robot stood, m.
     pub clearance: Option<f64>,
-    /// Every arc the step's search sampled, where this step is the one explained.
-    pub arcs: Vec<ArcRow>,
+    /// Where this step is the one explained: every arc its search sampled (none where it
+    /// did not search: turning in place, at the goal, stopped).
+    pub arcs: Option<Vec<ArcRow>>,
 }
 
 /// One arc an explained step sampled.
@@ -76,13 +77,16 @@ pub struct Summary {
 pub fn replay(
     cfg: ControllerConfig,
     events: &[Logged],
-    mut explain_at: Option<f64>,
+    explain_at: Option<f64>,
     mut each: impl FnMut(&Compared),
 ) -> Summary {
     let statuses = Statuses::of(events);
-    let mut dwa = Dwa::new(cfg);
-    let mut intake = PlanIntake::default();
-    let mut sum = Summary::default();
+    let mut node = Node {
+        dwa: Dwa::new(cfg),
+        intake: PlanIntake::default(),
+        explain_at,
+        sum: Summary::default(),
+    };
     // In the order they were sent, which is the order the node could have them in (the
     // recorder logs each a little later, by how busy it was); a command at the time of its
     // step, which its status gives (stamped after the pose is read, before the search).
@@ -96,49 +100,71 @@ pub fn replay(
     sent.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (at, e) in sent {
         match &e.what {
-            Seen::Map(map) => dwa.set_map(map),
+            Seen::Map(map) => node.dwa.set_map(map),
             Seen::Plan(p) => {
                 let what = (p.id, p.kind == "explore", p.goal);
-                intake.take(&mut dwa, what, &p.waypoints, at);
+                node.intake.take(&mut node.dwa, what, &p.waypoints, at);
             }
-            Seen::Pose(pose) => dwa.update_pose(UnicycleState::from_pose(pose), at),
+            Seen::Pose(pose) => node.dwa.update_pose(UnicycleState::from_pose(pose), at),
             Seen::Command { v, w } => {
-                let (t, live_status) = (at, statuses.at(e.stamp_s()).map(|s| (s.1, s.2)));
-                let held = live_status.is_some_and(|(state, why)| {
-                    state == "stopped" && Hold::of_reason(why).is_some()
-                });
-                let mut arcs = Vec::new();
-                let replay = (!held).then(|| {
-                    dwa.touch_plan(t);
-                    match explain_at {
-                        Some(at) if t >= at => {
-                            explain_at = None;
-                            dwa.step_observed(t, &mut |s| arcs.push(row(s)))
-                        }
-                        _ => dwa.step(t),
-                    }
-                });
-                let c = Compared {
-                    t,
-                    live: (*v, *w),
-                    live_status,
-                    replay,
-                    clearance: dwa.clearance_here(),
-                    arcs,
-                };
-                sum.commands += 1;
-                sum.held += usize::from(held);
-                if !c.same() {
-                    sum.differ += 1;
-                    sum.first_differ.get_or_insert(t);
-                }
-                each(&c);
-                dwa.update_velocity(*v, *w);
+                let live_status = statuses.at(e.stamp_s()).map(|s| (s.1, s.2));
+                each(&node.command(at, (*v, *w), live_status));
             }
             Seen::Status { .. } => {}
         }
     }
-    sum
+    node.sum
+}
+
+/// The replayed node between messages.
+struct Node {
+    dwa: Dwa,
+    intake: PlanIntake,
+    /// The step still to explain, s.
+    explain_at: Option<f64>,
+    sum: Summary,
+}
+
+impl Node {
+    /// The step at `t` where the node sent `live` with `live_status`, beside it; after it
+    /// the controller takes the live command as the robot's velocity.
+    fn command<'a>(
+        &mut self,
+        t: f64,
+        live: (f64, f64),
+        live_status: Option<(&'a str, &'a str)>,
+    ) -> Compared<'a> {
+        let held = live_status
+            .is_some_and(|(state, why)| state == "stopped" && Hold::of_reason(why).is_some());
+        let mut arcs = None;
+        let replay = (!held).then(|| {
+            self.dwa.touch_plan(t);
+            match self.explain_at {
+                Some(at) if t >= at => {
+                    self.explain_at = None;
+                    let rows = arcs.insert(Vec::new());
+                    self.dwa.step_observed(t, &mut |s| rows.push(row(s)))
+                }
+                _ => self.dwa.step(t),
+            }
+        });
+        self.dwa.update_velocity(live.0, live.1);
+        let c = Compared {
+            t,
+            live,
+            live_status,
+            replay,
+            clearance: self.dwa.clearance_here(),
+            arcs,
+        };
+        self.sum.commands += 1;
+        self.sum.held += usize::from(held);
+        if !c.same() {
+            self.sum.differ += 1;
+            self.sum.first_differ.get_or_insert(t);
+        }
+        c
+    }
 }
 
 fn row(s: &Sampled) -> ArcRow {

@@ -565,10 +565,11 @@ fn a_robot_at_rest_inside_a_corners_inflation_drives_off_along_its_way() {
     // A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
     let m = map(80, 80, |r, c| {
         let border = r < 2 || c < 2 || r >= 78 || c >= 78;
-        !border && !((45..55).contains(&r) && (30..38).contains(&c))
+        let block = (45..55).contains(&r) && (30..38).contains(&c);
+        !(border || block)
     });
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../configs/controller-explore.ron");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
     let mut c = ControllerConfig::load(&path).unwrap();
     c.radius += 0.05;
     let (x, z) = (2.007, 2.002);

@@ -7,6 +7,7 @@ use navone_controller::critics::from_config;
 use navone_controller::replay::{replay, ArcRow, Compared, Summary};
 use navone_controller::report::reported;
 use navone_runtime::recording::read_control;
+use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -45,20 +46,50 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         );
     };
     let to = a.to.unwrap_or(f64::INFINITY);
-    println!("t_s\tlive_v\tlive_w\tlive_status\treplay_v\treplay_w\treplay_status\tclearance_m\tprogress_m");
     let critics: Vec<&str> = from_config(&cfg).iter().map(|k| k.critic.name()).collect();
+    let mut out = Printer::default();
+    out.print(format_args!(
+        "t_s\tlive_v\tlive_w\tlive_status\treplay_v\treplay_w\treplay_status\tclearance_m\tprogress_m"
+    ));
     let sum = replay(cfg, &events, a.explain.map(|t| t0 + t), |c| {
         let t = c.t - t0;
-        let explained = !c.arcs.is_empty();
-        if explained || ((a.from..=to).contains(&t) && (a.all || !c.same())) {
-            println!("{}", line(t, c));
+        if c.arcs.is_some() || ((a.from..=to).contains(&t) && (a.all || !c.same())) {
+            out.print(format_args!("{}", line(t, c)));
         }
-        if explained {
-            print!("{}", arcs_table(&c.arcs, &critics));
+        match c.arcs.as_deref() {
+            Some([]) => out.print(format_args!(
+                "  (no search: turning in place, at the goal or stopped)"
+            )),
+            Some(arcs) => out.print(format_args!("{}", arcs_table(arcs, &critics).trim_end())),
+            None => {}
         }
     });
-    println!("{}", summary(&sum, t0));
-    Ok(())
+    out.print(format_args!("{}", summary(&sum, t0)));
+    out.finish()
+}
+
+/// Standard output, line by line, until it fails: a reader that went away (`| head`) ends
+/// the printing quietly; any other failure is the command's error.
+#[derive(Default)]
+struct Printer {
+    failed: Option<std::io::Error>,
+}
+
+impl Printer {
+    fn print(&mut self, line: std::fmt::Arguments) {
+        if self.failed.is_none() {
+            if let Err(e) = writeln!(std::io::stdout().lock(), "{line}") {
+                self.failed = Some(e);
+            }
+        }
+    }
+
+    fn finish(self) -> Result<()> {
+        match self.failed {
+            Some(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// A command's line: time, the recorded command and status, the replay's, the clearance
