@@ -305,18 +305,10 @@ mod tests {
         }
     }
 
-    /// A 4 × 3 map of 0.5 m cells: free but for an obstacle at row 0, column 3 and an
+    /// A 4 × 3 map: free but for an obstacle at row 0, column 3 and an
     /// unknown cell at row 1, column 0; RGB and semantic values that tell cells apart.
     fn map_message() -> (MapHeader, Vec<u8>) {
-        let h = MapHeader {
-            meters_per_pixel: 0.5,
-            origin_x: 1.0,
-            origin_z: 2.0,
-            floor_y: 0.1,
-            width: 4,
-            height: 3,
-            ..Default::default()
-        };
+        let h = encode::small_map_header();
         let n = 12;
         let mut payload: Vec<u8> = (0..3 * n as u8).collect();
         payload.extend((0..n as u8).map(|i| i % 41));

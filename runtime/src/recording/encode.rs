@@ -300,6 +300,20 @@ pub fn frame(h: &FrameHeader, payload: &[u8], stamp_ns: u64) -> Result<FrameReco
     })
 }
 
+/// A 4 × 3 map of 0.5 m cells with its corner at (1, 2) on a floor at 0.1 m, for tests.
+#[cfg(test)]
+pub(crate) fn small_map_header() -> MapHeader {
+    MapHeader {
+        meters_per_pixel: 0.5,
+        origin_x: 1.0,
+        origin_z: 2.0,
+        floor_y: 0.1,
+        width: 4,
+        height: 3,
+        ..Default::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -373,15 +387,7 @@ mod tests {
 
     #[test]
     fn a_map_cell_is_found_where_ros_looks_for_it() {
-        let h = MapHeader {
-            meters_per_pixel: 0.5,
-            origin_x: 1.0,
-            origin_z: 2.0,
-            floor_y: 0.1,
-            width: 4,
-            height: 3,
-            ..Default::default()
-        };
+        let h = small_map_header();
         let n = 12;
         let mut payload = vec![0u8; 5 * n];
         payload[4 * n..].fill(OCC_FREE);
