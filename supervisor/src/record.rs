@@ -287,12 +287,11 @@ pub struct Recovered {
 /// the cut is kept, the rest dropped. `path` is the bag folder or the `.mcap` file; the new
 /// file replaces the old one atomically.
 pub fn recover(path: &Path) -> Result<Recovered, RecordingError> {
-    let file = bag::find_mcap(path)?;
+    let (file, bytes) = bag::read_mcap(path)?;
     let fail = |detail: String| RecordingError::Mcap {
         path: file.clone(),
         detail,
     };
-    let bytes = std::fs::read(&file).map_err(|e| fail(e.to_string()))?;
     let records = mcap::read::ChunkFlattener::new(&bytes).map_err(|e| fail(e.to_string()))?;
     let mut copy = Copy::default();
     navone_runtime::atomic_file::write_atomic_with(&file, |w| {

@@ -86,6 +86,18 @@ pub fn find_mcap(path: &Path) -> Result<PathBuf, RecordingError> {
         .ok_or_else(|| fail("a folder without an .mcap file; expected a rosbag2 folder".into()))
 }
 
+/// The MCAP file a path names ([`find_mcap`]) and its bytes.
+pub fn read_mcap(path: &Path) -> Result<(PathBuf, Vec<u8>), RecordingError> {
+    let file = find_mcap(path)?;
+    match std::fs::read(&file) {
+        Ok(bytes) => Ok((file, bytes)),
+        Err(e) => Err(RecordingError::Mcap {
+            path: file,
+            detail: e.to_string(),
+        }),
+    }
+}
+
 /// rosbag2's QoS profile list for one publisher (integer policies, as version 5 writes
 /// them): reliable, keep last, volatile; latched topics are transient local with depth 1.
 pub fn qos_profiles(latched: bool) -> String {

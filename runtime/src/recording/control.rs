@@ -79,8 +79,7 @@ pub fn read_control(path: &Path) -> Result<Vec<Logged>, RecordingError> {
         path: path.into(),
         detail,
     };
-    let file = bag::find_mcap(path)?;
-    let bytes = std::fs::read(&file).map_err(|e| fail(format!("{}: {e}", file.display())))?;
+    let (_, bytes) = bag::read_mcap(path)?;
     let mut reader = Reader::default();
     for msg in mcap::MessageStream::new(&bytes).map_err(|e| fail(e.to_string()))? {
         let msg = msg.map_err(|e| fail(e.to_string()))?;

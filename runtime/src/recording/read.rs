@@ -16,8 +16,7 @@ pub fn read_poses(path: &Path) -> Result<Vec<StampedPose>, RecordingError> {
         path: path.into(),
         detail,
     };
-    let file = bag::find_mcap(path)?;
-    let bytes = std::fs::read(&file).map_err(|e| fail(format!("{}: {e}", file.display())))?;
+    let (_, bytes) = bag::read_mcap(path)?;
     let topic = pose_topic(&bytes).map_err(fail)?;
     let mut out = Vec::new();
     for msg in mcap::MessageStream::new(&bytes).map_err(|e| fail(e.to_string()))? {
