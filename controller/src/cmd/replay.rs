@@ -47,12 +47,13 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     };
     let to = a.to.unwrap_or(f64::INFINITY);
     let critics: Vec<&str> = from_config(&cfg).iter().map(|k| k.critic.name()).collect();
-    let mut out = Printer::default();
+    let (mut out, mut explained, mut last) = (Printer::default(), false, t0);
     out.print(format_args!(
         "t_s\tlive_v\tlive_w\tlive_status\treplay_v\treplay_w\treplay_status\tclearance_m\tprogress_m"
     ));
     let sum = replay(cfg, &events, a.explain.map(|t| t0 + t), |c| {
         let t = c.t - t0;
+        (explained, last) = (explained || c.arcs.is_some(), c.t);
         if c.arcs.is_some() || ((a.from..=to).contains(&t) && (a.all || !c.same())) {
             out.print(format_args!("{}", line(t, c)));
         }
@@ -64,6 +65,12 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             None => {}
         }
     });
+    if let Some(s) = a.explain.filter(|_| !explained) {
+        let end = last - t0;
+        out.print(format_args!(
+            "--explain {s}: no step stepped at or after {s} s (the last command is at {end:.2} s)"
+        ));
+    }
     out.print(format_args!("{}", summary(&sum, t0)));
     out.finish()
 }
