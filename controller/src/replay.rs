@@ -11,6 +11,7 @@ use crate::dwa::{Dwa, Sampled, StepOutput};
 use crate::intake::PlanIntake;
 use crate::report::{reported, Hold};
 use crate::ControllerConfig;
+use navone_runtime::ipc::messages::{ControllerState, PlanKind};
 use navone_runtime::recording::{Logged, Seen};
 use navone_runtime::unicycle::UnicycleState;
 
@@ -90,24 +91,27 @@ pub fn replay(
     // In the order they were sent, which is the order the node could have them in (the
     // recorder logs each a little later, by how busy it was); a command at the time of its
     // step, which its status gives (stamped after the pose is read, before the search).
-    let mut sent: Vec<(f64, &Logged)> = events
+    let mut sent: Vec<(f64, &Logged, Option<StatusAt>)> = events
         .iter()
         .map(|e| match e.what {
-            Seen::Command { .. } => (statuses.at(e.stamp_s()).map_or(e.stamp_s(), |s| s.0), e),
-            _ => (e.stamp_s(), e),
+            Seen::Command { .. } => {
+                let status = statuses.at(e.stamp_s());
+                (status.map_or(e.stamp_s(), |s| s.0), e, status)
+            }
+            _ => (e.stamp_s(), e, None),
         })
         .collect();
     sent.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (at, e) in sent {
+    for (at, e, status) in sent {
         match &e.what {
             Seen::Map(map) => node.dwa.set_map(map),
             Seen::Plan(p) => {
-                let what = (p.id, p.kind == "explore", p.goal);
+                let what = (p.id, p.kind == PlanKind::EXPLORE.name(), p.goal);
                 node.intake.take(&mut node.dwa, what, &p.waypoints, at);
             }
             Seen::Pose(pose) => node.dwa.update_pose(UnicycleState::from_pose(pose), at),
             Seen::Command { v, w } => {
-                let live_status = statuses.at(e.stamp_s()).map(|s| (s.1, s.2));
+                let live_status = status.map(|s| (s.1, s.2));
                 each(&node.command(at, (*v, *w), live_status));
             }
             Seen::Status { .. } => {}
@@ -134,8 +138,9 @@ impl Node {
         live: (f64, f64),
         live_status: Option<(&'a str, &'a str)>,
     ) -> Compared<'a> {
-        let held = live_status
-            .is_some_and(|(state, why)| state == "stopped" && Hold::of_reason(why).is_some());
+        let held = live_status.is_some_and(|(state, why)| {
+            state == ControllerState::STOPPED.name() && Hold::of_reason(why).is_some()
+        });
         let mut arcs = None;
         let replay = (!held).then(|| {
             self.dwa.touch_plan(t);
@@ -177,8 +182,11 @@ fn row(s: &Sampled) -> ArcRow {
     }
 }
 
+/// A status's stamp (s), state and reason.
+type StatusAt<'a> = (f64, &'a str, &'a str);
+
 /// The node's statuses by stamp: each is sent with a command, stamped just before it.
-struct Statuses<'a>(Vec<(f64, &'a str, &'a str)>);
+struct Statuses<'a>(Vec<StatusAt<'a>>);
 
 impl<'a> Statuses<'a> {
     /// Within this of a command's stamp, s, a status is that command's.
@@ -199,7 +207,7 @@ impl<'a> Statuses<'a> {
     }
 
     /// The status (stamp, state, reason) sent with the command stamped `t`.
-    fn at(&self, t: f64) -> Option<(f64, &'a str, &'a str)> {
+    fn at(&self, t: f64) -> Option<StatusAt<'a>> {
         let i = self.0.partition_point(|s| s.0 < t);
         let near = [i.checked_sub(1), Some(i)]
             .into_iter()

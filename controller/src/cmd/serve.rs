@@ -138,18 +138,14 @@ impl ControlLoop {
 
     /// Follows `plan` from now on, unless it is the one followed; whether it is new.
     fn take_plan(&mut self, plan: &PlanMsg) -> bool {
+        // Checked here (the intake checks too) so that a plan followed is not copied again.
         if plan.id == self.intake.id() {
             return false;
         }
         plan.waypoints_xyz(&mut self.waypoints);
-        let explore = plan.kind == PlanKind::EXPLORE;
-        let what = (plan.id, explore, plan.goal);
-        if !self
-            .intake
-            .take(&mut self.dwa, what, &self.waypoints, now_s())
-        {
-            return false;
-        }
+        let what = (plan.id, plan.kind == PlanKind::EXPLORE, plan.goal);
+        self.intake
+            .take(&mut self.dwa, what, &self.waypoints, now_s());
         tracing::info!(
             "controller: plan {} ({} waypoints, {})",
             plan.id,

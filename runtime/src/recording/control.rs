@@ -4,6 +4,7 @@
 //! controller (`navone-controller replay`) steps a fresh one along these.
 
 use super::encode::from_cdr;
+use super::read::pose_of;
 use super::ros_msgs::{
     ControllerStatus, Image, OccupancyGrid, Path as RosPath, PlanInfo, PoseStamped, Time,
     TwistStamped,
@@ -113,13 +114,7 @@ impl Reader {
         let (stamp, what) = match topic {
             t if t == POSE.name => {
                 let m: PoseStamped = from_cdr(data)?;
-                let (p, q) = (m.pose.position, m.pose.orientation);
-                let pose = Pose::from_r2r(
-                    zup::point_back([p.x, p.y, p.z]),
-                    zup::orientation_back([q.x, q.y, q.z, q.w]),
-                )
-                .ok_or("position not finite or orientation not a rotation")?;
-                (m.header.stamp, Seen::Pose(pose))
+                (m.header.stamp, Seen::Pose(pose_of(&m)?))
             }
             t if t == PLAN.name => {
                 let m: RosPath = from_cdr(data)?;
@@ -170,7 +165,8 @@ impl Reader {
     fn finish(mut self) -> Vec<Logged> {
         for m in &mut self.out {
             if let Seen::Map(map) = &mut m.what {
-                add_layers(map, self.rgb.get(&m.stamp_ns), self.sem.get(&m.stamp_ns));
+                let (rgb, sem) = (self.rgb.remove(&m.stamp_ns), self.sem.remove(&m.stamp_ns));
+                add_layers(map, rgb, sem);
             }
         }
         self.out
@@ -236,19 +232,19 @@ fn map_of(g: &OccupancyGrid) -> Result<TopDownMap, String> {
 }
 
 /// A map's RGB and semantic layers from their recorded images, where those fit it.
-fn add_layers(map: &mut TopDownMap, rgb: Option<&Image>, sem: Option<&Image>) {
+fn add_layers(map: &mut TopDownMap, rgb: Option<Image>, sem: Option<Image>) {
     let (w, h) = (map.width(), map.height());
-    let fits = |m: &Image, channels: u32| {
-        m.width == w && m.height == h && m.data.len() == (w * h * channels) as usize
+    let fits = |m: &Image, channels: usize| {
+        m.width == w && m.height == h && m.data.len() == w as usize * h as usize * channels
     };
     if let Some(img) = rgb.filter(|m| m.encoding == "rgb8" && fits(m, 3)) {
-        if let Some(layer) = RgbImage::from_raw(w, h, img.data.clone()) {
+        if let Some(layer) = RgbImage::from_raw(w, h, img.data) {
             map.rgb = layer;
         }
     }
-    if let Some(img) = sem.filter(|m| m.encoding == "mono8" && fits(m, 1)) {
-        let known = img.data.iter().all(|&c| (c as usize) < NUM_CATEGORIES);
-        if let Some(layer) = GrayImage::from_raw(w, h, img.data.clone()).filter(|_| known) {
+    let known = |m: &Image| m.data.iter().all(|&c| (c as usize) < NUM_CATEGORIES);
+    if let Some(img) = sem.filter(|m| m.encoding == "mono8" && fits(m, 1) && known(m)) {
+        if let Some(layer) = GrayImage::from_raw(w, h, img.data) {
             map.sem = layer;
         }
     }

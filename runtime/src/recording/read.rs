@@ -32,12 +32,7 @@ pub fn read_poses(path: &Path) -> Result<Vec<StampedPose>, RecordingError> {
             )));
         }
         let m: PoseStamped = from_cdr(&msg.data).map_err(bad)?;
-        let (p, q) = (m.pose.position, m.pose.orientation);
-        let pose = Pose::from_r2r(
-            zup::point_back([p.x, p.y, p.z]),
-            zup::orientation_back([q.x, q.y, q.z, q.w]),
-        )
-        .ok_or_else(|| bad("position not finite or orientation not a rotation".into()))?;
+        let pose = pose_of(&m).map_err(bad)?;
         let stamp = match msg.publish_time {
             0 => msg.log_time,
             t => t,
@@ -51,6 +46,16 @@ pub fn read_poses(path: &Path) -> Result<Vec<StampedPose>, RecordingError> {
         return Err(fail(format!("no messages on {topic}")));
     }
     Ok(out)
+}
+
+/// A recorded pose in NavOne's Y-up world, refused when not finite or not a rotation.
+pub(super) fn pose_of(m: &PoseStamped) -> Result<Pose, String> {
+    let (p, q) = (m.pose.position, m.pose.orientation);
+    Pose::from_r2r(
+        zup::point_back([p.x, p.y, p.z]),
+        zup::orientation_back([q.x, q.y, q.z, q.w]),
+    )
+    .ok_or_else(|| "position not finite or orientation not a rotation".into())
 }
 
 /// The topic to read poses from: `/pose`, else the only `PoseStamped` topic.
