@@ -1,9 +1,9 @@
 //! The live explorer (the paper's Step 1 on the mapper's growing map): the nearest place the
-//! robot's footprint can reach beside a frontier of the map's unknown space, as a plan the
+//! robot's footprint can reach that sees a frontier of the map's unknown space, as a plan the
 //! controller drives like any other. Targets and ways keep to seen floor, as the controller
 //! only drives into cells seen to be free: the robot looks round where it starts, goes to
 //! the edge of what it has seen, looks, and the map grows. A target the robot cannot get
-//! to, or whose frontier is still there once it has arrived, is blacklisted; exploration is
+//! to, or whose frontier is still there in view once it has arrived, is blacklisted; exploration is
 //! done when no frontier is left or ten targets in a row add under 1 % of the seen area
 //! (`navone_runtime::frontier`, which the simulator's offline explorer shares).
 
@@ -25,17 +25,22 @@ pub struct ExploreConfig {
     pub min_frontier_m: f64,
     /// A target is a reachable cell within this distance of a frontier, m.
     pub reach_m: f64,
-    /// Frontier cells within this distance of a visited or unreachable target are not
-    /// chased again, m. The robot has looked round there: what is still unseen so close is
-    /// mostly the inside of furniture, whose feet a monocular map draws and whose tops it
-    /// does not (at 1.0 m, one run on house_007 spent its last 40 s visiting such edges of
-    /// one room and saw 82.9 % of the house; at 1.5 m, 95.5 %).
+    /// Frontier cells within this distance of a visited target, in its sight, are not
+    /// chased again, m. The robot has looked round there: what is still unseen so close and
+    /// in view is mostly the inside of furniture, whose feet a monocular map draws and whose
+    /// tops it does not (at 1.0 m, one run on house_007 spent its last 40 s visiting such
+    /// edges of one room and saw 82.9 % of the house; at 1.5 m, 95.5 %). A frontier behind a
+    /// wall from there it has not looked at ([`Progress::blacklist`]).
     pub blacklist_m: f64,
     /// Frontier cells within this distance of a target the robot could not get to are not
     /// chased again, m: the frontier it was sent to (the target is within `reach_m` of it),
     /// not the room around it, where the robot has not looked. At `blacklist_m`, one run on
     /// the explore test's house gave up twice where the controller stood still, and the
-    /// two discs hid every frontier left: exploration ended at 23 % seen.
+    /// two discs hid every frontier left: exploration ended at 23 % seen. Each further
+    /// target given up from where the robot stood for the last one (within its radius)
+    /// doubles it, up to `blacklist_m`: a robot that cannot leave where it stands towards a
+    /// frontier that runs away from it is otherwise sent a cell further along it each time
+    /// (25 targets in a row, one a second, in one run of the explore test).
     pub give_up_m: f64,
     /// A new target is chosen among those up to this much further than the nearest, m…
     pub choice_m: f64,
@@ -106,6 +111,9 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
+    /// Where the robot stood when it last gave a target up (world `(x, z)`), and how many it
+    /// has given up in a row from there before.
+    gave_up: Option<((f64, f64), i32)>,
 }
 
 impl Explorer {
@@ -118,6 +126,7 @@ impl Explorer {
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
+            gave_up: None,
         }
     }
 
@@ -126,11 +135,20 @@ impl Explorer {
         self.progress.targets()
     }
 
-    /// The robot cannot get to the last target: its frontier is blacklisted.
-    pub fn unreachable(&mut self) {
-        if let Some((at, _)) = self.target.take() {
-            self.progress.give_up(at, self.cfg.give_up_m);
-        }
+    /// The robot, standing at `from`, cannot get to the last target: its frontier is
+    /// blacklisted ([`ExploreConfig::give_up_m`]).
+    pub fn unreachable(&mut self, from: &Pose) {
+        let Some((at, _)) = self.target.take() else {
+            return;
+        };
+        let here = (from.position.x, from.position.z);
+        let again = match self.gave_up {
+            Some((p, n)) if (p.0 - here.0).hypot(p.1 - here.1) <= self.cfg.robot_radius_m => n + 1,
+            _ => 0,
+        };
+        self.gave_up = Some((here, again));
+        let radius = self.cfg.give_up_m * 2f64.powi(again.min(8));
+        self.progress.give_up(at, radius.min(self.cfg.blacklist_m));
     }
 
     /// Why exploration is over, once it is.
@@ -182,7 +200,7 @@ impl Explorer {
         let t = map.transform();
         let radius = (self.cfg.robot_radius_m + self.cfg.margin_m) / t.meters_per_pixel;
         let passable = footprint_fits(map, radius);
-        let blacklist = self.progress.blacklist(&t, w, h);
+        let blacklist = self.progress.blacklist(&t, w, h, Some(map.occ.as_raw()));
         let grid = FrontierGrid {
             width: w,
             height: h,
@@ -190,6 +208,7 @@ impl Explorer {
             passable: &passable,
             blacklist: &blacklist,
             seen_only: true,
+            see_frontier: true,
             min_frontier: (self.cfg.min_frontier_m / t.meters_per_pixel).ceil() as usize,
         };
         let cell_of = |x: f64, z: f64| {
@@ -379,7 +398,7 @@ mod tests {
         let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable();
+        ex.unreachable(&start);
         // The door's frontier is blacklisted; nothing else borders unseen space.
         assert!(
             matches!(ex.next(&m, &start).unwrap(), Step::Done(Done::NoFrontier)),
@@ -420,18 +439,54 @@ mod tests {
         let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.5, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable();
+        ex.unreachable(&start);
         let second = plan_of(ex.next(&m, &start).unwrap()).goal;
         // One opening each (z 0.5-1 m and 2-2.5 m).
         assert!(
             (first[2] - second[2]).abs() > 1.0,
             "{first:?} then {second:?}"
         );
-        ex.unreachable();
+        ex.unreachable(&start);
         assert!(matches!(
             ex.next(&m, &start).unwrap(),
             Step::Done(Done::NoFrontier)
         ));
+    }
+
+    /// Give up every target from one place, or from one of two 0.5 m apart by turns, on a
+    /// room whose right side is unseen along 2 m running away from the robot: how many
+    /// targets until none is left.
+    fn given_up_until_done(moves: bool) -> usize {
+        let m = map(
+            &[
+                "#####?", "#....?", "#....?", "#....?", "#....?", "#....#", "######",
+            ],
+            10,
+        );
+        let mut ex = Explorer::new(targets_only());
+        for n in 0..40 {
+            let x = if moves && n % 2 == 1 { 0.75 } else { 1.25 };
+            let at = Pose::from_yaw(x, 0.0, 2.75, 0.0);
+            match ex.next(&m, &at).unwrap() {
+                Step::Goto(_) => ex.unreachable(&at),
+                Step::Done(done) => {
+                    assert_eq!(done, Done::NoFrontier);
+                    return n;
+                }
+            }
+        }
+        panic!("still exploring after 40 targets given up");
+    }
+
+    #[test]
+    fn targets_given_up_from_where_the_robot_stands_blacklist_ever_further() {
+        let standing = given_up_until_done(false);
+        let moving = given_up_until_done(true);
+        assert!(standing <= 4, "{standing} given up standing");
+        assert!(
+            moving > standing + 2,
+            "{moving} given up moving, {standing} standing"
+        );
     }
 
     /// A door hidden by something the camera cannot map (a curtain): unseen space in the
@@ -487,7 +542,7 @@ mod tests {
                         plan.goal
                     );
                     assert_eq!(unseen_on(&m, &plan.waypoints), 0, "{:?}", plan.waypoints);
-                    ex.unreachable();
+                    ex.unreachable(&start);
                 }
                 Step::Done(done) => {
                     assert_eq!(done, Done::NoFrontier);

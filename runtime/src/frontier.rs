@@ -6,6 +6,7 @@
 
 use crate::geometry::GridTransform;
 use crate::occupancy::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use crate::raster::segment;
 use std::collections::VecDeque;
 
 /// The search's step order (which decides between targets equally far): the 4 sides, then
@@ -42,6 +43,19 @@ pub(crate) fn disc(
     }
 }
 
+/// Whether cell `j` of a `width`-wide grid and every cell on the straight segment to it
+/// from `from` are seen free (beyond the grid's edge is unseen). The segment is drawn from
+/// its lower end, so that sight goes both ways: a target sees its frontier exactly when
+/// the frontier is in the target's sight.
+fn in_sight(occ: &[u8], width: usize, from: (i64, i64), j: usize) -> bool {
+    let to = ((j / width) as i64, (j % width) as i64);
+    let height = (occ.len() / width) as i64;
+    segment(from.min(to), from.max(to)).all(|(r, c)| {
+        let inside = r >= 0 && c >= 0 && r < height && c < width as i64;
+        inside && occ[r as usize * width + c as usize] == OCC_FREE
+    })
+}
+
 /// One search's inputs, row-major, all `width × height`.
 #[derive(Debug, Clone, Copy)]
 pub struct FrontierGrid<'a> {
@@ -58,6 +72,11 @@ pub struct FrontierGrid<'a> {
     /// and the map grows), rather than through any cell not seen to be an obstacle (the
     /// simulator's explorer, which knows the house).
     pub seen_only: bool,
+    /// A target must see a frontier within reach over seen-free cells (a robot that looks
+    /// at a frontier to resolve it: at a place within reach but behind a wall's end it
+    /// looks round, sees nothing new and is sent there again), rather than be any cell
+    /// within reach (the simulator's explorer, whose recorded sequences stay as they were).
+    pub see_frontier: bool,
     /// Frontiers shorter than this many cells are not chased (a few unseen cells at the
     /// foot of furniture are not worth a trip); 1 chases every frontier cell.
     pub min_frontier: usize,
@@ -129,14 +148,17 @@ impl FrontierGrid<'_> {
         chased
     }
 
-    /// Cells within `reach` cells of a frontier cell that is chased.
+    /// Cells within `reach` cells of a frontier cell that is chased (and in its sight, with
+    /// `see_frontier`).
     fn near_frontiers(&self, reach: i64) -> Vec<bool> {
         let chased = self.chased();
         let mut near = vec![false; self.width * self.height];
         for i in (0..near.len()).filter(|&i| chased[i]) {
             let cell = ((i / self.width) as i64, (i % self.width) as i64);
             disc((self.width, self.height), cell, reach as f64, |j| {
-                near[j] = true
+                if !near[j] && (!self.see_frontier || in_sight(self.occ, self.width, cell, j)) {
+                    near[j] = true;
+                }
             });
         }
         near
@@ -298,12 +320,21 @@ impl Default for StopRule {
 /// chased again, and the free area each visited target added.
 #[derive(Debug, Clone)]
 pub struct Progress {
-    /// Each target visited or given up on, world `(x, z)`, and the radius blacklisted
-    /// around it, m.
-    done: Vec<((f64, f64), f64)>,
+    done: Vec<Done>,
     radius_m: f64,
     gains: Vec<usize>,
     rule: StopRule,
+}
+
+/// A target visited or given up on.
+#[derive(Debug, Clone, Copy)]
+struct Done {
+    /// World `(x, z)`.
+    at: (f64, f64),
+    /// Frontier cells within this radius of it are blacklisted, m…
+    radius_m: f64,
+    /// …those it sees only, when a map to see on is given: the robot looked round there.
+    looked: bool,
 }
 
 impl Progress {
@@ -319,12 +350,33 @@ impl Progress {
 
     /// The blacklisted cells of a `width × height` grid on `t`: those whose centre is within
     /// its radius (in whole cells from the target's cell) of a target visited or given up on.
-    pub fn blacklist(&self, t: &GridTransform, width: usize, height: usize) -> Vec<bool> {
+    /// Given `sight` (the grid's occupancy), a visited target blacklists only the seen-free
+    /// cells it has a line of sight to over seen-free cells: a frontier still there after
+    /// the robot looked round in view of it is one the camera cannot resolve, but one behind
+    /// a wall or round a corner from there the robot has not looked at (house_008's
+    /// south-west room, whose frontier 1.3-1.5 m from a target reached outside it was never
+    /// chased). Without it (the simulator's explorer, whose recorded sequences stay as they
+    /// were) every cell within the radius.
+    pub fn blacklist(
+        &self,
+        t: &GridTransform,
+        width: usize,
+        height: usize,
+        sight: Option<&[u8]>,
+    ) -> Vec<bool> {
         let mut black = vec![false; width * height];
-        for &((x, z), radius_m) in &self.done {
-            let p = t.world_to_pixel(x, z);
-            let radius = radius_m / t.meters_per_pixel;
-            disc((width, height), (p.row, p.col), radius, |j| black[j] = true);
+        for d in &self.done {
+            let p = t.world_to_pixel(d.at.0, d.at.1);
+            let radius = d.radius_m / t.meters_per_pixel;
+            let sees = |j: usize| match sight.filter(|_| d.looked) {
+                None => true,
+                Some(occ) => occ[j] == OCC_FREE && in_sight(occ, width, (p.row, p.col), j),
+            };
+            disc((width, height), (p.row, p.col), radius, |j| {
+                if !black[j] && sees(j) {
+                    black[j] = true;
+                }
+            });
         }
         black
     }
@@ -342,14 +394,22 @@ impl Progress {
     /// Blacklists the frontier within `radius_m` of a target the robot cannot reach (world
     /// `(x, z)`).
     pub fn give_up(&mut self, at: (f64, f64), radius_m: f64) {
-        self.done.push((at, radius_m));
+        self.done.push(Done {
+            at,
+            radius_m,
+            looked: false,
+        });
     }
 
     /// Records a visited target (world `(x, z)`) that added `gain` free cells to `seen` (free
     /// cells seen in all) and blacklists around it (a frontier still there after looking
     /// around is one the camera cannot resolve); whether exploration should stop.
     pub fn visited(&mut self, at: (f64, f64), gain: usize, seen: usize) -> bool {
-        self.done.push((at, self.radius_m));
+        self.done.push(Done {
+            at,
+            radius_m: self.radius_m,
+            looked: true,
+        });
         self.gains.push(gain);
         let n = self.rule.targets;
         let recent: usize = self.gains.iter().rev().take(n).sum();
@@ -387,6 +447,7 @@ mod tests {
             passable,
             blacklist,
             seen_only: false,
+            see_frontier: false,
             min_frontier: 1,
         }
     }
@@ -543,7 +604,7 @@ mod tests {
         let mut progress = Progress::new(1.0, StopRule::default());
         let mut order = Vec::new();
         loop {
-            let black = progress.blacklist(&t, W, ROOM.len());
+            let black = progress.blacklist(&t, W, ROOM.len(), Some(&g.2));
             let Some(path) = search(&g, &open, &black).nearest_target(W + 10, 0) else {
                 break;
             };
@@ -559,6 +620,50 @@ mod tests {
             order,
             [2 * W + 10, 4 * W + 7, 6 * W + 10, 7 * W + 3, 5 * W + 1]
         );
+    }
+
+    #[test]
+    fn a_target_sees_its_frontier_and_a_visited_one_blacklists_only_what_it_saw() {
+        // Two rooms whose top edges are unseen, a wall between them and a door below.
+        let rows = [
+            "#?????#??????#",
+            "#.....#......#",
+            "#.....#......#",
+            "#.....#......#",
+            "#............#",
+            "##############",
+        ];
+        let g = grid(&rows);
+        let (w, h) = (g.0, g.1);
+        let t = GridTransform::new(0.0, 0.0, 0.1);
+        // Looked round at (3, 3), the left room's middle: 1 m takes in both top edges.
+        let mut progress = Progress::new(1.0, StopRule::default());
+        progress.visited((0.35, 0.35), 0, 40);
+        let open = vec![true; w * h];
+        let none = vec![false; w * h];
+        let frontier: Vec<usize> = (0..w * h)
+            .filter(|&i| search(&g, &open, &none).is_frontier(i))
+            .collect();
+        assert_eq!(
+            frontier,
+            (w + 1..w + 6).chain(w + 7..w + 13).collect::<Vec<_>>()
+        );
+        let seen = progress.blacklist(&t, w, h, Some(&g.2));
+        let (left, right): (Vec<usize>, Vec<usize>) = frontier.iter().partition(|&&i| i % w < 6);
+        assert!(left.iter().all(|&i| seen[i]), "in sight: {left:?}");
+        assert!(
+            right.iter().all(|&i| !seen[i]),
+            "behind the wall: {right:?}"
+        );
+        // The right room's frontier is the next target, through the door.
+        let path = search(&g, &open, &seen)
+            .nearest_target(3 * w + 3, 0)
+            .unwrap();
+        assert!(right.contains(path.last().unwrap()), "{path:?}");
+        // Without a map to see on, the whole disc (the simulator's explorer).
+        let disc = progress.blacklist(&t, w, h, None);
+        assert!(frontier.iter().all(|&i| disc[i]));
+        assert_eq!(search(&g, &open, &disc).nearest_target(3 * w + 3, 0), None);
     }
 
     #[test]

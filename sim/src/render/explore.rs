@@ -173,6 +173,7 @@ impl<F: FnMut(&Pose, &View) -> anyhow::Result<()>> Explorer<'_, F> {
             passable: &self.passable,
             blacklist,
             seen_only: false,
+            see_frontier: false,
             min_frontier: 1,
         };
         let reach = (self.cfg.reach_m / self.solid.map.meta.meters_per_pixel).ceil() as i64;
@@ -240,7 +241,7 @@ pub fn explore(
     let mut running = ex.spin()?;
     while running {
         let before = ex.known_free();
-        let blacklist = progress.blacklist(&t, w as usize, h as usize);
+        let blacklist = progress.blacklist(&t, w as usize, h as usize, None);
         let Some(path) = ex.next_target(&blacklist) else {
             break;
         };
