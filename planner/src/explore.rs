@@ -3,9 +3,10 @@
 //! controller drives like any other. Targets and ways keep to seen floor, as the controller
 //! only drives into cells seen to be free: the robot looks round where it starts, goes to
 //! the edge of what it has seen, looks, and the map grows. A target the robot cannot get
-//! to, or whose frontier is still there in view once it has arrived, is blacklisted; exploration is
-//! done when no frontier is left or ten targets in a row add under 1 % of the seen area
-//! (`navone_runtime::frontier`, which the simulator's offline explorer shares).
+//! to, or whose frontier is still there once it has arrived (and no wall hides it from
+//! there), is blacklisted; exploration is done when no frontier is left or ten targets in a
+//! row add under 1 % of the seen area (`navone_runtime::frontier`, which the simulator's
+//! offline explorer shares).
 
 use crate::extract::{CostModel, Extractor, EPSILON};
 use crate::planner::{Plan, PlanError};
@@ -25,12 +26,12 @@ pub struct ExploreConfig {
     pub min_frontier_m: f64,
     /// A target is a reachable cell within this distance of a frontier, m.
     pub reach_m: f64,
-    /// Frontier cells within this distance of a visited target, in its sight, are not
-    /// chased again, m. The robot has looked round there: what is still unseen so close and
-    /// in view is mostly the inside of furniture, whose feet a monocular map draws and whose
-    /// tops it does not (at 1.0 m, one run on house_007 spent its last 40 s visiting such
-    /// edges of one room and saw 82.9 % of the house; at 1.5 m, 95.5 %). A frontier behind a
-    /// wall from there it has not looked at ([`Progress::blacklist`]).
+    /// Frontier cells within this distance of a visited target are not chased again, m,
+    /// but for those a wall hides from it. The robot has looked round there: what is still
+    /// unseen so close is mostly the inside of furniture, whose feet a monocular map draws
+    /// and whose tops it does not (at 1.0 m, one run on house_007 spent its last 40 s
+    /// visiting such edges of one room and saw 82.9 % of the house; at 1.5 m, 95.5 %); a
+    /// room behind a wall from there it has not looked at ([`Progress::blacklist`]).
     pub blacklist_m: f64,
     /// Frontier cells within this distance of a target the robot could not get to are not
     /// chased again, m: the frontier it was sent to (the target is within `reach_m` of it),

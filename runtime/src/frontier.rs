@@ -43,17 +43,40 @@ pub(crate) fn disc(
     }
 }
 
+/// The value of cell `(r, c)` of a `width`-wide grid, if it is inside.
+fn value(occ: &[u8], width: usize, (r, c): (i64, i64)) -> Option<u8> {
+    let inside = r >= 0 && c >= 0 && c < width as i64 && ((r as usize) < occ.len() / width);
+    inside.then(|| occ[r as usize * width + c as usize])
+}
+
 /// Whether cell `j` of a `width`-wide grid and every cell on the straight segment to it
-/// from `from` are seen free (beyond the grid's edge is unseen). The segment is drawn from
-/// its lower end, so that sight goes both ways: a target sees its frontier exactly when
-/// the frontier is in the target's sight.
+/// from `from` are seen free. The segment is drawn from its lower end, so that sight goes
+/// both ways: a target sees its frontier exactly when the frontier is in the target's sight.
 fn in_sight(occ: &[u8], width: usize, from: (i64, i64), j: usize) -> bool {
     let to = ((j / width) as i64, (j % width) as i64);
-    let height = (occ.len() / width) as i64;
-    segment(from.min(to), from.max(to)).all(|(r, c)| {
-        let inside = r >= 0 && c >= 0 && r < height && c < width as i64;
-        inside && occ[r as usize * width + c as usize] == OCC_FREE
-    })
+    segment(from.min(to), from.max(to)).all(|p| value(occ, width, p) == Some(OCC_FREE))
+}
+
+/// Whether the straight segment from `from` to cell `j` of a `width`-wide grid crosses a
+/// cell seen to be an obstacle (drawn from its lower end, as [`in_sight`]'s).
+fn walled_off(occ: &[u8], width: usize, from: (i64, i64), j: usize) -> bool {
+    let to = ((j / width) as i64, (j % width) as i64);
+    segment(from.min(to), from.max(to)).any(|p| value(occ, width, p) == Some(OCC_OBSTACLE))
+}
+
+/// Whether cell `(r, c)` of a `width`-wide grid is unseen; beyond the grid's edge is unseen
+/// too: a live map ends where the camera's view ends.
+fn unseen(occ: &[u8], width: usize, p: (i64, i64)) -> bool {
+    value(occ, width, p).is_none_or(|v| v == OCC_UNKNOWN)
+}
+
+/// Whether cell `j` could be a frontier: seen free with an unseen side.
+fn beside_unseen(occ: &[u8], width: usize, j: usize) -> bool {
+    let (r, c) = ((j / width) as i64, (j % width) as i64);
+    occ[j] == OCC_FREE
+        && STEPS[..4]
+            .iter()
+            .any(|&(dr, dc)| unseen(occ, width, (r + dr, c + dc)))
 }
 
 /// One search's inputs, row-major, all `width × height`.
@@ -88,9 +111,8 @@ impl FrontierGrid<'_> {
             .then(|| r as usize * self.width + c as usize)
     }
 
-    /// Beyond the grid's edge is unseen too: a live map ends where the camera's view ends.
     fn unknown(&self, r: i64, c: i64) -> bool {
-        self.at(r, c).is_none_or(|j| self.occ[j] == OCC_UNKNOWN)
+        unseen(self.occ, self.width, (r, c))
     }
 
     /// Whether cell `i` is a frontier: seen free, beside unseen space rather than a lone
@@ -350,13 +372,18 @@ impl Progress {
 
     /// The blacklisted cells of a `width × height` grid on `t`: those whose centre is within
     /// its radius (in whole cells from the target's cell) of a target visited or given up on.
-    /// Given `sight` (the grid's occupancy), a visited target blacklists only the seen-free
-    /// cells it has a line of sight to over seen-free cells: a frontier still there after
-    /// the robot looked round in view of it is one the camera cannot resolve, but one behind
-    /// a wall or round a corner from there the robot has not looked at (house_008's
-    /// south-west room, whose frontier 1.3-1.5 m from a target reached outside it was never
-    /// chased). Without it (the simulator's explorer, whose recorded sequences stay as they
-    /// were) every cell within the radius.
+    /// Given `sight` (the grid's occupancy), a visited target spares the frontier cells a
+    /// wall hides from it (the straight line from it crosses a cell seen to be an obstacle):
+    /// the robot looked round there, so a frontier still there in view, or behind cells not
+    /// seen at all (mostly the inside of furniture, whose feet a monocular map draws and
+    /// whose tops it does not), is one the camera cannot resolve, but one behind a wall it
+    /// has not looked at (house_008's south-west room, whose frontier 1.3-1.5 m from a target
+    /// reached outside it was never chased). Sparing the frontier behind unseen cells too (a
+    /// draft) left a room unseen when the explore config's budget ran out (94.9 % seen;
+    /// 98.7 % with the whole disc). Only cells beside unseen space (the only
+    /// ones that can be frontiers) are looked at, which keeps this linear in the frontier's
+    /// length, not the disc's area. Without `sight` (the simulator's explorer, whose
+    /// recorded sequences stay as they were) every cell within the radius.
     pub fn blacklist(
         &self,
         t: &GridTransform,
@@ -368,12 +395,14 @@ impl Progress {
         for d in &self.done {
             let p = t.world_to_pixel(d.at.0, d.at.1);
             let radius = d.radius_m / t.meters_per_pixel;
-            let sees = |j: usize| match sight.filter(|_| d.looked) {
+            let covers = |j: usize| match sight.filter(|_| d.looked) {
                 None => true,
-                Some(occ) => occ[j] == OCC_FREE && in_sight(occ, width, (p.row, p.col), j),
+                Some(occ) => {
+                    beside_unseen(occ, width, j) && !walled_off(occ, width, (p.row, p.col), j)
+                }
             };
             disc((width, height), (p.row, p.col), radius, |j| {
-                if !black[j] && sees(j) {
+                if !black[j] && covers(j) {
                     black[j] = true;
                 }
             });
@@ -660,10 +689,39 @@ mod tests {
             .nearest_target(3 * w + 3, 0)
             .unwrap();
         assert!(right.contains(path.last().unwrap()), "{path:?}");
+        // Within 3 cells of it, the nearest place is behind the wall, where the robot would
+        // see nothing new; a target that must see its frontier is in the right room.
+        let mut s = search(&g, &open, &seen);
+        let there = *s.nearest_target(3 * w + 3, 3).unwrap().last().unwrap();
+        assert!(there % w < 6, "{there}");
+        s.see_frontier = true;
+        let there = *s.nearest_target(3 * w + 3, 3).unwrap().last().unwrap();
+        assert!(there % w > 6, "{there}");
         // Without a map to see on, the whole disc (the simulator's explorer).
         let disc = progress.blacklist(&t, w, h, None);
         assert!(frontier.iter().all(|&i| disc[i]));
         assert_eq!(search(&g, &open, &disc).nearest_target(3 * w + 3, 0), None);
+        // A frontier hidden only by unseen cells (round the inside of a piece of furniture
+        // whose feet the map has) is blacklisted all round.
+        let g = grid(&[
+            "#########",
+            "#.......#",
+            "#.......#",
+            "#..???..#",
+            "#..???..#",
+            "#..???..#",
+            "#.......#",
+            "#########",
+        ]);
+        let (w, h) = (g.0, g.1);
+        let around: Vec<usize> = (0..w * h)
+            .filter(|&i| search(&g, &open[..w * h], &none[..w * h]).is_frontier(i))
+            .collect();
+        assert_eq!(around.len(), 4, "one beside each side");
+        let mut progress = Progress::new(1.0, StopRule::default());
+        progress.visited((0.45, 0.15), 0, 40);
+        let black = progress.blacklist(&t, w, h, Some(&g.2));
+        assert!(around.iter().all(|&i| black[i]), "{around:?}");
     }
 
     #[test]
