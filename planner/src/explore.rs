@@ -37,11 +37,9 @@ pub struct ExploreConfig {
     /// chased again, m: the frontier it was sent to (the target is within `reach_m` of it),
     /// not the room around it, where the robot has not looked. At `blacklist_m`, one run on
     /// the explore test's house gave up twice where the controller stood still, and the
-    /// two discs hid every frontier left: exploration ended at 23 % seen. Each further
-    /// target given up from where the robot stood for the last one (within its radius)
-    /// doubles it, up to `blacklist_m`: a robot that cannot leave where it stands towards a
-    /// frontier that runs away from it is otherwise sent a cell further along it each time
-    /// (25 targets in a row, one a second, in one run of the explore test).
+    /// two discs hid every frontier left: exploration ended at 23 % seen. (Doubling it for
+    /// each further target given up from the same spot was tried: where the controller
+    /// stood, 13 give-ups then hid every frontier of house_008 at 47 % seen.)
     pub give_up_m: f64,
     /// A new target is chosen among those up to this much further than the nearest, m…
     pub choice_m: f64,
@@ -112,9 +110,6 @@ pub struct Explorer {
     target: Option<((f64, f64), usize)>,
     /// Once over, exploration stays over.
     finished: Option<Done>,
-    /// Where the robot stood when it last gave a target up (world `(x, z)`), and how many it
-    /// has given up in a row from there before.
-    gave_up: Option<((f64, f64), i32)>,
 }
 
 impl Explorer {
@@ -127,7 +122,6 @@ impl Explorer {
             progress: Progress::new(cfg.blacklist_m, cfg.stop),
             target: None,
             finished: None,
-            gave_up: None,
         }
     }
 
@@ -136,20 +130,11 @@ impl Explorer {
         self.progress.targets()
     }
 
-    /// The robot, standing at `from`, cannot get to the last target: its frontier is
-    /// blacklisted ([`ExploreConfig::give_up_m`]).
-    pub fn unreachable(&mut self, from: &Pose) {
-        let Some((at, _)) = self.target.take() else {
-            return;
-        };
-        let here = (from.position.x, from.position.z);
-        let again = match self.gave_up {
-            Some((p, n)) if (p.0 - here.0).hypot(p.1 - here.1) <= self.cfg.robot_radius_m => n + 1,
-            _ => 0,
-        };
-        self.gave_up = Some((here, again));
-        let radius = self.cfg.give_up_m * 2f64.powi(again.min(8));
-        self.progress.give_up(at, radius.min(self.cfg.blacklist_m));
+    /// The robot cannot get to the last target: its frontier is blacklisted.
+    pub fn unreachable(&mut self) {
+        if let Some((at, _)) = self.target.take() {
+            self.progress.give_up(at, self.cfg.give_up_m);
+        }
     }
 
     /// Why exploration is over, once it is.
@@ -399,7 +384,7 @@ mod tests {
         let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.0, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable(&start);
+        ex.unreachable();
         // The door's frontier is blacklisted; nothing else borders unseen space.
         assert!(
             matches!(ex.next(&m, &start).unwrap(), Step::Done(Done::NoFrontier)),
@@ -440,54 +425,18 @@ mod tests {
         let mut ex = Explorer::new(targets_only());
         let start = Pose::from_yaw(1.0, 0.0, 1.5, 0.0);
         let first = plan_of(ex.next(&m, &start).unwrap()).goal;
-        ex.unreachable(&start);
+        ex.unreachable();
         let second = plan_of(ex.next(&m, &start).unwrap()).goal;
         // One opening each (z 0.5-1 m and 2-2.5 m).
         assert!(
             (first[2] - second[2]).abs() > 1.0,
             "{first:?} then {second:?}"
         );
-        ex.unreachable(&start);
+        ex.unreachable();
         assert!(matches!(
             ex.next(&m, &start).unwrap(),
             Step::Done(Done::NoFrontier)
         ));
-    }
-
-    /// Give up every target from one place, or from one of two 0.5 m apart by turns, on a
-    /// room whose right side is unseen along 2 m running away from the robot: how many
-    /// targets until none is left.
-    fn given_up_until_done(moves: bool) -> usize {
-        let m = map(
-            &[
-                "#####?", "#....?", "#....?", "#....?", "#....?", "#....#", "######",
-            ],
-            10,
-        );
-        let mut ex = Explorer::new(targets_only());
-        for n in 0..40 {
-            let x = if moves && n % 2 == 1 { 0.75 } else { 1.25 };
-            let at = Pose::from_yaw(x, 0.0, 2.75, 0.0);
-            match ex.next(&m, &at).unwrap() {
-                Step::Goto(_) => ex.unreachable(&at),
-                Step::Done(done) => {
-                    assert_eq!(done, Done::NoFrontier);
-                    return n;
-                }
-            }
-        }
-        panic!("still exploring after 40 targets given up");
-    }
-
-    #[test]
-    fn targets_given_up_from_where_the_robot_stands_blacklist_ever_further() {
-        let standing = given_up_until_done(false);
-        let moving = given_up_until_done(true);
-        assert!(standing <= 4, "{standing} given up standing");
-        assert!(
-            moving > standing + 2,
-            "{moving} given up moving, {standing} standing"
-        );
     }
 
     /// A door hidden by something the camera cannot map (a curtain): unseen space in the
@@ -543,7 +492,7 @@ mod tests {
                         plan.goal
                     );
                     assert_eq!(unseen_on(&m, &plan.waypoints), 0, "{:?}", plan.waypoints);
-                    ex.unreachable(&start);
+                    ex.unreachable();
                 }
                 Step::Done(done) => {
                     assert_eq!(done, Done::NoFrontier);

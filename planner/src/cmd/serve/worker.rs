@@ -276,7 +276,7 @@ fn explore(explorer: &mut Explorer, job: &PlanJob) -> Result<(Option<Plan>, Plan
                 "planner: the robot cannot get to its target ({}): its frontier is blacklisted",
                 job.request.reason.name()
             );
-            explorer.unreachable(pose);
+            explorer.unreachable();
             explorer.next(map, pose)?
         }
         _ => explorer.replan(map, pose)?,
