@@ -34,34 +34,49 @@ pub(crate) fn disc(
     let reach = radius.ceil() as i64;
     for dr in -reach..=reach {
         for dc in -reach..=reach {
-            let (rr, cc) = (r + dr, c + dc);
-            let inside = rr >= 0 && cc >= 0 && rr < height as i64 && cc < width as i64;
-            if inside && ((dr * dr + dc * dc) as f64) <= radius * radius {
-                mark(rr as usize * width + cc as usize);
+            if ((dr * dr + dc * dc) as f64) <= radius * radius {
+                if let Some(j) = index((width, height), (r + dr, c + dc)) {
+                    mark(j);
+                }
             }
         }
     }
 }
 
+/// The row-major index of cell `(r, c)` of a `width × height` grid, if it is inside.
+fn index((width, height): (usize, usize), (r, c): (i64, i64)) -> Option<usize> {
+    (r >= 0 && c >= 0 && r < height as i64 && c < width as i64)
+        .then(|| r as usize * width + c as usize)
+}
+
 /// The value of cell `(r, c)` of a `width`-wide grid, if it is inside.
-fn value(occ: &[u8], width: usize, (r, c): (i64, i64)) -> Option<u8> {
-    let inside = r >= 0 && c >= 0 && c < width as i64 && ((r as usize) < occ.len() / width);
-    inside.then(|| occ[r as usize * width + c as usize])
+fn value(occ: &[u8], width: usize, p: (i64, i64)) -> Option<u8> {
+    index((width, occ.len() / width), p).map(|j| occ[j])
 }
 
-/// Whether cell `j` of a `width`-wide grid and every cell on the straight segment to it
-/// from `from` are seen free. The segment is drawn from its lower end, so that sight goes
-/// both ways: a target sees its frontier exactly when the frontier is in the target's sight.
+/// The values of the cells on the straight segment from `from` to cell `j` of a
+/// `width`-wide grid (`None` beyond its edge), drawn from its lower end so that a line is
+/// the same cells both ways: a target sees its frontier exactly when the frontier is in the
+/// target's sight.
+fn along(
+    occ: &[u8],
+    width: usize,
+    from: (i64, i64),
+    j: usize,
+) -> impl Iterator<Item = Option<u8>> + '_ {
+    let to = ((j / width) as i64, (j % width) as i64);
+    segment(from.min(to), from.max(to)).map(move |p| value(occ, width, p))
+}
+
+/// Whether cell `j` and every cell on the straight segment to it from `from` are seen free.
 fn in_sight(occ: &[u8], width: usize, from: (i64, i64), j: usize) -> bool {
-    let to = ((j / width) as i64, (j % width) as i64);
-    segment(from.min(to), from.max(to)).all(|p| value(occ, width, p) == Some(OCC_FREE))
+    along(occ, width, from, j).all(|v| v == Some(OCC_FREE))
 }
 
-/// Whether the straight segment from `from` to cell `j` of a `width`-wide grid crosses a
-/// cell seen to be an obstacle (drawn from its lower end, as [`in_sight`]'s).
+/// Whether the straight segment from `from` to cell `j` crosses a cell seen to be an
+/// obstacle.
 fn walled_off(occ: &[u8], width: usize, from: (i64, i64), j: usize) -> bool {
-    let to = ((j / width) as i64, (j % width) as i64);
-    segment(from.min(to), from.max(to)).any(|p| value(occ, width, p) == Some(OCC_OBSTACLE))
+    along(occ, width, from, j).any(|v| v == Some(OCC_OBSTACLE))
 }
 
 /// Whether cell `(r, c)` of a `width`-wide grid is unseen; beyond the grid's edge is unseen
@@ -107,8 +122,7 @@ pub struct FrontierGrid<'a> {
 
 impl FrontierGrid<'_> {
     fn at(&self, r: i64, c: i64) -> Option<usize> {
-        (r >= 0 && c >= 0 && r < self.height as i64 && c < self.width as i64)
-            .then(|| r as usize * self.width + c as usize)
+        index((self.width, self.height), (r, c))
     }
 
     fn unknown(&self, r: i64, c: i64) -> bool {
