@@ -74,6 +74,9 @@ pub struct StepOutput {
 
 const FLIPS: usize = 32;
 
+/// A robot unpinned ([`Dwa::unpin`]) turns until it faces within this of its way, rad (5°).
+const UNPIN_TOLERANCE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
 /// One arc sampled in a step's search: its command, the arc where admissible (`None`: it
 /// could not brake before the first collision), each critic's weighted score (in the order
 /// of [`critics::from_config`]) and their sum.
@@ -295,6 +298,9 @@ impl Dwa {
             };
             return self.out(brake, status, cross_track, arcs);
         };
+        if let Some(turn) = self.unpin(&pose, cmd) {
+            return self.out(turn, Status::Rotating, cross_track, arcs);
+        }
         if self.oscillating(cmd, now) {
             return self.latch(Status::Blocked(BlockReason::Oscillation), cross_track, arcs);
         }
@@ -343,15 +349,49 @@ impl Dwa {
             c.rotate_enter_deg
         };
         self.rotating = heading_error.abs() > limit.to_radians();
-        if !self.rotating {
+        self.rotating.then(|| self.turn_towards(heading_error))
+    }
+
+    /// A robot at rest beside an obstacle whose cheapest arc keeps it there: from rest the
+    /// speeds within reach move it millimetres, and every arc that moves it on closes in on
+    /// the obstacle too fast to brake in time (so is not admissible) until the robot faces
+    /// further away than the turn rates within reach take it, while turning on the spot
+    /// gains the critics nothing. It turns on the spot towards the heading nearest its
+    /// look-ahead point that does not close in ([`ObstacleField::unclosing`]). `None` when
+    /// the robot moves, is clear of the inflation or inside its footprint's clearance (the
+    /// escape's case), or already faces that way (within [`UNPIN_TOLERANCE`]).
+    fn unpin(&self, pose: &UnicycleState, best: Command) -> Option<Command> {
+        let c = self.cfg;
+        let still = 0.5 * c.acc_lin / c.rate_hz;
+        if best.v > still || self.last.v > still {
             return None;
         }
+        let field = self.field.as_ref()?;
+        let here = field.clearance(pose.x, pose.z) - c.radius;
+        if !(0.0..c.inflation).contains(&here) {
+            return None;
+        }
+        let near = self.plan.point_at(self.progress + c.lookahead);
+        let (dx, dz) = (near[0] - pose.x, near[1] - pose.z);
+        let d = dx.hypot(dz);
+        if d < 1e-6 {
+            return None;
+        }
+        let way = field.unclosing(pose.x, pose.z, [dx / d, dz / d])?;
+        let heading_error = wrap_angle(yaw_of_direction(way[0], way[1]) - pose.yaw);
+        (heading_error.abs() > UNPIN_TOLERANCE).then(|| self.turn_towards(heading_error))
+    }
+
+    /// Braking and turning on the spot towards a heading `heading_error` away, as fast as
+    /// the window allows.
+    fn turn_towards(&self, heading_error: f64) -> Command {
+        let c = self.cfg;
         let period = 1.0 / c.rate_hz;
         let (w_lo, w_hi) = self.turn_window();
-        Some(Command {
+        Command {
             v: (self.last.v - c.acc_lin * period).max(0.0),
             w: (c.rotate_gain * heading_error).clamp(w_lo, w_hi),
-        })
+        }
     }
 
     /// At the goal of a plan that asks to look around: brake and turn left until the robot

@@ -88,6 +88,26 @@ impl ObstacleField {
         )
     }
 
+    /// Of the unit directions from `(x, z)`, the nearest to `towards` (unit) along which the
+    /// clearance does not fall: `towards` itself where it does not run down the clearance's
+    /// slope, else the slope's perpendicular on its side (along the obstacle's edge). `None`
+    /// where the slope is flat or `towards` runs straight down it (no side to take).
+    pub fn unclosing(&self, x: f64, z: f64, towards: [f64; 2]) -> Option<[f64; 2]> {
+        let (gx, gz) = self.slope(x, z);
+        let g = gx.hypot(gz);
+        if g < 1e-9 {
+            return None;
+        }
+        let (gx, gz) = (gx / g, gz / g);
+        let down = towards[0] * gx + towards[1] * gz;
+        if down >= 0.0 {
+            return Some(towards);
+        }
+        let (ax, az) = (towards[0] - down * gx, towards[1] - down * gz);
+        let a = ax.hypot(az);
+        (a > 1e-6).then(|| [ax / a, az / a])
+    }
+
     /// Clearance in metres at a world point, interpolated bilinearly between cell centres
     /// (0 outside the map).
     pub fn clearance(&self, x: f64, z: f64) -> f64 {
@@ -149,5 +169,24 @@ mod tests {
         // Asked for more than the passage has: stops near its middle, never through it.
         let p = f.push_clear([1.5, 0.3], 2.0, 3.0);
         assert!((p[1] - 1.0).abs() < 0.1, "{p:?}");
+    }
+
+    #[test]
+    fn the_unclosing_direction_keeps_a_way_off_a_wall_and_slides_one_into_it_along_it() {
+        let f = passage();
+        let unit = |deg: f64| [deg.to_radians().cos(), deg.to_radians().sin()];
+        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() + (a[1] - b[1]).abs() < 1e-6;
+        // Near the lower wall (z < 0.2): away from it or along it stays as asked.
+        for deg in [0.0, 30.0, 90.0, 180.0] {
+            let d = f.unclosing(1.5, 0.4, unit(deg)).unwrap();
+            assert!(near(d, unit(deg)), "{deg}°: {d:?}");
+        }
+        // Into it: along it, on the side asked.
+        let d = f.unclosing(1.5, 0.4, unit(-40.0)).unwrap();
+        assert!(near(d, unit(0.0)), "{d:?}");
+        let d = f.unclosing(1.5, 0.4, unit(-130.0)).unwrap();
+        assert!(near(d, unit(180.0)), "{d:?}");
+        // Straight into it: no side to take.
+        assert_eq!(f.unclosing(1.5, 0.4, unit(-90.0)), None);
     }
 }

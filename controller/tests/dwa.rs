@@ -591,3 +591,51 @@ fn a_robot_at_rest_inside_a_corners_inflation_drives_off_along_its_way() {
     assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
     assert_eq!(d.collision_steps, 0);
 }
+
+/// A robot at rest at the edge of its footprint (as the controller reads the map) beside a
+/// block's corner ahead and to its right, whose way bears off to the left and then runs on
+/// past the corner (the explore run of house_008 in the batch of 2026-12-24 stood so 59 s,
+/// giving up 13 targets: the corner 65° to the right of its heading, the way 23° to the
+/// left). From rest the speeds within reach move it millimetres, and every arc that moves it
+/// on also closes in, so is not admissible until it has turned further away than the turn
+/// rates within reach take it; the critics preferred standing to turning on the spot. It
+/// must turn away far enough to drive on, and get there touching nothing.
+#[test]
+fn a_robot_at_rest_at_its_footprints_edge_turns_clear_and_drives_on() {
+    // A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
+    let m = map(80, 80, |r, c| {
+        let border = r < 2 || c < 2 || r >= 78 || c >= 78;
+        let block = (45..55).contains(&r) && (30..38).contains(&c);
+        !(border || block)
+    });
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
+    let mut c = ControllerConfig::load(&path).unwrap();
+    c.radius += 0.05;
+    // 0.28 m from the centre of the block's corner cell (1.525, 2.725), bearing 138°.
+    let bearing = 138.0f64.to_radians();
+    let (x, z) = (1.525 + 0.282 * bearing.cos(), 2.725 + 0.282 * bearing.sin());
+    let field = navone_controller::field::ObstacleField::new(&m);
+    let here = field.clearance(x, z) - c.radius;
+    assert!(
+        (0.0..0.005).contains(&here),
+        "at the footprint's edge: {here:.4}"
+    );
+    // Heading 23° above +X; the way's first leg 46° above it, then along +X.
+    let along = |deg: f64, d: f64| {
+        let a = deg.to_radians();
+        [x + d * a.cos(), z + d * a.sin()]
+    };
+    let first = along(46.0, 0.16);
+    let plan = [
+        [x, 0.0, z],
+        [first[0], 0.0, first[1]],
+        [first[0] + 1.4, 0.0, first[1] + 0.05],
+        [3.6, 0.0, first[1] + 0.05],
+    ];
+    let heading = 23.3f64.to_radians();
+    let start = facing(x, z, f64::atan2(-heading.cos(), -heading.sin()));
+    let d = drive(&mut Dwa::new(c), &m, &plan, &start);
+    assert!(d.reached, "{:?} at {:?}", d.status, d.trajectory.last());
+    assert_eq!(d.collision_steps, 0);
+}
