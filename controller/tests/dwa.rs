@@ -551,6 +551,24 @@ fn a_robot_at_rest_before_a_narrow_passage_drives_through_it() {
     assert!((last[0] - 0.9).abs() < 0.05, "{last:?}");
 }
 
+/// A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
+fn room_with_a_block() -> TopDownMap {
+    map(80, 80, |r, c| {
+        let border = r < 2 || c < 2 || r >= 78 || c >= 78;
+        let block = (45..55).contains(&r) && (30..38).contains(&c);
+        !(border || block)
+    })
+}
+
+/// The explore controller padded as while exploring (0.05 m).
+fn padded_explore_cfg() -> ControllerConfig {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
+    let mut c = ControllerConfig::load(&path).unwrap();
+    c.radius += 0.05;
+    c
+}
+
 /// A robot at rest clear of its footprint but inside the inflation band of a cupboard's
 /// corner ahead and to its left, facing along a way that leaves the corner behind it to the
 /// right and then turns round it (an exploration's way, as the recording of a run that
@@ -562,16 +580,7 @@ fn a_robot_at_rest_before_a_narrow_passage_drives_through_it() {
 /// crept to the edge of its footprint and stood there.
 #[test]
 fn a_robot_at_rest_inside_a_corners_inflation_drives_off_along_its_way() {
-    // A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
-    let m = map(80, 80, |r, c| {
-        let border = r < 2 || c < 2 || r >= 78 || c >= 78;
-        let block = (45..55).contains(&r) && (30..38).contains(&c);
-        !(border || block)
-    });
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
-    let mut c = ControllerConfig::load(&path).unwrap();
-    c.radius += 0.05;
+    let (m, c) = (room_with_a_block(), padded_explore_cfg());
     let (x, z) = (2.007, 2.002);
     let field = navone_controller::field::ObstacleField::new(&m);
     let here = field.clearance(x, z) - c.radius;
@@ -602,16 +611,7 @@ fn a_robot_at_rest_inside_a_corners_inflation_drives_off_along_its_way() {
 /// must turn away far enough to drive on, and get there touching nothing.
 #[test]
 fn a_robot_at_rest_at_its_footprints_edge_turns_clear_and_drives_on() {
-    // A 4 m room with a 0.4 m × 0.5 m block at x 1.5–1.9, z 2.25–2.75.
-    let m = map(80, 80, |r, c| {
-        let border = r < 2 || c < 2 || r >= 78 || c >= 78;
-        let block = (45..55).contains(&r) && (30..38).contains(&c);
-        !(border || block)
-    });
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
-    let mut c = ControllerConfig::load(&path).unwrap();
-    c.radius += 0.05;
+    let (m, c) = (room_with_a_block(), padded_explore_cfg());
     // 0.28 m from the centre of the block's corner cell (1.525, 2.725), bearing 138°.
     let bearing = 138.0f64.to_radians();
     let (x, z) = (1.525 + 0.282 * bearing.cos(), 2.725 + 0.282 * bearing.sin());
