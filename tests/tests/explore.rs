@@ -36,7 +36,7 @@ fn explore_config(
             format!("out: {:?}", out),
         ),
         (
-            "budget_s: Some(285.0)".to_string(),
+            "budget_s: Some(300.0)".to_string(),
             format!("budget_s: Some({budget_s:.1})"),
         ),
         (
