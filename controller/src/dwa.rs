@@ -6,7 +6,8 @@
 //! the simulated arc. Every sample's arc is simulated with the shared unicycle for `sim_time`
 //! in steps of `dt` and scored by the weighted critics of [`crate::critics`]; the cheapest
 //! wins. Around that: a
-//! look-ahead point on the plan, turning in place when the plan is behind, the goal
+//! look-ahead point on the plan, turning in place when the plan is behind or when the robot
+//! stands pinned at an obstacle (`unpin`), the goal
 //! tolerance, `blocked` on no admissible velocity, no progress or oscillation, and zero
 //! velocity on a missing map or plan or a stale pose or plan. `step` allocates nothing.
 
