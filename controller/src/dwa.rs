@@ -76,7 +76,7 @@ pub struct StepOutput {
 const FLIPS: usize = 32;
 
 /// A robot unpinned ([`Dwa::unpin`]) turns until it faces within this of its way, rad (5°).
-const UNPIN_TOLERANCE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+const UNPIN_TOLERANCE: f64 = 5f64.to_radians();
 
 /// One arc sampled in a step's search: its command, the arc where admissible (`None`: it
 /// could not brake before the first collision), each critic's weighted score (in the order
@@ -341,9 +341,8 @@ impl Dwa {
     /// hysteresis): brake and turn towards it as fast as the window allows.
     fn rotation(&mut self, pose: &UnicycleState) -> Option<Command> {
         let c = self.cfg;
-        let near = self.plan.point_at(self.progress + c.lookahead);
-        let heading_error =
-            wrap_angle(yaw_of_direction(near[0] - pose.x, near[1] - pose.z) - pose.yaw);
+        let (dx, dz) = self.to_look_ahead(pose);
+        let heading_error = wrap_angle(yaw_of_direction(dx, dz) - pose.yaw);
         let limit = if self.rotating {
             c.rotate_exit_deg
         } else {
@@ -367,20 +366,26 @@ impl Dwa {
         if best.v > still || self.last.v > still {
             return None;
         }
-        let field = self.field.as_ref()?;
-        let here = field.clearance(pose.x, pose.z) - c.radius;
-        if !(0.0..c.inflation).contains(&here) {
+        if !(0.0..c.inflation).contains(&self.clearance_here()?) {
             return None;
         }
-        let near = self.plan.point_at(self.progress + c.lookahead);
-        let (dx, dz) = (near[0] - pose.x, near[1] - pose.z);
+        let (dx, dz) = self.to_look_ahead(pose);
         let d = dx.hypot(dz);
         if d < 1e-6 {
             return None;
         }
-        let way = field.unclosing(pose.x, pose.z, [dx / d, dz / d])?;
+        let way = self
+            .field
+            .as_ref()?
+            .unclosing(pose.x, pose.z, [dx / d, dz / d])?;
         let heading_error = wrap_angle(yaw_of_direction(way[0], way[1]) - pose.yaw);
         (heading_error.abs() > UNPIN_TOLERANCE).then(|| self.turn_towards(heading_error))
+    }
+
+    /// From `pose` to the look-ahead point on the plan, `(dx, dz)`.
+    fn to_look_ahead(&self, pose: &UnicycleState) -> (f64, f64) {
+        let near = self.plan.point_at(self.progress + self.cfg.lookahead);
+        (near[0] - pose.x, near[1] - pose.z)
     }
 
     /// Braking and turning on the spot towards a heading `heading_error` away, as fast as

@@ -17,9 +17,16 @@ fn map(w: u32, h: u32, free: impl Fn(u32, u32) -> bool) -> TopDownMap {
     TopDownMap::new(meta, rgb, sem, occ).unwrap()
 }
 
-fn cfg() -> ControllerConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller.ron");
+/// The shipped controller config `configs/NAME`.
+fn cfg_named(name: &str) -> ControllerConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../configs")
+        .join(name);
     ControllerConfig::load(&path).unwrap()
+}
+
+fn cfg() -> ControllerConfig {
+    cfg_named("controller.ron")
 }
 
 fn facing(x: f64, z: f64, yaw: f64) -> Pose {
@@ -562,9 +569,7 @@ fn room_with_a_block() -> TopDownMap {
 
 /// The explore controller padded as while exploring (0.05 m).
 fn padded_explore_cfg() -> ControllerConfig {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller-explore.ron");
-    let mut c = ControllerConfig::load(&path).unwrap();
+    let mut c = cfg_named("controller-explore.ron");
     c.radius += 0.05;
     c
 }
