@@ -53,6 +53,10 @@ pub struct NodeConfig {
     /// Checked before anything starts.
     #[serde(default)]
     pub realtime_priority: Option<u8>,
+    /// Refuse the launch when the kernel will not grant `realtime_priority`; without it, the
+    /// node runs under normal scheduling after a one-line warning.
+    #[serde(default)]
+    pub realtime_required: bool,
 }
 
 impl NodeConfig {
@@ -89,7 +93,15 @@ impl NodeConfig {
         })?;
         self.command = path.display().to_string();
         if let Some(p) = self.realtime_priority {
-            navone_runtime::realtime::check(p).map_err(|e| format!("realtime_priority: {e}"))?;
+            use navone_runtime::realtime::{check, RealtimeError};
+            match check(p) {
+                Ok(()) => {}
+                Err(e @ RealtimeError::NotPermitted { .. }) if !self.realtime_required => {
+                    tracing::warn!("node {}: {e}; it runs under normal scheduling", self.name);
+                    self.realtime_priority = None;
+                }
+                Err(e) => return Err(format!("realtime_priority: {e}")),
+            }
         }
         Ok(())
     }

@@ -228,6 +228,7 @@ mod tests {
             backoff_s: 0.5,
             ends_mission: false,
             realtime_priority: None,
+            realtime_required: false,
         }
     }
 

@@ -15,7 +15,7 @@ pub use bus::{
     Receiver, Sender, SliceReceiver, SliceSender,
 };
 pub use node::{
-    Ended, HeartbeatWatch, NodeHarness, NodeRole, Supervision, Wake, Wakes, Wakeup,
+    Ended, ForeignFd, HeartbeatWatch, NodeHarness, NodeRole, Supervision, Wake, Wakes, Wakeup,
     HEARTBEAT_PERIOD, HOLD_AFTER, ORPHAN_EXIT,
 };
 pub use worker::{spawn_worker, Next, Offer, Queue, Worker, WorkerContext, WorkerState};

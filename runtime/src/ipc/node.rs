@@ -74,13 +74,16 @@ impl NodeRole {
     pub const SIM: Self = Self::new("sim", "navone-sim");
     pub const SUPERVISOR: Self = Self::new("supervisor", "navone-supervisor");
     pub const GATEWAY: Self = Self::new("gateway", "navone-gateway");
-    pub const ALL: [Self; 6] = [
+    /// The ROS 2 bridge: a robot's drivers and ROS 2 tools on one side, the loop on the other.
+    pub const ROS2: Self = Self::new("ros2", "navone-ros2");
+    pub const ALL: [Self; 7] = [
         Self::MAPPER,
         Self::PLANNER,
         Self::CONTROLLER,
         Self::SIM,
         Self::SUPERVISOR,
         Self::GATEWAY,
+        Self::ROS2,
     ];
 
     const fn new(name: &'static str, binary: &'static str) -> Self {
@@ -110,6 +113,27 @@ impl<H: std::fmt::Debug + ZeroCopySend + 'static> Wakes for SliceReceiver<H> {
         SliceReceiver::listener(self)
     }
 }
+
+/// A file descriptor of another event system (an epoll set, such as a DDS library's poll)
+/// that a node wakes on when it becomes readable ([`NodeHarness::wake_on_fd`]). It does not
+/// own the descriptor: the event system it belongs to must outlive it.
+#[derive(Debug)]
+pub struct ForeignFd(FileDescriptor);
+
+impl ForeignFd {
+    /// `None` when `fd` is not an open descriptor.
+    pub fn new(fd: std::os::fd::RawFd) -> Option<Self> {
+        FileDescriptor::non_owning_new(fd).map(Self)
+    }
+}
+
+impl FileDescriptorBased for ForeignFd {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.0
+    }
+}
+
+impl SynchronousMultiplexing for ForeignFd {}
 
 /// An attachment of the node's `WaitSet`: a port it wakes on or an interval.
 pub struct Wakeup<'w, 'a>(WaitSetGuard<'w, 'a, ipc::Service>);
@@ -287,6 +311,15 @@ impl NodeHarness {
             .attach_notification(port.listener())
             .map(Wakeup)
             .map_err(|e| waitset_err("waitset attachment", self.role, e))
+    }
+
+    /// Wakes the node when `fd` becomes readable. The handler must consume what made it
+    /// readable (drain the other event system), or the node wakes again at once.
+    pub fn wake_on_fd<'a>(&'a self, fd: &'a ForeignFd) -> Result<Wakeup<'a, 'a>, IpcError> {
+        self.waitset
+            .attach_notification(fd)
+            .map(Wakeup)
+            .map_err(|e| waitset_err("attach", self.role, e))
     }
 
     /// Wakes the node every `period`.

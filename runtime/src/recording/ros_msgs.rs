@@ -242,3 +242,37 @@ pub struct Heartbeat {
     pub rejected: u64,
     pub rejected_by: Vec<RejectCount>,
 }
+
+/// `std_msgs/msg/String`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StringMsg {
+    pub data: String,
+}
+
+/// A row-major 6×6 covariance (`float64[36]`): CDR writes a fixed array without a length,
+/// so nested arrays of six are the same bytes, and serde derives them.
+pub type Covariance6 = [[f64; 6]; 6];
+
+/// `geometry_msgs/msg/PoseWithCovariance`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    pub covariance: Covariance6,
+}
+
+/// `geometry_msgs/msg/TwistWithCovariance`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    pub covariance: Covariance6,
+}
+
+/// `nav_msgs/msg/Odometry`: the pose of `child_frame_id` in `header.frame_id` (`odom`), and
+/// its velocity in the child frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: PoseWithCovariance,
+    pub twist: TwistWithCovariance,
+}

@@ -78,6 +78,20 @@ const DEFINITIONS: &[(&str, &str)] = &[
          float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\n\
          uint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
     ),
+    ("std_msgs/msg/String", "string data\n"),
+    (
+        "geometry_msgs/msg/PoseWithCovariance",
+        "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
+    ),
+    (
+        "geometry_msgs/msg/TwistWithCovariance",
+        "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+    ),
+    (
+        "nav_msgs/msg/Odometry",
+        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n\
+         geometry_msgs/TwistWithCovariance twist\n",
+    ),
     (
         "navone_msgs/msg/Instruction",
         "# An instruction in plain language; the planner answers it with plans.\n\

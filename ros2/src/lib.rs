@@ -1,0 +1,14 @@
+//! NavOne's ROS 2 bridge: it lets the loop drive any ROS 2 robot (a TurtleBot 4, a Clearpath
+//! base, anything Nav2 drives) by speaking DDS itself (`ros2-client`, pure Rust: no ROS
+//! installation). Odometry and TF in become the loop's pose, instructions in become the
+//! loop's instructions; the controller's commands go out on `cmd_vel`, the map, the plan, its
+//! goal and the mission's status go out for RViz and scripts. It depends on the runtime only;
+//! frames turn between ROS's Z-up and the loop's Y-up in `navone_runtime::recording::zup`.
+
+pub mod command;
+pub mod config;
+pub mod localisation;
+pub mod serve;
+pub mod stamp;
+pub mod status;
+pub mod wire;

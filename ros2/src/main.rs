@@ -1,0 +1,43 @@
+//! `navone-ros2 serve --config configs/ros2.ron`: the ROS 2 bridge node of the loop; the
+//! DDS domain is `ROS_DOMAIN_ID`'s, as in ROS 2.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "navone-ros2",
+    version,
+    about = "ROS 2 bridge for the NavOne loop"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run as a node of the loop: odometry, TF and instructions in; cmd_vel, map, plan,
+    /// goal and status out.
+    Serve {
+        /// Bridge settings (RON): topics, frames, limits.
+        #[arg(long, default_value = "configs/ros2.ron")]
+        config: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    navone_runtime::logging::init();
+    navone_runtime::exit::code(match Cli::parse().command {
+        Command::Serve { config } => navone_ros2::serve::serve(&config),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_argument_has_help() {
+        navone_runtime::cli::assert_documented(&<super::Cli as clap::CommandFactory>::command());
+    }
+}

@@ -1,0 +1,332 @@
+//! `navone-ros2 serve`: the bridge node. One event loop wakes on the loop's channels, on the
+//! DDS poll set ([`Wire::fd`]) and on a 50 Hz tick:
+//!
+//! - ROS 2 → loop: odometry and TF become the pose ([`Localisation`]); each instruction
+//!   becomes an instruction of the loop (the supervisor adopts it).
+//! - loop → ROS 2: commands become `cmd_vel` ([`CommandGate`]); the map, the plan and its
+//!   goal go out as they change; the status on change and once a second.
+//!
+//! Every ROS 2 message is input from another machine: one that is malformed, wrongly
+//! framed, not finite, stale or from the future is counted per topic (in the heartbeat) and
+//! dropped. The bridge says `ready` once odometry flows. On every way out that runs code
+//! (SIGINT, SIGTERM, the supervisor lost) a zero Twist goes out before it ends.
+
+use crate::command::{CommandGate, Out};
+use crate::config::BridgeConfig;
+use crate::localisation::Localisation;
+use crate::stamp::{ros_time, StampLimits};
+use crate::status::{Inputs, Mission};
+use crate::wire::{domain_from_env, drain, CmdVel, Wire};
+use anyhow::{Context, Result};
+use navone_runtime::clock::{monotonic_ns, wall_ns};
+use navone_runtime::exit::misconfigured;
+use navone_runtime::ipc::messages::{InstructionMsg, NodeState, PoseMsg, MAX_INSTRUCTION_BYTES};
+use navone_runtime::ipc::{ForeignFd, NodeHarness, NodeRole, Sender, Supervision};
+use navone_runtime::recording::encode;
+use navone_runtime::recording::ros_msgs::{Header, PoseStamped, StringMsg, Twist, TwistStamped};
+use navone_runtime::recording::{zup, BASE_FRAME};
+use std::path::Path;
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+const TICK: Duration = Duration::from_millis(20);
+/// The status goes out at least this often.
+const STATUS_PERIOD: Duration = Duration::from_secs(1);
+/// After the last zero Twist, time for DDS to deliver it before the participant closes.
+const LINGER: Duration = Duration::from_millis(200);
+
+pub fn serve(config: &Path) -> Result<()> {
+    let cfg = BridgeConfig::load(config).map_err(misconfigured)?;
+    let domain = domain_from_env().map_err(misconfigured)?;
+    let node = NodeHarness::new(NodeRole::ROS2)?;
+    let (bus, names) = (node.bus(), node.names());
+    let ports = Ports {
+        pose: node.keep_latest(bus.sender(&names.pose())?),
+        instruction: bus.sender(&names.instruction())?,
+    };
+    let velocity_rx = bus.receiver(&names.velocity())?;
+    let plan_rx = bus.receiver(&names.plan())?;
+    let status_rx = bus.receiver(&names.controller_status())?;
+    let instruction_rx = bus.receiver(&names.instruction())?;
+    let map_rx = bus.map_receiver(&names.map())?;
+    let mut wire = Wire::open(&cfg, domain)?;
+    let fd = ForeignFd::new(wire.fd()).context("the DDS poll set has no descriptor")?;
+    let dds = node.wake_on_fd(&fd)?;
+    let velocity = node.wake_on(&velocity_rx)?;
+    let plan = node.wake_on(&plan_rx)?;
+    let status = node.wake_on(&status_rx)?;
+    let instruction = node.wake_on(&instruction_rx)?;
+    let map = node.wake_on(&map_rx)?;
+    let tick = node.every(TICK)?;
+    tracing::info!(
+        "ros2: DDS domain {domain}; odometry on {}, commands on {}, instructions on {}",
+        cfg.topics.odom,
+        cfg.topics.cmd_vel,
+        cfg.topics.instruction
+    );
+    let mut b = Bridge::new(cfg);
+    let ended = node.run(|wake| -> Result<()> {
+        if wake.fired(&dds) {
+            b.from_ros(&node, &mut wire, &ports)?;
+        }
+        if wake.fired(&instruction) {
+            node.take(&instruction_rx, |m| b.mission.instruction(m))?;
+        }
+        if wake.fired(&plan) {
+            node.take(&plan_rx, |m| b.plan(&wire, m))?;
+        }
+        if wake.fired(&status) {
+            node.take(&status_rx, |m| b.mission.controller(m))?;
+        }
+        if wake.fired(&map) {
+            if let Some(Err(e)) = map_rx.peek_latest(|h, p| b.map(&wire, h, p))? {
+                node.reject(map_rx.name(), e);
+            }
+        }
+        if wake.fired(&velocity) {
+            if let Some(c) = node.latest(&velocity_rx)? {
+                let allowed = b.allowed(&node);
+                let (out, refused) = b.gate.command(&c, monotonic_ns(), allowed);
+                if let Some(why) = refused {
+                    node.reject(velocity_rx.name(), why);
+                }
+                b.send(&wire, out);
+            }
+        }
+        if wake.fired(&tick) {
+            let out = b.gate.tick(monotonic_ns(), b.allowed(&node));
+            b.send(&wire, out);
+            b.status(&node, &wire);
+        }
+        Ok(())
+    });
+    // Whatever ended the loop, the base gets a zero last.
+    b.send(&wire, Out::Zero);
+    std::thread::sleep(LINGER);
+    tracing::info!(
+        "ros2: stopped ({:?}); a zero Twist went out last",
+        ended.as_ref().ok()
+    );
+    ended?;
+    Ok(())
+}
+
+/// The loop's channels the bridge writes.
+struct Ports {
+    pose: Rc<Sender<PoseMsg>>,
+    instruction: Sender<InstructionMsg>,
+}
+
+struct Bridge {
+    cfg: BridgeConfig,
+    stamps: StampLimits,
+    localisation: Localisation,
+    gate: CommandGate,
+    mission: Mission,
+    seq: u64,
+    map_seq: Option<u64>,
+    /// The status last published and when.
+    status: Option<(crate::status::Status, Instant)>,
+    said_unlocalised: bool,
+}
+
+impl Bridge {
+    fn new(cfg: BridgeConfig) -> Self {
+        Self {
+            stamps: StampLimits::new(cfg.max_future_s, cfg.max_age_s),
+            localisation: Localisation::new(cfg.frames.clone()),
+            gate: CommandGate::new(cfg.max_v, cfg.max_w),
+            mission: Mission::default(),
+            seq: 0,
+            map_seq: None,
+            status: None,
+            said_unlocalised: false,
+            cfg,
+        }
+    }
+
+    /// Whether the loop may move the robot: the supervisor says so and odometry is fresh.
+    fn allowed(&self, node: &NodeHarness) -> bool {
+        node.supervision() == Supervision::Ready && self.odometry_fresh()
+    }
+
+    fn odometry_fresh(&self) -> bool {
+        let limit = (self.cfg.odom_timeout_s * 1e9) as u64;
+        self.localisation
+            .odometry_stamp()
+            .is_some_and(|s| monotonic_ns().saturating_sub(s) <= limit)
+    }
+
+    /// Everything DDS brought since the last wake-up.
+    fn from_ros(&mut self, node: &NodeHarness, wire: &mut Wire, ports: &Ports) -> Result<()> {
+        wire.clear();
+        let mut moved = false;
+        for sub in [&wire.tf_static, &wire.tf] {
+            drain(sub, |m| {
+                match m
+                    .map_err(|e| e.to_string())
+                    .and_then(|m| self.localisation.tf(&m).map_err(|e| e.to_string()))
+                {
+                    Ok(m) => moved |= m,
+                    Err(why) => node.reject("tf", why),
+                }
+            });
+        }
+        let mut odometry = false;
+        drain(&wire.odom, |m| {
+            let taken = m.and_then(|m| {
+                let stamp = self
+                    .stamps
+                    .to_monotonic(m.header.stamp, wall_ns(), monotonic_ns())
+                    .map_err(|e| format!("odometry {e}"))?;
+                self.localisation
+                    .odometry(&m, stamp)
+                    .map_err(|e| e.to_string())
+            });
+            match taken {
+                Ok(()) => odometry = true,
+                Err(why) => node.reject("odom", why),
+            }
+        });
+        if odometry || moved {
+            self.publish_pose(node, ports)?;
+        }
+        let mut texts = Vec::new();
+        drain(&wire.instruction, |m| match m {
+            Ok(m) => texts.push(m.data),
+            Err(why) => node.reject("instruction", why),
+        });
+        for text in texts {
+            self.instruct(node, ports, text.trim())?;
+        }
+        Ok(())
+    }
+
+    fn publish_pose(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {
+        let Some((pose, stamp)) = self.localisation.pose() else {
+            return Ok(());
+        };
+        if !self.localisation.localised() && !self.said_unlocalised {
+            tracing::warn!(
+                "ros2: no {} → {} transform on {} yet; taking it as identity",
+                self.cfg.frames.map,
+                self.cfg.frames.odom,
+                self.cfg.topics.tf
+            );
+            self.said_unlocalised = true;
+        }
+        self.seq += 1;
+        ports.pose.send(PoseMsg::new(&pose, self.seq, stamp))?;
+        if node.state() != NodeState::READY {
+            tracing::info!("ros2: odometry flows; the bridge is ready");
+            node.set_state(NodeState::READY);
+        }
+        Ok(())
+    }
+
+    fn instruct(&mut self, node: &NodeHarness, ports: &Ports, text: &str) -> Result<()> {
+        if text.is_empty() {
+            node.reject("instruction", "an empty instruction");
+            return Ok(());
+        }
+        match InstructionMsg::new(navone_runtime::ipc::messages::now_ns(), text) {
+            Ok(m) => {
+                tracing::info!("ros2: instruction: {text}");
+                ports.instruction.send(m)?;
+                self.mission.instruction(&m);
+            }
+            Err(e) => node.reject(
+                "instruction",
+                format!("{e} (at most {MAX_INSTRUCTION_BYTES} bytes)"),
+            ),
+        }
+        Ok(())
+    }
+
+    fn send(&self, wire: &Wire, out: Out) {
+        let (v, w) = match out {
+            Out::Drive { v, w } => (v, w),
+            Out::Zero => (0.0, 0.0),
+            Out::Nothing => return,
+        };
+        let twist = Twist {
+            linear: [v, 0.0, 0.0].into(),
+            angular: [0.0, 0.0, w].into(),
+        };
+        let sent = match &wire.cmd_vel {
+            CmdVel::Twist(p) => p.publish(twist).map_err(|e| format!("{e:?}")),
+            CmdVel::Stamped(p) => p
+                .publish(TwistStamped {
+                    header: Header {
+                        stamp: ros_time(wall_ns()),
+                        frame_id: BASE_FRAME.into(),
+                    },
+                    twist,
+                })
+                .map_err(|e| format!("{e:?}")),
+        };
+        if let Err(e) = sent {
+            tracing::warn!("ros2: cmd_vel not sent: {e}");
+        }
+    }
+
+    fn plan(&mut self, wire: &Wire, m: &navone_runtime::ipc::messages::PlanMsg) {
+        self.mission.plan(m);
+        let (path, _) = encode::plan(m, wall_ns());
+        let goal = PoseStamped {
+            header: path.header.clone(),
+            pose: navone_runtime::recording::ros_msgs::Pose {
+                position: zup::point(m.goal).into(),
+                orientation: [0.0, 0.0, 0.0, 1.0].into(),
+            },
+        };
+        if let Err(e) = wire.plan.publish(path) {
+            tracing::warn!("ros2: plan not sent: {e:?}");
+        }
+        if let Err(e) = wire.goal.publish(goal) {
+            tracing::warn!("ros2: goal not sent: {e:?}");
+        }
+    }
+
+    fn map(
+        &mut self,
+        wire: &Wire,
+        h: &navone_runtime::ipc::messages::MapHeader,
+        payload: &[u8],
+    ) -> Result<(), navone_runtime::ipc::messages::MessageError> {
+        if self.map_seq == Some(h.seq) {
+            return Ok(());
+        }
+        let record = encode::map(h, payload, wall_ns())?;
+        self.map_seq = Some(h.seq);
+        if let Err(e) = wire.map.publish(record.occupancy) {
+            tracing::warn!("ros2: map not sent: {e:?}");
+        }
+        Ok(())
+    }
+
+    /// The status, when it changed or a period passed.
+    fn status(&mut self, node: &NodeHarness, wire: &Wire) {
+        let s = self.mission.status(&Inputs {
+            odom_topic: &self.cfg.topics.odom,
+            instruction_topic: &self.cfg.topics.instruction,
+            odometry: self.odometry_fresh(),
+            map: self.map_seq.is_some(),
+            localised: self.localisation.localised(),
+            pose: self.localisation.pose().map(|(p, _)| p),
+            rejected: node.rejected(),
+        });
+        let due = self
+            .status
+            .as_ref()
+            .is_none_or(|(last, at)| *last != s || at.elapsed() >= STATUS_PERIOD);
+        if !due {
+            return;
+        }
+        let data = serde_json::to_string(&s).unwrap_or_default();
+        if let Err(e) = wire.status.publish(StringMsg { data }) {
+            tracing::warn!("ros2: status not sent: {e:?}");
+        }
+        self.status = Some((s, Instant::now()));
+    }
+}

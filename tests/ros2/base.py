@@ -1,0 +1,337 @@
+"""An independent ROS 2 peer for the bridge's end-to-end test: a unicycle robot base over
+Eclipse Cyclone DDS, as a ROS 2 driver stack is seen on the wire. It publishes `/odom` and
+`/tf` at 50 Hz (odometry that drifts 5 % in speed, and a localiser's `map → odom` that
+corrects it every 2 s, so `map → odom` is never identity and jumps), integrates `/cmd_vel`
+(a command holds 0.5 s, the base timeout the docs ask for), reads `/map`, `/navone/plan` and
+`/navone/status`, and runs a scenario against a supervisor it starts itself:
+
+  drive: the mission to its end, with faults on the way: odometry silent for 1.5 s, a burst
+         of NaN, future-stamped and wrongly framed odometry, and a second instruction sent on
+         `/navone/instruction`;
+  kill:  SIGKILL of the supervisor while driving.
+
+Prints one JSON object of what it measured; the Rust test judges it."""
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from cyclonedds.core import Listener, Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+import ros_types as m
+
+RATE_HZ = 50.0
+CMD_TIMEOUT_S = 0.5
+ODOM_SCALE = 1.05
+RELOCALISE_EVERY_S = 2.0
+
+RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
+LATCHED = Qos(
+    Policy.Reliability.Reliable(duration(seconds=1)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(1),
+)
+
+
+def stamp(t=None):
+    t = time.time() if t is None else t
+    return m.Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
+
+
+def yaw_q(yaw):
+    return m.Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def compose(a, b):
+    """(x, y, yaw) a ∘ b."""
+    ax, ay, at = a
+    bx, by, bt = b
+    return (ax + math.cos(at) * bx - math.sin(at) * by, ay + math.sin(at) * bx + math.cos(at) * by, at + bt)
+
+
+def inverse(a):
+    x, y, t = a
+    return (-math.cos(t) * x - math.sin(t) * y, math.sin(t) * x - math.cos(t) * y, -t)
+
+
+class Base:
+    def __init__(self, start):
+        self.true = start
+        self.map_odom = (1.5, -0.7, 0.6)
+        self.odom = compose(inverse(self.map_odom), start)
+        self.cmd = (0.0, 0.0, -1.0)
+        self.relocalised_at = time.monotonic()
+
+    def step(self, dt, now):
+        v, w, at = self.cmd
+        if now - at > CMD_TIMEOUT_S:
+            v, w = 0.0, 0.0
+        x, y, t = self.true
+        self.true = (x + v * dt * math.cos(t), y + v * dt * math.sin(t), t + w * dt)
+        ox, oy, ot = self.odom
+        vo = v * ODOM_SCALE
+        self.odom = (ox + vo * dt * math.cos(ot), oy + vo * dt * math.sin(ot), ot + w * dt)
+        if now - self.relocalised_at >= RELOCALISE_EVERY_S:
+            self.map_odom = compose(self.true, inverse(self.odom))
+            self.relocalised_at = now
+        return v != 0.0 or w != 0.0
+
+
+def odometry(pose, frame="odom", child="base_link", t=None):
+    x, y, yaw = pose
+    o = m.Odometry(header=m.Header(stamp=stamp(t), frame_id=frame), child_frame_id=child)
+    o.pose.pose = m.Pose(position=m.Point(x=x, y=y), orientation=yaw_q(yaw))
+    return o
+
+
+def transform(parent, child, pose):
+    x, y, yaw = pose
+    return m.TransformStamped(
+        header=m.Header(stamp=stamp(), frame_id=parent),
+        child_frame_id=child,
+        transform=m.Transform(translation=m.Vector3(x=x, y=y), rotation=yaw_q(yaw)),
+    )
+
+
+class Commands(Listener):
+    """Every /cmd_vel sample with its arrival time, taken as it arrives."""
+
+    def __init__(self):
+        super().__init__()
+        self.lock = threading.Lock()
+        self.got = []
+
+    def on_data_available(self, reader):
+        now = time.monotonic()
+        for s in reader.take(64):
+            with self.lock:
+                self.got.append((now, s.linear.x, s.angular.z))
+
+    def since(self, i):
+        with self.lock:
+            return self.got[i:]
+
+
+class Peer:
+    def __init__(self, args):
+        self.args = args
+        dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+        self.odom_w = DataWriter(dp, Topic(dp, "rt/odom", m.Odometry), qos=RELIABLE)
+        self.tf_w = DataWriter(dp, Topic(dp, "rt/tf", m.TFMessage), qos=RELIABLE)
+        self.instr_w = DataWriter(dp, Topic(dp, "rt/navone/instruction", m.String), qos=RELIABLE)
+        self.cmds = Commands()
+        self.cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", m.Twist), qos=RELIABLE, listener=self.cmds)
+        self.map_r = DataReader(dp, Topic(dp, "rt/map", m.OccupancyGrid), qos=LATCHED)
+        self.plan_r = DataReader(dp, Topic(dp, "rt/navone/plan", m.Path), qos=LATCHED)
+        self.status_r = DataReader(dp, Topic(dp, "rt/navone/status", m.String), qos=LATCHED)
+        x, y, yaw = args.start
+        self.base = Base((x, y, yaw))
+        self.map = None
+        self.plans = 0
+        self.statuses = []
+        self.silent = False
+        self.odom_sent_at = []
+        self.bad_sent = 0
+        self.t_next = time.monotonic()
+
+    def tick(self):
+        """One base period: commands in, integrate, odometry and TF out, readers drained."""
+        now = time.monotonic()
+        for t, v, w in self.cmds.since(len(self.cmds_seen)):
+            self.cmds_seen.append((t, v, w))
+            self.base.cmd = (v, w, t)
+        self.base.step(1.0 / RATE_HZ, now)
+        if not self.silent:
+            self.odom_w.write(odometry(self.base.odom))
+            self.odom_sent_at.append(time.monotonic())
+            self.tf_w.write(m.TFMessage(transforms=[
+                transform("map", "odom", self.base.map_odom),
+                transform("odom", "base_link", self.base.odom),
+            ]))
+        for g in self.map_r.take(4):
+            self.map = g
+        self.plans += len(self.plan_r.take(16))
+        for s in self.status_r.take(16):
+            st = json.loads(s.data)
+            if not self.statuses or self.statuses[-1]["state"] != st["state"]:
+                self.statuses.append({"t": now, **st})
+        self.t_next += 1.0 / RATE_HZ
+        time.sleep(max(0.0, self.t_next - time.monotonic()))
+
+    def run_for(self, seconds, until=None):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.tick()
+            if until is not None and until():
+                return True
+        return False
+
+    def moving_cmd_after(self, t):
+        return any(ts > t and (v != 0.0 or w != 0.0) for ts, v, w in self.cmds_seen)
+
+    def first_zero_after(self, t):
+        return next((ts - t for ts, v, w in self.cmds_seen if ts > t and v == 0.0 and w == 0.0), None)
+
+    def start_supervisor(self):
+        self.cmds_seen = []
+        log = open(os.path.join(self.args.out, f"supervisor-{self.args.mode}.log"), "w")
+        self.sup = subprocess.Popen(self.args.supervisor, stdout=log, stderr=subprocess.STDOUT)
+
+    def latencies_ms(self):
+        """For every command, the time since the newest odometry sent before it."""
+        out, j = [], 0
+        sent = self.odom_sent_at
+        for ts, _, _ in self.cmds_seen:
+            while j + 1 < len(sent) and sent[j + 1] <= ts:
+                j += 1
+            if sent and sent[j] <= ts:
+                out.append(1000.0 * (ts - sent[j]))
+        return out
+
+    def save_map(self):
+        if self.map is None:
+            return None
+        g = self.map
+        with open(os.path.join(self.args.out, "map.bin"), "wb") as f:
+            f.write(bytes((v + 256) % 256 for v in g.data))
+        o = g.info.origin
+        return {
+            "frame": g.header.frame_id,
+            "width": g.info.width,
+            "height": g.info.height,
+            "resolution": g.info.resolution,
+            "origin": [o.position.x, o.position.y, o.position.z],
+            "origin_q": [o.orientation.x, o.orientation.y, o.orientation.z, o.orientation.w],
+        }
+
+    def bad_odometry(self, seconds):
+        """NaN, 10-s-future and wrongly framed odometry between the good ones."""
+        kinds = [
+            lambda: odometry((math.nan, 0.0, 0.0)),
+            lambda: odometry(self.base.odom, t=time.time() + 10.0),
+            lambda: odometry(self.base.odom, frame="map"),
+            lambda: odometry(self.base.odom, child="camera_link"),
+        ]
+        end, i = time.monotonic() + seconds, 0
+        while time.monotonic() < end:
+            self.odom_w.write(kinds[i % len(kinds)]())
+            self.bad_sent += 1
+            i += 1
+            self.tick()
+
+    def drive(self):
+        r = {}
+        self.start_supervisor()
+        r["map_s"] = self.run_for(90, lambda: self.map is not None) and time.monotonic()
+        r["driving"] = self.run_for(90, lambda: self.moving_cmd_after(0))
+        self.run_for(2.0)
+        # Odometry silent for 1.5 s.
+        t = time.monotonic()
+        self.silent = True
+        self.run_for(1.5)
+        self.silent = False
+        r["silence_zero_s"] = self.first_zero_after(t)
+        resumed = time.monotonic()
+        r["resumed"] = self.run_for(10, lambda: self.moving_cmd_after(resumed))
+        r["resumed_after_s"] = time.monotonic() - resumed
+        # Bad odometry: the launch keeps running and so does the robot.
+        t = time.monotonic()
+        self.bad_odometry(1.0)
+        r["bad_sent"] = self.bad_sent
+        r["alive_after_bad"] = self.sup.poll() is None
+        r["moving_during_bad"] = self.moving_cmd_after(t)
+        # A second instruction over ROS 2: the same words, a new instruction of the loop.
+        plans = self.plans
+        t = time.monotonic()
+        self.instr_w.write(m.String(data=self.args.instruction))
+        self.run_for(20, lambda: self.plans > plans and self.statuses[-1]["state"] == "driving")
+        r["plans_after_instruction"] = self.plans - plans
+        r["states_after_instruction"] = [s["state"] for s in self.statuses if s["t"] > t]
+        # To the end of the mission.
+        self.run_for(200, lambda: self.sup.poll() is not None)
+        r["supervisor_exit"] = self.sup.poll()
+        self.run_for(1.0)
+        r["last_cmd"] = list(self.cmds_seen[-1][1:]) if self.cmds_seen else None
+        r["states"] = [s["state"] for s in self.statuses]
+        r["final_status"] = self.statuses[-1] if self.statuses else None
+        lat = sorted(self.latencies_ms())
+        r["latency_ms"] = {
+            "n": len(lat),
+            "p50": lat[len(lat) // 2] if lat else None,
+            "p99": lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else None,
+        }
+        r["map"] = self.save_map()
+        x, y, yaw = self.base.true
+        r["true_pose"] = [x, y, yaw]
+        return r
+
+    def kill(self):
+        r = {}
+        self.start_supervisor()
+        r["driving"] = self.run_for(120, lambda: self.moving_cmd_after(0))
+        self.run_for(1.0)
+        t = time.monotonic()
+        os.kill(self.sup.pid, signal.SIGKILL)
+        self.sup.wait()
+        self.run_for(2.0)
+        r["zero_after_kill_s"] = self.first_zero_after(t)
+        r["last_cmd"] = list(self.cmds_seen[-1][1:]) if self.cmds_seen else None
+        r["nodes_left"] = nodes_of(self.args.namespace)
+        return r
+
+
+def nodes_of(namespace):
+    """Processes whose environment names the loop's namespace."""
+    want = f"NAVONE_NAMESPACE={namespace}".encode()
+    left = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as f:
+                if want in f.read().split(b"\0"):
+                    with open(f"/proc/{pid}/stat") as s:
+                        if s.read().rsplit(")", 1)[1].split()[0] != "Z":
+                            left.append(int(pid))
+        except OSError:
+            pass
+    return left
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--mode", choices=["drive", "kill"], required=True)
+    p.add_argument("--start", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
+                   help="the base's pose in the ROS map frame")
+    p.add_argument("--instruction", default="", help="the instruction sent on /navone/instruction")
+    p.add_argument("--namespace", required=True, help="the loop's namespace (to find its nodes)")
+    p.add_argument("--out", required=True, help="folder for the map and the supervisor's log")
+    p.add_argument("supervisor", nargs=argparse.REMAINDER, help="-- and the supervisor's command")
+    args = p.parse_args()
+    if args.supervisor[:1] == ["--"]:
+        args.supervisor = args.supervisor[1:]
+    peer = Peer(args)
+    peer.cmds_seen = []
+    try:
+        result = peer.drive() if args.mode == "drive" else peer.kill()
+    finally:
+        if getattr(peer, "sup", None) is not None and peer.sup.poll() is None:
+            peer.sup.send_signal(signal.SIGINT)
+            try:
+                peer.sup.wait(10)
+            except subprocess.TimeoutExpired:
+                peer.sup.kill()
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,267 @@
+//! The ROS 2 bridge from the outside, against an independent ROS 2 peer: Eclipse Cyclone
+//! DDS's Python binding (`tests/ros2/base.py`, in the project's Python environment) plays a
+//! unicycle robot base with drifting odometry and a localiser. The loop (mapper, NavOne
+//! planner, DWA controller and `navone-ros2`, no simulated robot) drives it over DDS, inside
+//! a private network namespace so that no discovery traffic leaves the machine.
+
+use navone_runtime::recording::zup;
+use navone_runtime::{DatasetLayout, Pixel, TopDownMap};
+use navone_tests::*;
+use std::path::Path;
+use std::process::Command;
+
+/// The loop of the main job with the ROS 2 bridge in place of the simulated robot.
+fn launch_text(ns: &str, episode: &str, out: &Path) -> String {
+    let root = workspace();
+    format!(
+        r#"(
+    namespace: "{ns}",
+    episode: Some((data: "{data}", split: "val_unseen", id: "{episode}")),
+    out: "{out}",
+    mission_timeout_s: 150.0,
+    ready_timeout_s: 60.0,
+    nodes: [
+        (name: "mapper", command: "{{bin}}/navone-mapper", args: ["serve", "--scene", "{{scene}}"]),
+        (name: "planner", command: "{{bin}}/navone-planner",
+         args: ["serve", "--planner", "navone", "--checkpoint", "{ckpt}"],
+         env: {{"RAYON_NUM_THREADS": "2"}}, max_restarts: 3),
+        (name: "controller", command: "{{bin}}/navone-controller", args: ["serve", "--config", "{controller}"]),
+        (name: "ros2", command: "{{bin}}/navone-ros2", args: ["serve", "--config", "{bridge}"]),
+    ],
+    replan: [
+        (trigger: CrossTrack(max_m: 0.5, dwell_s: 1.0), kind: reextract, cooldown_s: 2.0),
+        (trigger: NoProgress(window_s: 15.0, min_m: 0.2), kind: network, cooldown_s: 15.0),
+    ],
+)"#,
+        data = dataset().display(),
+        out = out.display(),
+        ckpt = root.join("models/navone-tiny.safetensors").display(),
+        controller = root.join("configs/controller.ron").display(),
+        bridge = root.join("configs/ros2.ron").display(),
+    )
+}
+
+/// Runs the peer in a private network namespace (loopback up, multicast routed on it) with
+/// the supervisor it starts, and returns what it measured.
+fn peer(
+    py: &str,
+    mode: &str,
+    start: [f64; 3],
+    text: &str,
+    ns: &str,
+    cfg: &Path,
+    out: &Path,
+) -> serde_json::Value {
+    std::fs::create_dir_all(out).unwrap();
+    let root = workspace();
+    let user_ns = if unsafe { libc::geteuid() } == 0 {
+        "-n"
+    } else {
+        "-rn"
+    };
+    let o = Command::new("unshare")
+        .arg(user_ns)
+        .args([
+            "sh",
+            "-c",
+            "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$@\"",
+            "netns",
+        ])
+        .arg(py)
+        .arg(root.join("tests/ros2/base.py"))
+        .args(["--mode", mode, "--instruction", text, "--namespace", ns, "--out"])
+        .arg(out)
+        .arg("--start")
+        .args(start.map(|v| v.to_string()))
+        .arg("--")
+        .arg(binary("navone-supervisor"))
+        .arg(cfg)
+        .env("ROS_DOMAIN_ID", "42")
+        .env("RUST_LOG", "info")
+        .current_dir(root.join("tests/ros2"))
+        .output()
+        .expect("unshare starts");
+    let log =
+        std::fs::read_to_string(out.join(format!("supervisor-{mode}.log"))).unwrap_or_default();
+    assert!(
+        o.status.success(),
+        "the peer failed:\n{}\nsupervisor:\n{log}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    serde_json::from_str(stdout.trim())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}\nsupervisor:\n{log}"))
+}
+
+/// Every cell of the grid the peer received, placed by its origin, orientation and
+/// resolution, holds the scene's occupancy at that place.
+fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) {
+    assert_eq!(info["frame"], "map");
+    let (w, h) = (
+        info["width"].as_u64().unwrap() as usize,
+        info["height"].as_u64().unwrap() as usize,
+    );
+    assert_eq!(cells.len(), w * h);
+    let s = info["resolution"].as_f64().unwrap();
+    assert!((s - map.meta.meters_per_pixel).abs() < 1e-6, "{info}");
+    let o: Vec<f64> = info["origin"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let q: Vec<f64> = info["origin_q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let yaw = 2.0 * q[2].atan2(q[3]);
+    let (mut free, mut wrong) = (0, 0);
+    for j in 0..h {
+        for i in 0..w {
+            let (gx, gy) = ((i as f64 + 0.5) * s, (j as f64 + 0.5) * s);
+            let x = o[0] + yaw.cos() * gx - yaw.sin() * gy;
+            let y = o[1] + yaw.sin() * gx + yaw.cos() * gy;
+            let p = zup::point_back([x, y, 0.0]);
+            let px: Pixel = map.transform().world_to_pixel(p[0], p[2]);
+            let want = match map.is_free(px) {
+                true => 0u8,
+                false => 100,
+            };
+            free += usize::from(want == 0);
+            wrong += usize::from(cells[j * w + i] != want);
+        }
+    }
+    assert!(free > 1000, "{free} free cells");
+    assert_eq!(
+        wrong,
+        0,
+        "{wrong} of {} cells disagree with the scene",
+        w * h
+    );
+}
+
+#[test]
+fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
+    let root = workspace();
+    let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
+    let py = env
+        .lines()
+        .last()
+        .expect("the environment's python")
+        .to_string();
+    let _one = one_mission_at_a_time();
+    let id = navone_episodes().last().unwrap();
+    let layout = DatasetLayout::new(dataset());
+    let episode = layout.episode("val_unseen", id).unwrap();
+    let map = TopDownMap::load(&layout.scene_dir(&episode.scene_id)).unwrap();
+    let start = episode.start_pose().unwrap();
+    let p = zup::point(start.position_xyz());
+    // Yaw is positive to the left in both frames (zup's tests).
+    let start_ros = [p[0], p[1], start.yaw()];
+    let text = episode.instruction.instruction_text.clone();
+    let tmp = tempfile::tempdir().unwrap();
+
+    let ns = namespace("ros2");
+    let cfg = tmp.path().join("ros2.ron");
+    std::fs::write(&cfg, launch_text(&ns, id, &tmp.path().join("run"))).unwrap();
+    let r = peer(
+        &py,
+        "drive",
+        start_ros,
+        &text,
+        &ns,
+        &cfg,
+        &tmp.path().join("peer"),
+    );
+    eprintln!("drive: {r}");
+    assert_eq!(r["driving"], true, "{r}");
+    let silence = r["silence_zero_s"]
+        .as_f64()
+        .expect("a zero Twist after odometry fell silent");
+    assert!(
+        silence <= 0.7,
+        "zero Twist {silence:.3} s after odometry stopped: {r}"
+    );
+    assert_eq!(r["resumed"], true, "driving resumed with odometry: {r}");
+    assert_eq!(r["alive_after_bad"], true, "{r}");
+    assert_eq!(
+        r["moving_during_bad"], true,
+        "bad odometry between good ones stops nothing: {r}"
+    );
+    assert!(r["plans_after_instruction"].as_u64().unwrap() >= 1, "{r}");
+    let after: Vec<&str> = r["states_after_instruction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    assert!(
+        after.starts_with(&["planning", "driving"]),
+        "{after:?}: {r}"
+    );
+    assert_eq!(r["supervisor_exit"], 0, "the mission reached the goal: {r}");
+    assert_eq!(r["last_cmd"], serde_json::json!([0.0, 0.0]), "{r}");
+    let states: Vec<&str> = r["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    assert!(
+        states.contains(&"waiting") || states[0] == "planning",
+        "{states:?}"
+    );
+    assert!(states.contains(&"reached"), "{states:?}");
+    assert_eq!(r["final_status"]["localised"], true, "{r}");
+    let cells = std::fs::read(tmp.path().join("peer/map.bin")).unwrap();
+    assert_map_matches(&r["map"], &cells, &map);
+    // The robot where the supervisor judged it: within the success radius of the goal.
+    let goal = zup::point(episode.goal_position());
+    let end = &r["true_pose"];
+    let off = (end[0].as_f64().unwrap() - goal[0]).hypot(end[1].as_f64().unwrap() - goal[1]);
+    assert!(off < 3.0, "the base stopped {off:.2} m from the goal: {r}");
+    let report = report(&tmp.path().join("run"));
+    let odom = report["rejected_messages"]["ros2"]["by_channel"]["odom"]
+        .as_u64()
+        .unwrap_or(0);
+    let bad = r["bad_sent"].as_u64().unwrap();
+    assert!(
+        odom >= bad / 2 && odom <= bad,
+        "{odom} of {bad} bad odometry messages counted: {report}"
+    );
+    let lat = &r["latency_ms"];
+    eprintln!(
+        "cmd_vel after the newest odometry: p50 {} ms, p99 {} ms over {} commands",
+        lat["p50"], lat["p99"], lat["n"]
+    );
+
+    let ns = namespace("ros2_kill");
+    let cfg = tmp.path().join("ros2-kill.ron");
+    std::fs::write(&cfg, launch_text(&ns, id, &tmp.path().join("kill"))).unwrap();
+    let r = peer(
+        &py,
+        "kill",
+        start_ros,
+        &text,
+        &ns,
+        &cfg,
+        &tmp.path().join("peer-kill"),
+    );
+    eprintln!("kill: {r}");
+    assert_eq!(r["driving"], true, "{r}");
+    let zero = r["zero_after_kill_s"]
+        .as_f64()
+        .expect("a zero Twist after the supervisor died");
+    assert!(
+        zero <= 0.7,
+        "zero Twist {zero:.3} s after SIGKILL of the supervisor: {r}"
+    );
+    assert_eq!(r["last_cmd"], serde_json::json!([0.0, 0.0]), "{r}");
+    assert_eq!(
+        r["nodes_left"],
+        serde_json::json!([]),
+        "every node gone 2 s after: {r}"
+    );
+}
