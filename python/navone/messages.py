@@ -17,6 +17,7 @@ MAX_INSTRUCTION_BYTES = LIMITS["MAX_INSTRUCTION_BYTES"]
 MAX_NODE_NAME = LIMITS["MAX_NODE_NAME"]
 REJECT_SLOTS = LIMITS["REJECT_SLOTS"]
 MAX_CHANNEL_NAME = LIMITS["MAX_CHANNEL_NAME"]
+MAX_REASON = LIMITS["MAX_REASON"]
 
 #: Wire codes by type, name to value (`WIRE_CODES["ControllerState"]["reached"]`).
 WIRE_CODES = _DESCRIPTION["wire_codes"]
@@ -119,6 +120,20 @@ class ReplanMsg(ctypes.Structure):
     ]
 
 
+@_named("navone::MissionStatusMsg/v1")
+class MissionStatusMsg(ctypes.Structure):
+    _fields_ = [
+        ("stamp_ns", u64),
+        ("seq", u64),
+        ("instruction_id", u64),
+        ("finished", u64),
+        ("goal_distance_m", f64),  # NaN: no goal known
+        ("state", u32),  # MissionState
+        ("reason_len", u32),
+        ("reason", u8 * MAX_REASON),
+    ]
+
+
 @_named("navone_runtime::ipc::messages::RejectCount")
 class RejectCount(ctypes.Structure):
     _fields_ = [("count", u64), ("channel", u8 * MAX_CHANNEL_NAME)]
@@ -189,6 +204,7 @@ ALL = {
         ControllerStatusMsg,
         InstructionMsg,
         ReplanMsg,
+        MissionStatusMsg,
         RejectCount,
         NodeStatusMsg,
         MapHeader,

@@ -4,7 +4,8 @@
 //! - ROS 2 → loop: odometry and TF become the pose ([`Localisation`]); each instruction
 //!   becomes an instruction of the loop (the supervisor adopts it).
 //! - loop → ROS 2: commands become `cmd_vel` ([`CommandGate`]); the map, the plan and its
-//!   goal go out as they change; the status on change and once a second.
+//!   goal go out as they change; the status (the supervisor's mission, the plan, the
+//!   controller) on change and once a second.
 //!
 //! Every ROS 2 message is input from another machine: one that is malformed, wrongly
 //! framed, not finite, stale or from the future is counted per topic (in the heartbeat) and
@@ -47,6 +48,7 @@ pub fn serve(config: &Path) -> Result<()> {
     let velocity_rx = bus.receiver(&names.velocity())?;
     let plan_rx = bus.receiver(&names.plan())?;
     let status_rx = bus.receiver(&names.controller_status())?;
+    let mission_rx = bus.receiver(&names.mission())?;
     let instruction_rx = bus.receiver(&names.instruction())?;
     let map_rx = bus.map_receiver(&names.map())?;
     let mut wire = Wire::open(&cfg, domain)?;
@@ -55,6 +57,7 @@ pub fn serve(config: &Path) -> Result<()> {
     let velocity = node.wake_on(&velocity_rx)?;
     let plan = node.wake_on(&plan_rx)?;
     let status = node.wake_on(&status_rx)?;
+    let mission = node.wake_on(&mission_rx)?;
     let instruction = node.wake_on(&instruction_rx)?;
     let map = node.wake_on(&map_rx)?;
     let tick = node.every(TICK)?;
@@ -69,16 +72,22 @@ pub fn serve(config: &Path) -> Result<()> {
         if wake.fired(&dds) {
             b.from_ros(&node, &mut wire, &ports)?;
         }
-        if wake.fired(&instruction) {
+        // History that reaches a receiver connected after the last send comes without an
+        // event: the tick looks too.
+        let ticked = wake.fired(&tick);
+        if ticked || wake.fired(&instruction) {
             node.take(&instruction_rx, |m| b.mission.instruction(m))?;
         }
-        if wake.fired(&plan) {
+        if ticked || wake.fired(&plan) {
             node.take(&plan_rx, |m| b.plan(&wire, m))?;
         }
-        if wake.fired(&status) {
+        if ticked || wake.fired(&status) {
             node.take(&status_rx, |m| b.mission.controller(m))?;
         }
-        if wake.fired(&map) {
+        if ticked || wake.fired(&mission) {
+            node.take(&mission_rx, |m| b.mission.supervisor(m))?;
+        }
+        if ticked || wake.fired(&map) {
             if let Some(Err(e)) = map_rx.peek_latest(|h, p| b.map(&wire, h, p))? {
                 node.reject(map_rx.name(), e);
             }
@@ -93,7 +102,7 @@ pub fn serve(config: &Path) -> Result<()> {
                 b.send(&wire, out);
             }
         }
-        if wake.fired(&tick) {
+        if ticked {
             let out = b.gate.tick(monotonic_ns(), b.allowed(&node));
             b.send(&wire, out);
             b.status(&node, &wire);

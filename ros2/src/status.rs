@@ -1,9 +1,10 @@
 //! The mission as a ROS 2 user sees it on `/navone/status`: one JSON object, from what the
-//! loop's channels say (the instruction, the plan answering it, the controller's state on
-//! that plan) and what the bridge itself waits for (odometry, the map).
+//! loop's channels say (the supervisor's mission, the instruction, the plan answering it,
+//! the controller's state on that plan) and what the bridge itself waits for (odometry, the
+//! map). How a mission ended (`reached`, `failed`) is the supervisor's word.
 
 use navone_runtime::ipc::messages::{
-    ControllerState, ControllerStatusMsg, InstructionMsg, PlanMsg,
+    ControllerState, ControllerStatusMsg, InstructionMsg, MissionState, MissionStatusMsg, PlanMsg,
 };
 use navone_runtime::Pose;
 use serde::Serialize;
@@ -11,7 +12,7 @@ use serde::Serialize;
 /// One status message.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Status {
-    /// `waiting`, `planning`, `driving` or `reached`.
+    /// `waiting`, `planning`, `driving`, `reached` or `failed`.
     pub state: &'static str,
     pub instruction: String,
     /// What it waits for, or what the controller says.
@@ -30,6 +31,7 @@ pub struct Mission {
     instruction: Option<(u64, String)>,
     plan: Option<PlanMsg>,
     controller: Option<ControllerStatusMsg>,
+    supervisor: Option<MissionStatusMsg>,
 }
 
 /// What the bridge itself has.
@@ -56,6 +58,10 @@ impl Mission {
 
     pub fn controller(&mut self, m: &ControllerStatusMsg) {
         self.controller = Some(*m);
+    }
+
+    pub fn supervisor(&mut self, m: &MissionStatusMsg) {
+        self.supervisor = Some(*m);
     }
 
     /// The plan answering the current instruction, if there is one yet.
@@ -99,6 +105,15 @@ impl Mission {
                 "waiting",
                 format!("waiting for an instruction on {}", i.instruction_topic),
             );
+        }
+        let current = self.instruction.as_ref().map(|(id, _)| *id);
+        let ended = self
+            .supervisor
+            .filter(|s| Some(s.instruction_id) == current);
+        match ended.map(|s| (s.state, s.reason().unwrap_or("").to_string())) {
+            Some((MissionState::REACHED, why)) => return ("reached", why),
+            Some((MissionState::FAILED | MissionState::ABORTED, why)) => return ("failed", why),
+            _ => {}
         }
         let Some(plan) = plan else {
             return ("planning", "planning the path for the instruction".into());
@@ -179,6 +194,21 @@ mod tests {
         c.state = ControllerState::REACHED;
         m.controller(&c);
         assert_eq!(m.status(&inputs(true, true)).state, "reached");
+        // The supervisor's word on how the mission ended, for this instruction only.
+        m.supervisor(&MissionStatusMsg::new(MissionState::FAILED, 6, "timed out"));
+        assert_eq!(m.status(&inputs(true, true)).state, "reached");
+        m.supervisor(&MissionStatusMsg::new(
+            MissionState::FAILED,
+            7,
+            "timed out after 600 s",
+        ));
+        let s = m.status(&inputs(true, true));
+        assert_eq!(
+            (s.state, s.reason.as_str()),
+            ("failed", "timed out after 600 s")
+        );
+        m.instruction(&InstructionMsg::new(8, "now the kitchen").unwrap());
+        assert_eq!(m.status(&inputs(true, true)).state, "planning");
         let json = serde_json::to_value(m.status(&inputs(true, true))).unwrap();
         for key in ["state", "instruction", "reason", "distance_to_goal_m"] {
             assert!(json.get(key).is_some(), "{key} missing: {json}");

@@ -77,7 +77,7 @@ impl NodeConfig {
             .find(|s| s.contains('{') && s.contains('}'))
         {
             return Err(format!(
-                "{left:?} names a variable that is not set (known: bin, out, and data, split, episode, scene with an episode)"
+                "{left:?} names a variable that is not set (known: bin, out; data, split, episode and scene with an episode; scene with `scene` or --scene)"
             ));
         }
         for w in self.args.windows(2) {
@@ -247,6 +247,10 @@ pub struct LaunchConfig {
     pub explore_budget_s: Option<f64>,
     #[serde(default)]
     pub episode: Option<EpisodeRef>,
+    /// A prior map without an episode (a scene folder as `navone-mapper` writes it): what
+    /// `{scene}` stands for in the node strings (`--scene` overrides it).
+    #[serde(default)]
+    pub scene: Option<PathBuf>,
     /// The instruction; the episode's when not given (`--instruction` overrides both).
     #[serde(default)]
     pub instruction: Option<String>,
@@ -283,6 +287,12 @@ pub struct LaunchConfig {
     /// while nothing changes, s (0: stop at once).
     #[serde(default)]
     pub idle_check_s: f64,
+    /// Serve instruction after instruction: after each result the robot holds and the loop
+    /// waits for the next instruction (from a client: the ROS 2 bridge's
+    /// `/navone/instruction`, the Python client), until SIGINT or SIGTERM. The launch may
+    /// start without an instruction; a new one while driving replaces the mission.
+    #[serde(default)]
+    pub serve: bool,
 }
 
 fn default_true() -> bool {
@@ -323,6 +333,11 @@ impl LaunchConfig {
         };
         navone_runtime::ipc::Names::new(&self.namespace)
             .map_err(|e| bad(format!("namespace: {e}")))?;
+        if self.serve && (!self.phases.is_empty() || self.task != Task::Navigate) {
+            return Err(bad(
+                "serve: a serving launch runs navigate missions without phases".into(),
+            ));
+        }
         if self.phases.is_empty() {
             check_nodes(&self.nodes, "nodes").map_err(bad)?;
             check_rules(&self.replan, self.task, "replan").map_err(bad)?;
@@ -493,6 +508,36 @@ pub fn resolve_command(command: &str) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_robot_launch_serves_a_ros2_robot_on_the_scene_it_is_given() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robot.ron");
+        let cfg = LaunchConfig::load(&path).unwrap();
+        assert!(cfg.serve && cfg.instruction.is_none() && cfg.episode.is_none());
+        let names: Vec<&str> = cfg.nodes.iter().map(|n| n.name.as_str()).collect();
+        assert_eq!(names, ["mapper", "planner", "controller", "ros2"]);
+        let mapper = &cfg.nodes[0];
+        assert!(
+            mapper.args.iter().any(|a| a == "{scene}"),
+            "{:?}",
+            mapper.args
+        );
+        // Without --scene the launch is refused, saying how to give it.
+        let mut n = mapper.clone();
+        let err = n.resolve(&Vars::default()).unwrap_err();
+        assert!(err.contains("--scene"), "{err}");
+        // A serving launch runs navigate missions without phases.
+        let text = std::fs::read_to_string(&path).unwrap().replacen(
+            "serve: true,",
+            "serve: true, task: explore,",
+            1,
+        );
+        let bad = tempfile::tempdir().unwrap();
+        let p = bad.path().join("serve.ron");
+        std::fs::write(&p, text).unwrap();
+        let e = LaunchConfig::load(&p).unwrap_err().to_string();
+        assert!(e.contains("serve"), "{e}");
+    }
 
     #[test]
     fn unknown_field_names_file_line_and_field() {

@@ -1,4 +1,4 @@
-//! `navone-supervisor CONFIG.ron [--instruction TEXT] [--report FILE]`: launches the nodes a
+//! `navone-supervisor CONFIG.ron [--instruction TEXT] [--scene DIR] [--report FILE]`: launches the nodes a
 //! launch config names, runs the mission and prints its result; with `--episodes
 //! SPLIT[:FIRST-LAST]` it runs it on each of those episodes and scores the driven paths
 //! (closed-loop evaluation); `navone-supervisor recover
@@ -39,6 +39,10 @@ struct Cli {
     /// Output folder; overrides the config's `out`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// A prior map (a scene folder): `{scene}` in the config's node strings; overrides the
+    /// config's `scene`.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     /// Namespace; overrides the config's (two loops on one machine need two).
     #[arg(long)]
     namespace: Option<String>,
@@ -95,7 +99,7 @@ fn recover(file: &std::path::Path) -> Result<()> {
 
 fn result_code(o: &Outcome) -> u8 {
     match o.report.result {
-        "reached" | "explored" => exit::DONE,
+        "reached" | "explored" | "served" => exit::DONE,
         "failed" => exit::FAILED,
         _ if o.config_problem => exit::CONFIG,
         _ => exit::ABORTED,
@@ -152,6 +156,9 @@ fn config(cli: &Cli) -> Result<LaunchConfig> {
     let mut cfg = LaunchConfig::load(path).map_err(exit::misconfigured)?;
     if let Some(out) = &cli.out {
         cfg.out = out.clone();
+    }
+    if let Some(scene) = &cli.scene {
+        cfg.scene = Some(scene.clone());
     }
     if let Some(ns) = &cli.namespace {
         navone_runtime::ipc::Names::new(ns).map_err(exit::misconfigured)?;

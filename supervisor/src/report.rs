@@ -165,6 +165,10 @@ pub struct RunReport {
     /// A mission in phases: each phase's outcome (this report is the last phase's).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub phases: Vec<PhaseSummary>,
+    /// A serving launch: every mission that ended before this one, in order (this report
+    /// is the current or last mission's).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missions: Vec<MissionSummary>,
     /// After an explore phase: how the exploration went.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub exploration: Option<Exploration>,
@@ -183,6 +187,21 @@ pub struct PhaseSummary {
     pub duration_s: f64,
     pub driven_length_m: f64,
     /// The phase's own report.
+    pub report: String,
+}
+
+/// One mission of a serving launch.
+#[derive(Debug, Clone, Serialize)]
+pub struct MissionSummary {
+    pub instruction: String,
+    /// `reached`, `failed`, or `replaced` (a new instruction came while it ran).
+    pub result: &'static str,
+    pub reason: String,
+    pub duration_s: f64,
+    pub driven_length_m: f64,
+    pub plans: usize,
+    pub replans: usize,
+    /// The mission's own report.
     pub report: String,
 }
 
@@ -244,9 +263,26 @@ impl RunReport {
             cpu_percent: Default::default(),
             driven_path: vec![],
             phases: vec![],
+            missions: vec![],
             exploration: None,
             map: None,
         }
+    }
+
+    /// A serving launch's next mission: what belongs to one mission starts afresh; the
+    /// launch's restarts, outages, rejections and the list of missions carry on.
+    pub fn next_mission(&mut self, instruction: &str) {
+        self.result = "running";
+        self.reason.clear();
+        self.goal_distance_m = None;
+        self.instruction = instruction.to_string();
+        self.duration_s = 0.0;
+        self.driven_length_m = 0.0;
+        self.collision_samples = 0;
+        self.plans.clear();
+        self.replans.clear();
+        self.driven_path.clear();
+        self.latencies = Latencies::default();
     }
 
     /// Plans of `kind` made so far.

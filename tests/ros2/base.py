@@ -5,10 +5,12 @@ corrects it every 2 s, so `map → odom` is never identity and jumps), integrate
 (a command holds 0.5 s, the base timeout the docs ask for), reads `/map`, `/navone/plan` and
 `/navone/status`, and runs a scenario against a supervisor it starts itself:
 
-  drive: the mission to its end, with faults on the way: odometry silent for 1.5 s, a burst
-         of NaN, future-stamped and wrongly framed odometry, and a second instruction sent on
-         `/navone/instruction`;
-  kill:  SIGKILL of the supervisor while driving.
+  drive: a serving launch's missions: the first with faults on the way (odometry silent
+         for 1.5 s, a burst of NaN, future-stamped and wrongly framed odometry, the
+         instruction sent again on `/navone/instruction`, which replaces the mission), then
+         the next instruction once it reached its goal, then SIGINT;
+  kill:  the supervisor paused for 3 s (SIGSTOP, then SIGCONT) while driving, then killed
+         with SIGKILL.
 
 Prints one JSON object of what it measured; the Rust test judges it."""
 
@@ -23,6 +25,7 @@ import threading
 import time
 
 from cyclonedds.core import Listener, Policy, Qos
+from cyclonedds.internal import InvalidSample
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
@@ -41,6 +44,12 @@ LATCHED = Qos(
     Policy.Reliability.Reliable(duration(seconds=1)),
     Policy.Durability.TransientLocal,
     Policy.History.KeepLast(1),
+)
+# Every status and plan, not only the newest: the test follows each change.
+LATCHED_ALL = Qos(
+    Policy.Reliability.Reliable(duration(seconds=1)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(64),
 )
 
 
@@ -104,6 +113,11 @@ def transform(parent, child, pose):
     )
 
 
+def valid(samples):
+    """The samples that carry data (not a writer's dispose or unregister)."""
+    return [s for s in samples if not isinstance(s, InvalidSample)]
+
+
 class Commands(Listener):
     """Every /cmd_vel sample with its arrival time, taken as it arrives."""
 
@@ -114,7 +128,7 @@ class Commands(Listener):
 
     def on_data_available(self, reader):
         now = time.monotonic()
-        for s in reader.take(64):
+        for s in valid(reader.take(64)):
             with self.lock:
                 self.got.append((now, s.linear.x, s.angular.z))
 
@@ -133,8 +147,8 @@ class Peer:
         self.cmds = Commands()
         self.cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", m.Twist), qos=RELIABLE, listener=self.cmds)
         self.map_r = DataReader(dp, Topic(dp, "rt/map", m.OccupancyGrid), qos=LATCHED)
-        self.plan_r = DataReader(dp, Topic(dp, "rt/navone/plan", m.Path), qos=LATCHED)
-        self.status_r = DataReader(dp, Topic(dp, "rt/navone/status", m.String), qos=LATCHED)
+        self.plan_r = DataReader(dp, Topic(dp, "rt/navone/plan", m.Path), qos=LATCHED_ALL)
+        self.status_r = DataReader(dp, Topic(dp, "rt/navone/status", m.String), qos=LATCHED_ALL)
         x, y, yaw = args.start
         self.base = Base((x, y, yaw))
         self.map = None
@@ -159,12 +173,13 @@ class Peer:
                 transform("map", "odom", self.base.map_odom),
                 transform("odom", "base_link", self.base.odom),
             ]))
-        for g in self.map_r.take(4):
+        for g in valid(self.map_r.take(4)):
             self.map = g
-        self.plans += len(self.plan_r.take(16))
-        for s in self.status_r.take(16):
+        self.plans += len(valid(self.plan_r.take(64)))
+        for s in valid(self.status_r.take(64)):
             st = json.loads(s.data)
-            if not self.statuses or self.statuses[-1]["state"] != st["state"]:
+            last = self.status()
+            if (last.get("state"), last.get("instruction")) != (st["state"], st["instruction"]):
                 self.statuses.append({"t": now, **st})
         self.t_next += 1.0 / RATE_HZ
         time.sleep(max(0.0, self.t_next - time.monotonic()))
@@ -176,6 +191,12 @@ class Peer:
             if until is not None and until():
                 return True
         return False
+
+    def status(self):
+        return self.statuses[-1] if self.statuses else {}
+
+    def state(self):
+        return self.status().get("state")
 
     def moving_cmd_after(self, t):
         return any(ts > t and (v != 0.0 or w != 0.0) for ts, v, w in self.cmds_seen)
@@ -258,8 +279,22 @@ class Peer:
         self.run_for(20, lambda: self.plans > plans and self.statuses[-1]["state"] == "driving")
         r["plans_after_instruction"] = self.plans - plans
         r["states_after_instruction"] = [s["state"] for s in self.statuses if s["t"] > t]
-        # To the end of the mission.
-        self.run_for(200, lambda: self.sup.poll() is not None)
+        # To the end of that mission: the launch serves on and waits.
+        self.run_for(200, lambda: self.state() == "reached")
+        r["first_reached"] = self.status()
+        r["alive_after_reached"] = self.sup.poll() is None
+        r["pose_at_first_reached"] = list(self.base.true)
+        # The next instruction in the same launch.
+        t = time.monotonic()
+        self.instr_w.write(m.String(data=self.args.next_instruction))
+        self.run_for(200, lambda: self.status().get("instruction") == self.args.next_instruction
+                     and self.state() in ("reached", "failed"))
+        r["states_after_next"] = [s["state"] for s in self.statuses if s["t"] > t]
+        r["next_status"] = self.status()
+        self.run_for(1.0)
+        r["moving_while_waiting"] = self.moving_cmd_after(time.monotonic() - 0.5)
+        self.sup.send_signal(signal.SIGINT)
+        self.run_for(15, lambda: self.sup.poll() is not None)
         r["supervisor_exit"] = self.sup.poll()
         self.run_for(1.0)
         r["last_cmd"] = list(self.cmds_seen[-1][1:]) if self.cmds_seen else None
@@ -272,14 +307,27 @@ class Peer:
             "p99": lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else None,
         }
         r["map"] = self.save_map()
-        x, y, yaw = self.base.true
-        r["true_pose"] = [x, y, yaw]
         return r
 
     def kill(self):
         r = {}
         self.start_supervisor()
         r["driving"] = self.run_for(120, lambda: self.moving_cmd_after(0))
+        self.run_for(1.0)
+        # Paused for 3 s (SIGSTOP, as Ctrl-Z does), then continued: the robot holds, the
+        # nodes wait, and the mission goes on.
+        t = time.monotonic()
+        os.kill(self.sup.pid, signal.SIGSTOP)
+        self.run_for(3.0)
+        r["nodes_while_paused"] = len(nodes_of(self.args.namespace))
+        r["moving_while_paused"] = any(
+            t + 1.0 < ts and (v != 0.0 or w != 0.0) for ts, v, w in self.cmds_seen
+        )
+        os.kill(self.sup.pid, signal.SIGCONT)
+        r["zero_after_pause_s"] = self.first_zero_after(t)
+        resumed = time.monotonic()
+        r["resumed_after_pause"] = self.run_for(10, lambda: self.moving_cmd_after(resumed))
+        r["alive_after_pause"] = self.sup.poll() is None
         self.run_for(1.0)
         t = time.monotonic()
         os.kill(self.sup.pid, signal.SIGKILL)
@@ -312,7 +360,8 @@ def main():
     p.add_argument("--mode", choices=["drive", "kill"], required=True)
     p.add_argument("--start", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
                    help="the base's pose in the ROS map frame")
-    p.add_argument("--instruction", default="", help="the instruction sent on /navone/instruction")
+    p.add_argument("--instruction", default="", help="the instruction sent again on /navone/instruction while driving")
+    p.add_argument("--next-instruction", default="", help="the instruction sent once the first mission reached its goal")
     p.add_argument("--namespace", required=True, help="the loop's namespace (to find its nodes)")
     p.add_argument("--out", required=True, help="folder for the map and the supervisor's log")
     p.add_argument("supervisor", nargs=argparse.REMAINDER, help="-- and the supervisor's command")

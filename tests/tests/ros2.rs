@@ -18,6 +18,7 @@ fn launch_text(ns: &str, episode: &str, out: &Path) -> String {
     namespace: "{ns}",
     episode: Some((data: "{data}", split: "val_unseen", id: "{episode}")),
     out: "{out}",
+    serve: true,
     mission_timeout_s: 150.0,
     ready_timeout_s: 60.0,
     nodes: [
@@ -47,7 +48,7 @@ fn peer(
     py: &str,
     mode: &str,
     start: [f64; 3],
-    text: &str,
+    texts: [&str; 2],
     ns: &str,
     cfg: &Path,
     out: &Path,
@@ -69,7 +70,8 @@ fn peer(
         ])
         .arg(py)
         .arg(root.join("tests/ros2/base.py"))
-        .args(["--mode", mode, "--instruction", text, "--namespace", ns, "--out"])
+        .args(["--mode", mode, "--instruction", texts[0], "--next-instruction", texts[1]])
+        .args(["--namespace", ns, "--out"])
         .arg(out)
         .arg("--start")
         .args(start.map(|v| v.to_string()))
@@ -143,7 +145,7 @@ fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) 
 }
 
 #[test]
-fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
+fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_every_fault() {
     let root = workspace();
     let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
     let py = env
@@ -152,15 +154,26 @@ fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
         .expect("the environment's python")
         .to_string();
     let _one = one_mission_at_a_time();
-    let id = navone_episodes().last().unwrap();
+    let ids = navone_episodes();
+    let id = ids.last().unwrap();
     let layout = DatasetLayout::new(dataset());
     let episode = layout.episode("val_unseen", id).unwrap();
+    // The next instruction: another solved episode's in the same house.
+    let next = ids
+        .iter()
+        .rev()
+        .map(|i| layout.episode("val_unseen", i).unwrap())
+        .find(|e| e.scene_id == episode.scene_id && e.episode_id != episode.episode_id)
+        .unwrap_or_else(|| episode.clone());
     let map = TopDownMap::load(&layout.scene_dir(&episode.scene_id)).unwrap();
     let start = episode.start_pose().unwrap();
     let p = zup::point(start.position_xyz());
     // Yaw is positive to the left in both frames (zup's tests).
     let start_ros = [p[0], p[1], start.yaw()];
-    let text = episode.instruction.instruction_text.clone();
+    let texts = [
+        episode.instruction.instruction_text.as_str(),
+        next.instruction.instruction_text.as_str(),
+    ];
     let tmp = tempfile::tempdir().unwrap();
 
     let ns = namespace("ros2");
@@ -170,13 +183,16 @@ fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
         &py,
         "drive",
         start_ros,
-        &text,
+        texts,
         &ns,
         &cfg,
         &tmp.path().join("peer"),
     );
     eprintln!("drive: {r}");
     assert_eq!(r["driving"], true, "{r}");
+    let cells = std::fs::read(tmp.path().join("peer/map.bin")).unwrap();
+    assert_map_matches(&r["map"], &cells, &map);
+    // Faults on the way.
     let silence = r["silence_zero_s"]
         .as_f64()
         .expect("a zero Twist after odometry fell silent");
@@ -190,51 +206,61 @@ fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
         r["moving_during_bad"], true,
         "bad odometry between good ones stops nothing: {r}"
     );
+    // The instruction sent again over ROS 2 replaced the mission, was planned and driven, and
+    // reached the episode's goal.
     assert!(r["plans_after_instruction"].as_u64().unwrap() >= 1, "{r}");
-    let after: Vec<&str> = r["states_after_instruction"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s.as_str().unwrap())
-        .collect();
+    let after = strings(&r["states_after_instruction"]);
     assert!(
         after.starts_with(&["planning", "driving"]),
         "{after:?}: {r}"
     );
-    assert_eq!(r["supervisor_exit"], 0, "the mission reached the goal: {r}");
-    assert_eq!(r["last_cmd"], serde_json::json!([0.0, 0.0]), "{r}");
-    let states: Vec<&str> = r["states"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s.as_str().unwrap())
-        .collect();
-    assert!(
-        states.contains(&"waiting") || states[0] == "planning",
-        "{states:?}"
-    );
-    assert!(states.contains(&"reached"), "{states:?}");
-    assert_eq!(r["final_status"]["localised"], true, "{r}");
-    let cells = std::fs::read(tmp.path().join("peer/map.bin")).unwrap();
-    assert_map_matches(&r["map"], &cells, &map);
-    // The robot where the supervisor judged it: within the success radius of the goal.
+    assert_eq!(r["first_reached"]["state"], "reached", "{r}");
+    assert_eq!(r["first_reached"]["localised"], true, "{r}");
+    assert_eq!(r["alive_after_reached"], true, "the launch serves on: {r}");
     let goal = zup::point(episode.goal_position());
-    let end = &r["true_pose"];
+    let end = &r["pose_at_first_reached"];
     let off = (end[0].as_f64().unwrap() - goal[0]).hypot(end[1].as_f64().unwrap() - goal[1]);
     assert!(off < 3.0, "the base stopped {off:.2} m from the goal: {r}");
+    // The next instruction in the same launch, then SIGINT.
+    let next_states = strings(&r["states_after_next"]);
+    assert!(
+        next_states.starts_with(&["planning", "driving"]),
+        "{next_states:?}: {r}"
+    );
+    assert_eq!(r["next_status"]["state"], "reached", "{r}");
+    assert_eq!(r["next_status"]["instruction"], texts[1], "{r}");
+    assert_eq!(
+        r["moving_while_waiting"], false,
+        "the robot holds between missions: {r}"
+    );
+    assert_eq!(
+        r["supervisor_exit"], 0,
+        "SIGINT ends a serving launch well: {r}"
+    );
+    assert_eq!(r["last_cmd"], serde_json::json!([0.0, 0.0]), "{r}");
     let report = report(&tmp.path().join("run"));
+    assert_eq!(report["result"], "served", "{report}");
     let odom = report["rejected_messages"]["ros2"]["by_channel"]["odom"]
         .as_u64()
         .unwrap_or(0);
     let bad = r["bad_sent"].as_u64().unwrap();
     assert!(
-        odom >= bad / 2 && odom <= bad,
+        odom >= bad * 9 / 10 && odom <= bad,
         "{odom} of {bad} bad odometry messages counted: {report}"
     );
+
+    let missions: Vec<&str> = report["missions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["result"].as_str().unwrap())
+        .collect();
+    assert_eq!(missions, ["replaced", "reached", "reached"], "{report}");
     let lat = &r["latency_ms"];
     eprintln!(
-        "cmd_vel after the newest odometry: p50 {} ms, p99 {} ms over {} commands",
-        lat["p50"], lat["p99"], lat["n"]
+        "cmd_vel after the newest odometry: p50 {} ms, p99 {} ms over {} commands; \
+         odometry stamp to pose at the supervisor (last mission): {}",
+        lat["p50"], lat["p99"], lat["n"], report["latencies"]["pose_age_ms"]
     );
 
     let ns = namespace("ros2_kill");
@@ -244,13 +270,33 @@ fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
         &py,
         "kill",
         start_ros,
-        &text,
+        texts,
         &ns,
         &cfg,
         &tmp.path().join("peer-kill"),
     );
     eprintln!("kill: {r}");
     assert_eq!(r["driving"], true, "{r}");
+    let paused = r["zero_after_pause_s"]
+        .as_f64()
+        .expect("a zero Twist while the supervisor was paused");
+    assert!(
+        paused <= 0.7,
+        "zero Twist {paused:.3} s after SIGSTOP of the supervisor: {r}"
+    );
+    assert_eq!(r["moving_while_paused"], false, "{r}");
+    assert_eq!(
+        r["nodes_while_paused"], 4,
+        "the four nodes wait for it: {r}"
+    );
+    assert_eq!(
+        r["resumed_after_pause"], true,
+        "driving resumed after SIGCONT: {r}"
+    );
+    assert_eq!(
+        r["alive_after_pause"], true,
+        "the mission goes on after SIGCONT: {r}"
+    );
     let zero = r["zero_after_kill_s"]
         .as_f64()
         .expect("a zero Twist after the supervisor died");
@@ -264,4 +310,12 @@ fn a_ros2_base_is_driven_to_the_goal_over_dds_and_stopped_on_every_fault() {
         serde_json::json!([]),
         "every node gone 2 s after: {r}"
     );
+}
+
+fn strings(v: &serde_json::Value) -> Vec<&str> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|s| s.as_str())
+        .collect()
 }

@@ -5,8 +5,8 @@
 //! attached to a `WaitSet` and a node wakes only when data arrives.
 
 use super::messages::{
-    ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, NodeStatusMsg, PlanMsg, PoseMsg,
-    ReplanMsg, VelocityMsg,
+    ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MissionStatusMsg, NodeStatusMsg,
+    PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
 use crate::map::TopDownMap;
 use crate::rgbd::FrameView;
@@ -129,6 +129,10 @@ impl Names {
     }
     pub fn instruction(&self) -> Channel<InstructionMsg> {
         Channel::new(self.name("instruction"), 1, 4)
+    }
+    /// The supervisor's mission (latest value).
+    pub fn mission(&self) -> Channel<MissionStatusMsg> {
+        Channel::new(self.name("mission"), 1, 4)
     }
     pub fn replan(&self) -> Channel<ReplanMsg> {
         Channel::new(self.name("replan"), 0, 8)

@@ -34,7 +34,8 @@
 //! ([`NodeHarness::supervision`]); the controller moves the robot only while it says
 //! `ready`, and a node whose supervisor has been gone for [`ORPHAN_EXIT`] ends itself
 //! (on a robot a node may have been started by another launcher, so it cannot rely on dying
-//! with its parent). Latest-value senders ([`NodeHarness::keep_latest`]) reach late
+//! with its parent). A supervisor that is only paused (SIGSTOP, Ctrl-Z) is not gone: the
+//! nodes hold until it continues. Latest-value senders ([`NodeHarness::keep_latest`]) reach late
 //! subscribers within a heartbeat period.
 
 use super::bus::{Bus, IpcError, Latest, Names, Receiver, SliceReceiver};
@@ -436,14 +437,24 @@ impl NodeHarness {
         }
     }
 
+    /// Whether the supervisor's process is there but stopped (SIGSTOP, or Ctrl-Z in its
+    /// terminal): the node holds until it continues instead of ending itself.
+    fn supervisor_paused(&self) -> bool {
+        let Some(watch) = &self.supervisor else {
+            return false;
+        };
+        let pid = watch.borrow().last().map(|(_, m)| m.pid);
+        pid.is_some_and(process_stopped)
+    }
+
     /// On every heartbeat: the kept senders reach late subscribers, and a supervisor lost
-    /// for [`ORPHAN_EXIT`] ends the loop.
+    /// for [`ORPHAN_EXIT`] (gone, not paused) ends the loop.
     fn on_heartbeat(&self) -> bool {
         self.beat();
         for s in self.latest.borrow().iter() {
             s.update_connections();
         }
-        if self.supervision() != Supervision::Lost {
+        if self.supervision() != Supervision::Lost || self.supervisor_paused() {
             self.orphaned_since.set(None);
             return false;
         }
@@ -462,21 +473,34 @@ impl NodeHarness {
         let heartbeat = self.every(HEARTBEAT_PERIOD)?;
         let mut failure = None;
         let mut orphaned = false;
-        let run = self.waitset.wait_and_process(|id| {
-            let wake = Wake(id);
-            if wake.fired(&heartbeat) && self.on_heartbeat() {
-                orphaned = true;
-                return CallbackProgression::Stop;
+        let run = loop {
+            let run = self.waitset.wait_and_process(|id| {
+                let wake = Wake(id);
+                if wake.fired(&heartbeat) && self.on_heartbeat() {
+                    orphaned = true;
+                    return CallbackProgression::Stop;
+                }
+                if let Err(e) = handler(&wake) {
+                    failure = Some(e);
+                }
+                if failure.is_some() || self.stop.get() {
+                    CallbackProgression::Stop
+                } else {
+                    CallbackProgression::Continue
+                }
+            });
+            // EINTR without a termination request: the process was stopped and continued
+            // (SIGSTOP or Ctrl-Z, then SIGCONT). Wait again; a SIGINT or SIGTERM shows as a
+            // termination request on the next call.
+            let interrupted = matches!(run, Ok(WaitSetRunResult::Interrupt));
+            if !(interrupted && failure.is_none() && !orphaned && !self.stop.get()) {
+                break run;
             }
-            if let Err(e) = handler(&wake) {
-                failure = Some(e);
-            }
-            if failure.is_some() || self.stop.get() {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
-        });
+            tracing::debug!(
+                "{}: the wait was interrupted; waiting again",
+                self.role.name
+            );
+        };
         if let Some(e) = failure {
             return Err(e);
         }
@@ -488,9 +512,7 @@ impl NodeHarness {
             return Ok(Ended::Orphaned);
         }
         match run {
-            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
-                Ok(Ended::Signal)
-            }
+            Ok(WaitSetRunResult::TerminationRequest) => Ok(Ended::Signal),
             Ok(_) => Ok(Ended::Stopped),
             Err(e) => Err(E::from(waitset_err("event loop", self.role, e))),
         }
@@ -501,6 +523,17 @@ impl Drop for NodeHarness {
     fn drop(&mut self) {
         self.set_state(NodeState::STOPPING);
     }
+}
+
+/// Whether process `pid` exists and is stopped (`T`, or `t` under a tracer).
+fn process_stopped(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        let state = stat
+            .rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().next());
+        matches!(state, Some("T" | "t"))
+    })
 }
 
 /// Follows one node's heartbeat: alive while beats keep coming within a timeout.

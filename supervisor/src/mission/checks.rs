@@ -12,6 +12,16 @@ use std::time::{Duration, Instant};
 impl Mission {
     pub(super) fn check_startup(&mut self) -> Result<()> {
         let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
+        if self.watches.iter().all(|w| w.ready(timeout)) && self.instruction.is_empty() {
+            tracing::info!(
+                "all {} nodes ready after {:.1} s; waiting for an instruction",
+                self.procs.len(),
+                secs(self.launched)
+            );
+            self.phase = Phase::Waiting;
+            self.cpu.start(&self.procs);
+            return Ok(());
+        }
         if self.watches.iter().all(|w| w.ready(timeout)) {
             tracing::info!(
                 "all {} nodes ready after {:.1} s; instruction: {}",

@@ -51,9 +51,11 @@ pub(super) fn prepare(
                 .as_ref()
                 .map(|(e, _)| e.instruction.instruction_text.clone())
         })
+        // A serving launch may wait for its first instruction.
+        .or_else(|| cfg.serve.then(String::new))
         .with_context(|| {
             format!(
-                "{}: no instruction: give --instruction, or `instruction` or `episode` in the config",
+                "{}: no instruction: give --instruction, or `instruction` or `episode` in the config (or `serve: true` to wait for one)",
                 cfg_path.display()
             )
         })?;
@@ -66,7 +68,7 @@ pub(super) fn prepare(
 }
 
 /// What `{bin}`, `{out}` and, with an episode, `{data}`, `{split}`, `{episode}` and
-/// `{scene}` stand for.
+/// `{scene}` stand for; without one, `{scene}` is the config's `scene`.
 fn variables(cfg: &LaunchConfig, scene: Option<&Path>) -> Result<Vars> {
     let mut vars = Vars::default();
     let exe = std::env::current_exe().context("cannot find the supervisor's executable")?;
@@ -77,6 +79,8 @@ fn variables(cfg: &LaunchConfig, scene: Option<&Path>) -> Result<Vars> {
         vars.0.insert("data", e.data.display().to_string());
         vars.0.insert("split", e.split.clone());
         vars.0.insert("episode", e.id.clone());
+        vars.0.insert("scene", scene.display().to_string());
+    } else if let Some(scene) = &cfg.scene {
         vars.0.insert("scene", scene.display().to_string());
     }
     Ok(vars)
@@ -129,6 +133,8 @@ impl Mission {
             watches,
             instruction_tx: node.keep_latest(bus.sender(&names.instruction())?),
             replan_tx: bus.sender(&names.replan())?,
+            mission_tx: node.keep_latest(bus.sender(&names.mission())?),
+            served: Default::default(),
             recorder,
             phase: Phase::Starting,
             launched: now,

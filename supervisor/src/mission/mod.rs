@@ -11,7 +11,8 @@
 //! - `observe`: what each channel's message does to that state (and the recording);
 //! - `supervise`: the processes: exits, restarts, hung nodes;
 //! - `checks`: the start-up check and the mission check (timeout, replans, the result);
-//! - `outputs`: stopping the nodes and writing the report, the picture and the recording.
+//! - `outputs`: stopping the nodes and writing the report, the picture and the recording;
+//! - `serve`: a serving launch's missions, one after another, and the mission channel.
 
 mod checks;
 mod cpu;
@@ -19,6 +20,7 @@ mod launch;
 mod observe;
 mod outputs;
 mod rules;
+mod serve;
 mod supervise;
 
 use crate::config::LaunchConfig;
@@ -28,8 +30,8 @@ use crate::record::Recorder;
 use crate::report::RunReport;
 use anyhow::Result;
 use navone_runtime::ipc::messages::{
-    ControllerStatusMsg, InstructionMsg, NodeState, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
-    VelocityMsg,
+    ControllerStatusMsg, InstructionMsg, MissionStatusMsg, NodeState, NodeStatusMsg, PlanMsg,
+    PoseMsg, ReplanMsg, VelocityMsg,
 };
 use navone_runtime::ipc::{
     Ended, FrameReceiver, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
@@ -63,10 +65,12 @@ struct Inputs {
     camera: Option<FrameReceiver>,
 }
 
-#[derive(PartialEq)]
+#[derive(PartialEq, Clone, Copy)]
 enum Phase {
     Starting,
     Running,
+    /// A serving launch between missions: the robot holds until the next instruction.
+    Waiting,
 }
 
 /// The plan the controller should be following.
@@ -92,6 +96,9 @@ struct Mission {
     /// Kept latest: a restarted planner gets the instruction from the channel's history.
     instruction_tx: Rc<Sender<InstructionMsg>>,
     replan_tx: Sender<ReplanMsg>,
+    /// Where the mission stands, for clients (latest value).
+    mission_tx: Rc<Sender<MissionStatusMsg>>,
+    served: serve::Served,
     recorder: Option<Recorder>,
     phase: Phase,
     launched: Instant,
@@ -134,6 +141,10 @@ pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> R
         event_loop(&node, &inputs, &mut m)
     }));
     match ran {
+        Ok(Ok(Ended::Signal)) if m.cfg.serve => {
+            let why = format!("stopped by a signal after {} missions", m.served.finished);
+            m.end("served", why)
+        }
         Ok(Ok(Ended::Signal)) => m.end("aborted", "interrupted by a signal".into()),
         Ok(Ok(Ended::Stopped | Ended::Orphaned)) => {}
         Ok(Err(e)) => m.end("aborted", format!("{e:#}")),
@@ -203,6 +214,7 @@ fn event_loop(node: &NodeHarness, inputs: &Inputs, m: &mut Mission) -> Result<En
         if wake.fired(&tick) {
             m.tick()?;
             m.keep_safe(node);
+            m.publish_mission()?;
         }
         node.set_state(m.supervisor_state());
         if m.done() {
@@ -239,13 +251,16 @@ impl Mission {
         match self.phase {
             Phase::Starting => self.check_startup(),
             Phase::Running => self.check_mission(),
+            Phase::Waiting => Ok(()),
         }
     }
 
     /// What the supervisor's heartbeat says: `ready` (the robot may move) only while the
-    /// mission runs and every node is up.
+    /// mission runs and every node is up; in a serving launch, only once the mission has its
+    /// plan, so that the controller never drives on an earlier mission's.
     fn supervisor_state(&self) -> NodeState {
-        if self.phase == Phase::Running && self.result.is_none() && self.loop_whole() {
+        let planned = !self.cfg.serve || self.plan.is_some();
+        if self.phase == Phase::Running && self.result.is_none() && self.loop_whole() && planned {
             NodeState::READY
         } else {
             NodeState::HOLDING
@@ -299,7 +314,7 @@ impl Mission {
     }
 
     fn end(&mut self, result: &'static str, reason: String) {
-        if self.result.is_some() {
+        if self.result.is_some() || self.serve_result(result, &reason) {
             return;
         }
         tracing::info!("mission {result}: {reason}");

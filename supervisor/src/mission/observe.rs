@@ -183,6 +183,9 @@ impl Mission {
         self.instruction = text.to_string();
         self.instruction_id = m.id;
         self.report.instruction = self.instruction.clone();
+        if self.cfg.serve && self.phase != Phase::Starting {
+            return self.serve_instruction();
+        }
         if self.phase == Phase::Running {
             self.send_instruction()?;
         }

@@ -27,7 +27,7 @@ impl Mission {
     }
 
     /// The report as it stands, with the figures of the mission so far.
-    fn current_report(&self) -> RunReport {
+    pub(super) fn current_report(&self) -> RunReport {
         let mut r = self.report.clone();
         r.duration_s = if self.phase == Phase::Running {
             self.t()

@@ -105,6 +105,16 @@ pub fn layouts() -> Vec<Layout> {
             reason,
             kind
         }),
+        layout!(MissionStatusMsg {
+            stamp_ns,
+            seq,
+            instruction_id,
+            finished,
+            goal_distance_m,
+            state,
+            reason_len,
+            reason
+        }),
         layout!(RejectCount { count, channel }),
         layout!(NodeStatusMsg {
             stamp_ns,
@@ -154,6 +164,7 @@ pub fn wire_codes() -> BTreeMap<&'static str, BTreeMap<&'static str, u32>> {
         ("ControllerState", table(ControllerState::NAMES)),
         ("ReplanReason", table(ReplanReason::NAMES)),
         ("NodeState", table(NodeState::NAMES)),
+        ("MissionState", table(MissionState::NAMES)),
     ])
 }
 
@@ -168,6 +179,7 @@ pub fn description() -> serde_json::Value {
             "MAX_NODE_NAME": MAX_NODE_NAME,
             "REJECT_SLOTS": REJECT_SLOTS,
             "MAX_CHANNEL_NAME": MAX_CHANNEL_NAME,
+            "MAX_REASON": MAX_REASON,
         },
     })
 }

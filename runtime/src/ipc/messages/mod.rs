@@ -453,6 +453,72 @@ impl NodeStatusMsg {
     }
 }
 
+wire_code! {
+    /// Where the supervisor's mission stands ([`MissionStatusMsg::state`]).
+    MissionState {
+        /// No mission runs: the loop starts, or (a serving launch) waits for an instruction.
+        WAITING = 0 => "waiting",
+        RUNNING = 1 => "running",
+        REACHED = 2 => "reached",
+        FAILED = 3 => "failed",
+        /// Ended by a signal, an error or a node that could not be brought back.
+        ABORTED = 4 => "aborted",
+    }
+}
+
+/// Longest mission status reason, bytes.
+pub const MAX_REASON: usize = 160;
+
+/// The supervisor's mission: published when it changes and once a second, so that clients
+/// (the ROS 2 bridge's `/navone/status`) know how the last instruction ended.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("navone::MissionStatusMsg/v1")]
+#[repr(C)]
+pub struct MissionStatusMsg {
+    pub stamp_ns: u64,
+    pub seq: u64,
+    /// The instruction the mission runs or ran (0 before the first).
+    pub instruction_id: u64,
+    /// Missions ended since the launch.
+    pub finished: u64,
+    /// The robot's distance to the episode's goal, m; NaN where no goal is known.
+    pub goal_distance_m: f64,
+    pub state: MissionState,
+    pub reason_len: u32,
+    /// Why it ended, or what it waits for: UTF-8, `reason_len` bytes.
+    pub reason: [u8; MAX_REASON],
+}
+
+impl MissionStatusMsg {
+    /// A status; a longer reason is cut at a character boundary.
+    pub fn new(state: MissionState, instruction_id: u64, reason: &str) -> Self {
+        let mut n = reason.len().min(MAX_REASON);
+        while !reason.is_char_boundary(n) {
+            n -= 1;
+        }
+        let mut msg = Self {
+            stamp_ns: now_ns(),
+            seq: 0,
+            instruction_id,
+            finished: 0,
+            goal_distance_m: f64::NAN,
+            state,
+            reason_len: n as u32,
+            reason: [0; MAX_REASON],
+        };
+        msg.reason[..n].copy_from_slice(&reason.as_bytes()[..n]);
+        msg
+    }
+
+    pub fn reason(&self) -> Result<&str, MessageError> {
+        let n = (self.reason_len as usize).min(MAX_REASON);
+        std::str::from_utf8(&self.reason[..n]).map_err(|_| MessageError::Invalid {
+            what: "mission status reason",
+            problem: "not UTF-8".into(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -483,6 +549,17 @@ mod tests {
             PlanMsg::new(&many),
             Err(MessageError::TooManyWaypoints { .. })
         ));
+    }
+
+    #[test]
+    fn a_mission_reason_is_cut_at_a_character_boundary() {
+        let m = MissionStatusMsg::new(MissionState::FAILED, 4, &"é".repeat(100));
+        assert_eq!(m.reason().unwrap(), "é".repeat(MAX_REASON / 2));
+        let m = MissionStatusMsg::new(MissionState::REACHED, 4, "reached the goal");
+        assert_eq!(
+            (m.reason().unwrap(), m.state.name()),
+            ("reached the goal", "reached")
+        );
     }
 
     #[test]

@@ -4,8 +4,8 @@
 //! that failed here; the harness rejects it ([`crate::ipc::NodeHarness::reject`]).
 
 use super::{
-    ControllerStatusMsg, InstructionMsg, MessageError, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg,
-    VelocityMsg, MAX_INSTRUCTION_BYTES, MAX_WAYPOINTS,
+    ControllerStatusMsg, InstructionMsg, MessageError, MissionStatusMsg, NodeStatusMsg, PlanMsg,
+    PoseMsg, ReplanMsg, VelocityMsg, MAX_INSTRUCTION_BYTES, MAX_WAYPOINTS,
 };
 use crate::clock::from_the_future;
 
@@ -112,6 +112,20 @@ impl Validate for InstructionMsg {
             });
         }
         self.text().map(|_| ())
+    }
+}
+
+impl Validate for MissionStatusMsg {
+    fn validate(&self, now_ns: u64) -> Result<(), MessageError> {
+        stamp("mission status", self.stamp_ns, now_ns)?;
+        if self.goal_distance_m.is_infinite() || self.goal_distance_m < 0.0 {
+            return Err(MessageError::Invalid {
+                what: "mission status goal distance",
+                problem: format!("{}; expected ≥ 0 or NaN (none)", self.goal_distance_m),
+            });
+        }
+        known("mission state", self.state.is_known(), self.state.0)?;
+        self.reason().map(|_| ())
     }
 }
 
