@@ -70,7 +70,7 @@ pub fn serve(config: &Path) -> Result<()> {
     let mut b = Bridge::new(cfg);
     let ended = node.run(|wake| -> Result<()> {
         if wake.fired(&dds) {
-            b.from_ros(&node, &mut wire, &ports)?;
+            b.take_ros(&node, &mut wire, &ports)?;
         }
         // History that reaches a receiver connected after the last send comes without an
         // event: the tick looks too.
@@ -167,37 +167,10 @@ impl Bridge {
     }
 
     /// Everything DDS brought since the last wake-up.
-    fn from_ros(&mut self, node: &NodeHarness, wire: &mut Wire, ports: &Ports) -> Result<()> {
+    fn take_ros(&mut self, node: &NodeHarness, wire: &mut Wire, ports: &Ports) -> Result<()> {
         wire.clear();
-        let mut moved = false;
-        for sub in [&wire.tf_static, &wire.tf] {
-            drain(sub, |m| {
-                match m
-                    .map_err(|e| e.to_string())
-                    .and_then(|m| self.localisation.tf(&m).map_err(|e| e.to_string()))
-                {
-                    Ok(m) => moved |= m,
-                    Err(why) => node.reject("tf", why),
-                }
-            });
-        }
-        let mut odometry = false;
-        drain(&wire.odom, |m| {
-            let taken = m.and_then(|m| {
-                let stamp = self
-                    .stamps
-                    .to_monotonic(m.header.stamp, wall_ns(), monotonic_ns())
-                    .map_err(|e| format!("odometry {e}"))?;
-                self.localisation
-                    .odometry(&m, stamp)
-                    .map_err(|e| e.to_string())
-            });
-            match taken {
-                Ok(()) => odometry = true,
-                Err(why) => node.reject("odom", why),
-            }
-        });
-        if odometry || moved {
+        let moved = self.take_tf(node, wire);
+        if self.take_odometry(node, wire) || moved {
             self.publish_pose(node, ports)?;
         }
         let mut texts = Vec::new();
@@ -209,6 +182,42 @@ impl Bridge {
             self.instruct(node, ports, text.trim())?;
         }
         Ok(())
+    }
+
+    /// The TF messages; whether `map → odom` moved.
+    fn take_tf(&mut self, node: &NodeHarness, wire: &Wire) -> bool {
+        let mut moved = false;
+        for sub in [&wire.tf_static, &wire.tf] {
+            drain(sub, |m| {
+                let taken = m.and_then(|m| self.localisation.tf(&m).map_err(|e| e.to_string()));
+                match taken {
+                    Ok(m) => moved |= m,
+                    Err(why) => node.reject("tf", why),
+                }
+            });
+        }
+        moved
+    }
+
+    /// The odometry messages, each stamped on arrival; whether one was taken.
+    fn take_odometry(&mut self, node: &NodeHarness, wire: &Wire) -> bool {
+        let mut taken_any = false;
+        drain(&wire.odom, |m| {
+            let taken = m.and_then(|m| {
+                let stamp = self
+                    .stamps
+                    .to_monotonic(m.header.stamp, wall_ns(), monotonic_ns())
+                    .map_err(|e| format!("odometry {e}"))?;
+                self.localisation
+                    .odometry(&m, stamp)
+                    .map_err(|e| e.to_string())
+            });
+            match taken {
+                Ok(()) => taken_any = true,
+                Err(why) => node.reject("odom", why),
+            }
+        });
+        taken_any
     }
 
     fn publish_pose(&mut self, node: &NodeHarness, ports: &Ports) -> Result<()> {

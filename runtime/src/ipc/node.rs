@@ -493,7 +493,8 @@ impl NodeHarness {
             // (SIGSTOP or Ctrl-Z, then SIGCONT). Wait again; a SIGINT or SIGTERM shows as a
             // termination request on the next call.
             let interrupted = matches!(run, Ok(WaitSetRunResult::Interrupt));
-            if !(interrupted && failure.is_none() && !orphaned && !self.stop.get()) {
+            let over = failure.is_some() || orphaned || self.stop.get();
+            if !interrupted || over {
                 break run;
             }
             tracing::debug!(
