@@ -10,7 +10,9 @@ corrects it every 2 s, so `map → odom` is never identity and jumps), integrate
          instruction sent again on `/navone/instruction`, which replaces the mission), then
          the next instruction once it reached its goal, then SIGINT;
   kill:  the supervisor paused for 3 s (SIGSTOP, then SIGCONT) while driving, then killed
-         with SIGKILL.
+         with SIGKILL;
+  episodes: a list of episodes of one house in one serving launch, the base carried to
+         each start in turn (a jump of `map → odom`), for the reached-goal rate over DDS.
 
 Prints one JSON object of what it measured; the Rust test judges it."""
 
@@ -36,7 +38,6 @@ import ros_types as m
 
 RATE_HZ = 50.0
 CMD_TIMEOUT_S = 0.5
-ODOM_SCALE = 1.05
 RELOCALISE_EVERY_S = 2.0
 
 RELIABLE = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10))
@@ -75,7 +76,8 @@ def inverse(a):
 
 
 class Base:
-    def __init__(self, start):
+    def __init__(self, start, drift):
+        self.odom_scale = 1.0 + drift
         self.true = start
         self.map_odom = (1.5, -0.7, 0.6)
         self.odom = compose(inverse(self.map_odom), start)
@@ -89,12 +91,19 @@ class Base:
         x, y, t = self.true
         self.true = (x + v * dt * math.cos(t), y + v * dt * math.sin(t), t + w * dt)
         ox, oy, ot = self.odom
-        vo = v * ODOM_SCALE
+        vo = v * self.odom_scale
         self.odom = (ox + vo * dt * math.cos(ot), oy + vo * dt * math.sin(ot), ot + w * dt)
         if now - self.relocalised_at >= RELOCALISE_EVERY_S:
             self.map_odom = compose(self.true, inverse(self.odom))
             self.relocalised_at = now
         return v != 0.0 or w != 0.0
+
+    def teleport(self, pose):
+        """The robot carried to `pose`: odometry goes on where it was, and the localiser
+        finds it at once (a jump of `map → odom`)."""
+        self.true = pose
+        self.map_odom = compose(self.true, inverse(self.odom))
+        self.cmd = (0.0, 0.0, -1.0)
 
 
 def odometry(pose, frame="odom", child="base_link", t=None):
@@ -150,7 +159,7 @@ class Peer:
         self.plan_r = DataReader(dp, Topic(dp, "rt/navone/plan", m.Path), qos=LATCHED_ALL)
         self.status_r = DataReader(dp, Topic(dp, "rt/navone/status", m.String), qos=LATCHED_ALL)
         x, y, yaw = args.start
-        self.base = Base((x, y, yaw))
+        self.base = Base((x, y, yaw), args.drift)
         self.map = None
         self.plans = 0
         self.statuses = []
@@ -309,6 +318,31 @@ class Peer:
         r["map"] = self.save_map()
         return r
 
+    def episodes(self):
+        """Each episode in turn in one serving launch: the base carried to its start (and
+        relocalised), its instruction sent, the mission's end awaited; where the base
+        stopped against the episode's goal."""
+        with open(self.args.episodes) as f:
+            episodes = json.load(f)
+        self.start_supervisor()
+        self.run_for(90, lambda: self.state() == "waiting" and "instruction" in self.status().get("reason", ""))
+        out = []
+        for e in episodes:
+            self.base.teleport(tuple(e["start"]))
+            self.run_for(1.0)
+            t = time.monotonic()
+            self.instr_w.write(m.String(data=e["instruction"]))
+            ended = lambda: any(s["t"] > t and s["state"] in ("reached", "failed") for s in self.statuses)
+            self.run_for(200, ended)
+            end = next((s for s in self.statuses if s["t"] > t and s["state"] in ("reached", "failed")), {})
+            x, y, _ = self.base.true
+            gx, gy = e["goal"]
+            out.append({"id": e["id"], "state": end.get("state"), "reason": end.get("reason"),
+                        "distance_m": math.hypot(x - gx, y - gy), "duration_s": time.monotonic() - t})
+        self.sup.send_signal(signal.SIGINT)
+        self.run_for(15, lambda: self.sup.poll() is not None)
+        return {"episodes": out, "supervisor_exit": self.sup.poll()}
+
     def kill(self):
         r = {}
         self.start_supervisor()
@@ -357,7 +391,9 @@ def nodes_of(namespace):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--mode", choices=["drive", "kill"], required=True)
+    p.add_argument("--mode", choices=["drive", "kill", "episodes"], required=True)
+    p.add_argument("--episodes", help="episodes mode: a JSON list of {id, start, goal, instruction} (ROS map frame)")
+    p.add_argument("--drift", type=float, default=0.05, help="odometry's speed error (0.05: 5 %%)")
     p.add_argument("--start", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
                    help="the base's pose in the ROS map frame")
     p.add_argument("--instruction", default="", help="the instruction sent again on /navone/instruction while driving")
@@ -371,7 +407,7 @@ def main():
     peer = Peer(args)
     peer.cmds_seen = []
     try:
-        result = peer.drive() if args.mode == "drive" else peer.kill()
+        result = {"drive": peer.drive, "kill": peer.kill, "episodes": peer.episodes}[args.mode]()
     finally:
         if getattr(peer, "sup", None) is not None and peer.sup.poll() is None:
             peer.sup.send_signal(signal.SIGINT)

@@ -11,12 +11,24 @@ use std::path::Path;
 use std::process::Command;
 
 /// The loop of the main job with the ROS 2 bridge in place of the simulated robot.
-fn launch_text(ns: &str, episode: &str, out: &Path) -> String {
+/// The replan rules of both loops of a comparison.
+const REPLAN: &str =
+    "(trigger: CrossTrack(max_m: 0.5, dwell_s: 1.0), kind: reextract, cooldown_s: 2.0),
+        (trigger: NoProgress(window_s: 15.0, min_m: 0.2), kind: network, cooldown_s: 15.0)";
+
+/// What a serving launch plans on: an episode's house (and its instruction first), or a
+/// house alone (instructions only from ROS 2).
+enum Source<'a> {
+    Episode(&'a str),
+    Scene(&'a Path),
+}
+
+fn launch_text(ns: &str, source: Source, out: &Path) -> String {
     let root = workspace();
     format!(
         r#"(
     namespace: "{ns}",
-    episode: Some((data: "{data}", split: "val_unseen", id: "{episode}")),
+    {source}
     out: "{out}",
     serve: true,
     mission_timeout_s: 150.0,
@@ -29,12 +41,15 @@ fn launch_text(ns: &str, episode: &str, out: &Path) -> String {
         (name: "controller", command: "{{bin}}/navone-controller", args: ["serve", "--config", "{controller}"]),
         (name: "ros2", command: "{{bin}}/navone-ros2", args: ["serve", "--config", "{bridge}"]),
     ],
-    replan: [
-        (trigger: CrossTrack(max_m: 0.5, dwell_s: 1.0), kind: reextract, cooldown_s: 2.0),
-        (trigger: NoProgress(window_s: 15.0, min_m: 0.2), kind: network, cooldown_s: 15.0),
-    ],
+    replan: [{REPLAN}],
 )"#,
-        data = dataset().display(),
+        source = match source {
+            Source::Episode(id) => format!(
+                r#"episode: Some((data: "{}", split: "val_unseen", id: "{id}")),"#,
+                dataset().display()
+            ),
+            Source::Scene(dir) => format!(r#"scene: Some("{}"),"#, dir.display()),
+        },
         out = out.display(),
         ckpt = root.join("models/navone-tiny.safetensors").display(),
         controller = root.join("configs/controller.ron").display(),
@@ -43,16 +58,9 @@ fn launch_text(ns: &str, episode: &str, out: &Path) -> String {
 }
 
 /// Runs the peer in a private network namespace (loopback up, multicast routed on it) with
-/// the supervisor it starts, and returns what it measured.
-fn peer(
-    py: &str,
-    mode: &str,
-    start: [f64; 3],
-    texts: [&str; 2],
-    ns: &str,
-    cfg: &Path,
-    out: &Path,
-) -> serde_json::Value {
+/// `args` (its mode first, then what that mode needs) and the supervisor on `cfg` it starts,
+/// and returns what it measured.
+fn peer(py: &str, cfg: &Path, out: &Path, args: &[String]) -> serde_json::Value {
     std::fs::create_dir_all(out).unwrap();
     let root = workspace();
     let user_ns = if unsafe { libc::geteuid() } == 0 {
@@ -70,11 +78,9 @@ fn peer(
         ])
         .arg(py)
         .arg(root.join("tests/ros2/base.py"))
-        .args(["--mode", mode, "--instruction", texts[0], "--next-instruction", texts[1]])
-        .args(["--namespace", ns, "--out"])
+        .args(args)
+        .arg("--out")
         .arg(out)
-        .arg("--start")
-        .args(start.map(|v| v.to_string()))
         .arg("--")
         .arg(binary("navone-supervisor"))
         .arg(cfg)
@@ -83,6 +89,7 @@ fn peer(
         .current_dir(root.join("tests/ros2"))
         .output()
         .expect("unshare starts");
+    let mode = &args[1];
     let log =
         std::fs::read_to_string(out.join(format!("supervisor-{mode}.log"))).unwrap_or_default();
     assert!(
@@ -178,16 +185,19 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
 
     let ns = namespace("ros2");
     let cfg = tmp.path().join("ros2.ron");
-    std::fs::write(&cfg, launch_text(&ns, id, &tmp.path().join("run"))).unwrap();
-    let r = peer(
-        &py,
-        "drive",
-        start_ros,
-        texts,
-        &ns,
+    std::fs::write(
         &cfg,
-        &tmp.path().join("peer"),
-    );
+        launch_text(&ns, Source::Episode(id), &tmp.path().join("run")),
+    )
+    .unwrap();
+    let args = |mode: &str, ns: &str| {
+        let mut a: Vec<String> = ["--mode", mode, "--namespace", ns].map(String::from).into();
+        a.extend(["--instruction", texts[0], "--next-instruction", texts[1]].map(String::from));
+        a.push("--start".into());
+        a.extend(start_ros.map(|v| v.to_string()));
+        a
+    };
+    let r = peer(&py, &cfg, &tmp.path().join("peer"), &args("drive", &ns));
     eprintln!("drive: {r}");
     assert_eq!(r["driving"], true, "{r}");
     let cells = std::fs::read(tmp.path().join("peer/map.bin")).unwrap();
@@ -265,16 +275,12 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
 
     let ns = namespace("ros2_kill");
     let cfg = tmp.path().join("ros2-kill.ron");
-    std::fs::write(&cfg, launch_text(&ns, id, &tmp.path().join("kill"))).unwrap();
-    let r = peer(
-        &py,
-        "kill",
-        start_ros,
-        texts,
-        &ns,
+    std::fs::write(
         &cfg,
-        &tmp.path().join("peer-kill"),
-    );
+        launch_text(&ns, Source::Episode(id), &tmp.path().join("kill")),
+    )
+    .unwrap();
+    let r = peer(&py, &cfg, &tmp.path().join("peer-kill"), &args("kill", &ns));
     eprintln!("kill: {r}");
     assert_eq!(r["driving"], true, "{r}");
     let paused = r["zero_after_pause_s"]
@@ -318,4 +324,136 @@ fn strings(v: &serde_json::Value) -> Vec<&str> {
         .iter()
         .filter_map(|s| s.as_str())
         .collect()
+}
+
+/// The house's first `n` `val_unseen` episodes, which must lie at consecutive positions of
+/// the split (a batch takes a range), and the first one's position.
+fn episodes_of_first_house(n: usize) -> (usize, Vec<navone_runtime::Episode>) {
+    let layout = DatasetLayout::new(dataset());
+    let all: Vec<_> = episode_ids(dataset(), "val_unseen")
+        .iter()
+        .map(|id| layout.episode("val_unseen", id).unwrap())
+        .collect();
+    let scene = &all[0].scene_id;
+    let at: Vec<usize> = (0..all.len())
+        .filter(|&i| &all[i].scene_id == scene)
+        .take(n)
+        .collect();
+    assert_eq!(
+        at,
+        (at[0]..at[0] + n).collect::<Vec<_>>(),
+        "not consecutive"
+    );
+    (at[0], at.iter().map(|&i| all[i].clone()).collect())
+}
+
+#[test]
+fn the_reached_goal_rate_over_dds_is_the_simulated_loops_on_the_same_episodes() {
+    // Four in CI; NAVONE_DDS_EPISODES=N for a larger comparison.
+    let n: usize = std::env::var("NAVONE_DDS_EPISODES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(4);
+    let root = workspace();
+    let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
+    let py = env
+        .lines()
+        .last()
+        .expect("the environment's python")
+        .to_string();
+    let _one = one_mission_at_a_time();
+    let (first, episodes) = episodes_of_first_house(n);
+    let tmp = tempfile::tempdir().unwrap();
+
+    // The simulated loop: a closed-loop batch over the same episodes.
+    let first_id = episodes[0].episode_id.to_string();
+    let mut sim = Launch::new(&namespace("ros2_sim"), &first_id, &tmp.path().join("sim"));
+    sim.replan = REPLAN.into();
+    let cfg = tmp.path().join("sim.ron");
+    std::fs::write(&cfg, sim.text()).unwrap();
+    let batch = tmp.path().join("batch.json");
+    run_ok(
+        Command::new(binary("navone-supervisor"))
+            .arg(&cfg)
+            .args([
+                "--episodes",
+                &format!("val_unseen:{first}-{}", first + n - 1),
+                "--report",
+            ])
+            .arg(&batch),
+    );
+    let b: serde_json::Value = serde_json::from_slice(&std::fs::read(&batch).unwrap()).unwrap();
+    let in_sim: Vec<(String, bool, f64)> = b["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let id = e["episode_id"].as_str().unwrap().to_string();
+            (
+                id,
+                e["success"] == true,
+                e["navigation_error"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+
+    // Over DDS: one serving launch on the house, the base carried to each start in turn.
+    let layout = DatasetLayout::new(dataset());
+    let list: Vec<serde_json::Value> = episodes
+        .iter()
+        .map(|e| {
+            let start = e.start_pose().unwrap();
+            let p = zup::point(start.position_xyz());
+            let g = zup::point(e.goal_position());
+            serde_json::json!({
+                "id": e.episode_id.to_string(),
+                "start": [p[0], p[1], start.yaw()],
+                "goal": [g[0], g[1]],
+                "instruction": e.instruction.instruction_text,
+            })
+        })
+        .collect();
+    let file = tmp.path().join("episodes.json");
+    std::fs::write(&file, serde_json::to_string(&list).unwrap()).unwrap();
+    let ns = namespace("ros2_eps");
+    let cfg = tmp.path().join("dds.ron");
+    let scene = layout.scene_dir(&episodes[0].scene_id);
+    std::fs::write(
+        &cfg,
+        launch_text(&ns, Source::Scene(&scene), &tmp.path().join("dds")),
+    )
+    .unwrap();
+    let start = &list[0]["start"];
+    let mut args: Vec<String> = ["--mode", "episodes", "--namespace", &ns, "--drift", "0"]
+        .map(String::from)
+        .into();
+    args.extend([
+        "--episodes".to_string(),
+        file.display().to_string(),
+        "--start".into(),
+    ]);
+    args.extend((0..3).map(|i| start[i].to_string()));
+    let r = peer(&py, &cfg, &tmp.path().join("peer-eps"), &args);
+    assert_eq!(r["supervisor_exit"], 0, "{r}");
+    let over_dds: Vec<(String, bool, f64)> = r["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let d = e["distance_m"].as_f64().unwrap();
+            (
+                e["id"].as_str().unwrap().to_string(),
+                d <= navone_runtime::SUCCESS_DISTANCE_M,
+                d,
+            )
+        })
+        .collect();
+    for ((id, s, ne), (id2, d, dist)) in in_sim.iter().zip(&over_dds) {
+        assert_eq!(id, id2);
+        eprintln!("episode {id}: simulated loop {s} ({ne:.2} m), over DDS {d} ({dist:.2} m)");
+    }
+    let count = |v: &[(String, bool, f64)]| v.iter().filter(|e| e.1).count() as i64;
+    let (a, b) = (count(&in_sim), count(&over_dds));
+    eprintln!("reached: {a} of {n} in the simulated loop, {b} of {n} over DDS");
+    assert!((a - b).abs() <= 1, "{a} against {b}: {r}");
 }
