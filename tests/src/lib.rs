@@ -44,6 +44,16 @@ pub fn run_ok(cmd: &mut Command) -> String {
     String::from_utf8(out.stdout).expect("UTF-8 output")
 }
 
+/// The python of the project's Python environment, which `scripts/python-env.sh` makes on
+/// first use (PyPI's packages under pip's hash checking).
+pub fn python() -> String {
+    let out = run_ok(&mut Command::new(workspace().join("scripts/python-env.sh")));
+    out.lines()
+        .last()
+        .expect("the environment's python")
+        .to_string()
+}
+
 /// Generates a small dataset (seed 5, scale 0.02) into `dir`.
 pub fn small_dataset(dir: &Path) {
     run_ok(

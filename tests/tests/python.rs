@@ -11,12 +11,7 @@ use std::process::Command;
 #[test]
 fn the_python_client_reads_a_live_loop_and_instructs_it_to_the_goal() {
     let root = workspace();
-    let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
-    let py = env
-        .lines()
-        .last()
-        .expect("the environment's python")
-        .to_string();
+    let py = python();
     // Run from the workspace root, so that `navone` is the installed package.
     run_ok(
         Command::new(&py)

@@ -153,13 +153,7 @@ fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) 
 
 #[test]
 fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_every_fault() {
-    let root = workspace();
-    let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
-    let py = env
-        .lines()
-        .last()
-        .expect("the environment's python")
-        .to_string();
+    let py = python();
     let _one = one_mission_at_a_time();
     let ids = navone_episodes();
     let id = ids.last().unwrap();
@@ -354,13 +348,7 @@ fn the_reached_goal_rate_over_dds_is_the_simulated_loops_on_the_same_episodes() 
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(4);
-    let root = workspace();
-    let env = run_ok(&mut Command::new(root.join("scripts/python-env.sh")));
-    let py = env
-        .lines()
-        .last()
-        .expect("the environment's python")
-        .to_string();
+    let py = python();
     let _one = one_mission_at_a_time();
     let (first, episodes) = episodes_of_first_house(n);
     let tmp = tempfile::tempdir().unwrap();

@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 impl Mission {
     pub(super) fn check_startup(&mut self) -> Result<()> {
         let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
-        if self.watches.iter().all(|w| w.ready(timeout)) && self.instruction.is_empty() {
+        let ready = self.watches.iter().all(|w| w.ready(timeout));
+        if ready && self.instruction.is_empty() {
             tracing::info!(
                 "all {} nodes ready after {:.1} s; waiting for an instruction",
                 self.procs.len(),
@@ -22,7 +23,7 @@ impl Mission {
             self.cpu.start(&self.procs);
             return Ok(());
         }
-        if self.watches.iter().all(|w| w.ready(timeout)) {
+        if ready {
             tracing::info!(
                 "all {} nodes ready after {:.1} s; instruction: {}",
                 self.procs.len(),

@@ -169,7 +169,8 @@ impl Mission {
     }
 
     /// An instruction another client sent (a script re-tasking the robot) becomes the
-    /// mission's: its plans are the ones watched and its goal the one to reach. Once running,
+    /// mission's: its plans are the ones watched and its goal the one to reach (in a serving
+    /// launch it starts the next mission, ending the one that runs). Once running,
     /// the supervisor sends it again as its own, so that a restarted planner finds this one in
     /// the channel's history (the running planner skips an id it has).
     pub(super) fn on_instruction(&mut self, m: &InstructionMsg) -> Result<()> {
@@ -180,6 +181,9 @@ impl Mission {
             return Ok(());
         };
         tracing::info!("instruction {} from another client: {text}", m.id);
+        if self.cfg.serve && self.phase == Phase::Running {
+            self.serve_result("replaced", "a new instruction replaced it");
+        }
         self.instruction = text.to_string();
         self.instruction_id = m.id;
         self.report.instruction = self.instruction.clone();

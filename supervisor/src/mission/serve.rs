@@ -69,12 +69,9 @@ impl Mission {
         true
     }
 
-    /// A client's instruction starts the next mission of a serving launch (ending the one
-    /// that runs, if one does).
+    /// A client's instruction (already the mission's) starts the next mission of a serving
+    /// launch.
     pub(super) fn serve_instruction(&mut self) -> Result<()> {
-        if self.phase == Phase::Running {
-            self.serve_result("replaced", "a new instruction replaced it");
-        }
         let now = Instant::now();
         self.phase = Phase::Running;
         self.started = now;
