@@ -26,6 +26,8 @@ pub enum PlanError {
     Extract(#[from] ExtractError),
     #[error("planner {planner}: {problem}")]
     Planner { planner: String, problem: String },
+    #[error("goal ({x:.2}, {z:.2}) lies off the map")]
+    GoalOffMap { x: f64, z: f64 },
 }
 
 /// A plan in the world frame.
@@ -68,6 +70,37 @@ impl Plan {
         let occ = traversable(map.occ.as_raw(), unknown);
         let on = (map.transform(), w, h, map.meta.floor_y);
         Self::extract_on(extractor, on, occ, path_prob, goal_prob, start, cost)
+    }
+
+    /// The shortest way from `start` to a given world point on `map`'s observed free cells
+    /// (a goal without language): a certain goal at that point's cell and a uniform path
+    /// belief, so the extractor's inflation alone keeps the way clear; a goal off the free
+    /// space is snapped as a predicted one is.
+    pub fn to_point(
+        extractor: &mut Extractor,
+        map: &TopDownMap,
+        start: &Pose,
+        goal: [f64; 3],
+    ) -> Result<Plan, PlanError> {
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let p = map.transform().world_to_pixel(goal[0], goal[2]);
+        if !map.contains(p) {
+            return Err(PlanError::GoalOffMap {
+                x: goal[0],
+                z: goal[2],
+            });
+        }
+        let mut goal_prob = vec![0f32; w * h];
+        goal_prob[p.row as usize * w + p.col as usize] = 1.0;
+        let maps = (vec![1f32; w * h], goal_prob);
+        Self::extract(
+            extractor,
+            map,
+            maps,
+            start,
+            CostModel::Geometric,
+            UnknownCells::Lethal,
+        )
     }
 
     /// A* again from `start` on this plan's probability maps and occupancy: the same

@@ -98,14 +98,15 @@ class ControllerStatusMsg(ctypes.Structure):
     ]
 
 
-@_named("navone::InstructionMsg/v3")
+@_named("navone::InstructionMsg/v4")
 class InstructionMsg(ctypes.Structure):
     _fields_ = [
         ("stamp_ns", u64),
         ("id", u64),
+        ("goal", f64 * 3),  # [x, y, z] when has_goal is 1: a goal without words
+        ("has_goal", u32),
         ("len", u32),
         ("text", u8 * MAX_INSTRUCTION_BYTES),
-        ("_pad", u32),
     ]
 
 

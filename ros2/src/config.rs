@@ -31,6 +31,9 @@ pub struct Topics {
     pub tf_static: String,
     /// In: `std_msgs/String`, one instruction a message.
     pub instruction: String,
+    /// In: `geometry_msgs/PoseStamped` in the map frame (RViz's "2D Goal Pose"): drive
+    /// there without language.
+    pub goal_pose: String,
     /// Out: `geometry_msgs/Twist` (or `TwistStamped`, see [`BridgeConfig::cmd_vel_stamped`]).
     pub cmd_vel: String,
     /// Out: `nav_msgs/OccupancyGrid` (transient local).
@@ -50,6 +53,7 @@ impl Default for Topics {
             tf: "/tf".into(),
             tf_static: "/tf_static".into(),
             instruction: "/navone/instruction".into(),
+            goal_pose: "/goal_pose".into(),
             cmd_vel: "/cmd_vel".into(),
             map: "/map".into(),
             plan: "/navone/plan".into(),
@@ -133,6 +137,7 @@ impl BridgeConfig {
             ("topics.tf", &t.tf),
             ("topics.tf_static", &t.tf_static),
             ("topics.instruction", &t.instruction),
+            ("topics.goal_pose", &t.goal_pose),
             ("topics.cmd_vel", &t.cmd_vel),
             ("topics.map", &t.map),
             ("topics.plan", &t.plan),

@@ -1,4 +1,4 @@
-//! The robot's pose in the map from REP 105's two transforms: `map → odom` from whatever
+//! The robot's pose in the map from REP 105's two transforms (and a goal pose's point): `map → odom` from whatever
 //! localiser publishes it on `/tf` (AMCL, slam_toolbox; identity while there is none) and
 //! `odom → base_link` from the odometry. The pose is their product, turned into the loop's
 //! Habitat frame at this one place ([`navone_runtime::recording::zup`]). A new `map → odom`
@@ -59,6 +59,17 @@ fn frame(what: &'static str, found: &str, expected: &str) -> Result<(), PoseErro
             expected: expected.into(),
         }),
     }
+}
+
+/// A goal pose (RViz's "2D Goal Pose") as a point of the loop's world; refused unless it is
+/// in the map frame and finite. Its heading is not kept: the robot stops where it arrives.
+pub fn goal_point(m: &ros::PoseStamped, map_frame: &str) -> Result<[f64; 3], PoseError> {
+    frame("goal pose", &m.header.frame_id, map_frame)?;
+    let p = &m.pose.position;
+    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+        return Err(PoseError::NotFinite { what: "goal pose" });
+    }
+    Ok(zup::point_back([p.x, p.y, 0.0]))
 }
 
 pub struct Localisation {
@@ -217,6 +228,30 @@ mod tests {
         assert!(!l
             .tf(&map_odom(0.0, 2.0, std::f64::consts::FRAC_PI_2))
             .unwrap());
+    }
+
+    #[test]
+    fn a_goal_pose_in_the_map_frame_is_a_world_point_on_the_floor() {
+        let mut g = PoseStamped {
+            header: header("map"),
+            pose: Pose {
+                position: [2.0, -1.0, 0.3].into(),
+                orientation: yaw_q(1.0),
+            },
+        };
+        // ROS (2, −1) is Habitat x = 1, z = −2; the height is the floor's.
+        assert_eq!(super::goal_point(&g, "map"), Ok([1.0, 0.0, -2.0]));
+        g.header.frame_id = "odom".into();
+        assert!(matches!(
+            super::goal_point(&g, "map"),
+            Err(PoseError::Frame { .. })
+        ));
+        g.header.frame_id = "map".into();
+        g.pose.position.x = f64::NAN;
+        assert!(matches!(
+            super::goal_point(&g, "map"),
+            Err(PoseError::NotFinite { .. })
+        ));
     }
 
     #[test]

@@ -1,8 +1,9 @@
 //! `navone-ros2 serve`: the bridge node. One event loop wakes on the loop's channels, on the
 //! DDS poll set ([`Wire::fd`]) and on a 50 Hz tick:
 //!
-//! - ROS 2 → loop: odometry and TF become the pose ([`Localisation`]); each instruction
-//!   becomes an instruction of the loop (the supervisor adopts it).
+//! - ROS 2 → loop: odometry and TF become the pose ([`Localisation`]); each instruction,
+//!   and each goal pose (as an instruction that gives its goal as a point), becomes an
+//!   instruction of the loop (the supervisor adopts it).
 //! - loop → ROS 2: commands become `cmd_vel` ([`CommandGate`]); the map, the plan and its
 //!   goal go out as they change; the status (the supervisor's mission, the plan, the
 //!   controller) on change and once a second.
@@ -14,7 +15,7 @@
 
 use crate::command::{CommandGate, Out};
 use crate::config::BridgeConfig;
-use crate::localisation::Localisation;
+use crate::localisation::{goal_point, Localisation};
 use crate::stamp::{ros_time, StampLimits};
 use crate::status::{Inputs, Mission};
 use crate::wire::{domain_from_env, drain, CmdVel, Wire};
@@ -173,15 +174,44 @@ impl Bridge {
         if self.take_odometry(node, wire) || moved {
             self.publish_pose(node, ports)?;
         }
+        if self.take_instructions(node, wire, ports)? {
+            // The user sees `planning` at once, not a tick later.
+            self.status(node, wire);
+        }
+        Ok(())
+    }
+
+    /// The instructions and goal poses; whether one was taken.
+    fn take_instructions(
+        &mut self,
+        node: &NodeHarness,
+        wire: &Wire,
+        ports: &Ports,
+    ) -> Result<bool> {
         let mut texts = Vec::new();
         drain(&wire.instruction, |m| match m {
             Ok(m) => texts.push(m.data),
             Err(why) => node.reject("instruction", why),
         });
+        let mut goals = Vec::new();
+        drain(&wire.goal_pose, |m| {
+            let goal =
+                m.and_then(|m| goal_point(&m, &self.cfg.frames.map).map_err(|e| e.to_string()));
+            match goal {
+                Ok(g) => goals.push(g),
+                Err(why) => node.reject("goal_pose", why),
+            }
+        });
+        let taken = !texts.is_empty() || !goals.is_empty();
         for text in texts {
-            self.instruct(node, ports, text.trim())?;
+            self.instruct(node, ports, text.trim(), None)?;
         }
-        Ok(())
+        for goal in goals {
+            let [x, y, _] = zup::point(goal);
+            let text = format!("go to ({x:.2}, {y:.2}) in {}", self.cfg.frames.map);
+            self.instruct(node, ports, &text, Some(goal))?;
+        }
+        Ok(taken)
     }
 
     /// The TF messages; whether `map → odom` moved.
@@ -242,12 +272,24 @@ impl Bridge {
         Ok(())
     }
 
-    fn instruct(&mut self, node: &NodeHarness, ports: &Ports, text: &str) -> Result<()> {
+    /// An instruction (or, with `goal`, a goal pose said in words) for the loop.
+    fn instruct(
+        &mut self,
+        node: &NodeHarness,
+        ports: &Ports,
+        text: &str,
+        goal: Option<[f64; 3]>,
+    ) -> Result<()> {
         if text.is_empty() {
             node.reject("instruction", "an empty instruction");
             return Ok(());
         }
-        match InstructionMsg::new(navone_runtime::ipc::messages::now_ns(), text) {
+        let id = navone_runtime::ipc::messages::now_ns();
+        let msg = match goal {
+            Some(g) => InstructionMsg::to_goal(id, text, g),
+            None => InstructionMsg::new(id, text),
+        };
+        match msg {
             Ok(m) => {
                 tracing::info!("ros2: instruction: {text}");
                 ports.instruction.send(m)?;

@@ -4,8 +4,8 @@
 //!
 //! QoS: drivers publish odometry reliable or best effort ("sensor data"), so it is read best
 //! effort, which matches both; `/tf` the same; `/tf_static` reliable and transient local, to
-//! get the transforms published before the bridge started. Instructions are reliable and
-//! volatile: a restarted bridge never runs an old one again. Out, `cmd_vel` is reliable;
+//! get the transforms published before the bridge started. Instructions and goal poses are
+//! reliable and volatile: a restarted bridge never runs an old one again. Out, `cmd_vel` is reliable;
 //! the map, plan, goal and status are reliable and transient local, so that RViz or
 //! `ros2 topic echo` started later sees the current ones.
 
@@ -73,6 +73,7 @@ pub struct Wire {
     pub tf: Subscription<TfMessage>,
     pub tf_static: Subscription<TfMessage>,
     pub instruction: Subscription<StringMsg>,
+    pub goal_pose: Subscription<PoseStamped>,
     pub cmd_vel: CmdVel,
     pub map: Publisher<OccupancyGrid>,
     pub plan: Publisher<Path>,
@@ -127,6 +128,12 @@ impl Wire {
             tf: make.subscription(&t.tf, "tf2_msgs", "TFMessage", best_effort())?,
             tf_static: make.subscription(&t.tf_static, "tf2_msgs", "TFMessage", latched())?,
             instruction: make.subscription(&t.instruction, "std_msgs", "String", reliable())?,
+            goal_pose: make.subscription(
+                &t.goal_pose,
+                "geometry_msgs",
+                "PoseStamped",
+                reliable(),
+            )?,
             cmd_vel,
             map: make.publisher(&t.map, "nav_msgs", "OccupancyGrid", latched())?,
             plan: make.publisher(&t.plan, "nav_msgs", "Path", latched())?,
@@ -150,6 +157,8 @@ impl Wire {
         r.register(&mut self.tf_static, Token(2), Interest::READABLE)
             .map_err(err)?;
         r.register(&mut self.instruction, Token(3), Interest::READABLE)
+            .map_err(err)?;
+        r.register(&mut self.goal_pose, Token(4), Interest::READABLE)
             .map_err(err)?;
         Ok(())
     }

@@ -8,7 +8,8 @@ corrects it every 2 s, so `map → odom` is never identity and jumps), integrate
   drive: a serving launch's missions: the first with faults on the way (odometry silent
          for 1.5 s, a burst of NaN, future-stamped and wrongly framed odometry, the
          instruction sent again on `/navone/instruction`, which replaces the mission), then
-         the next instruction once it reached its goal, then SIGINT;
+         the next instruction once it reached its goal, then a goal pose without words
+         (`/goal_pose`), then SIGINT;
   kill:  the supervisor paused for 3 s (SIGSTOP, then SIGCONT) while driving, then killed
          with SIGKILL;
   episodes: a list of episodes of one house in one serving launch, the base carried to
@@ -153,6 +154,7 @@ class Peer:
         self.odom_w = DataWriter(dp, Topic(dp, "rt/odom", m.Odometry), qos=RELIABLE)
         self.tf_w = DataWriter(dp, Topic(dp, "rt/tf", m.TFMessage), qos=RELIABLE)
         self.instr_w = DataWriter(dp, Topic(dp, "rt/navone/instruction", m.String), qos=RELIABLE)
+        self.goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", m.PoseStamped), qos=RELIABLE)
         self.cmds = Commands()
         self.cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", m.Twist), qos=RELIABLE, listener=self.cmds)
         self.map_r = DataReader(dp, Topic(dp, "rt/map", m.OccupancyGrid), qos=LATCHED)
@@ -300,6 +302,18 @@ class Peer:
                      and self.state() in ("reached", "failed"))
         r["states_after_next"] = [s["state"] for s in self.statuses if s["t"] > t]
         r["next_status"] = self.status()
+        # A goal pose, as RViz's "2D Goal Pose" sends it: no words.
+        gx, gy = self.args.goal_pose
+        t = time.monotonic()
+        goal = m.PoseStamped(header=m.Header(stamp=stamp(), frame_id="map"),
+                             pose=m.Pose(position=m.Point(x=gx, y=gy), orientation=yaw_q(0.0)))
+        self.goal_w.write(goal)
+        done = lambda: any(s["t"] > t and s["state"] in ("reached", "failed")
+                           and s["instruction"].startswith("go to (") for s in self.statuses)
+        self.run_for(200, done)
+        r["goal_status"] = self.status()
+        x, y, _ = self.base.true
+        r["goal_pose_distance_m"] = math.hypot(x - gx, y - gy)
         self.run_for(1.0)
         r["moving_while_waiting"] = self.moving_cmd_after(time.monotonic() - 0.5)
         self.sup.send_signal(signal.SIGINT)
@@ -398,6 +412,8 @@ def main():
                    help="the base's pose in the ROS map frame")
     p.add_argument("--instruction", default="", help="the instruction sent again on /navone/instruction while driving")
     p.add_argument("--next-instruction", default="", help="the instruction sent once the first mission reached its goal")
+    p.add_argument("--goal-pose", type=float, nargs=2, default=[0.0, 0.0], metavar=("X", "Y"),
+                   help="drive mode: the goal pose sent last (ROS map frame)")
     p.add_argument("--namespace", required=True, help="the loop's namespace (to find its nodes)")
     p.add_argument("--out", required=True, help="folder for the map and the supervisor's log")
     p.add_argument("supervisor", nargs=argparse.REMAINDER, help="-- and the supervisor's command")

@@ -189,6 +189,9 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
         a.extend(["--instruction", texts[0], "--next-instruction", texts[1]].map(String::from));
         a.push("--start".into());
         a.extend(start_ros.map(|v| v.to_string()));
+        // The goal pose: back where the first mission started.
+        a.push("--goal-pose".into());
+        a.extend(start_ros[..2].iter().map(|v| v.to_string()));
         a
     };
     let r = peer(&py, &cfg, &tmp.path().join("peer"), &args("drive", &ns));
@@ -233,6 +236,13 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
     );
     assert_eq!(r["next_status"]["state"], "reached", "{r}");
     assert_eq!(r["next_status"]["instruction"], texts[1], "{r}");
+    // The goal pose: planned without words, driven, reached where it was.
+    assert_eq!(r["goal_status"]["state"], "reached", "{r}");
+    let off = r["goal_pose_distance_m"].as_f64().unwrap();
+    assert!(
+        off < 0.5,
+        "the base stopped {off:.2} m from the goal pose: {r}"
+    );
     assert_eq!(
         r["moving_while_waiting"], false,
         "the robot holds between missions: {r}"
@@ -259,7 +269,16 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
         .iter()
         .map(|m| m["result"].as_str().unwrap())
         .collect();
-    assert_eq!(missions, ["replaced", "reached", "reached"], "{report}");
+    assert_eq!(
+        missions,
+        ["replaced", "reached", "reached", "reached"],
+        "{report}"
+    );
+    let last = &report["missions"][3];
+    assert!(
+        last["instruction"].as_str().unwrap().starts_with("go to ("),
+        "{last}"
+    );
     let lat = &r["latency_ms"];
     eprintln!(
         "cmd_vel after the newest odometry: p50 {} ms, p99 {} ms over {} commands; \

@@ -141,6 +141,7 @@ impl Mission {
             started: now,
             instruction: p.instruction,
             instruction_id: now_ns(),
+            instruction_goal: None,
             instruction_sent: None,
             goal: p
                 .episode

@@ -105,6 +105,8 @@ struct Mission {
     started: Instant,
     instruction: String,
     instruction_id: u64,
+    /// The point the instruction gives as its goal, when it gives one (no words to read).
+    instruction_goal: Option<[f64; 3]>,
     instruction_sent: Option<Instant>,
     goal: Option<[f64; 3]>,
     map: Option<(TopDownMap, u64)>,

@@ -186,9 +186,13 @@ impl Mission {
         }
         self.instruction = text.to_string();
         self.instruction_id = m.id;
+        self.instruction_goal = m.goal();
         self.report.instruction = self.instruction.clone();
         if self.cfg.serve && self.phase != Phase::Starting {
             return self.serve_instruction();
+        }
+        if let Some(goal) = self.instruction_goal {
+            self.goal = Some(goal);
         }
         if self.phase == Phase::Running {
             self.send_instruction()?;
@@ -197,7 +201,10 @@ impl Mission {
     }
 
     pub(super) fn send_instruction(&mut self) -> Result<()> {
-        let msg = InstructionMsg::new(self.instruction_id, &self.instruction)?;
+        let msg = match self.instruction_goal {
+            Some(goal) => InstructionMsg::to_goal(self.instruction_id, &self.instruction, goal)?,
+            None => InstructionMsg::new(self.instruction_id, &self.instruction)?,
+        };
         if let Some(r) = self.recorder.as_mut() {
             r.instruction(&msg);
         }

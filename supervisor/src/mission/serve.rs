@@ -77,8 +77,9 @@ impl Mission {
         self.started = now;
         self.plan = None;
         self.status = None;
-        // The episode's goal belongs to the episode's instruction alone.
-        self.goal = None;
+        // The episode's goal belongs to the episode's instruction alone; a goal given as a
+        // point is the mission's.
+        self.goal = self.instruction_goal;
         self.rules = super::rules::Rules::new(self.cfg.replan.clone(), now);
         self.requests = Requests {
             next_id: self.requests.next_id,

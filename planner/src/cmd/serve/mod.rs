@@ -129,7 +129,8 @@ struct Inputs {
     /// The map is newer than the last one handed to the worker to prepare.
     map_unprepared: bool,
     pose: Option<Pose>,
-    instruction: Option<(u64, Arc<str>)>,
+    /// The instruction: its id, its words and, for a goal given as a point, that point.
+    instruction: Option<(u64, Arc<str>, Option<[f64; 3]>)>,
     /// A request that came before the map, pose or model were there.
     pending: Option<Request>,
 }
@@ -205,7 +206,7 @@ impl Inputs {
             return;
         };
         tracing::info!("planner: instruction {}: {text}", msg.id);
-        self.instruction = Some((msg.id, text.into()));
+        self.instruction = Some((msg.id, text.into(), msg.goal()));
         self.pending = Some(Request {
             id: 0,
             reason: ReplanReason::INSTRUCTION,
@@ -227,7 +228,7 @@ impl Inputs {
             return Ok(());
         };
         node.set_state(NodeState::READY);
-        let (Some(request), Some((instruction_id, text))) = (self.pending, &self.instruction)
+        let (Some(request), Some((instruction_id, text, goal))) = (self.pending, &self.instruction)
         else {
             return Ok(());
         };
@@ -235,6 +236,7 @@ impl Inputs {
         let job = Job::Plan(PlanJob {
             instruction_id: *instruction_id,
             text: text.clone(),
+            goal: *goal,
             request,
             map: map.clone(),
             map_seq: *map_seq,

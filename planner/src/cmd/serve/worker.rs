@@ -1,6 +1,7 @@
 //! The planner node's worker: it loads the planner, then turns jobs into plans on the plan
 //! channel. Queued plan jobs are folded into the newest (a network request among them wins);
-//! a `reextract` job on the cached prediction's map and instruction re-runs only A*. A new
+//! a `reextract` job on the cached prediction's map and instruction re-runs only A*; an
+//! instruction that gives its goal as a point is planned by A* to it, without the network. A new
 //! map is prepared (the planner's work on the map alone) as it arrives, after any plan
 //! queued before it, so that the next plan on it does not wait for that work. The
 //! frontier explorer answers by the request's reason instead: an arrival asks for the next
@@ -32,6 +33,8 @@ pub enum Job {
 pub struct PlanJob {
     pub instruction_id: u64,
     pub text: Arc<str>,
+    /// A goal given as a point (no words to read): A* to it, no network.
+    pub goal: Option<[f64; 3]>,
     pub request: Request,
     pub map: Arc<TopDownMap>,
     pub map_seq: u64,
@@ -195,9 +198,8 @@ impl Planning {
                 return;
             }
         }
-        if let (Mode::Follow { cache, .. }, PlanKind::NETWORK, Some(plan)) =
-            (&mut self.mode, kind, plan)
-        {
+        let fresh = matches!(kind, PlanKind::NETWORK | PlanKind::GOAL);
+        if let (Mode::Follow { cache, .. }, true, Some(plan)) = (&mut self.mode, fresh, plan) {
             *cache = Some(Cache {
                 instruction_id: job.instruction_id,
                 map_seq: job.map_seq,
@@ -225,6 +227,10 @@ impl Planning {
                 if let Some(c) = reusable.filter(|_| job.request.kind == PlanKind::REEXTRACT) {
                     let plan = c.plan.reextract(extractor, &job.pose, cost)?;
                     return Ok((Some(plan), PlanKind::REEXTRACT));
+                }
+                if let Some(goal) = job.goal {
+                    let plan = Plan::to_point(extractor, &job.map, &job.pose, goal)?;
+                    return Ok((Some(plan), PlanKind::GOAL));
                 }
                 let req = PlanRequest {
                     map: &job.map,

@@ -94,9 +94,10 @@ pub fn layouts() -> Vec<Layout> {
         layout!(InstructionMsg {
             stamp_ns,
             id,
+            goal,
+            has_goal,
             len,
-            text,
-            _pad
+            text
         }),
         layout!(ReplanMsg {
             stamp_ns,

@@ -169,6 +169,8 @@ wire_code! {
         EXPLORE = 2 => "explore",
         /// Exploration is over: one waypoint, where the robot is; nothing more to drive.
         EXPLORED = 3 => "explored",
+        /// A* from the pose to a goal the instruction gave as a point (no network).
+        GOAL = 4 => "goal",
     }
 }
 
@@ -311,17 +313,20 @@ fn text_of(bytes: &[u8]) -> &str {
     std::str::from_utf8(&bytes[..n]).unwrap_or("")
 }
 
-/// An instruction in plain language.
+/// An instruction in plain language, or a goal to drive to without language (what a ROS 2
+/// user's "2D Goal Pose" sends): then `has_goal` is 1, `goal` is the world point and the
+/// text says it in words for the logs.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("navone::InstructionMsg/v3")]
+#[type_name("navone::InstructionMsg/v4")]
 #[repr(C)]
 pub struct InstructionMsg {
     pub stamp_ns: u64,
     pub id: u64,
+    /// `[x, y, z]`, world frame, when `has_goal` is 1.
+    pub goal: [f64; 3],
+    pub has_goal: u32,
     pub len: u32,
     pub text: [u8; MAX_INSTRUCTION_BYTES],
-    /// Explicit, so that the struct has no padding and its bytes are all defined.
-    pub _pad: u32,
 }
 
 impl InstructionMsg {
@@ -333,12 +338,25 @@ impl InstructionMsg {
         let mut msg = Self {
             stamp_ns: now_ns(),
             id,
+            goal: [0.0; 3],
+            has_goal: 0,
             len: text.len() as u32,
             text: [0; MAX_INSTRUCTION_BYTES],
-            _pad: 0,
         };
         msg.text[..text.len()].copy_from_slice(text.as_bytes());
         Ok(msg)
+    }
+
+    /// A goal to drive to, with `text` saying so for the logs.
+    pub fn to_goal(id: u64, text: &str, goal: [f64; 3]) -> Result<Self, MessageError> {
+        let mut msg = Self::new(id, text)?;
+        (msg.goal, msg.has_goal) = (goal, 1);
+        Ok(msg)
+    }
+
+    /// The goal, when this is a goal and not words.
+    pub fn goal(&self) -> Option<[f64; 3]> {
+        (self.has_goal == 1).then_some(self.goal)
     }
 
     pub fn text(&self) -> Result<&str, MessageError> {
@@ -527,6 +545,12 @@ mod tests {
     fn instruction_round_trips_and_refuses_overlong_text() {
         let m = InstructionMsg::new(3, "go to the fridge, then stop").unwrap();
         assert_eq!(m.text().unwrap(), "go to the fridge, then stop");
+        assert_eq!(m.goal(), None);
+        let g = InstructionMsg::to_goal(4, "go to (1.0, 2.0)", [2.0, 0.0, -1.0]).unwrap();
+        assert_eq!(
+            (g.goal(), g.text().unwrap()),
+            (Some([2.0, 0.0, -1.0]), "go to (1.0, 2.0)")
+        );
         let long = "a".repeat(MAX_INSTRUCTION_BYTES + 1);
         assert_eq!(
             InstructionMsg::new(1, &long).unwrap_err(),

@@ -106,6 +106,15 @@ impl Validate for ControllerStatusMsg {
 impl Validate for InstructionMsg {
     fn validate(&self, now_ns: u64) -> Result<(), MessageError> {
         stamp("instruction", self.stamp_ns, now_ns)?;
+        if self.has_goal > 1 {
+            return Err(MessageError::Invalid {
+                what: "instruction has_goal",
+                problem: format!("{}; expected 0 or 1", self.has_goal),
+            });
+        }
+        if let Some(goal) = self.goal() {
+            finite("instruction goal", &goal)?;
+        }
         if self.len as usize > MAX_INSTRUCTION_BYTES {
             return Err(MessageError::InstructionTooLong {
                 len: self.len as usize,
