@@ -35,8 +35,8 @@
 //! `ready`, and a node whose supervisor has been gone for [`ORPHAN_EXIT`] ends itself
 //! (on a robot a node may have been started by another launcher, so it cannot rely on dying
 //! with its parent). A supervisor that is only paused (SIGSTOP, Ctrl-Z) is not gone: the
-//! nodes hold until it continues. Latest-value senders ([`NodeHarness::keep_latest`]) reach late
-//! subscribers within a heartbeat period.
+//! nodes hold until it continues. Latest-value senders ([`NodeHarness::keep_latest`]) reach
+//! late subscribers within a heartbeat period.
 
 use super::bus::{Bus, IpcError, Latest, Names, Receiver, SliceReceiver};
 use super::messages::{now_ns, NodeState, NodeStatusMsg, RejectCount, Validate, MAX_CHANNEL_NAME};
