@@ -383,6 +383,19 @@ impl Bridge {
         if !due {
             return;
         }
+        // Each change of state or reason goes to the log too: what the bridge waits for.
+        let said = self
+            .status
+            .as_ref()
+            .map(|(l, _)| (l.state, l.reason.as_str()));
+        if said != Some((s.state, s.reason.as_str())) {
+            tracing::info!(
+                "ros2: {}{}{}",
+                s.state,
+                if s.reason.is_empty() { "" } else { ": " },
+                s.reason
+            );
+        }
         let data = serde_json::to_string(&s).unwrap_or_default();
         if let Err(e) = wire.status.publish(StringMsg { data }) {
             tracing::warn!("ros2: status not sent: {e:?}");

@@ -9,6 +9,9 @@ use anyhow::Result;
 use navone_runtime::ipc::messages::ControllerState;
 use std::time::{Duration, Instant};
 
+/// How often the start-up says which nodes it still waits for, s.
+const STARTUP_SAY_S: f64 = 10.0;
+
 impl Mission {
     pub(super) fn check_startup(&mut self) -> Result<()> {
         let timeout = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
@@ -35,14 +38,25 @@ impl Mission {
             self.cpu.start(&self.procs);
             return self.send_instruction();
         }
+        let waiting: Vec<&str> = self
+            .procs
+            .iter()
+            .zip(&self.watches)
+            .filter(|(_, w)| !w.ready(timeout))
+            .map(|(p, _)| p.cfg.name.as_str())
+            .collect();
+        // Never a silent wait: every 10 s, who is not ready yet.
+        let tens = (secs(self.launched) / STARTUP_SAY_S) as u64;
+        if tens > self.startup_said {
+            self.startup_said = tens;
+            tracing::info!(
+                "waiting for {} to say ready ({:.0} of {} s; each node's log says why)",
+                waiting.join(", "),
+                secs(self.launched),
+                self.cfg.ready_timeout_s
+            );
+        }
         if secs(self.launched) > self.cfg.ready_timeout_s {
-            let waiting: Vec<&str> = self
-                .procs
-                .iter()
-                .zip(&self.watches)
-                .filter(|(_, w)| !w.ready(timeout))
-                .map(|(p, _)| p.cfg.name.as_str())
-                .collect();
             let why = format!(
                 "not ready within {} s: {}",
                 self.cfg.ready_timeout_s,

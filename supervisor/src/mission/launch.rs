@@ -138,6 +138,7 @@ impl Mission {
             recorder,
             phase: Phase::Starting,
             launched: now,
+            startup_said: 0,
             started: now,
             instruction: p.instruction,
             instruction_id: now_ns(),

@@ -102,6 +102,8 @@ struct Mission {
     recorder: Option<Recorder>,
     phase: Phase,
     launched: Instant,
+    /// How many 10 s steps of the start-up have been logged.
+    startup_said: u64,
     started: Instant,
     instruction: String,
     instruction_id: u64,
