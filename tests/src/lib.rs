@@ -45,13 +45,18 @@ pub fn run_ok(cmd: &mut Command) -> String {
 }
 
 /// The python of the project's Python environment, which `scripts/python-env.sh` makes on
-/// first use (PyPI's packages under pip's hash checking).
+/// first use (PyPI's packages under pip's hash checking). Once per test binary: two tests
+/// that ran the script at once would install the package over each other.
 pub fn python() -> String {
-    let out = run_ok(&mut Command::new(workspace().join("scripts/python-env.sh")));
-    out.lines()
-        .last()
-        .expect("the environment's python")
-        .to_string()
+    static PY: OnceLock<String> = OnceLock::new();
+    PY.get_or_init(|| {
+        let out = run_ok(&mut Command::new(workspace().join("scripts/python-env.sh")));
+        out.lines()
+            .last()
+            .expect("the environment's python")
+            .to_string()
+    })
+    .clone()
 }
 
 /// Generates a small dataset (seed 5, scale 0.02) into `dir`.
