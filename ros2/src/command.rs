@@ -1,10 +1,15 @@
 //! What goes out on `cmd_vel`. The controller's command goes to the base while it holds (its
 //! deadline is ahead) and the loop may move the robot (the supervisor says `ready` and the
-//! odometry is fresh); a command beyond the limits is refused. Whenever a command stops
+//! odometry is fresh); a command beyond the limits, or whose deadline lies more than 1 s
+//! ahead, is refused. Whenever a command stops
 //! holding without a successor, or the loop may no longer move the robot, one zero Twist
 //! goes out, so that a base whose own timeout is long stops all the same.
 
 use navone_runtime::ipc::messages::VelocityMsg;
+
+/// A command whose deadline lies further ahead than this is refused, ns: as a base driver
+/// does, so that a command can never keep the robot moving long after its sender is gone.
+pub const MAX_HORIZON_NS: u64 = 1_000_000_000;
 
 /// What to publish now.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +47,11 @@ impl CommandGate {
                 "command ({:.3} m/s, {:.3} rad/s) beyond the limits ({} m/s, {} rad/s)",
                 c.v, c.w, self.max_v, self.max_w
             );
+            return (self.halt(), Some(why));
+        }
+        if c.deadline_ns > now.saturating_add(MAX_HORIZON_NS) {
+            let ahead = (c.deadline_ns - now) as f64 * 1e-9;
+            let why = format!("command deadline {ahead:.3} s ahead; at most 1 s");
             return (self.halt(), Some(why));
         }
         if !allowed || now >= c.deadline_ns {
@@ -124,6 +134,15 @@ mod tests {
             g.command(&cmd(0.3, 0.0, 500 * MS), 40 * MS, false).0,
             Out::Nothing
         );
+    }
+
+    #[test]
+    fn a_deadline_too_far_ahead_is_refused_and_stops_the_base() {
+        let mut g = CommandGate::new(1.0, 2.0);
+        g.command(&cmd(0.3, 0.0, 500 * MS), 0, true);
+        let (out, why) = g.command(&cmd(0.3, 0.0, 5_000 * MS), 10 * MS, true);
+        assert_eq!(out, Out::Zero);
+        assert!(why.unwrap().contains("deadline"));
     }
 
     #[test]
