@@ -82,11 +82,46 @@ impl Default for Frames {
     }
 }
 
+/// An RGB-D camera whose frames go to the live mapper: a colour image, its calibration and a
+/// depth image registered to it (same size and stamp, as RealSense's `aligned_depth_to_color`
+/// and OAK's `stereo/depth` aligned to RGB give). The camera's pose comes from TF, the
+/// colour image's frame to the robot's base (usually on `/tf_static`).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraTopics {
+    /// In: `sensor_msgs/Image`, `rgb8` or `bgr8` (rectified).
+    pub image: String,
+    /// In: `sensor_msgs/CameraInfo` of the colour image (its `k` is taken).
+    pub camera_info: String,
+    /// In: `sensor_msgs/Image`, `16UC1` (mm) or `32FC1` (m), registered to the colour image.
+    pub depth: String,
+    /// Colour and depth stamps further apart than this are not one frame, s.
+    pub max_pair_dt_s: f64,
+    /// At most about this many frames a second go to the mapper, Hz: a frame stamped less
+    /// than 0.8 / this after the last one is skipped (the mapper needs a few a second).
+    pub max_rate_hz: f64,
+}
+
+impl Default for CameraTopics {
+    fn default() -> Self {
+        Self {
+            image: "/camera/color/image_raw".into(),
+            camera_info: "/camera/color/camera_info".into(),
+            depth: "/camera/aligned_depth_to_color/image_raw".into(),
+            max_pair_dt_s: 0.02,
+            max_rate_hz: 10.0,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
     pub topics: Topics,
     pub frames: Frames,
+    /// An RGB-D camera for the live mapper (`Some(())` takes the RealSense names); `None`:
+    /// no camera (the map comes from a scene folder).
+    pub camera: Option<CameraTopics>,
     /// Publish `geometry_msgs/TwistStamped` on `cmd_vel` (Jazzy's `diff_drive_controller`)
     /// instead of `Twist`.
     pub cmd_vel_stamped: bool,
@@ -106,6 +141,7 @@ impl Default for BridgeConfig {
         Self {
             topics: Topics::default(),
             frames: Frames::default(),
+            camera: None,
             cmd_vel_stamped: false,
             odom_timeout_s: 0.3,
             max_future_s: 0.5,
@@ -132,6 +168,14 @@ impl BridgeConfig {
             expected,
         };
         let t = &self.topics;
+        let camera = self.camera.as_ref();
+        let camera_topics = camera.into_iter().flat_map(|c| {
+            [
+                ("camera.image", &c.image),
+                ("camera.camera_info", &c.camera_info),
+                ("camera.depth", &c.depth),
+            ]
+        });
         for (field, name) in [
             ("topics.odom", &t.odom),
             ("topics.tf", &t.tf),
@@ -143,7 +187,10 @@ impl BridgeConfig {
             ("topics.plan", &t.plan),
             ("topics.goal", &t.goal),
             ("topics.status", &t.status),
-        ] {
+        ]
+        .into_iter()
+        .chain(camera_topics)
+        {
             if ros2_client::Name::parse(name).is_err() || !name.starts_with('/') {
                 return Err(bad(
                     field,
@@ -172,7 +219,14 @@ impl BridgeConfig {
             ("max_age_s", self.max_age_s),
             ("max_v", self.max_v),
             ("max_w", self.max_w),
-        ] {
+        ]
+        .into_iter()
+        .chain(camera.into_iter().flat_map(|c| {
+            [
+                ("camera.max_pair_dt_s", c.max_pair_dt_s),
+                ("camera.max_rate_hz", c.max_rate_hz),
+            ]
+        })) {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(field, v.to_string(), "a positive number"));
             }
@@ -224,5 +278,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("frames.base"), "{e}");
+        let e = load(r#"(camera: Some((depth: "depth")))"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("camera.depth"), "{e}");
+        let e = load("(camera: Some((max_rate_hz: 0.0)))")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("camera.max_rate_hz"), "{e}");
+    }
+
+    #[test]
+    fn a_camera_is_off_unless_asked_for_and_takes_realsense_names() {
+        assert_eq!(load("()").unwrap().camera, None);
+        let c = load("(camera: Some(()))").unwrap().camera.unwrap();
+        assert_eq!(c.image, "/camera/color/image_raw");
+        assert_eq!(c.depth, "/camera/aligned_depth_to_color/image_raw");
     }
 }

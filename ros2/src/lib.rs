@@ -2,13 +2,17 @@
 //! base, anything Nav2 drives) by speaking DDS itself (`ros2-client`, pure Rust: no ROS
 //! installation). Odometry and TF in become the loop's pose, instructions in become the
 //! loop's instructions; the controller's commands go out on `cmd_vel`, the map, the plan, its
-//! goal and the mission's status go out for RViz and scripts. It depends on the runtime only;
+//! goal and the mission's status go out for RViz and scripts; an RGB-D camera's frames, placed
+//! by TF and the odometry at their stamps, go to the live mapper. It depends on the runtime only;
 //! frames turn between ROS's Z-up and the loop's Y-up in `navone_runtime::recording::zup`.
 
+pub mod camera;
 pub mod command;
 pub mod config;
+pub mod history;
 pub mod localisation;
 pub mod serve;
 pub mod stamp;
 pub mod status;
+pub mod tf_tree;
 pub mod wire;

@@ -8,6 +8,8 @@
 //! `transform_tolerance`), so only the odometry's stamp decides how fresh the pose is.
 
 use crate::config::Frames;
+use crate::history::{HistoryError, OdomHistory};
+use crate::stamp::ros_ns;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use navone_runtime::recording::ros_msgs::{self as ros, Odometry, TfMessage};
 use navone_runtime::recording::zup;
@@ -30,7 +32,7 @@ pub enum PoseError {
 
 /// A ROS position and orientation as a rigid transform, refused when not finite or when the
 /// quaternion is not (close to) unit length.
-fn isometry(
+pub(crate) fn isometry(
     what: &'static str,
     t: &ros::Vector3,
     q: &ros::Quaternion,
@@ -77,6 +79,8 @@ pub struct Localisation {
     map_odom: Option<Isometry3<f64>>,
     /// `odom → base_link` and its monotonic stamp.
     odom_base: Option<(Isometry3<f64>, u64)>,
+    /// `odom → base_link` of the last seconds by ROS stamp (for camera frames).
+    history: OdomHistory,
 }
 
 impl Localisation {
@@ -85,6 +89,7 @@ impl Localisation {
             frames,
             map_odom: None,
             odom_base: None,
+            history: OdomHistory::default(),
         }
     }
 
@@ -95,7 +100,15 @@ impl Localisation {
         let p = &m.pose.pose;
         let t = isometry("odometry pose", &p.position, &p.orientation)?;
         self.odom_base = Some((t, stamp_ns));
+        self.history.push(ros_ns(m.header.stamp), t);
         Ok(())
+    }
+
+    /// `map → base_link` when the robot was where it was at ROS time `ros_ns` (the newest
+    /// `map → odom` with the odometry of that moment).
+    pub fn base_at(&self, ros_ns: u64) -> Result<Isometry3<f64>, HistoryError> {
+        let odom_base = self.history.at(ros_ns)?;
+        Ok(self.map_odom.unwrap_or_else(Isometry3::identity) * odom_base)
     }
 
     /// Takes the `map → odom` of a TF message, if it holds one; other transforms are not the
@@ -138,6 +151,17 @@ impl Localisation {
         let rotation = zup::orientation_back([q.i, q.j, q.k, q.w]);
         Some((Pose::from_r2r(position, rotation)?, stamp))
     }
+}
+
+/// A camera's optical frame in the ROS map (`map → optical`) as frames carry its pose: in
+/// the loop's world, its axes still optical.
+pub fn optical_pose(map_optical: &Isometry3<f64>) -> Option<Pose> {
+    let v = map_optical.translation.vector;
+    let q = map_optical.rotation.into_inner();
+    Pose::from_r2r(
+        zup::point_back([v.x, v.y, v.z]),
+        zup::optical_orientation_back([q.i, q.j, q.k, q.w]),
+    )
 }
 
 #[cfg(test)]

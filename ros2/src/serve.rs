@@ -4,6 +4,9 @@
 //! - ROS 2 → loop: odometry and TF become the pose ([`Localisation`]); each instruction,
 //!   and each goal pose (as an instruction that gives its goal as a point), becomes an
 //!   instruction of the loop (the supervisor adopts it).
+//! - ROS 2 → loop, with a camera: each colour image with its registered depth becomes a
+//!   camera frame for the live mapper, placed where the camera was at the image's stamp
+//!   (the odometry then, `map → odom`, and the mount from TF) ([`CameraInput`]).
 //! - loop → ROS 2: commands become `cmd_vel` ([`CommandGate`]); the map, the plan and its
 //!   goal go out as they change; the status (the supervisor's mission, the plan, the
 //!   controller) on change and once a second.
@@ -13,17 +16,21 @@
 //! dropped. The bridge says `ready` once odometry flows. On every way out that runs code
 //! (SIGINT, SIGTERM, the supervisor lost) a zero Twist goes out before it ends.
 
+use crate::camera::{CameraInput, Pair};
 use crate::command::{CommandGate, Out};
 use crate::config::BridgeConfig;
-use crate::localisation::{goal_point, Localisation};
-use crate::stamp::{ros_time, StampLimits};
+use crate::localisation::{goal_point, optical_pose, Localisation};
+use crate::stamp::{ros_ns, ros_time, StampLimits};
 use crate::status::{Inputs, Mission};
+use crate::tf_tree::TfTree;
 use crate::wire::{domain_from_env, drain, CmdVel, Wire};
 use anyhow::{Context, Result};
 use navone_runtime::clock::{monotonic_ns, wall_ns};
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{InstructionMsg, NodeState, PoseMsg, MAX_INSTRUCTION_BYTES};
-use navone_runtime::ipc::{ForeignFd, NodeHarness, NodeRole, Sender, Supervision};
+use navone_runtime::ipc::messages::{
+    frame_payload_len, InstructionMsg, NodeState, PoseMsg, MAX_INSTRUCTION_BYTES,
+};
+use navone_runtime::ipc::{ForeignFd, FrameSender, NodeHarness, NodeRole, Sender, Supervision};
 use navone_runtime::recording::encode;
 use navone_runtime::recording::ros_msgs::{Header, PoseStamped, StringMsg, Twist, TwistStamped};
 use navone_runtime::recording::{zup, BASE_FRAME};
@@ -127,10 +134,21 @@ struct Ports {
     instruction: Sender<InstructionMsg>,
 }
 
+/// The camera's frames on their way to the mapper.
+struct CameraFeed {
+    input: CameraInput,
+    /// The camera channel's publisher, made for the calibrated size.
+    sender: Option<(FrameSender, (u32, u32))>,
+    sent: u64,
+}
+
 struct Bridge {
     cfg: BridgeConfig,
     stamps: StampLimits,
     localisation: Localisation,
+    /// The robot's own transforms (the camera's mount).
+    tf_tree: TfTree,
+    camera: Option<CameraFeed>,
     gate: CommandGate,
     mission: Mission,
     seq: u64,
@@ -145,6 +163,12 @@ impl Bridge {
         Self {
             stamps: StampLimits::new(cfg.max_future_s, cfg.max_age_s),
             localisation: Localisation::new(cfg.frames.clone()),
+            tf_tree: TfTree::default(),
+            camera: cfg.camera.as_ref().map(|c| CameraFeed {
+                input: CameraInput::new(c.max_pair_dt_s, c.max_rate_hz),
+                sender: None,
+                sent: 0,
+            }),
             gate: CommandGate::new(cfg.max_v, cfg.max_w),
             mission: Mission::default(),
             seq: 0,
@@ -178,7 +202,48 @@ impl Bridge {
             // The user sees `planning` at once, not a tick later.
             self.status(node, wire);
         }
+        self.take_camera(node, wire)?;
         Ok(())
+    }
+
+    /// The camera's calibration and images; a frame to the mapper when a pair is complete.
+    fn take_camera(&mut self, node: &NodeHarness, wire: &Wire) -> Result<()> {
+        let (Some(subs), Some(feed)) = (&wire.camera, &mut self.camera) else {
+            return Ok(());
+        };
+        let input = &mut feed.input;
+        drain(&subs.info, |m| {
+            if let Err(why) = m.and_then(|m| input.info(&m).map_err(|e| e.to_string())) {
+                node.reject("camera_info", why);
+            }
+        });
+        drain(&subs.image, |m| {
+            if let Err(why) = m.and_then(|m| input.colour(m).map_err(|e| e.to_string())) {
+                node.reject("camera.image", why);
+            }
+        });
+        drain(&subs.depth, |m| {
+            if let Err(why) = m.and_then(|m| input.depth(m).map_err(|e| e.to_string())) {
+                node.reject("camera.depth", why);
+            }
+        });
+        let Some(pair) = input.pair() else {
+            return Ok(());
+        };
+        let placed = camera_pose(
+            &self.stamps,
+            &self.localisation,
+            &self.tf_tree,
+            &self.cfg,
+            &pair,
+        );
+        match placed {
+            Ok((pose, stamp_ns)) => feed.send(node, &pose, stamp_ns),
+            Err(why) => {
+                node.reject("camera", why);
+                Ok(())
+            }
+        }
     }
 
     /// The instructions and goal poses; whether one was taken.
@@ -217,9 +282,15 @@ impl Bridge {
     /// The TF messages; whether `map → odom` moved.
     fn take_tf(&mut self, node: &NodeHarness, wire: &Wire) -> bool {
         let mut moved = false;
+        let camera = self.camera.is_some();
         for sub in [&wire.tf_static, &wire.tf] {
             drain(sub, |m| {
-                let taken = m.and_then(|m| self.localisation.tf(&m).map_err(|e| e.to_string()));
+                let taken = m.and_then(|m| {
+                    if camera {
+                        self.tf_tree.insert(&m).map_err(|e| e.to_string())?;
+                    }
+                    self.localisation.tf(&m).map_err(|e| e.to_string())
+                });
                 match taken {
                     Ok(m) => moved |= m,
                     Err(why) => node.reject("tf", why),
@@ -375,6 +446,12 @@ impl Bridge {
             localised: self.localisation.localised(),
             pose: self.localisation.pose().map(|(p, _)| p),
             rejected: node.rejected(),
+            camera: self
+                .cfg
+                .camera
+                .as_ref()
+                .zip(self.camera.as_ref())
+                .map(|(c, f)| (c.image.as_str(), f.sent)),
         });
         let due = self
             .status
@@ -401,5 +478,60 @@ impl Bridge {
             tracing::warn!("ros2: status not sent: {e:?}");
         }
         self.status = Some((s, Instant::now()));
+    }
+}
+
+/// Where the camera was when it took `pair` (its optical frame in the loop's world), and
+/// the frame's monotonic stamp: the odometry at that stamp, the newest `map → odom`, and
+/// the mount from TF.
+fn camera_pose(
+    stamps: &StampLimits,
+    localisation: &Localisation,
+    tf: &TfTree,
+    cfg: &BridgeConfig,
+    pair: &Pair,
+) -> Result<(navone_runtime::Pose, u64), String> {
+    let stamp_ns = stamps
+        .to_monotonic(pair.stamp, wall_ns(), monotonic_ns())
+        .map_err(|e| format!("camera frame {e}"))?;
+    let base = localisation
+        .base_at(ros_ns(pair.stamp))
+        .map_err(|e| format!("camera frame {e}"))?;
+    let mount = tf
+        .lookup(&cfg.frames.base, &pair.frame_id)
+        .map_err(|e| e.to_string())?;
+    let pose = optical_pose(&(base * mount)).ok_or("camera pose is not finite")?;
+    Ok((pose, stamp_ns))
+}
+
+impl CameraFeed {
+    /// The frame last paired, from `pose`, to the mapper (the channel made for the camera's
+    /// size on the first frame, and again if the calibration changes size).
+    fn send(
+        &mut self,
+        node: &NodeHarness,
+        pose: &navone_runtime::Pose,
+        stamp_ns: u64,
+    ) -> Result<()> {
+        let Some(view) = self.input.view(stamp_ns as f64 * 1e-9, pose) else {
+            return Ok(());
+        };
+        let size = (view.camera.width, view.camera.height);
+        if self.sender.as_ref().is_none_or(|(_, s)| *s != size) {
+            let bytes = frame_payload_len(size.0, size.1, false).context("camera size")?;
+            let tx = node.bus().frame_sender(&node.names().camera(), bytes)?;
+            tracing::info!(
+                "ros2: camera frames ({}×{}) go to the mapper",
+                size.0,
+                size.1
+            );
+            self.sender = Some((tx, size));
+        }
+        let (tx, _) = self.sender.as_ref().expect("made above");
+        self.sent += 1;
+        if let Err(e) = tx.send_frame(&view, self.sent) {
+            tracing::warn!("ros2: camera frame {} not sent: {e}", self.sent);
+        }
+        Ok(())
     }
 }

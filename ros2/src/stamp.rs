@@ -45,7 +45,7 @@ impl StampLimits {
                 nanosec: stamp.nanosec,
             });
         }
-        let ros = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        let ros = ros_ns(stamp);
         if ros > wall_now.saturating_add(self.max_future_ns) {
             return Err(StampError::Future {
                 ahead_s: (ros - wall_now) as f64 * 1e-9,
@@ -61,6 +61,11 @@ impl StampLimits {
         }
         Ok(mono_now.saturating_sub(age))
     }
+}
+
+/// A ROS stamp in nanoseconds (a negative one as 0).
+pub fn ros_ns(stamp: Time) -> u64 {
+    (stamp.sec.max(0) as u64) * 1_000_000_000 + stamp.nanosec as u64
 }
 
 /// A wall-clock time in nanoseconds as a ROS stamp.

@@ -23,6 +23,9 @@ pub struct Status {
     pub localised: bool,
     /// Messages from ROS 2 the bridge refused since it started.
     pub rejected: u64,
+    /// Camera frames sent to the live mapper (absent without a camera).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_frames: Option<u64>,
 }
 
 /// What the bridge knows of the mission.
@@ -43,6 +46,8 @@ pub struct Inputs<'a> {
     pub localised: bool,
     pub pose: Option<Pose>,
     pub rejected: u64,
+    /// The camera's colour topic and the frames sent to the mapper, with a camera.
+    pub camera: Option<(&'a str, u64)>,
 }
 
 impl Mission {
@@ -87,6 +92,7 @@ impl Mission {
             distance_to_goal_m: distance,
             localised: i.localised,
             rejected: i.rejected,
+            camera_frames: i.camera.map(|(_, n)| n),
         }
     }
 
@@ -98,7 +104,14 @@ impl Mission {
             );
         }
         if !i.map {
-            return ("waiting", "waiting for the map".into());
+            let why = match i.camera {
+                None => "waiting for the map".into(),
+                Some((topic, 0)) => format!("waiting for the map: no camera frame yet on {topic}"),
+                Some((_, n)) => {
+                    format!("waiting for the map ({n} camera frames sent to the mapper)")
+                }
+            };
+            return ("waiting", why);
         }
         if self.instruction.is_none() {
             return (
@@ -145,6 +158,7 @@ mod tests {
             localised: false,
             pose: Some(Pose::from_yaw(0.0, 0.0, 0.0, 0.0)),
             rejected: 0,
+            camera: None,
         }
     }
 
@@ -156,6 +170,20 @@ mod tests {
             "waiting for odometry on /odom"
         );
         assert_eq!(m.status(&inputs(true, false)).reason, "waiting for the map");
+        let camera = |n| Inputs {
+            camera: Some(("/camera/color/image_raw", n)),
+            ..inputs(true, false)
+        };
+        assert_eq!(
+            m.status(&camera(0)).reason,
+            "waiting for the map: no camera frame yet on /camera/color/image_raw"
+        );
+        let s = m.status(&camera(12));
+        assert_eq!(
+            s.reason,
+            "waiting for the map (12 camera frames sent to the mapper)"
+        );
+        assert_eq!(s.camera_frames, Some(12));
         let s = m.status(&inputs(true, true));
         assert_eq!(
             (s.state, s.reason.as_str()),

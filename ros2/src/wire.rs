@@ -5,13 +5,15 @@
 //! QoS: drivers publish odometry reliable or best effort ("sensor data"), so it is read best
 //! effort, which matches both; `/tf` the same; `/tf_static` reliable and transient local, to
 //! get the transforms published before the bridge started. Instructions and goal poses are
-//! reliable and volatile: a restarted bridge never runs an old one again. Out, `cmd_vel` is reliable;
+//! reliable and volatile: a restarted bridge never runs an old one again. A camera's images
+//! and calibration are read best effort, with room for the newest two images only. Out, `cmd_vel` is reliable;
 //! the map, plan, goal and status are reliable and transient local, so that RViz or
 //! `ros2 topic echo` started later sees the current ones.
 
 use crate::config::BridgeConfig;
 use navone_runtime::recording::ros_msgs::{
-    OccupancyGrid, Odometry, Path, PoseStamped, StringMsg, TfMessage, Twist, TwistStamped,
+    CameraInfo, Image, OccupancyGrid, Odometry, Path, PoseStamped, StringMsg, TfMessage, Twist,
+    TwistStamped,
 };
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -68,12 +70,20 @@ pub enum CmdVel {
     Stamped(Publisher<TwistStamped>),
 }
 
+/// An RGB-D camera's topics, read best effort (sensor data), which matches every driver.
+pub struct CameraSubs {
+    pub image: Subscription<Image>,
+    pub info: Subscription<CameraInfo>,
+    pub depth: Subscription<Image>,
+}
+
 pub struct Wire {
     pub odom: Subscription<Odometry>,
     pub tf: Subscription<TfMessage>,
     pub tf_static: Subscription<TfMessage>,
     pub instruction: Subscription<StringMsg>,
     pub goal_pose: Subscription<PoseStamped>,
+    pub camera: Option<CameraSubs>,
     pub cmd_vel: CmdVel,
     pub map: Publisher<OccupancyGrid>,
     pub plan: Publisher<Path>,
@@ -101,6 +111,11 @@ fn best_effort() -> QosProfile {
     QosProfile::subscription_default().history(History::KeepLast { depth: 10 })
 }
 
+/// Images are large: only the newest few wait.
+fn images() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth: 2 })
+}
+
 impl Wire {
     /// Joins `domain` and makes every topic of `cfg`.
     pub fn open(cfg: &BridgeConfig, domain: u16) -> Result<Self, WireError> {
@@ -123,6 +138,19 @@ impl Wire {
                 CmdVel::Twist(make.publisher(&t.cmd_vel, "geometry_msgs", "Twist", reliable())?)
             }
         };
+        let camera = match &cfg.camera {
+            None => None,
+            Some(c) => Some(CameraSubs {
+                image: make.subscription(&c.image, "sensor_msgs", "Image", images())?,
+                info: make.subscription(
+                    &c.camera_info,
+                    "sensor_msgs",
+                    "CameraInfo",
+                    best_effort(),
+                )?,
+                depth: make.subscription(&c.depth, "sensor_msgs", "Image", images())?,
+            }),
+        };
         let mut wire = Self {
             odom: make.subscription(&t.odom, "nav_msgs", "Odometry", best_effort())?,
             tf: make.subscription(&t.tf, "tf2_msgs", "TFMessage", best_effort())?,
@@ -134,6 +162,7 @@ impl Wire {
                 "PoseStamped",
                 reliable(),
             )?,
+            camera,
             cmd_vel,
             map: make.publisher(&t.map, "nav_msgs", "OccupancyGrid", latched())?,
             plan: make.publisher(&t.plan, "nav_msgs", "Path", latched())?,
@@ -160,6 +189,14 @@ impl Wire {
             .map_err(err)?;
         r.register(&mut self.goal_pose, Token(4), Interest::READABLE)
             .map_err(err)?;
+        if let Some(c) = &mut self.camera {
+            r.register(&mut c.image, Token(5), Interest::READABLE)
+                .map_err(err)?;
+            r.register(&mut c.info, Token(6), Interest::READABLE)
+                .map_err(err)?;
+            r.register(&mut c.depth, Token(7), Interest::READABLE)
+                .map_err(err)?;
+        }
         Ok(())
     }
 

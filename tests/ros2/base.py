@@ -13,7 +13,13 @@ corrects it every 2 s, so `map → odom` is never identity and jumps), integrate
   kill:  the supervisor paused for 3 s (SIGSTOP, then SIGCONT) while driving, then killed
          with SIGKILL;
   episodes: a list of episodes of one house in one serving launch, the base carried to
-         each start in turn (a jump of `map → odom`), for the reached-goal rate over DDS.
+         each start in turn (a jump of `map → odom`), for the reached-goal rate over DDS;
+  camera: an RGB-D camera on the base, as a RealSense driver and robot_state_publisher
+         publish it: the camera's mount on `/tf_static` (two links), `camera_info`, colour
+         (`bgr8`) and registered depth (`16UC1`), stamped when the base was where the
+         frame was taken and sent 40 ms later, as a camera's frames come behind its
+         odometry; the base moves along the frames' poses between them. It reads back the
+         map the live mapper built from them.
 
 Prints one JSON object of what it measured; the Rust test judges it."""
 
@@ -114,13 +120,19 @@ def odometry(pose, frame="odom", child="base_link", t=None):
     return o
 
 
-def transform(parent, child, pose):
+def transform(parent, child, pose, t=None):
     x, y, yaw = pose
     return m.TransformStamped(
-        header=m.Header(stamp=stamp(), frame_id=parent),
+        header=m.Header(stamp=stamp(t), frame_id=parent),
         child_frame_id=child,
         transform=m.Transform(translation=m.Vector3(x=x, y=y), rotation=yaw_q(yaw)),
     )
+
+
+def lerp_pose(a, b, f):
+    """(x, y, yaw) a fraction `f` of the way from a to b, turning the short way."""
+    turn = math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))
+    return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * turn)
 
 
 def valid(samples):
@@ -151,6 +163,7 @@ class Peer:
     def __init__(self, args):
         self.args = args
         dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+        self.dp = dp
         self.odom_w = DataWriter(dp, Topic(dp, "rt/odom", m.Odometry), qos=RELIABLE)
         self.tf_w = DataWriter(dp, Topic(dp, "rt/tf", m.TFMessage), qos=RELIABLE)
         self.instr_w = DataWriter(dp, Topic(dp, "rt/navone/instruction", m.String), qos=RELIABLE)
@@ -169,6 +182,7 @@ class Peer:
         self.odom_sent_at = []
         self.bad_sent = 0
         self.t_next = time.monotonic()
+        self.last_status = {}
 
     def tick(self):
         """One base period: commands in, integrate, odometry and TF out, readers drained."""
@@ -184,16 +198,21 @@ class Peer:
                 transform("map", "odom", self.base.map_odom),
                 transform("odom", "base_link", self.base.odom),
             ]))
+        self.read(now)
+        self.t_next += 1.0 / RATE_HZ
+        time.sleep(max(0.0, self.t_next - time.monotonic()))
+
+    def read(self, now):
+        """The map, plans and statuses that came."""
         for g in valid(self.map_r.take(4)):
             self.map = g
         self.plans += len(valid(self.plan_r.take(64)))
         for s in valid(self.status_r.take(64)):
             st = json.loads(s.data)
+            self.last_status = st
             last = self.status()
             if (last.get("state"), last.get("instruction")) != (st["state"], st["instruction"]):
                 self.statuses.append({"t": now, **st})
-        self.t_next += 1.0 / RATE_HZ
-        time.sleep(max(0.0, self.t_next - time.monotonic()))
 
     def run_for(self, seconds, until=None):
         end = time.monotonic() + seconds
@@ -387,6 +406,99 @@ class Peer:
         return r
 
 
+    def camera(self):
+        """The camera's frames (`--frames`: camera.json and the raw images the test wrote)
+        to a launch of the live mapper and the bridge; what reached the mapper and the map
+        it built."""
+        folder = self.args.frames
+        with open(os.path.join(folder, "camera.json")) as f:
+            cam = json.load(f)
+        dp = self.dp
+        static_w = DataWriter(dp, Topic(dp, "rt/tf_static", m.TFMessage), qos=LATCHED)
+        info_w = DataWriter(dp, Topic(dp, "rt/camera/color/camera_info", m.CameraInfo), qos=RELIABLE)
+        image_w = DataWriter(dp, Topic(dp, "rt/camera/color/image_raw", m.Image), qos=RELIABLE)
+        depth_w = DataWriter(dp, Topic(dp, "rt/camera/aligned_depth_to_color/image_raw", m.Image), qos=RELIABLE)
+        optical = "camera_color_optical_frame"
+        x, y, z = cam["mount_t"]
+        qx, qy, qz, qw = cam["mount_q"]
+        static_w.write(m.TFMessage(transforms=[
+            m.TransformStamped(header=m.Header(stamp=stamp(), frame_id="base_link"), child_frame_id="camera_link",
+                               transform=m.Transform(translation=m.Vector3(x=x, y=y, z=z))),
+            m.TransformStamped(header=m.Header(stamp=stamp(), frame_id="camera_link"), child_frame_id=optical,
+                               transform=m.Transform(rotation=m.Quaternion(x=qx, y=qy, z=qz, w=qw))),
+        ]))
+        w, h, k = cam["width"], cam["height"], cam["k"]
+        p = [k[0], 0.0, k[2], 0.0, 0.0, k[4], k[5], 0.0, 0.0, 0.0, 1.0, 0.0]
+        poses = [tuple(f) for f in cam["frames"]]
+        map_odom = (1.5, -0.7, 0.6)
+
+        def base_at(pose, t):
+            odom = compose(inverse(map_odom), pose)
+            self.odom_w.write(odometry(odom, t=t))
+            self.tf_w.write(m.TFMessage(transforms=[transform("map", "odom", map_odom, t)]))
+
+        def frame(i, t):
+            header = m.Header(stamp=stamp(t), frame_id=optical)
+            with open(os.path.join(folder, f"{i:05}.bgr"), "rb") as f:
+                bgr = f.read()
+            with open(os.path.join(folder, f"{i:05}.depth"), "rb") as f:
+                depth = f.read()
+            info_w.write(m.CameraInfo(header=header, height=h, width=w, distortion_model="plumb_bob",
+                                      d=[0.0] * 5, k=k, r=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], p=p))
+            image_w.write(m.Image(header=header, height=h, width=w, encoding="bgr8", step=3 * w, data=bgr))
+            depth_w.write(m.Image(header=header, height=h, width=w, encoding="16UC1", step=2 * w, data=depth))
+
+        def tick(pose):
+            now = time.monotonic()
+            base_at(pose, time.time())
+            self.read(now)
+            self.t_next += 1.0 / RATE_HZ
+            time.sleep(max(0.0, self.t_next - time.monotonic()))
+
+        def hold(pose, seconds, until=lambda: False):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                tick(pose)
+                if until():
+                    return True
+            return False
+
+        r = {}
+        self.start_supervisor()
+        r["bridge_up"] = hold(poses[0], 90, lambda: "no camera frame yet" in self.last_status.get("reason", ""))
+        # Time for the image topics' endpoints to match.
+        hold(poses[0], 1.5)
+        per_frame = int(RATE_HZ / cam["rate_hz"])
+        pending, sent = [], 0
+        for i, pose in enumerate(poses):
+            nxt = poses[min(i + 1, len(poses) - 1)]
+            for j in range(per_frame):
+                here = lerp_pose(pose, nxt, j / per_frame)
+                now, t = time.monotonic(), time.time()
+                base_at(here, t)
+                if j == 0:
+                    pending.append((now + cam["late_s"], t, i))
+                while pending and pending[0][0] <= time.monotonic():
+                    _, ts, n = pending.pop(0)
+                    frame(n, ts)
+                    sent += 1
+                self.read(now)
+                self.t_next += 1.0 / RATE_HZ
+                time.sleep(max(0.0, self.t_next - time.monotonic()))
+        for _, ts, n in pending:
+            frame(n, ts)
+            sent += 1
+        r["frames_sent"] = sent
+        # Time for the mapper's last frames and its last map (it publishes every 0.5 s).
+        hold(poses[-1], 5.0)
+        r["status"] = self.last_status
+        r["map"] = self.save_map()
+        self.sup.send_signal(signal.SIGINT)
+        hold(poses[-1], 15, lambda: self.sup.poll() is not None)
+        r["supervisor_exit"] = self.sup.poll()
+        return r
+
+
 def nodes_of(namespace):
     """Processes whose environment names the loop's namespace."""
     want = f"NAVONE_NAMESPACE={namespace}".encode()
@@ -405,7 +517,8 @@ def nodes_of(namespace):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--mode", choices=["drive", "kill", "episodes"], required=True)
+    p.add_argument("--mode", choices=["drive", "kill", "episodes", "camera"], required=True)
+    p.add_argument("--frames", help="camera mode: the folder of camera.json and the raw frames")
     p.add_argument("--episodes", help="episodes mode: a JSON list of {id, start, goal, instruction} (ROS map frame)")
     p.add_argument("--drift", type=float, default=0.05, help="odometry's speed error (0.05: 5 %%)")
     p.add_argument("--start", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
@@ -423,7 +536,8 @@ def main():
     peer = Peer(args)
     peer.cmds_seen = []
     try:
-        result = {"drive": peer.drive, "kill": peer.kill, "episodes": peer.episodes}[args.mode]()
+        modes = {"drive": peer.drive, "kill": peer.kill, "episodes": peer.episodes, "camera": peer.camera}
+        result = modes[args.mode]()
     finally:
         if getattr(peer, "sup", None) is not None and peer.sup.poll() is None:
             peer.sup.send_signal(signal.SIGINT)

@@ -5,7 +5,7 @@ ROS 2 message definitions, independently of the bridge's Rust structs."""
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint32
+from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint8, uint32
 
 
 def _ros(pkg: str, name: str) -> str:
@@ -127,3 +127,38 @@ class OccupancyGrid(IdlStruct, typename=_ros("nav_msgs", "OccupancyGrid")):
 class Path(IdlStruct, typename=_ros("nav_msgs", "Path")):
     header: Header = field(default_factory=Header)
     poses: sequence[PoseStamped] = field(default_factory=list)
+
+
+@dataclass
+class Image(IdlStruct, typename=_ros("sensor_msgs", "Image")):
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    encoding: str = ""
+    is_bigendian: uint8 = 0
+    step: uint32 = 0
+    data: sequence[uint8] = b""
+
+
+@dataclass
+class RegionOfInterest(IdlStruct, typename=_ros("sensor_msgs", "RegionOfInterest")):
+    x_offset: uint32 = 0
+    y_offset: uint32 = 0
+    height: uint32 = 0
+    width: uint32 = 0
+    do_rectify: bool = False
+
+
+@dataclass
+class CameraInfo(IdlStruct, typename=_ros("sensor_msgs", "CameraInfo")):
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    distortion_model: str = ""
+    d: sequence[float64] = field(default_factory=list)
+    k: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    r: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    p: array[float64, 12] = field(default_factory=lambda: [0.0] * 12)
+    binning_x: uint32 = 0
+    binning_y: uint32 = 0
+    roi: RegionOfInterest = field(default_factory=RegionOfInterest)

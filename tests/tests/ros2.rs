@@ -102,9 +102,10 @@ fn peer(py: &str, cfg: &Path, out: &Path, args: &[String]) -> serde_json::Value 
         .unwrap_or_else(|e| panic!("{e}: {stdout}\nsupervisor:\n{log}"))
 }
 
-/// Every cell of the grid the peer received, placed by its origin, orientation and
-/// resolution, holds the scene's occupancy at that place.
-fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) {
+/// Each cell of the grid the peer received (`info` and its cells, 0 free, 100 occupied,
+/// 255 unknown) as the loop's world point of its centre, placed by the grid's origin,
+/// orientation and resolution, with its value.
+fn grid_cells(info: &serde_json::Value, cells: &[u8]) -> Vec<([f64; 3], u8)> {
     assert_eq!(info["frame"], "map");
     let (w, h) = (
         info["width"].as_u64().unwrap() as usize,
@@ -112,42 +113,49 @@ fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) 
     );
     assert_eq!(cells.len(), w * h);
     let s = info["resolution"].as_f64().unwrap();
-    assert!((s - map.meta.meters_per_pixel).abs() < 1e-6, "{info}");
-    let o: Vec<f64> = info["origin"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
-    let q: Vec<f64> = info["origin_q"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let numbers = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (o, q) = (numbers(&info["origin"]), numbers(&info["origin_q"]));
     let yaw = 2.0 * q[2].atan2(q[3]);
-    let (mut free, mut wrong) = (0, 0);
+    let mut out = Vec::with_capacity(w * h);
     for j in 0..h {
         for i in 0..w {
             let (gx, gy) = ((i as f64 + 0.5) * s, (j as f64 + 0.5) * s);
             let x = o[0] + yaw.cos() * gx - yaw.sin() * gy;
             let y = o[1] + yaw.sin() * gx + yaw.cos() * gy;
-            let p = zup::point_back([x, y, 0.0]);
-            let px: Pixel = map.transform().world_to_pixel(p[0], p[2]);
-            let want = match map.is_free(px) {
-                true => 0u8,
-                false => 100,
-            };
-            free += usize::from(want == 0);
-            wrong += usize::from(cells[j * w + i] != want);
+            out.push((zup::point_back([x, y, 0.0]), cells[j * w + i]));
         }
+    }
+    out
+}
+
+/// Every cell of the grid the peer received holds the scene's occupancy at its place, and
+/// the grid's resolution is the scene's.
+fn assert_map_matches(info: &serde_json::Value, cells: &[u8], map: &TopDownMap) {
+    let s = info["resolution"].as_f64().unwrap();
+    assert!((s - map.meta.meters_per_pixel).abs() < 1e-6, "{info}");
+    let (mut free, mut wrong) = (0, 0);
+    let all = grid_cells(info, cells);
+    for (p, cell) in &all {
+        let px: Pixel = map.transform().world_to_pixel(p[0], p[2]);
+        let want = match map.is_free(px) {
+            true => 0u8,
+            false => 100,
+        };
+        free += usize::from(want == 0);
+        wrong += usize::from(*cell != want);
     }
     assert!(free > 1000, "{free} free cells");
     assert_eq!(
         wrong,
         0,
         "{wrong} of {} cells disagree with the scene",
-        w * h
+        all.len()
     );
 }
 
@@ -463,4 +471,178 @@ fn the_reached_goal_rate_over_dds_is_the_simulated_loops_on_the_same_episodes() 
     let (a, b) = (count(&in_sim), count(&over_dds));
     eprintln!("reached: {a} of {n} in the simulated loop, {b} of {n} over DDS");
     assert!((a - b).abs() <= 1, "{a} against {b}: {r}");
+}
+
+/// The camera's frames as the peer sends them: `camera.json` (calibration, the camera's
+/// mount on the base, the base's pose in the ROS map at each frame) and each frame's raw
+/// `bgr8` and `16UC1` (mm) bytes; from a sequence `navone-sim render` made.
+fn camera_frames(seq: &Path, out: &Path) -> usize {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    use navone_runtime::geometry::yaw_of_direction;
+    use navone_runtime::rgbd::{Association, Sequence};
+    let iso = |t: [f64; 3], q: [f64; 4]| {
+        Isometry3::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2])),
+        )
+    };
+    std::fs::create_dir_all(out).unwrap();
+    let s = Sequence::open(seq, Association::default()).unwrap();
+    let (mut frames, mut mount) = (Vec::new(), None::<Isometry3<f64>>);
+    for i in 0..s.frames.len() {
+        let f = s.load(i).unwrap();
+        // The base under the camera, facing where it looks.
+        let look = f.pose.rotation * nalgebra::Vector3::z();
+        let p = f.pose.position;
+        let base = navone_runtime::Pose::from_yaw(p.x, 0.0, p.z, yaw_of_direction(look.x, look.z));
+        let map_base = iso(
+            zup::point(base.position_xyz()),
+            zup::orientation(base.rotation_xyzw()),
+        );
+        let map_optical = iso(
+            zup::point(f.pose.position_xyz()),
+            zup::optical_orientation(f.pose.rotation_xyzw()),
+        );
+        let m = map_base.inverse() * map_optical;
+        if let Some(first) = mount {
+            let d = first.inverse() * m;
+            assert!(d.translation.vector.norm() < 1e-6 && d.rotation.angle() < 1e-6);
+        }
+        mount.get_or_insert(m);
+        let [x, y, _] = zup::point(base.position_xyz());
+        frames.push([x, y, base.yaw()]);
+        let bgr: Vec<u8> = f.rgb.pixels().flat_map(|p| [p[2], p[1], p[0]]).collect();
+        let mm: Vec<u8> = f
+            .depth
+            .iter()
+            .flat_map(|d| ((d * 1000.0).round() as u16).to_le_bytes())
+            .collect();
+        std::fs::write(out.join(format!("{i:05}.bgr")), bgr).unwrap();
+        std::fs::write(out.join(format!("{i:05}.depth")), mm).unwrap();
+    }
+    let (m, c) = (mount.unwrap(), s.camera);
+    let q = m.rotation.into_inner();
+    let json = serde_json::json!({
+        "width": c.width,
+        "height": c.height,
+        "k": [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+        "mount_t": [m.translation.x, m.translation.y, m.translation.z],
+        "mount_q": [q.i, q.j, q.k, q.w],
+        "frames": frames,
+        "rate_hz": 10.0,
+        "late_s": 0.04,
+    });
+    std::fs::write(out.join("camera.json"), json.to_string()).unwrap();
+    frames.len()
+}
+
+#[test]
+fn camera_frames_over_dds_reach_the_live_mapper_and_its_map_covers_what_they_saw() {
+    let py = python();
+    let _one = one_mission_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let layout = DatasetLayout::new(dataset());
+    let scene = layout
+        .episode("val_unseen", &episode_ids(dataset(), "val_unseen")[0])
+        .unwrap()
+        .scene_id;
+    let seq = tmp.path().join("seq");
+    run_ok(
+        Command::new(binary("navone-sim"))
+            .args([
+                "render", "--scene", &scene, "--width", "160", "--height", "120",
+            ])
+            .args(["--max-frames", "150", "--data"])
+            .arg(dataset())
+            .arg("--out")
+            .arg(&seq),
+    );
+    let frames = tmp.path().join("frames");
+    let n = camera_frames(&seq, &frames);
+    // The robot's camera sends no labels: occupancy from its depth alone.
+    let mapper_cfg = tmp.path().join("mapper.ron");
+    std::fs::write(&mapper_cfg, "(labels: none)").unwrap();
+    let bridge_cfg = tmp.path().join("bridge.ron");
+    std::fs::write(&bridge_cfg, "(camera: Some(()))").unwrap();
+    let ns = namespace("ros2_camera");
+    let cfg = tmp.path().join("launch.ron");
+    let launch = format!(
+        r#"(
+    namespace: "{ns}",
+    out: "{out}",
+    serve: true,
+    mission_timeout_s: 60.0,
+    ready_timeout_s: 60.0,
+    nodes: [
+        (name: "mapper", command: "{{bin}}/navone-mapper",
+         args: ["serve", "--frames", "--config", "{mapper}", "--publish-period", "0.5"]),
+        (name: "ros2", command: "{{bin}}/navone-ros2", args: ["serve", "--config", "{bridge}"]),
+    ],
+)"#,
+        out = tmp.path().join("run").display(),
+        mapper = mapper_cfg.display(),
+        bridge = bridge_cfg.display(),
+    );
+    std::fs::write(&cfg, launch).unwrap();
+    let mut args: Vec<String> = ["--mode", "camera", "--namespace", &ns, "--frames"]
+        .map(String::from)
+        .into();
+    args.push(frames.display().to_string());
+    args.extend(["--start", "0", "0", "0"].map(String::from));
+    let r = peer(&py, &cfg, &tmp.path().join("peer"), &args);
+    eprintln!(
+        "camera: {}",
+        serde_json::json!({"status": r["status"], "map": r["map"]})
+    );
+    assert_eq!(r["bridge_up"], true, "{r}");
+    assert_eq!(r["frames_sent"].as_u64(), Some(n as u64), "{r}");
+    // Every frame reached the mapper (none refused, none lost), and the map is built.
+    assert_eq!(r["status"]["camera_frames"].as_u64(), Some(n as u64), "{r}");
+    assert_eq!(r["status"]["rejected"], 0, "{r}");
+    assert_eq!(r["supervisor_exit"], 0, "{r}");
+    // What the same frames map to offline: the live map over DDS covers it, and what it
+    // calls free is free in the house.
+    let offline = tmp.path().join("offline");
+    run_ok(
+        Command::new(binary("navone-mapper"))
+            .args(["build", "--seq"])
+            .arg(&seq)
+            .arg("--config")
+            .arg(&mapper_cfg)
+            .arg("--out")
+            .arg(&offline),
+    );
+    let offline = TopDownMap::load(&offline).unwrap();
+    let truth = TopDownMap::load(&layout.scene_dir(&scene)).unwrap();
+    let cells = std::fs::read(tmp.path().join("peer/map.bin")).unwrap();
+    let mut live_free = std::collections::HashSet::new();
+    let (mut free, mut free_in_house) = (0, 0);
+    for (world, cell) in grid_cells(&r["map"], &cells) {
+        if cell == 0 {
+            free += 1;
+            free_in_house +=
+                usize::from(truth.is_free(truth.transform().world_to_pixel(world[0], world[2])));
+            live_free.insert(offline.transform().world_to_pixel(world[0], world[2]));
+        }
+    }
+    let (mut seen, mut covered) = (0, 0);
+    for r in 0..offline.height() as i64 {
+        for c in 0..offline.width() as i64 {
+            let px = Pixel::new(r, c);
+            if offline.is_free(px) {
+                seen += 1;
+                covered += usize::from(live_free.contains(&px));
+            }
+        }
+    }
+    eprintln!("live: {free} free cells, {free_in_house} free in the house; offline: {seen} free, {covered} of them free live");
+    assert!(seen > 500, "the frames saw {seen} free cells");
+    assert!(
+        covered as f64 >= 0.95 * seen as f64,
+        "the live map calls free {covered} of the {seen} cells the frames show free"
+    );
+    assert!(
+        free_in_house as f64 >= 0.98 * free as f64,
+        "{free_in_house} of the live map's {free} free cells are free in the house"
+    );
 }

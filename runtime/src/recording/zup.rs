@@ -35,13 +35,29 @@ pub fn orientation_back(r: [f64; 4]) -> [f64; 4] {
 /// to the Habitat world) as the orientation of the same optical frame in the ROS world: only
 /// the world turns, the camera's axes stay optical.
 pub fn optical_orientation(q: [f64; 4]) -> [f64; 4] {
-    let [x, y, z, w] = q;
-    let camera = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
-    let to_ros = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-        Matrix3::new(0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0),
-    ));
-    let o = (to_ros * camera).into_inner();
-    [o.i, o.j, o.k, o.w]
+    xyzw(to_ros() * unit(q))
+}
+
+/// A camera's orientation in the ROS world (its optical frame to `map`) back as frames
+/// carry it, to the Habitat world.
+pub fn optical_orientation_back(r: [f64; 4]) -> [f64; 4] {
+    xyzw(to_ros().inverse() * unit(r))
+}
+
+/// The change of basis as a rotation (Habitat vectors to ROS ones).
+fn to_ros() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+    )))
+}
+
+fn unit([x, y, z, w]: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+}
+
+fn xyzw(q: UnitQuaternion<f64>) -> [f64; 4] {
+    let q = q.into_inner();
+    [q.i, q.j, q.k, q.w]
 }
 
 #[cfg(test)]
@@ -98,5 +114,15 @@ mod tests {
         let hab_forward: [f64; 3] = body.forward().into();
         assert!(close(rotate(q, [0.0, 0.0, 1.0]), point(hab_forward)));
         assert!(close(rotate(q, [0.0, 1.0, 0.0]), [0.0, 0.0, -1.0]));
+        let back = optical_orientation_back(q);
+        let same = back
+            .iter()
+            .zip([o.i, o.j, o.k, o.w])
+            .all(|(a, b)| (a - b).abs() < 1e-12);
+        let opposite = back
+            .iter()
+            .zip([o.i, o.j, o.k, o.w])
+            .all(|(a, b)| (a + b).abs() < 1e-12);
+        assert!(same || opposite, "{back:?} is not {o:?}");
     }
 }
