@@ -119,9 +119,9 @@ impl Default for CameraTopics {
 pub struct BridgeConfig {
     pub topics: Topics,
     pub frames: Frames,
-    /// An RGB-D camera for the live mapper (`Some(())` takes the RealSense names); `None`:
-    /// no camera (the map comes from a scene folder).
-    pub camera: Option<CameraTopics>,
+    /// The RGB-D camera's topics (RealSense's names by default), read when the bridge
+    /// runs with `--camera` (a launch whose live mapper builds the map from it).
+    pub camera: CameraTopics,
     /// Publish `geometry_msgs/TwistStamped` on `cmd_vel` (Jazzy's `diff_drive_controller`)
     /// instead of `Twist`.
     pub cmd_vel_stamped: bool,
@@ -141,7 +141,7 @@ impl Default for BridgeConfig {
         Self {
             topics: Topics::default(),
             frames: Frames::default(),
-            camera: None,
+            camera: CameraTopics::default(),
             cmd_vel_stamped: false,
             odom_timeout_s: 0.3,
             max_future_s: 0.5,
@@ -168,14 +168,7 @@ impl BridgeConfig {
             expected,
         };
         let t = &self.topics;
-        let camera = self.camera.as_ref();
-        let camera_topics = camera.into_iter().flat_map(|c| {
-            [
-                ("camera.image", &c.image),
-                ("camera.camera_info", &c.camera_info),
-                ("camera.depth", &c.depth),
-            ]
-        });
+        let c = &self.camera;
         for (field, name) in [
             ("topics.odom", &t.odom),
             ("topics.tf", &t.tf),
@@ -189,8 +182,11 @@ impl BridgeConfig {
             ("topics.status", &t.status),
         ]
         .into_iter()
-        .chain(camera_topics)
-        {
+        .chain([
+            ("camera.image", &c.image),
+            ("camera.camera_info", &c.camera_info),
+            ("camera.depth", &c.depth),
+        ]) {
             if ros2_client::Name::parse(name).is_err() || !name.starts_with('/') {
                 return Err(bad(
                     field,
@@ -221,12 +217,10 @@ impl BridgeConfig {
             ("max_w", self.max_w),
         ]
         .into_iter()
-        .chain(camera.into_iter().flat_map(|c| {
-            [
-                ("camera.max_pair_dt_s", c.max_pair_dt_s),
-                ("camera.max_rate_hz", c.max_rate_hz),
-            ]
-        })) {
+        .chain([
+            ("camera.max_pair_dt_s", c.max_pair_dt_s),
+            ("camera.max_rate_hz", c.max_rate_hz),
+        ]) {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(field, v.to_string(), "a positive number"));
             }
@@ -278,21 +272,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("frames.base"), "{e}");
-        let e = load(r#"(camera: Some((depth: "depth")))"#)
+        let e = load(r#"(camera: (depth: "depth"))"#)
             .unwrap_err()
             .to_string();
         assert!(e.contains("camera.depth"), "{e}");
-        let e = load("(camera: Some((max_rate_hz: 0.0)))")
+        let e = load("(camera: (max_rate_hz: 0.0))")
             .unwrap_err()
             .to_string();
         assert!(e.contains("camera.max_rate_hz"), "{e}");
     }
 
     #[test]
-    fn a_camera_is_off_unless_asked_for_and_takes_realsense_names() {
-        assert_eq!(load("()").unwrap().camera, None);
-        let c = load("(camera: Some(()))").unwrap().camera.unwrap();
+    fn the_camera_takes_realsense_names_unless_renamed() {
+        let c = load("()").unwrap().camera;
         assert_eq!(c.image, "/camera/color/image_raw");
         assert_eq!(c.depth, "/camera/aligned_depth_to_color/image_raw");
+        let c = load(r#"(camera: (image: "/oak/rgb/image_raw"))"#)
+            .unwrap()
+            .camera;
+        assert_eq!(
+            (c.image.as_str(), c.max_rate_hz),
+            ("/oak/rgb/image_raw", 10.0)
+        );
     }
 }

@@ -1,5 +1,5 @@
-//! `navone-ros2 serve --config configs/ros2.ron`: the ROS 2 bridge node of the loop; the
-//! DDS domain is `ROS_DOMAIN_ID`'s, as in ROS 2.
+//! `navone-ros2 serve --config configs/ros2.ron [--camera]`: the ROS 2 bridge node of the
+//! loop; the DDS domain is `ROS_DOMAIN_ID`'s, as in ROS 2.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -18,19 +18,23 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run as a node of the loop: odometry, TF and instructions in; cmd_vel, map, plan,
-    /// goal and status out.
+    /// Run as a node of the loop: odometry, TF, instructions (and a camera) in; cmd_vel,
+    /// map, plan, goal and status out.
     Serve {
         /// Bridge settings (RON): topics, frames, limits.
         #[arg(long, default_value = "configs/ros2.ron")]
         config: PathBuf,
+        /// Also read the RGB-D camera (the config's `camera` topics) and send its frames
+        /// to the live mapper.
+        #[arg(long)]
+        camera: bool,
     },
 }
 
 fn main() -> ExitCode {
     navone_runtime::logging::init();
     navone_runtime::exit::code(match Cli::parse().command {
-        Command::Serve { config } => navone_ros2::serve::serve(&config),
+        Command::Serve { config, camera } => navone_ros2::serve::serve(&config, camera),
     })
 }
 

@@ -44,7 +44,8 @@ const STATUS_PERIOD: Duration = Duration::from_secs(1);
 /// After the last zero Twist, time for DDS to deliver it before the participant closes.
 const LINGER: Duration = Duration::from_millis(200);
 
-pub fn serve(config: &Path) -> Result<()> {
+/// Runs the bridge on `config`; with `camera`, the camera's frames go to the live mapper.
+pub fn serve(config: &Path, camera: bool) -> Result<()> {
     let cfg = BridgeConfig::load(config).map_err(misconfigured)?;
     let domain = domain_from_env().map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::ROS2)?;
@@ -59,7 +60,7 @@ pub fn serve(config: &Path) -> Result<()> {
     let mission_rx = bus.receiver(&names.mission())?;
     let instruction_rx = bus.receiver(&names.instruction())?;
     let map_rx = bus.map_receiver(&names.map())?;
-    let mut wire = Wire::open(&cfg, domain)?;
+    let mut wire = Wire::open(&cfg, domain, camera)?;
     let fd = ForeignFd::new(wire.fd()).context("the DDS poll set has no descriptor")?;
     let dds = node.wake_on_fd(&fd)?;
     let velocity = node.wake_on(&velocity_rx)?;
@@ -75,7 +76,16 @@ pub fn serve(config: &Path) -> Result<()> {
         cfg.topics.cmd_vel,
         cfg.topics.instruction
     );
-    let mut b = Bridge::new(cfg);
+    if camera {
+        let c = &cfg.camera;
+        tracing::info!(
+            "ros2: camera frames from {} and {} (calibration on {}) go to the mapper",
+            c.image,
+            c.depth,
+            c.camera_info
+        );
+    }
+    let mut b = Bridge::new(cfg, camera);
     let ended = node.run(|wake| -> Result<()> {
         if wake.fired(&dds) {
             b.take_ros(&node, &mut wire, &ports)?;
@@ -159,13 +169,13 @@ struct Bridge {
 }
 
 impl Bridge {
-    fn new(cfg: BridgeConfig) -> Self {
+    fn new(cfg: BridgeConfig, camera: bool) -> Self {
         Self {
             stamps: StampLimits::new(cfg.max_future_s, cfg.max_age_s),
             localisation: Localisation::new(cfg.frames.clone()),
             tf_tree: TfTree::default(),
-            camera: cfg.camera.as_ref().map(|c| CameraFeed {
-                input: CameraInput::new(c.max_pair_dt_s, c.max_rate_hz),
+            camera: camera.then(|| CameraFeed {
+                input: CameraInput::new(cfg.camera.max_pair_dt_s, cfg.camera.max_rate_hz),
                 sender: None,
                 sent: 0,
             }),
@@ -447,11 +457,9 @@ impl Bridge {
             pose: self.localisation.pose().map(|(p, _)| p),
             rejected: node.rejected(),
             camera: self
-                .cfg
                 .camera
                 .as_ref()
-                .zip(self.camera.as_ref())
-                .map(|(c, f)| (c.image.as_str(), f.sent)),
+                .map(|f| (self.cfg.camera.image.as_str(), f.sent)),
         });
         let due = self
             .status

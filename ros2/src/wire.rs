@@ -117,8 +117,8 @@ fn images() -> QosProfile {
 }
 
 impl Wire {
-    /// Joins `domain` and makes every topic of `cfg`.
-    pub fn open(cfg: &BridgeConfig, domain: u16) -> Result<Self, WireError> {
+    /// Joins `domain` and makes every topic of `cfg` (the camera's only with `camera`).
+    pub fn open(cfg: &BridgeConfig, domain: u16, camera: bool) -> Result<Self, WireError> {
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .map_err(|e| dds("participant on domain", &domain.to_string(), e))?;
         let name = NodeName::new("/navone", "bridge").map_err(|e| dds("node", "bridge", e))?;
@@ -138,9 +138,10 @@ impl Wire {
                 CmdVel::Twist(make.publisher(&t.cmd_vel, "geometry_msgs", "Twist", reliable())?)
             }
         };
-        let camera = match &cfg.camera {
-            None => None,
-            Some(c) => Some(CameraSubs {
+        let c = &cfg.camera;
+        let camera = match camera {
+            false => None,
+            true => Some(CameraSubs {
                 image: make.subscription(&c.image, "sensor_msgs", "Image", images())?,
                 info: make.subscription(
                     &c.camera_info,

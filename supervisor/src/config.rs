@@ -225,6 +225,11 @@ pub struct PhaseConfig {
     /// the mission goes on with the map so far (the report says how much it covers), s.
     #[serde(default)]
     pub budget_s: Option<f64>,
+    /// An explore phase that builds the map a prior one replaces: skipped when the launch
+    /// has a scene (`scene`, `--scene`); when it runs, the later phases' `{scene}` is the
+    /// map its mapper saved to `{out}/map`.
+    #[serde(default)]
+    pub unless_scene: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -333,9 +338,17 @@ impl LaunchConfig {
         };
         navone_runtime::ipc::Names::new(&self.namespace)
             .map_err(|e| bad(format!("namespace: {e}")))?;
-        if self.serve && (!self.phases.is_empty() || self.task != Task::Navigate) {
+        let serves_navigation = match self.phases.split_last() {
+            None => self.task == Task::Navigate,
+            Some((last, before)) => {
+                last.task == Task::Navigate && before.iter().all(|p| p.task == Task::Explore)
+            }
+        };
+        if self.serve && !serves_navigation {
             return Err(bad(
-                "serve: a serving launch runs navigate missions without phases".into(),
+                "serve: a serving launch runs navigate missions (in phases: the last phase \
+                 navigates and serves, the phases before it explore)"
+                    .into(),
             ));
         }
         if self.phases.is_empty() {
@@ -371,6 +384,11 @@ impl LaunchConfig {
                     "{at}.budget_s: only an explore phase has a budget"
                 )));
             }
+            if p.unless_scene && p.task != Task::Explore {
+                return Err(bad(format!(
+                    "{at}.unless_scene: only an explore phase builds the map a scene replaces"
+                )));
+            }
         }
         for (what, v) in [
             ("mission_timeout_s", self.mission_timeout_s),
@@ -387,7 +405,8 @@ impl LaunchConfig {
     }
 
     /// Phase `i` as a mission of its own: its nodes, rules, task, timeout and instruction,
-    /// its outputs in `out/NAME`, and `{out}` in its node strings the run's folder.
+    /// its outputs in `out/NAME`, and `{out}` in its node strings the run's folder. Of a
+    /// serving launch, the last phase serves.
     pub fn phase(&self, i: usize) -> LaunchConfig {
         let p = &self.phases[i];
         let run_out = Vars(BTreeMap::from([("out", self.out.display().to_string())]));
@@ -410,6 +429,7 @@ impl LaunchConfig {
             mission_timeout_s: p.timeout_s.unwrap_or(self.mission_timeout_s),
             replan: p.replan.clone(),
             explore_budget_s: p.budget_s,
+            serve: self.serve && i + 1 == self.phases.len(),
             ..self.clone()
         }
     }
@@ -510,33 +530,52 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_robot_launch_serves_a_ros2_robot_on_the_scene_it_is_given() {
+    fn the_robot_launch_serves_on_the_scene_it_is_given_or_explores_first() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robot.ron");
-        let cfg = LaunchConfig::load(&path).unwrap();
+        let mut cfg = LaunchConfig::load(&path).unwrap();
         assert!(cfg.serve && cfg.instruction.is_none() && cfg.episode.is_none());
-        let names: Vec<&str> = cfg.nodes.iter().map(|n| n.name.as_str()).collect();
-        assert_eq!(names, ["mapper", "planner", "controller", "ros2"]);
-        let mapper = &cfg.nodes[0];
+        let names =
+            |p: &LaunchConfig| -> Vec<String> { p.nodes.iter().map(|n| n.name.clone()).collect() };
+        let (explore, navigate) = (cfg.phase(0), cfg.phase(1));
+        for p in [&explore, &navigate] {
+            assert_eq!(names(p), ["mapper", "planner", "controller", "ros2"]);
+        }
+        // Exploring: the live mapper on the camera the bridge reads, saving the map; then
+        // the navigate phase serves on `{scene}`.
+        assert!(!explore.serve && navigate.serve);
+        assert_eq!(explore.task, Task::Explore);
+        let args = |p: &LaunchConfig, i: usize| p.nodes[i].args.join(" ");
         assert!(
-            mapper.args.iter().any(|a| a == "{scene}"),
-            "{:?}",
-            mapper.args
+            args(&explore, 0).contains("--frames")
+                && args(&explore, 0).contains("--save out/robot/map")
         );
-        // Without --scene the launch is refused, saying how to give it.
-        let mut n = mapper.clone();
-        let err = n.resolve(&Vars::default()).unwrap_err();
-        assert!(err.contains("--scene"), "{err}");
-        // A serving launch runs navigate missions without phases.
+        assert!(
+            args(&explore, 3).ends_with("--camera"),
+            "{}",
+            args(&explore, 3)
+        );
+        assert!(args(&navigate, 0).contains("--scene {scene}"));
+        // Without a scene both run, the second on the map the first built; with one, only
+        // the second, on it.
+        let run = crate::phases::schedule(&cfg, 0..2);
+        assert_eq!(run, [(0, None), (1, Some(PathBuf::from("out/robot/map")))]);
+        cfg.scene = Some("maps/lab".into());
+        let run = crate::phases::schedule(&cfg, 0..2);
+        assert_eq!(run, [(1, Some(PathBuf::from("maps/lab")))]);
+        // A serving launch serves navigation: a last phase that explores is refused.
         let text = std::fs::read_to_string(&path).unwrap().replacen(
-            "serve: true,",
-            "serve: true, task: explore,",
+            "name: \"navigate\",",
+            "name: \"navigate\", task: explore,",
             1,
         );
         let bad = tempfile::tempdir().unwrap();
         let p = bad.path().join("serve.ron");
         std::fs::write(&p, text).unwrap();
         let e = LaunchConfig::load(&p).unwrap_err().to_string();
-        assert!(e.contains("serve"), "{e}");
+        assert!(
+            e.contains("serve") && e.contains("last phase navigates"),
+            "{e}"
+        );
     }
 
     #[test]

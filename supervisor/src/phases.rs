@@ -5,7 +5,10 @@
 //! built, which its mapper saves to `{out}/map`, is scored against the true house of the
 //! episode, and the exploration against the free area the robot could reach. The run's
 //! `report.json` is the last phase's report with every phase's summary, the exploration and
-//! the map beside it.
+//! the map beside it. An instruction a client sends while the robot explores is held and
+//! becomes the next navigate phase's. Of a serving launch (`configs/robot.ron`) the last
+//! phase, which navigates, serves; a phase marked `unless_scene` builds the map and is
+//! skipped when the launch is given one ([`schedule`]).
 
 use crate::config::{LaunchConfig, Task};
 use crate::mission::{self, Outcome};
@@ -78,15 +81,17 @@ pub fn run_phases(
         mut exploration,
         mut map,
     } = before;
-    let mut last = None;
-    for i in range {
-        let phase = cfg.phase(i);
+    let mut last: Option<Outcome> = None;
+    for (i, scene) in schedule(cfg, range) {
+        let mut phase = cfg.phase(i);
+        phase.scene = scene;
         let (name, task) = (cfg.phases[i].name.clone(), phase.task);
         tracing::info!("phase {} of {}: {name}", i + 1, cfg.phases.len());
         let asked = (task == Task::Navigate)
             .then(|| instruction.clone())
             .flatten();
-        let outcome = mission::run(cfg_path, phase, asked)?;
+        let held = last.as_ref().and_then(|o| o.held);
+        let outcome = mission::run_after(cfg_path, phase, asked, held)?;
         summaries.push(summary(&name, task, &outcome));
         let ended_well = match task {
             Task::Explore => outcome.report.result == "explored",
@@ -113,6 +118,34 @@ pub fn run_phases(
     write_json(&outcome.report_path, &outcome.report)
         .with_context(|| format!("cannot write {}", outcome.report_path.display()))?;
     Ok(outcome)
+}
+
+/// The phases of `range` that run, each with its `{scene}`: a phase that builds the map a
+/// prior one replaces (`unless_scene`) is skipped when the launch has a scene; once it has
+/// run, the phases after it plan on the map it built.
+pub fn schedule(
+    cfg: &LaunchConfig,
+    range: std::ops::Range<usize>,
+) -> Vec<(usize, Option<PathBuf>)> {
+    let mut scene = cfg.scene.clone();
+    let mut run = Vec::new();
+    for i in range {
+        let p = &cfg.phases[i];
+        if p.unless_scene && cfg.scene.is_some() {
+            tracing::info!(
+                "phase {} of {}: {} skipped (the launch has a map)",
+                i + 1,
+                cfg.phases.len(),
+                p.name
+            );
+            continue;
+        }
+        run.push((i, scene.clone()));
+        if p.unless_scene {
+            scene.get_or_insert_with(|| cfg.out.join(BUILT_MAP));
+        }
+    }
+    run
 }
 
 fn summary(name: &str, task: Task, o: &Outcome) -> PhaseSummary {

@@ -8,7 +8,7 @@ use navone_runtime::map::OCC_FREE;
 use navone_runtime::{DatasetLayout, TopDownMap};
 use navone_tests::{
     binary, dataset, episode_ids, mission_of_batch_episode, namespace, one_mission_at_a_time,
-    run_ok, show, solved_episodes, workspace, Running,
+    run_ok, show, signal, solved_episodes, workspace, Running,
 };
 use serde_json::Value;
 
@@ -268,5 +268,110 @@ fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
     assert!(
         stdout.contains("closed loop on val_unseen (3 episodes)"),
         "{stdout}"
+    );
+}
+
+#[test]
+fn a_serving_launch_without_a_map_explores_first_then_serves_what_came_meanwhile_on_its_map() {
+    use navone_runtime::ipc::messages::InstructionMsg;
+    use navone_runtime::ipc::{Bus, Names};
+    let _one = one_mission_at_a_time();
+    let ep = episode_in_the_smallest_house();
+    let start = DatasetLayout::new(dataset())
+        .episode("val_seen", &ep)
+        .unwrap()
+        .start_position;
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let ns = namespace("explore_serve");
+    // configs/explore.ron as configs/robot.ron has it: serving, the explore phase skipped
+    // when a scene is given, the navigate phase on `{scene}`.
+    let text = explore_config(&ns, ("val_seen", &ep), &out, 30.0);
+    let swaps = [
+        (
+            "mission_timeout_s: 180.0,",
+            "mission_timeout_s: 60.0, serve: true,",
+        ),
+        ("task: explore,", "task: explore, unless_scene: true,"),
+        (r#""--scene", "{out}/map""#, r#""--scene", "{scene}""#),
+    ];
+    let text = swaps.iter().fold(text, |t, (from, to)| {
+        assert!(t.contains(from), "configs/explore.ron no longer has {from}");
+        t.replacen(from, to, 1)
+    });
+    let cfg = tmp.path().join("robot.ron");
+    std::fs::write(&cfg, text).unwrap();
+    let running = Running::supervisor(&cfg);
+    let wait_for = |what: &str, seconds: u64, done: &dyn Fn() -> bool| {
+        let t = std::time::Instant::now();
+        while !done() {
+            assert!(
+                t.elapsed().as_secs() < seconds,
+                "no {what} within {seconds} s"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+    };
+    let phase_report = |p: &str| -> Value {
+        std::fs::read(out.join(p))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default()
+    };
+    // A goal given while exploring, on the way the robot has driven 1.5 m from where it
+    // began (free on the map it builds): held, and the first mission of the serving phase,
+    // which starts there again.
+    let far = |p: &Value| {
+        let (x, z) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+        (x - start[0]).hypot(z - start[2]) > 1.5
+    };
+    wait_for("exploring 1.5 m from the start", 60, &|| {
+        phase_report("explore/report.json")["driven_path"]
+            .as_array()
+            .is_some_and(|p| p.iter().any(far))
+    });
+    let path = phase_report("explore/report.json")["driven_path"].clone();
+    let there = path.as_array().unwrap().iter().find(|p| far(p)).unwrap();
+    let goal = [there[0].as_f64().unwrap(), 0.0, there[1].as_f64().unwrap()];
+    let bus = Bus::new(&format!("{ns}_test")).unwrap();
+    let tx = bus
+        .sender::<InstructionMsg>(&Names::new(&ns).unwrap().instruction())
+        .unwrap();
+    let held = "go where exploring passed";
+    tx.send(InstructionMsg::to_goal(9_000, held, goal).unwrap())
+        .unwrap();
+    wait_for("first served mission", 200, &|| {
+        out.join("navigate/missions/001.json").exists()
+    });
+    signal(running.pid(), libc::SIGINT);
+    let o = running.wait();
+    assert_eq!(o.status.code(), Some(0), "{}", show(&o));
+    let r = phase_report("report.json");
+    let names: Vec<&str> = r["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["explore", "navigate"], "{}", show(&o));
+    assert_eq!(r["phases"][0]["result"], "explored", "{r}");
+    assert_eq!(r["result"], "served", "{r}");
+    // The goal did not stop exploring: the robot explored on, and the planner left it.
+    let explored_m = r["phases"][0]["driven_length_m"].as_f64().unwrap();
+    assert!(explored_m > 1.0, "{explored_m:.2} m driven exploring: {r}");
+    let planner = std::fs::read_to_string(out.join("explore/logs/planner.log")).unwrap();
+    assert!(planner.contains("left for after exploring"), "{planner}");
+    let first = phase_report("navigate/missions/001.json");
+    eprintln!(
+        "phases {}; first mission {} ({}, {} s)",
+        r["phases"], first["result"], first["reason"], first["duration_s"]
+    );
+    assert_eq!(first["instruction"], held, "{first}");
+    assert_eq!(first["result"], "reached", "{first}");
+    // On the map exploring built, which `{scene}` named.
+    let nav_log = std::fs::read_to_string(out.join("navigate/logs/mapper.log")).unwrap();
+    assert!(
+        nav_log.contains(&*out.join("map").to_string_lossy()),
+        "{nav_log}"
     );
 }

@@ -562,8 +562,6 @@ fn camera_frames_over_dds_reach_the_live_mapper_and_its_map_covers_what_they_saw
     // The robot's camera sends no labels: occupancy from its depth alone.
     let mapper_cfg = tmp.path().join("mapper.ron");
     std::fs::write(&mapper_cfg, "(labels: none)").unwrap();
-    let bridge_cfg = tmp.path().join("bridge.ron");
-    std::fs::write(&bridge_cfg, "(camera: Some(()))").unwrap();
     let ns = namespace("ros2_camera");
     let cfg = tmp.path().join("launch.ron");
     let launch = format!(
@@ -576,12 +574,13 @@ fn camera_frames_over_dds_reach_the_live_mapper_and_its_map_covers_what_they_saw
     nodes: [
         (name: "mapper", command: "{{bin}}/navone-mapper",
          args: ["serve", "--frames", "--config", "{mapper}", "--publish-period", "0.5"]),
-        (name: "ros2", command: "{{bin}}/navone-ros2", args: ["serve", "--config", "{bridge}"]),
+        (name: "ros2", command: "{{bin}}/navone-ros2",
+         args: ["serve", "--config", "{bridge}", "--camera"]),
     ],
 )"#,
         out = tmp.path().join("run").display(),
         mapper = mapper_cfg.display(),
-        bridge = bridge_cfg.display(),
+        bridge = workspace().join("configs/ros2.ron").display(),
     );
     std::fs::write(&cfg, launch).unwrap();
     let mut args: Vec<String> = ["--mode", "camera", "--namespace", &ns, "--frames"]

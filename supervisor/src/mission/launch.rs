@@ -67,20 +67,21 @@ pub(super) fn prepare(
     })
 }
 
-/// What `{bin}`, `{out}` and, with an episode, `{data}`, `{split}`, `{episode}` and
-/// `{scene}` stand for; without one, `{scene}` is the config's `scene`.
+/// What `{bin}`, `{out}` and, with an episode, `{data}`, `{split}` and `{episode}` stand
+/// for; `{scene}` is the config's `scene` (`--scene`, or the map an explore phase built),
+/// else the episode's house.
 fn variables(cfg: &LaunchConfig, scene: Option<&Path>) -> Result<Vars> {
     let mut vars = Vars::default();
     let exe = std::env::current_exe().context("cannot find the supervisor's executable")?;
     let bin = exe.parent().unwrap_or(Path::new("."));
     vars.0.insert("bin", bin.display().to_string());
     vars.0.insert("out", cfg.out.display().to_string());
-    if let (Some(e), Some(scene)) = (&cfg.episode, scene) {
+    if let Some(e) = &cfg.episode {
         vars.0.insert("data", e.data.display().to_string());
         vars.0.insert("split", e.split.clone());
         vars.0.insert("episode", e.id.clone());
-        vars.0.insert("scene", scene.display().to_string());
-    } else if let Some(scene) = &cfg.scene {
+    }
+    if let Some(scene) = cfg.scene.as_deref().or(scene) {
         vars.0.insert("scene", scene.display().to_string());
     }
     Ok(vars)
@@ -164,6 +165,7 @@ impl Mission {
             pose_ages: vec![],
             cpu: Default::default(),
             down: vec![None; cfg.nodes.len()],
+            held: None,
             last_cmd: None,
             snapshot_at: now,
             flushed_at: now,

@@ -126,6 +126,8 @@ struct Mission {
     cpu: cpu::CpuMeter,
     /// Per node, the open outage (index into the report's outages).
     down: Vec<Option<usize>>,
+    /// An instruction from a client while exploring, for the mission after this one.
+    held: Option<InstructionMsg>,
     last_cmd: Option<VelocityMsg>,
     /// When the report was last written and the recording last flushed.
     snapshot_at: Instant,
@@ -135,12 +137,26 @@ struct Mission {
 /// Runs the mission that `cfg` describes; refused when another supervisor holds the
 /// namespace.
 pub fn run(cfg_path: &Path, cfg: LaunchConfig, instruction: Option<String>) -> Result<Outcome> {
+    run_after(cfg_path, cfg, instruction, None)
+}
+
+/// [`run`], with the instruction a client sent while the mission before it explored
+/// ([`Outcome::held`]) adopted as soon as the mission starts.
+pub fn run_after(
+    cfg_path: &Path,
+    cfg: LaunchConfig,
+    instruction: Option<String>,
+    held: Option<InstructionMsg>,
+) -> Result<Outcome> {
     let prepared =
         launch::prepare(cfg_path, cfg, instruction).map_err(navone_runtime::exit::misconfigured)?;
     let _lock = NamespaceLock::acquire(&prepared.cfg.namespace)?;
     let node = launch::join(&prepared.cfg)?;
     let inputs = Inputs::new(&node, prepared.cfg.record && prepared.cfg.record_camera)?;
     let mut m = Mission::launch(&node, prepared)?;
+    if let Some(h) = held {
+        m.on_instruction(&h)?;
+    }
     let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         event_loop(&node, &inputs, &mut m)
     }));

@@ -180,6 +180,15 @@ impl Mission {
         let Ok(text) = m.text() else {
             return Ok(());
         };
+        if self.cfg.task == Task::Explore {
+            // Exploring follows no instruction: this one is for the mission after.
+            tracing::info!(
+                "instruction {} from another client, held until exploring ends: {text}",
+                m.id
+            );
+            self.held = Some(*m);
+            return Ok(());
+        }
         tracing::info!("instruction {} from another client: {text}", m.id);
         if self.cfg.serve && self.phase == Phase::Running {
             self.serve_result("replaced", "a new instruction replaced it");

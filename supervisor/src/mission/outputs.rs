@@ -19,6 +19,8 @@ pub struct Outcome {
     pub report_path: PathBuf,
     /// A node refused its configuration.
     pub config_problem: bool,
+    /// An instruction a client sent while this mission explored, for the next mission.
+    pub held: Option<navone_runtime::ipc::messages::InstructionMsg>,
 }
 
 impl Mission {
@@ -82,6 +84,7 @@ impl Mission {
             report,
             report_path,
             config_problem: self.config_problem,
+            held: self.held,
         })
     }
 }

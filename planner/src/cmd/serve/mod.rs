@@ -133,6 +133,9 @@ struct Inputs {
     instruction: Option<(u64, Arc<str>, Option<[f64; 3]>)>,
     /// A request that came before the map, pose or model were there.
     pending: Option<Request>,
+    /// The frontier planner: the first instruction starts exploring and no later one
+    /// restarts it (a client's instruction meanwhile is for the mission after).
+    explores: bool,
 }
 
 pub fn serve(args: ServeArgs) -> Result<()> {
@@ -145,11 +148,15 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         pose: bus.receiver(&names.pose())?,
         map: bus.map_receiver(&names.map())?,
     };
+    let explores = matches!(args.planner, NodePlanner::Frontier);
     let worker = worker::start(&node, args, episode)?;
     let _instruction = node.wake_on(&ports.instruction)?;
     let _replan = node.wake_on(&ports.replan)?;
     let _map = node.wake_on(&ports.map)?;
-    let mut inputs = Inputs::default();
+    let mut inputs = Inputs {
+        explores,
+        ..Inputs::default()
+    };
     node.run(|_| -> Result<()> {
         // Samples come with a wake-up, or (history handed to a late or restarted
         // subscriber) without one: look at every channel on every wake-up.
@@ -205,6 +212,13 @@ impl Inputs {
         let Ok(text) = msg.text() else {
             return;
         };
+        if self.explores && self.instruction.is_some() {
+            tracing::info!(
+                "planner: instruction {} left for after exploring: {text}",
+                msg.id
+            );
+            return;
+        }
         tracing::info!("planner: instruction {}: {text}", msg.id);
         self.instruction = Some((msg.id, text.into(), msg.goal()));
         self.pending = Some(Request {
