@@ -6,6 +6,7 @@
 //! by TF and the odometry at their stamps, go to the live mapper. It depends on the runtime only;
 //! frames turn between ROS's Z-up and the loop's Y-up in `navone_runtime::recording::zup`.
 
+pub mod bench;
 pub mod camera;
 pub mod command;
 pub mod config;

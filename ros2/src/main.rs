@@ -29,12 +29,16 @@ enum Command {
         #[arg(long)]
         camera: bool,
     },
+    /// Time what one odometry message and one RGB-D camera frame cost the bridge's event
+    /// loop, side by side.
+    Bench(navone_ros2::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     navone_runtime::logging::init();
     navone_runtime::exit::code(match Cli::parse().command {
         Command::Serve { config, camera } => navone_ros2::serve::serve(&config, camera),
+        Command::Bench(a) => navone_ros2::bench::run(a),
     })
 }
 
