@@ -42,7 +42,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let bus = Bus::new(&ns)?;
     let bytes = frame_payload_len(w, h, false).context("--width / --height out of bounds")?;
     let tx = bus.frame_sender(&Names::new(&ns)?.camera(), bytes)?;
-    let wire = Wire::new(w, h);
+    let wire = Messages::new(w, h);
     let mut loc = Localisation::new(Frames::default());
     let mut tree = TfTree::default();
     tree.insert(&wire.mount)
@@ -84,7 +84,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
 }
 
 /// The messages as they come off the wire (CDR).
-struct Wire {
+struct Messages {
     odom: Vec<u8>,
     colour: Vec<u8>,
     depth: Vec<u8>,
@@ -92,7 +92,7 @@ struct Wire {
     mount: TfMessage,
 }
 
-impl Wire {
+impl Messages {
     fn new(w: u32, h: u32) -> Self {
         let header = |frame: &str| Header {
             stamp: Time::default(),
@@ -108,24 +108,14 @@ impl Wire {
             step: w * bytes,
             data,
         };
-        let odom = Odometry {
-            header: header("odom"),
-            child_frame_id: "base_link".into(),
-            pose: PoseWithCovariance {
-                pose: Pose {
-                    position: [1.0, 2.0, 0.0].into(),
-                    orientation: [0.0, 0.0, 0.0, 1.0].into(),
-                },
-                covariance: [[0.0; 6]; 6],
+        let odom = Odometry::at_rest(
+            header("odom"),
+            "base_link",
+            Pose {
+                position: [1.0, 2.0, 0.0].into(),
+                orientation: [0.0, 0.0, 0.0, 1.0].into(),
             },
-            twist: TwistWithCovariance {
-                twist: Twist {
-                    linear: Vector3::default(),
-                    angular: Vector3::default(),
-                },
-                covariance: [[0.0; 6]; 6],
-            },
-        };
+        );
         let colour: Vec<u8> = (0..3 * n).map(|i| (i * 7 % 251) as u8).collect();
         let depth: Vec<u8> = (0..n)
             .flat_map(|i| (500 + (i % 3000) as u16).to_le_bytes())

@@ -186,24 +186,11 @@ mod tests {
     }
 
     fn odom(x: f64, y: f64, yaw: f64) -> Odometry {
-        Odometry {
-            header: header("odom"),
-            child_frame_id: "base_link".into(),
-            pose: PoseWithCovariance {
-                pose: Pose {
-                    position: [x, y, 0.0].into(),
-                    orientation: yaw_q(yaw),
-                },
-                covariance: [[0.0; 6]; 6],
-            },
-            twist: TwistWithCovariance {
-                twist: Twist {
-                    linear: Vector3::default(),
-                    angular: Vector3::default(),
-                },
-                covariance: [[0.0; 6]; 6],
-            },
-        }
+        let pose = Pose {
+            position: [x, y, 0.0].into(),
+            orientation: yaw_q(yaw),
+        };
+        Odometry::at_rest(header("odom"), "base_link", pose)
     }
 
     fn map_odom(x: f64, y: f64, yaw: f64) -> TfMessage {

@@ -525,17 +525,19 @@ impl CameraFeed {
             return Ok(());
         };
         let size = (view.camera.width, view.camera.height);
-        if self.sender.as_ref().is_none_or(|(_, s)| *s != size) {
-            let bytes = frame_payload_len(size.0, size.1, false).context("camera size")?;
-            let tx = node.bus().frame_sender(&node.names().camera(), bytes)?;
-            tracing::info!(
-                "ros2: camera frames ({}×{}) go to the mapper",
-                size.0,
-                size.1
-            );
-            self.sender = Some((tx, size));
-        }
-        let (tx, _) = self.sender.as_ref().expect("made above");
+        let tx = match &self.sender {
+            Some((tx, s)) if *s == size => tx,
+            _ => {
+                let bytes = frame_payload_len(size.0, size.1, false).context("camera size")?;
+                let tx = node.bus().frame_sender(&node.names().camera(), bytes)?;
+                tracing::info!(
+                    "ros2: camera frames ({}×{}) go to the mapper",
+                    size.0,
+                    size.1
+                );
+                &self.sender.insert((tx, size)).0
+            }
+        };
         self.sent += 1;
         if let Err(e) = tx.send_frame(&view, self.sent) {
             tracing::warn!("ros2: camera frame {} not sent: {e}", self.sent);

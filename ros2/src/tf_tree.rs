@@ -6,7 +6,7 @@
 
 use crate::localisation::{isometry, PoseError};
 use nalgebra::Isometry3;
-use navone_runtime::recording::ros_msgs::TfMessage;
+use navone_runtime::recording::ros_msgs::{TfMessage, TransformStamped};
 use std::collections::HashMap;
 use thiserror::Error;
 
@@ -32,13 +32,20 @@ pub struct TfTree {
 
 impl TfTree {
     /// Takes every transform of a message; a non-finite one refuses the message whole.
+    /// (Checked first, then converted again as taken: nothing is allocated per message.)
     pub fn insert(&mut self, m: &TfMessage) -> Result<(), PoseError> {
-        let mut checked = Vec::with_capacity(m.transforms.len());
+        let iso = |t: &TransformStamped| {
+            isometry(
+                "a TF transform",
+                &t.transform.translation,
+                &t.transform.rotation,
+            )
+        };
         for t in &m.transforms {
-            let tf = &t.transform;
-            checked.push(isometry("a TF transform", &tf.translation, &tf.rotation)?);
+            iso(t)?;
         }
-        for (t, iso) in m.transforms.iter().zip(checked) {
+        for t in &m.transforms {
+            let iso = iso(t)?;
             let parent = &t.header.frame_id;
             match self.parents.get_mut(&t.child_frame_id) {
                 Some((p, old)) if p == parent => *old = iso,
@@ -77,7 +84,7 @@ impl TfTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use navone_runtime::recording::ros_msgs::{Header, Transform, TransformStamped};
+    use navone_runtime::recording::ros_msgs::{Header, Transform};
 
     fn tf(parent: &str, child: &str, xyz: [f64; 3], q: [f64; 4]) -> TfMessage {
         TfMessage {

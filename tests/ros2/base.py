@@ -448,9 +448,11 @@ class Peer:
             image_w.write(m.Image(header=header, height=h, width=w, encoding="bgr8", step=3 * w, data=bgr))
             depth_w.write(m.Image(header=header, height=h, width=w, encoding="16UC1", step=2 * w, data=depth))
 
-        def tick(pose):
-            now = time.monotonic()
-            base_at(pose, time.time())
+        def tick(pose, then=lambda now, t: None):
+            """One base period at `pose`; `then` runs after the odometry stamped `t` went."""
+            now, t = time.monotonic(), time.time()
+            base_at(pose, t)
+            then(now, t)
             self.read(now)
             self.t_next += 1.0 / RATE_HZ
             time.sleep(max(0.0, self.t_next - time.monotonic()))
@@ -469,26 +471,27 @@ class Peer:
         # Time for the image topics' endpoints to match.
         hold(poses[0], 1.5)
         per_frame = int(RATE_HZ / cam["rate_hz"])
-        pending, sent = [], 0
-        for i, pose in enumerate(poses):
-            nxt = poses[min(i + 1, len(poses) - 1)]
-            for j in range(per_frame):
-                here = lerp_pose(pose, nxt, j / per_frame)
-                now, t = time.monotonic(), time.time()
-                base_at(here, t)
-                if j == 0:
+        pending, sent = [], []
+
+        def frames_due(i):
+            """Frame `i` (if any) stamped now and queued; the queued frames whose delay is up sent."""
+            def then(now, t):
+                if i is not None:
                     pending.append((now + cam["late_s"], t, i))
                 while pending and pending[0][0] <= time.monotonic():
                     _, ts, n = pending.pop(0)
                     frame(n, ts)
-                    sent += 1
-                self.read(now)
-                self.t_next += 1.0 / RATE_HZ
-                time.sleep(max(0.0, self.t_next - time.monotonic()))
+                    sent.append(n)
+            return then
+
+        for i, pose in enumerate(poses):
+            nxt = poses[min(i + 1, len(poses) - 1)]
+            for j in range(per_frame):
+                tick(lerp_pose(pose, nxt, j / per_frame), frames_due(i if j == 0 else None))
         for _, ts, n in pending:
             frame(n, ts)
-            sent += 1
-        r["frames_sent"] = sent
+            sent.append(n)
+        r["frames_sent"] = len(sent)
         # Time for the mapper's last frames and its last map (it publishes every 0.5 s).
         hold(poses[-1], 5.0)
         r["status"] = self.last_status

@@ -276,3 +276,25 @@ pub struct Odometry {
     pub pose: PoseWithCovariance,
     pub twist: TwistWithCovariance,
 }
+
+impl Odometry {
+    /// `child_frame_id` at `pose` in `header`'s frame, standing still, covariances zero.
+    pub fn at_rest(header: Header, child_frame_id: &str, pose: Pose) -> Self {
+        let zero = Vector3::default();
+        Self {
+            header,
+            child_frame_id: child_frame_id.into(),
+            pose: PoseWithCovariance {
+                pose,
+                covariance: [[0.0; 6]; 6],
+            },
+            twist: TwistWithCovariance {
+                twist: Twist {
+                    linear: zero,
+                    angular: zero,
+                },
+                covariance: [[0.0; 6]; 6],
+            },
+        }
+    }
+}
