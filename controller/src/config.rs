@@ -1,8 +1,13 @@
 //! The controller's RON configuration (`configs/controller.ron`): limits, sampling, timeouts
-//! and critic weights. Unknown fields are refused with file, line and column.
+//! and critic weights, and named profiles that change a few of them (`explore`). The
+//! footprint comes from the robot's body, whose command limits no profile may pass.
+//! Unknown fields are refused with file, line and column.
 
+use navone_runtime::body::Body;
 use navone_runtime::ron_file::{read_ron, RonFileError};
+use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 use thiserror::Error;
 
@@ -25,11 +30,37 @@ pub struct Weights {
     pub oscillation: f64,
 }
 
+/// The `profiles` of a controller config, read on their own.
+#[derive(Debug, Default, Deserialize)]
+pub struct ProfilesOnly {
+    #[serde(default)]
+    pub profiles: BTreeMap<String, Profile>,
+}
+
+/// What a named profile changes: each field given replaces the file's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    #[serde(default)]
+    pub v_max: Option<f64>,
+    #[serde(default)]
+    pub w_max: Option<f64>,
+    #[serde(default)]
+    pub acc_lin: Option<f64>,
+    #[serde(default)]
+    pub acc_ang: Option<f64>,
+    #[serde(default)]
+    pub look_around_w: Option<f64>,
+    #[serde(default)]
+    pub look_around_deg: Option<f64>,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
     pub rate_hz: f64,
-    /// Radius of the circular footprint, m.
+    /// Radius of the circular footprint, m: the body's (and `--padding`), not the file's.
+    #[serde(skip, default = "defaults::radius")]
     pub radius: f64,
     /// Clearance beyond the footprint below which the obstacle critic penalises an arc
     /// (linearly, up to 1 at contact), m.
@@ -124,10 +155,17 @@ pub struct ControllerConfig {
     #[serde(default = "defaults::look_around_deg")]
     pub look_around_deg: f64,
     pub weights: Weights,
+    /// Named variants of these settings, chosen with `--profile NAME`: read apart (by
+    /// [`ControllerConfig::load`], into [`ProfilesOnly`]) so that the settings stay `Copy`.
+    #[serde(default, skip_serializing)]
+    pub profiles: IgnoredAny,
 }
 
 /// Defaults of the fields a config may leave out.
 mod defaults {
+    pub fn radius() -> f64 {
+        navone_runtime::body::Body::default().radius_m
+    }
     pub fn command_ttl() -> f64 {
         0.3
     }
@@ -192,13 +230,19 @@ pub enum ConfigError {
         value: String,
         expected: &'static str,
     },
+    #[error("{path}: no profile {name:?} (the file has: {known})")]
+    NoProfile {
+        path: String,
+        name: String,
+        known: String,
+    },
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             rate_hz: 20.0,
-            radius: 0.18,
+            radius: defaults::radius(),
             inflation: 0.15,
             v_min: 0.0,
             v_max: 0.5,
@@ -235,6 +279,7 @@ impl Default for ControllerConfig {
             rotate_gain: defaults::rotate_gain(),
             look_around_w: defaults::look_around_w(),
             look_around_deg: defaults::look_around_deg(),
+            profiles: IgnoredAny,
             weights: Weights {
                 obstacle: 0.05,
                 path_distance: 1.0,
@@ -249,10 +294,63 @@ impl Default for ControllerConfig {
 }
 
 impl ControllerConfig {
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let cfg: Self = read_ron(path)?;
-        cfg.check(&path.display().to_string())?;
+    /// Reads `path` with `profile`'s changes, for a robot of `body`.
+    pub fn load(path: &Path, profile: Option<&str>, body: &Body) -> Result<Self, ConfigError> {
+        let mut cfg: Self = read_ron(path)?;
+        let profiles: ProfilesOnly = read_ron(path)?;
+        let at = path.display().to_string();
+        if let Some(name) = profile {
+            cfg.apply(&profiles, name, &at)?;
+        }
+        cfg.radius = body.radius_m;
+        cfg.check(&at)?;
+        cfg.check_limits(body, &at)?;
         Ok(cfg)
+    }
+
+    /// Replaces the fields profile `name` gives.
+    fn apply(&mut self, all: &ProfilesOnly, name: &str, at: &str) -> Result<(), ConfigError> {
+        let p = *all
+            .profiles
+            .get(name)
+            .ok_or_else(|| ConfigError::NoProfile {
+                path: at.to_owned(),
+                name: name.to_owned(),
+                known: all.profiles.keys().cloned().collect::<Vec<_>>().join(", "),
+            })?;
+        let fields = [
+            (&mut self.v_max, p.v_max),
+            (&mut self.w_max, p.w_max),
+            (&mut self.acc_lin, p.acc_lin),
+            (&mut self.acc_ang, p.acc_ang),
+            (&mut self.look_around_w, p.look_around_w),
+            (&mut self.look_around_deg, p.look_around_deg),
+        ];
+        for (field, value) in fields {
+            if let Some(v) = value {
+                *field = v;
+            }
+        }
+        Ok(())
+    }
+
+    /// Refuses speeds beyond what the robot may be commanded.
+    fn check_limits(&self, body: &Body, at: &str) -> Result<(), ConfigError> {
+        for (field, value, limit) in [
+            ("v_max", self.v_max, body.max_v),
+            ("w_max", self.w_max, body.max_w),
+            ("look_around_w", self.look_around_w, body.max_w),
+        ] {
+            if value > limit {
+                return Err(ConfigError::Invalid {
+                    path: at.to_owned(),
+                    field,
+                    value: value.to_string(),
+                    expected: "at most the body's max_v / max_w (configs/body.ron)",
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Refuses values the controller cannot work with.

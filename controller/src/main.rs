@@ -3,7 +3,6 @@
 //! the node along a run's recording.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod cmd;
@@ -24,15 +23,7 @@ enum Command {
     /// Drive a kinematic unicycle along each episode's reference path and report.
     Follow(cmd::follow::FollowArgs),
     /// Run as a node of the loop: pose, plan and map in; velocity commands and status out.
-    Serve {
-        /// Controller settings (RON).
-        #[arg(long, default_value = "configs/controller.ron")]
-        config: PathBuf,
-        /// Footprint padding, m: the footprint the controller keeps clear of obstacles grows
-        /// by this (for a map made live, whose walls may lie a cell off).
-        #[arg(long, default_value_t = 0.0)]
-        padding: f64,
-    },
+    Serve(cmd::ConfigArgs),
     /// Time the control step (median, p99) with the configured samples.
     Bench(cmd::bench::BenchArgs),
     /// Step the controller again along a run's recording and set its commands beside the
@@ -44,7 +35,7 @@ fn main() -> ExitCode {
     navone_runtime::logging::init();
     navone_runtime::exit::code(match Cli::parse().command {
         Command::Follow(a) => cmd::follow::run(a),
-        Command::Serve { config, padding } => cmd::serve::serve(&config, padding),
+        Command::Serve(a) => cmd::serve::serve(&a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Replay(a) => cmd::replay::run(a),
     })

@@ -3,6 +3,7 @@
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use navone_controller::follow::drive;
 use navone_controller::{BlockReason, ControllerConfig, Dwa, Status, StopReason};
+use navone_runtime::body::Body;
 use navone_runtime::map::{OCC_OBSTACLE, OCC_UNKNOWN};
 use navone_runtime::unicycle::UnicycleState;
 use navone_runtime::{MapMeta, Pose, TopDownMap};
@@ -17,16 +18,17 @@ fn map(w: u32, h: u32, free: impl Fn(u32, u32) -> bool) -> TopDownMap {
     TopDownMap::new(meta, rgb, sem, occ).unwrap()
 }
 
-/// The shipped controller config `configs/NAME`.
-fn cfg_named(name: &str) -> ControllerConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../configs")
-        .join(name);
-    ControllerConfig::load(&path).unwrap()
+fn shipped() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/controller.ron")
+}
+
+/// The shipped controller config with `profile`'s changes, for the shipped body.
+fn cfg_profile(profile: Option<&str>) -> ControllerConfig {
+    ControllerConfig::load(&shipped(), profile, &Body::default()).unwrap()
 }
 
 fn cfg() -> ControllerConfig {
-    cfg_named("controller.ron")
+    cfg_profile(None)
 }
 
 fn facing(x: f64, z: f64, yaw: f64) -> Pose {
@@ -278,15 +280,68 @@ fn bad_config_is_refused_with_file_line_and_field() {
         good.replace("    lookahead: 0.6,", "    look_ahead: 0.6,"),
     )
     .unwrap();
-    let e = ControllerConfig::load(&p).unwrap_err().to_string();
+    let e = ControllerConfig::load(&p, None, &Body::default())
+        .unwrap_err()
+        .to_string();
     let line = good.lines().position(|l| l.contains("lookahead")).unwrap() + 1;
     assert!(
         e.contains(&format!("c.ron:{line}:")) && e.contains("look_ahead"),
         "{e}"
     );
     std::fs::write(&p, good.replace("v_max: 0.5", "v_max: -0.5")).unwrap();
-    let e = ControllerConfig::load(&p).unwrap_err().to_string();
+    let e = ControllerConfig::load(&p, None, &Body::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("c.ron") && e.contains("v_max is -0.5"), "{e}");
+    std::fs::write(
+        &p,
+        good.replace("w_max: Some(2.5)", "w_max: Some(2.5), v_mx: Some(1.0)"),
+    )
+    .unwrap();
+    let e = ControllerConfig::load(&p, None, &Body::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("c.ron:") && e.contains("v_mx"), "{e}");
+}
+
+/// A profile changes what it names and nothing else; the footprint is the body's; a
+/// profile or file faster than the body may be commanded, or an unknown profile, is refused.
+#[test]
+fn profiles_and_the_body_shape_the_settings() {
+    let base = cfg();
+    let explore = cfg_profile(Some("explore"));
+    assert_eq!((base.w_max, explore.w_max), (1.5, 2.5));
+    assert_eq!(
+        (base.look_around_deg, explore.look_around_deg),
+        (360.0, 270.0)
+    );
+    let same = ControllerConfig {
+        w_max: base.w_max,
+        acc_ang: base.acc_ang,
+        look_around_w: base.look_around_w,
+        look_around_deg: base.look_around_deg,
+        ..explore
+    };
+    assert_eq!(same, base, "the explore profile changed more than it names");
+    let small = Body {
+        radius_m: 0.1,
+        max_w: 2.0,
+        ..Body::default()
+    };
+    assert_eq!(
+        ControllerConfig::load(&shipped(), None, &small)
+            .unwrap()
+            .radius,
+        0.1
+    );
+    let e = ControllerConfig::load(&shipped(), Some("explore"), &small)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("w_max is 2.5") && e.contains("body"), "{e}");
+    let e = ControllerConfig::load(&shipped(), Some("fast"), &Body::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("\"fast\"") && e.contains("explore"), "{e}");
 }
 
 /// At the end of an exploration plan the robot turns on the spot as far as configured (a
@@ -569,7 +624,7 @@ fn room_with_a_block() -> TopDownMap {
 
 /// The explore controller padded as while exploring (0.05 m).
 fn padded_explore_cfg() -> ControllerConfig {
-    let mut c = cfg_named("controller-explore.ron");
+    let mut c = cfg_profile(Some("explore"));
     c.radius += 0.05;
     c
 }

@@ -6,6 +6,7 @@
 
 pub mod alloc_count;
 pub mod atomic_file;
+pub mod body;
 pub mod categories;
 pub mod cli;
 pub mod clock;

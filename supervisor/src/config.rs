@@ -5,6 +5,7 @@
 //! binaries), `{data}`, `{split}`, `{episode}` and `{scene}` (from the mission's episode) and
 //! `{out}` (the run's output folder).
 
+use navone_runtime::body::{Body, BodyError, BODY_ENV};
 use navone_runtime::ipc::NodeRole;
 use navone_runtime::ron_file::{read_ron, RonFileError};
 use serde::{Deserialize, Serialize};
@@ -16,6 +17,8 @@ use thiserror::Error;
 pub enum ConfigError {
     #[error(transparent)]
     Ron(#[from] RonFileError),
+    #[error(transparent)]
+    Body(#[from] BodyError),
     #[error("{path}: {problem}")]
     Invalid { path: PathBuf, problem: String },
 }
@@ -283,9 +286,14 @@ pub struct LaunchConfig {
     /// is hung: it is killed and restarted, s.
     #[serde(default = "default_plan_timeout")]
     pub plan_timeout_s: f64,
-    /// Robot radius for the collision count of the driven path, m.
-    #[serde(default = "default_radius")]
-    pub robot_radius: f64,
+    /// The robot's body file (footprint radius, command limits; `configs/body.ron`), which
+    /// every node is handed in `NAVONE_BODY`; without it, `NAVONE_BODY`'s or the defaults.
+    /// The supervisor's collision count of the driven path uses its radius.
+    #[serde(default)]
+    pub body: Option<PathBuf>,
+    /// The body `body` names, read by [`LaunchConfig::load`].
+    #[serde(skip)]
+    pub robot: Body,
     #[serde(default)]
     pub replan: Vec<ReplanRule>,
     /// After the result, keep the loop running this long and report each node's CPU use
@@ -312,10 +320,6 @@ fn default_heartbeat_timeout() -> f64 {
 fn default_plan_timeout() -> f64 {
     15.0
 }
-fn default_radius() -> f64 {
-    0.18
-}
-
 impl LaunchConfig {
     /// Where the recording goes.
     pub fn recording_path(&self) -> PathBuf {
@@ -326,9 +330,27 @@ impl LaunchConfig {
 
     /// Reads and checks a config. Unknown fields are refused with file, line and column.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let cfg: LaunchConfig = read_ron(path)?;
+        let mut cfg: LaunchConfig = read_ron(path)?;
         cfg.check(path)?;
+        cfg.load_body()?;
         Ok(cfg)
+    }
+
+    /// Reads the body file and hands its path to every node (a node's own `NAVONE_BODY`
+    /// stays); without `body`, the one `NAVONE_BODY` names, which the nodes inherit.
+    fn load_body(&mut self) -> Result<(), ConfigError> {
+        let env = std::env::var_os(BODY_ENV).map(PathBuf::from);
+        let Some(path) = self.body.clone().or(env) else {
+            return Ok(());
+        };
+        self.robot = Body::load(&path)?;
+        let absolute = std::path::absolute(&path).unwrap_or(path);
+        for n in &mut self.nodes {
+            n.env
+                .entry(BODY_ENV.to_string())
+                .or_insert_with(|| absolute.display().to_string());
+        }
+        Ok(())
     }
 
     fn check(&self, path: &Path) -> Result<(), ConfigError> {
@@ -395,7 +417,6 @@ impl LaunchConfig {
             ("ready_timeout_s", self.ready_timeout_s),
             ("heartbeat_timeout_s", self.heartbeat_timeout_s),
             ("plan_timeout_s", self.plan_timeout_s),
-            ("robot_radius", self.robot_radius),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(format!("{what} is {v}; expected a positive number")));

@@ -187,7 +187,7 @@ fn score_exploration(
     let episode = layout.episode(&ep.split, &ep.id)?;
     let truth = TopDownMap::load(&layout.scene_dir(&episode.scene_id))?;
     let start = (episode.start_position[0], episode.start_position[2]);
-    let area = reachable_free(&truth, start, cfg.robot_radius);
+    let area = reachable_free(&truth, start, cfg.robot.radius_m);
     let cell = truth.meta.meters_per_pixel.powi(2);
     e.reachable_free_m2 = Some(area.iter().filter(|&&a| a).count() as f64 * cell);
     e.coverage = Some(coverage_of(&built, &truth, &area));

@@ -2,21 +2,18 @@
 //! samples.
 
 use anyhow::Result;
-use navone_controller::ControllerConfig;
-use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// Controller settings (RON).
-    #[arg(long, default_value = "configs/controller.ron")]
-    config: PathBuf,
+    #[command(flatten)]
+    settings: super::ConfigArgs,
     /// Control steps to time.
     #[arg(long, default_value_t = 2000)]
     steps: usize,
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
-    let cfg = ControllerConfig::load(&a.config)?;
+    let cfg = a.settings.load()?;
     print!("{}", navone_controller::follow::bench(cfg, a.steps));
     Ok(())
 }

@@ -3,7 +3,6 @@
 
 use anyhow::{Context, Result};
 use navone_controller::follow::{draw, drive_episodes, EpisodeDrive};
-use navone_controller::ControllerConfig;
 use navone_runtime::atomic_file::{write_json, write_png};
 use navone_runtime::{DatasetLayout, Episode, EpisodeFile, TopDownMap};
 use serde::Serialize;
@@ -21,9 +20,8 @@ pub struct FollowArgs {
     /// Only the first N episodes.
     #[arg(long)]
     n: Option<usize>,
-    /// Controller settings (RON).
-    #[arg(long, default_value = "configs/controller.ron")]
-    config: PathBuf,
+    #[command(flatten)]
+    settings: super::ConfigArgs,
     /// Write the summary and every episode's drive here (JSON).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -67,7 +65,7 @@ impl Summary {
 }
 
 pub fn run(a: FollowArgs) -> Result<()> {
-    let cfg = ControllerConfig::load(&a.config)?;
+    let cfg = a.settings.load()?;
     let layout = DatasetLayout::new(&a.data);
     let file = EpisodeFile::read(&layout.episodes_file(&a.split))?;
     let eps: Vec<&Episode> = file

@@ -15,12 +15,9 @@ pub struct ReplayArgs {
     /// The run's recording: a bag folder (`{out}/run`) or an `.mcap` file.
     #[arg(long)]
     bag: PathBuf,
-    /// Controller settings (RON): the live node's to check it, others to see what they do.
-    #[arg(long, default_value = "configs/controller.ron")]
-    config: PathBuf,
-    /// Footprint padding, m, as the live node's `--padding`.
-    #[arg(long, default_value_t = 0.0)]
-    padding: f64,
+    /// The settings: the live node's to check it, others to see what they do.
+    #[command(flatten)]
+    settings: super::ConfigArgs,
     /// Only commands from this many seconds after the recording's first message.
     #[arg(long, default_value_t = 0.0)]
     from: f64,
@@ -37,7 +34,7 @@ pub struct ReplayArgs {
 }
 
 pub fn run(a: ReplayArgs) -> Result<()> {
-    let cfg = super::node_config(&a.config, a.padding)?;
+    let cfg = a.settings.load()?;
     let events = read_control(&a.bag)?;
     let Some(t0) = events.iter().map(|e| e.stamp_s()).reduce(f64::min) else {
         bail!(

@@ -20,7 +20,6 @@ use navone_runtime::ipc::{
     HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision, HOLD_AFTER,
 };
 use navone_runtime::unicycle::UnicycleState;
-use std::path::Path;
 use std::time::Duration;
 
 /// The node's channels.
@@ -32,8 +31,8 @@ struct Ports {
     status: Sender<ControllerStatusMsg>,
 }
 
-pub fn serve(config: &Path, padding: f64) -> Result<()> {
-    let cfg = super::node_config(config, padding)?;
+pub fn serve(settings: &super::ConfigArgs) -> Result<()> {
+    let cfg = settings.load()?;
     let node = NodeHarness::new(NodeRole::CONTROLLER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {

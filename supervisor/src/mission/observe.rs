@@ -57,7 +57,7 @@ impl Mission {
             }
             self.report.driven_path.push(p);
             if let Some((map, _)) = &self.map {
-                if footprint_collides(map, p[0], p[1], self.cfg.robot_radius) {
+                if footprint_collides(map, p[0], p[1], self.cfg.robot.radius_m) {
                     self.report.collision_samples += 1;
                 }
             }
