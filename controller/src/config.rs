@@ -230,6 +230,15 @@ pub enum ConfigError {
         value: String,
         expected: &'static str,
     },
+    #[error(
+        "{path}: {field} is {value}; the robot's body (--body, NAVONE_BODY) allows at most {limit}"
+    )]
+    OverBody {
+        path: String,
+        field: &'static str,
+        value: f64,
+        limit: f64,
+    },
     #[error("{path}: no profile {name:?} (the file has: {known})")]
     NoProfile {
         path: String,
@@ -342,11 +351,11 @@ impl ControllerConfig {
             ("look_around_w", self.look_around_w, body.max_w),
         ] {
             if value > limit {
-                return Err(ConfigError::Invalid {
+                return Err(ConfigError::OverBody {
                     path: at.to_owned(),
                     field,
-                    value: value.to_string(),
-                    expected: "at most the body's max_v / max_w (configs/body.ron)",
+                    value,
+                    limit,
                 });
             }
         }

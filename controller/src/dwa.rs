@@ -478,9 +478,11 @@ impl Dwa {
         };
         let mut arcs = 0;
         for i in 0..c.samples_v {
-            let v = v_lo + (v_hi - v_lo) * i as f64 / (c.samples_v - 1) as f64;
+            // Capped: the last sample's rounding would pass the limit by an ulp, which the
+            // robot's command check (at the body's limit) refuses.
+            let v = (v_lo + (v_hi - v_lo) * i as f64 / (c.samples_v - 1) as f64).min(v_hi);
             for j in 0..c.samples_w {
-                let w = w_lo + (w_hi - w_lo) * j as f64 / (c.samples_w - 1) as f64;
+                let w = (w_lo + (w_hi - w_lo) * j as f64 / (c.samples_w - 1) as f64).min(w_hi);
                 arcs += 1;
                 let Some(arc) = simulate(&c, field, &view, pose, lethal, (v, w)) else {
                     seen(&Sampled::inadmissible(v, w));

@@ -337,7 +337,7 @@ fn profiles_and_the_body_shape_the_settings() {
     let e = ControllerConfig::load(&shipped(), Some("explore"), &small)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("w_max is 2.5") && e.contains("body"), "{e}");
+    assert!(e.contains("w_max is 2.5") && e.contains("at most 2"), "{e}");
     let e = ControllerConfig::load(&shipped(), Some("fast"), &Body::default())
         .unwrap_err()
         .to_string();

@@ -76,7 +76,8 @@ fn a_dataset_with_a_missing_scene_is_refused_before_training() {
     .unwrap();
     std::fs::write(layout.episodes_file("val_seen"), b"not gzip, not json").unwrap();
     let cfg = navone_planner::train::trainer::TrainConfig::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/train/tiny.ron"),
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../configs/train/navone-tiny-route.ron"),
     )
     .unwrap();
     let mut cfg = cfg;

@@ -131,9 +131,6 @@ pub struct BridgeConfig {
     pub max_future_s: f64,
     /// A stamp older than this on arrival is refused, s.
     pub max_age_s: f64,
-    /// Commands faster than these are refused (a zero Twist goes out), m/s and rad/s.
-    pub max_v: f64,
-    pub max_w: f64,
 }
 
 impl Default for BridgeConfig {
@@ -146,8 +143,6 @@ impl Default for BridgeConfig {
             odom_timeout_s: 0.3,
             max_future_s: 0.5,
             max_age_s: 1.0,
-            max_v: 1.0,
-            max_w: 2.0,
         }
     }
 }
@@ -213,8 +208,6 @@ impl BridgeConfig {
             ("odom_timeout_s", self.odom_timeout_s),
             ("max_future_s", self.max_future_s),
             ("max_age_s", self.max_age_s),
-            ("max_v", self.max_v),
-            ("max_w", self.max_w),
         ]
         .into_iter()
         .chain([

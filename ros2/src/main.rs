@@ -2,7 +2,6 @@
 //! loop; the DDS domain is `ROS_DOMAIN_ID`'s, as in ROS 2.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -20,15 +19,7 @@ struct Cli {
 enum Command {
     /// Run as a node of the loop: odometry, TF, instructions (and a camera) in; cmd_vel,
     /// map, plan, goal and status out.
-    Serve {
-        /// Bridge settings (RON): topics, frames, limits.
-        #[arg(long, default_value = "configs/ros2.ron")]
-        config: PathBuf,
-        /// Also read the RGB-D camera (the config's `camera` topics) and send its frames
-        /// to the live mapper.
-        #[arg(long)]
-        camera: bool,
-    },
+    Serve(navone_ros2::serve::ServeArgs),
     /// Time what one odometry message and one RGB-D camera frame cost the bridge's event
     /// loop, side by side.
     Bench(navone_ros2::bench::BenchArgs),
@@ -37,7 +28,7 @@ enum Command {
 fn main() -> ExitCode {
     navone_runtime::logging::init();
     navone_runtime::exit::code(match Cli::parse().command {
-        Command::Serve { config, camera } => navone_ros2::serve::serve(&config, camera),
+        Command::Serve(a) => navone_ros2::serve::serve(&a),
         Command::Bench(a) => navone_ros2::bench::run(a),
     })
 }

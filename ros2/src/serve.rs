@@ -25,6 +25,7 @@ use crate::status::{Inputs, Mission};
 use crate::tf_tree::TfTree;
 use crate::wire::{domain_from_env, drain, CmdVel, Wire};
 use anyhow::{Context, Result};
+use navone_runtime::body::{Body, BodyArgs};
 use navone_runtime::clock::{monotonic_ns, wall_ns};
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{
@@ -34,7 +35,7 @@ use navone_runtime::ipc::{ForeignFd, FrameSender, NodeHarness, NodeRole, Sender,
 use navone_runtime::recording::encode;
 use navone_runtime::recording::ros_msgs::{Header, PoseStamped, StringMsg, Twist, TwistStamped};
 use navone_runtime::recording::{zup, BASE_FRAME};
-use std::path::Path;
+use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
@@ -44,9 +45,26 @@ const STATUS_PERIOD: Duration = Duration::from_secs(1);
 /// After the last zero Twist, time for DDS to deliver it before the participant closes.
 const LINGER: Duration = Duration::from_millis(200);
 
-/// Runs the bridge on `config`; with `camera`, the camera's frames go to the live mapper.
-pub fn serve(config: &Path, camera: bool) -> Result<()> {
-    let cfg = BridgeConfig::load(config).map_err(misconfigured)?;
+/// `navone-ros2 serve`'s arguments.
+#[derive(clap::Args)]
+pub struct ServeArgs {
+    /// Bridge settings (RON): topics, frames, timeouts.
+    #[arg(long, default_value = "configs/ros2.ron")]
+    config: PathBuf,
+    /// Also read the RGB-D camera (the config's `camera` topics) and send its frames to the
+    /// live mapper.
+    #[arg(long)]
+    camera: bool,
+    /// The command limits (`max_v`, `max_w`) beyond which a command is refused.
+    #[command(flatten)]
+    body: BodyArgs,
+}
+
+/// Runs the bridge; with `--camera`, the camera's frames go to the live mapper.
+pub fn serve(a: &ServeArgs) -> Result<()> {
+    let cfg = BridgeConfig::load(&a.config).map_err(misconfigured)?;
+    let body = a.body.load().map_err(misconfigured)?;
+    let camera = a.camera;
     let domain = domain_from_env().map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::ROS2)?;
     let (bus, names) = (node.bus(), node.names());
@@ -85,7 +103,7 @@ pub fn serve(config: &Path, camera: bool) -> Result<()> {
             c.camera_info
         );
     }
-    let mut b = Bridge::new(cfg, camera);
+    let mut b = Bridge::new(cfg, &body, camera);
     let ended = node.run(|wake| -> Result<()> {
         if wake.fired(&dds) {
             b.take_ros(&node, &mut wire, &ports)?;
@@ -169,7 +187,7 @@ struct Bridge {
 }
 
 impl Bridge {
-    fn new(cfg: BridgeConfig, camera: bool) -> Self {
+    fn new(cfg: BridgeConfig, body: &Body, camera: bool) -> Self {
         Self {
             stamps: StampLimits::new(cfg.max_future_s, cfg.max_age_s),
             localisation: Localisation::new(cfg.frames.clone()),
@@ -179,7 +197,7 @@ impl Bridge {
                 sender: None,
                 sent: 0,
             }),
-            gate: CommandGate::new(cfg.max_v, cfg.max_w),
+            gate: CommandGate::new(body.max_v, body.max_w),
             mission: Mission::default(),
             seq: 0,
             map_seq: None,

@@ -345,7 +345,8 @@ impl LaunchConfig {
         };
         self.robot = Body::load(&path)?;
         let absolute = std::path::absolute(&path).unwrap_or(path);
-        for n in &mut self.nodes {
+        let phases = self.phases.iter_mut().flat_map(|p| &mut p.nodes);
+        for n in self.nodes.iter_mut().chain(phases) {
             n.env
                 .entry(BODY_ENV.to_string())
                 .or_insert_with(|| absolute.display().to_string());
@@ -550,10 +551,43 @@ pub fn resolve_command(command: &str) -> Option<PathBuf> {
 mod tests {
     use super::*;
 
+    /// The shipped launch `configs/NAME`, its body file named from anywhere (the tests
+    /// run in the crate's folder, the launches from the workspace's).
+    fn shipped(name: &str) -> (LaunchConfig, PathBuf) {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let body = root.join("configs/body.ron");
+        let text = std::fs::read_to_string(root.join("configs").join(name))
+            .unwrap()
+            .replace("\"configs/body.ron\"", &format!("{body:?}"));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        (LaunchConfig::load(&p).unwrap(), body)
+    }
+
+    /// Every node of every shipped launch, in every phase, is handed the one body file.
+    #[test]
+    fn every_node_of_a_launch_reads_its_body() {
+        for name in ["sim.ron", "explore.ron", "robot.ron", "replay.ron"] {
+            let (cfg, body) = shipped(name);
+            assert_eq!(cfg.robot, Body::default(), "{name}");
+            let phases = (0..cfg.phases.len()).map(|i| cfg.phase(i));
+            let nodes: Vec<NodeConfig> = phases
+                .flat_map(|p| p.nodes)
+                .chain(cfg.nodes.clone())
+                .collect();
+            assert!(!nodes.is_empty());
+            for n in nodes {
+                let given = n.env.get(BODY_ENV).map(PathBuf::from);
+                assert_eq!(given.as_deref(), Some(body.as_path()), "{name}: {}", n.name);
+            }
+        }
+    }
+
     #[test]
     fn the_robot_launch_serves_on_the_scene_it_is_given_or_explores_first() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/robot.ron");
-        let mut cfg = LaunchConfig::load(&path).unwrap();
+        let (mut cfg, _) = shipped("robot.ron");
         assert!(cfg.serve && cfg.instruction.is_none() && cfg.episode.is_none());
         let names =
             |p: &LaunchConfig| -> Vec<String> { p.nodes.iter().map(|n| n.name.clone()).collect() };

@@ -87,6 +87,7 @@ fn every_config_field_has_a_line_in_the_reference_and_every_line_a_field() {
     let reference =
         std::fs::read_to_string(navone_tests::workspace().join("docs/configuration.md")).unwrap();
     let structs: Vec<(&str, BTreeSet<&str>)> = vec![
+        ("Body", fields::<navone_runtime::body::Body>()),
         ("LaunchConfig", fields::<LaunchConfig>()),
         ("PhaseConfig", fields::<PhaseConfig>()),
         ("NodeConfig", fields::<NodeConfig>()),
@@ -97,6 +98,7 @@ fn every_config_field_has_a_line_in_the_reference_and_every_line_a_field() {
             fields::<navone_controller::config::ControllerConfig>(),
         ),
         ("Weights", fields::<navone_controller::config::Weights>()),
+        ("Profile", fields::<navone_controller::config::Profile>()),
         ("MapperConfig", fields::<MapperConfig>()),
         ("FloorConfig", fields::<FloorConfig>()),
         ("StereoConfig", fields::<StereoConfig>()),

@@ -44,8 +44,8 @@ fn explore_config(
             format!("{:?}", root.join("configs/controller.ron")),
         ),
         (
-            r#""configs/controller-explore.ron""#.to_string(),
-            format!("{:?}", root.join("configs/controller-explore.ron")),
+            r#""configs/body.ron""#.to_string(),
+            format!("{:?}", root.join("configs/body.ron")),
         ),
         (
             r#""models/navone-tiny.safetensors""#.to_string(),

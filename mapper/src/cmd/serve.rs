@@ -10,6 +10,7 @@ use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
 use navone_mapper::segment::{RenderedLabels, Segmenter};
 use navone_mapper::{LabelSet, Mapper, MapperConfig};
+use navone_runtime::body::BodyArgs;
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
 use navone_runtime::ipc::{
@@ -33,9 +34,9 @@ pub struct ServeArgs {
     /// Mapper settings for the live mode (RON).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Floor radius under each camera pose marked free in the live mode, m.
-    #[arg(long, default_value_t = 0.18)]
-    footprint: f64,
+    /// Live mode: the floor under each camera pose is marked free out to the body's radius.
+    #[command(flatten)]
+    body: BodyArgs,
     /// Smallest time between two published maps in the live mode, s.
     #[arg(long, default_value_t = 1.0)]
     publish_period: f64,
@@ -70,7 +71,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         Some(p) => MapperConfig::load(p).map_err(misconfigured)?,
         None => MapperConfig::default(),
     };
-    config.footprint_radius_m = a.footprint;
+    config.footprint_radius_m = a.body.load().map_err(misconfigured)?.radius_m;
     let fusion = match a.depth {
         DepthSource::Sensor => Fusion::Sensor,
         // Live, multiview is always frame by frame.

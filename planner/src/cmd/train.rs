@@ -9,8 +9,10 @@ use std::sync::atomic::Ordering;
 
 #[derive(clap::Args)]
 pub struct TrainArgs {
-    /// Training config (RON).
-    #[arg(long, default_value = "configs/train/tiny.ron")]
+    /// Training config (RON): each of configs/train/ is named after the checkpoint it
+    /// makes; the shipped one's four stages are navone-tiny-route, -mixed, -more-data and
+    /// navone-tiny.
+    #[arg(long, default_value = "configs/train/navone-tiny-route.ron")]
     config: PathBuf,
     /// Dataset folder (navone-sim generate).
     #[arg(long)]

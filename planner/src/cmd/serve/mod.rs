@@ -15,6 +15,7 @@ mod worker;
 use anyhow::{bail, Result};
 use clap::ValueEnum;
 use navone_planner::{CostModel, PlannerKind};
+use navone_runtime::body::{Body, BodyArgs};
 use navone_runtime::cli::EpisodeArgs;
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::messages::{
@@ -72,35 +73,34 @@ pub struct ServeArgs {
     /// Cost model of the extractor.
     #[arg(long, value_enum, default_value_t = CostModel::Paper)]
     cost: CostModel,
-    /// Keep paths this far from obstacles where the map allows, m (robot radius + margin).
-    #[arg(long, default_value_t = 0.28)]
-    inflation: f64,
-    /// For --planner frontier: the robot's footprint; targets and the way to them keep this
-    /// far from every obstacle seen, m.
-    #[arg(long, default_value_t = 0.18)]
-    robot_radius: f64,
+    /// Paths keep the body's radius and this much more clear of obstacles where the map
+    /// allows, m (a global planner's inflation).
+    #[arg(long, default_value_t = 0.10)]
+    margin: f64,
+    /// The footprint: paths keep clear by its radius (and the margin); with --planner
+    /// frontier, targets and the ways to them keep clear of every obstacle seen.
+    #[command(flatten)]
+    body: BodyArgs,
 }
 
 impl ServeArgs {
-    /// The episode the arguments name, checked against what the planner needs.
-    fn episode(&self) -> Result<Option<Episode>> {
+    /// The episode and the body the arguments name, checked against what the planner needs.
+    fn resolve(&self) -> Result<(Option<Episode>, Body)> {
         let episode = self.episode.load()?.map(|(_, e)| e);
+        let body = self.body.load()?;
         let kind = |k| self.planner == NodePlanner::Follow(k);
         if kind(PlannerKind::Oracle) && episode.is_none() {
             bail!("--planner oracle needs --data DIR and --episode ID (it plans on the reference path)");
         }
-        if !(self.robot_radius.is_finite() && self.robot_radius > 0.0) {
-            bail!(
-                "--robot-radius {}: expected a positive number of metres",
-                self.robot_radius
-            );
+        if !(self.margin.is_finite() && self.margin >= 0.0) {
+            bail!("--margin {}: expected a number of metres ≥ 0", self.margin);
         }
         if kind(PlannerKind::Blind) && self.episode.data.is_none() {
             bail!(
                 "--planner blind needs --data DIR (it draws path lengths from its training split)"
             );
         }
-        Ok(episode)
+        Ok((episode, body))
     }
 }
 
@@ -139,7 +139,7 @@ struct Inputs {
 }
 
 pub fn serve(args: ServeArgs) -> Result<()> {
-    let episode = args.episode().map_err(misconfigured)?;
+    let (episode, body) = args.resolve().map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::PLANNER)?;
     let (bus, names) = (node.bus(), node.names());
     let ports = Ports {
@@ -149,7 +149,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         map: bus.map_receiver(&names.map())?,
     };
     let explores = matches!(args.planner, NodePlanner::Frontier);
-    let worker = worker::start(&node, args, episode)?;
+    let worker = worker::start(&node, args, episode, body)?;
     let _instruction = node.wake_on(&ports.instruction)?;
     let _replan = node.wake_on(&ports.replan)?;
     let _map = node.wake_on(&ports.map)?;

@@ -12,6 +12,7 @@ use super::{NodePlanner, Request, ServeArgs};
 use anyhow::{Context, Result};
 use navone_planner::explore::{ExploreConfig, Explorer, Step};
 use navone_planner::{Extractor, Plan, PlanRequest, Planner};
+use navone_runtime::body::Body;
 use navone_runtime::ipc::messages::{now_ns, PlanKind, PlanMsg, ReplanReason};
 use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Sender, Worker, WorkerContext};
 use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
@@ -71,13 +72,18 @@ struct Planning {
     next_id: u64,
 }
 
-pub fn start(node: &NodeHarness, args: ServeArgs, episode: Option<Episode>) -> Result<Worker<Job>> {
+pub fn start(
+    node: &NodeHarness,
+    args: ServeArgs,
+    episode: Option<Episode>,
+    body: Body,
+) -> Result<Worker<Job>> {
     Ok(spawn_worker(
         node,
         "worker",
         Queue::Unbounded,
         move |ctx| {
-            let mut p = Planning::load(&ctx, args, episode)?;
+            let mut p = Planning::load(&ctx, args, episode, body)?;
             ctx.ready();
             while let Some(job) = ctx.next() {
                 let (mut plan, mut map) = (None, None);
@@ -108,11 +114,17 @@ fn fold(older: Option<PlanJob>, mut newer: PlanJob) -> PlanJob {
 }
 
 impl Planning {
-    fn load(ctx: &WorkerContext<Job>, args: ServeArgs, episode: Option<Episode>) -> Result<Self> {
+    fn load(
+        ctx: &WorkerContext<Job>,
+        args: ServeArgs,
+        episode: Option<Episode>,
+        body: Body,
+    ) -> Result<Self> {
         let started = Instant::now();
+        let inflation = body.radius_m + args.margin;
         let mode = match args.planner {
             NodePlanner::Frontier => Mode::Explore(Explorer::new(ExploreConfig {
-                robot_radius_m: args.robot_radius,
+                robot_radius_m: body.radius_m,
                 ..ExploreConfig::default()
             })),
             NodePlanner::Follow(kind) => {
@@ -120,12 +132,12 @@ impl Planning {
                 let mut planner = kind
                     .load(&args.checkpoint, layout.as_ref(), 0)
                     .context("the planner could not be loaded")?;
-                planner.set_inflation(args.inflation);
+                planner.set_inflation(inflation);
                 planner
                     .warm_up()
                     .context("the planner's warm-up plan failed")?;
                 let mut extractor = Extractor::new();
-                extractor.inflation_m = args.inflation;
+                extractor.inflation_m = inflation;
                 Mode::Follow {
                     planner,
                     extractor,

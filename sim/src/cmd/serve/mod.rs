@@ -7,6 +7,7 @@ mod robot;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use navone_runtime::body::BodyArgs;
 use navone_runtime::cli::{numbers, EpisodeArgs};
 use navone_runtime::exit::misconfigured;
 use navone_runtime::ipc::bus::RESUME_POSE_ENV;
@@ -27,9 +28,10 @@ pub struct ServeArgs {
     /// Integration and pose rate, Hz.
     #[arg(long, default_value_t = 50.0)]
     rate: f64,
-    /// Footprint radius, m (for collision checks).
-    #[arg(long, default_value_t = 0.18)]
-    radius: f64,
+    /// The footprint (for collision checks) and the command limits beyond which a command
+    /// is refused.
+    #[command(flatten)]
+    body: BodyArgs,
     /// Turn-rate bias, rad/s.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     yaw_drift: f64,
@@ -50,12 +52,6 @@ pub struct ServeArgs {
     /// deadline).
     #[arg(long, default_value_t = 0.5)]
     cmd_timeout: f64,
-    /// Largest forward speed a command may ask for, m/s; a command beyond it is refused.
-    #[arg(long, default_value_t = 1.0)]
-    max_v: f64,
-    /// Largest turn rate a command may ask for, rad/s; a command beyond it is refused.
-    #[arg(long, default_value_t = 3.0)]
-    max_w: f64,
     /// Latest deadline a command may carry, s ahead; one further ahead is refused.
     #[arg(long, default_value_t = 1.0)]
     max_horizon: f64,

@@ -22,6 +22,7 @@ const REST_POSE_EVERY: u64 = 5;
 
 pub fn serve(args: &ServeArgs) -> Result<()> {
     let (map, start, scene_dir) = world(args).map_err(misconfigured)?;
+    let body = args.body.load().map_err(misconfigured)?;
     let node = NodeHarness::new(NodeRole::SIM)?;
     let pose_tx = node.keep_latest(node.bus().sender(&node.names().pose())?);
     let cmd_rx = node.bus().receiver(&node.names().velocity())?;
@@ -44,13 +45,13 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         .collect();
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let mut sim = SimLoop {
-        robot: Robot::new(&start, args.radius, drift, pushes, args.seed),
+        robot: Robot::new(&start, body.radius_m, drift, pushes, args.seed),
         map,
         camera,
         cmd: None,
         limits: Limits {
-            max_v: args.max_v,
-            max_w: args.max_w,
+            max_v: body.max_v,
+            max_w: body.max_w,
             horizon_ns: (args.max_horizon * 1e9) as u64,
             max_age_ns: (args.cmd_timeout * 1e9) as u64,
         },
