@@ -61,6 +61,10 @@ pub struct Summary {
     pub plan_ms_p90: f64,
     /// The same scores per instruction style.
     pub by_style: BTreeMap<String, MetricsSummary>,
+    /// The same scores per house: a mean over a split hides a house the planner fails in.
+    pub by_scene: BTreeMap<String, MetricsSummary>,
+    /// The house of the lowest SR (the first of a tie) and that SR.
+    pub worst_scene: Option<(String, f64)>,
     /// Over the styles that name only the goal (`goal_*`), when there are any.
     pub goal_only: Option<MetricsSummary>,
 }
@@ -162,20 +166,19 @@ pub fn evaluate(
     }
     bar.finish_and_clear();
     let agg = MetricsSummary::aggregate(&metrics);
-    let mut styles: BTreeMap<String, Vec<EpisodeMetrics>> = BTreeMap::new();
-    for (r, m) in results.iter().zip(&metrics) {
-        styles.entry(r.style.clone()).or_default().push(*m);
-    }
-    let goal: Vec<&EpisodeMetrics> = styles
+    let by_style = grouped(&results, &metrics, |r| &r.style);
+    let by_scene = grouped(&results, &metrics, |r| &r.scene_id);
+    let goal: Vec<&EpisodeMetrics> = results
         .iter()
-        .filter(|(s, _)| s.starts_with("goal_"))
-        .flat_map(|(_, m)| m)
+        .zip(&metrics)
+        .filter(|(r, _)| r.style.starts_with("goal_"))
+        .map(|(_, m)| m)
         .collect();
     let goal_only = (!goal.is_empty()).then(|| MetricsSummary::aggregate(goal));
-    let by_style = styles
-        .into_iter()
-        .map(|(s, m)| (s, MetricsSummary::aggregate(&m)))
-        .collect();
+    let worst_scene = by_scene
+        .iter()
+        .min_by(|a, b| a.1.sr.total_cmp(&b.1.sr))
+        .map(|(s, m)| (s.clone(), m.sr));
     let times: Vec<f64> = results.iter().map(|r| r.plan_ms).collect();
     Ok(Run {
         summary: Summary {
@@ -190,10 +193,28 @@ pub fn evaluate(
             plan_ms_median: quantile(&times, 0.5),
             plan_ms_p90: quantile(&times, 0.9),
             by_style,
+            by_scene,
+            worst_scene,
             goal_only,
         },
         episodes: results,
     })
+}
+
+/// The scores of the episodes whose `key` is each value.
+fn grouped(
+    results: &[EpisodeResult],
+    metrics: &[EpisodeMetrics],
+    key: impl Fn(&EpisodeResult) -> &String,
+) -> BTreeMap<String, MetricsSummary> {
+    let mut groups: BTreeMap<String, Vec<EpisodeMetrics>> = BTreeMap::new();
+    for (r, m) in results.iter().zip(metrics) {
+        groups.entry(key(r).clone()).or_default().push(*m);
+    }
+    groups
+        .into_iter()
+        .map(|(k, m)| (k, MetricsSummary::aggregate(&m)))
+        .collect()
 }
 
 /// The results table in the layout of the paper's tables (TL and NE in metres, SR and SPL in
@@ -226,21 +247,41 @@ pub fn table(summaries: &[&Summary]) -> String {
 
 /// The first summary's scores per instruction style, when its split has more than one.
 pub fn styles_table(m: &Summary) -> String {
-    let mut s = String::new();
     if m.by_style.len() < 2 {
-        return s;
+        return String::new();
     }
-    let _ = writeln!(
-        s,
-        "{:<16} {:>8} {:>7} {:>7} {:>7} {:>7}",
-        "Style", "Episodes", "TL", "NE", "SR", "SPL"
-    );
     let goal = m.goal_only.as_ref().map(|g| ("goal (all shapes)", g));
     let rows = m.by_style.iter().map(|(s, g)| (s.as_str(), g)).chain(goal);
-    for (style, g) in rows {
+    group_table("Style", rows)
+}
+
+/// The first summary's scores per house, and the worst house, when there is more than one.
+pub fn scenes_table(m: &Summary) -> String {
+    if m.by_scene.len() < 2 {
+        return String::new();
+    }
+    let mut s = group_table("House", m.by_scene.iter().map(|(h, g)| (h.as_str(), g)));
+    if let Some((house, sr)) = &m.worst_scene {
+        let _ = writeln!(s, "worst house: {house}, SR {:.1}", 100.0 * sr);
+    }
+    s
+}
+
+/// One row of scores per group.
+fn group_table<'a>(
+    what: &str,
+    rows: impl Iterator<Item = (&'a str, &'a MetricsSummary)>,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{what:<16} {:>8} {:>7} {:>7} {:>7} {:>7}",
+        "Episodes", "TL", "NE", "SR", "SPL"
+    );
+    for (name, g) in rows {
         let _ = writeln!(
             s,
-            "{style:<16} {:>8} {:>7.2} {:>7.2} {:>7.1} {:>7.1}",
+            "{name:<16} {:>8} {:>7.2} {:>7.2} {:>7.1} {:>7.1}",
             g.episodes,
             g.tl,
             g.ne,

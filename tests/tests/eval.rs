@@ -70,6 +70,47 @@ fn oracle_succeeds_everywhere_and_blind_is_the_floor() {
         "{}",
         b["summary"]
     );
+    // By house, over a split of two houses.
+    let train = d.path().join("blind-train.json");
+    let table = run_ok(
+        Command::new(binary("navone-planner"))
+            .args(["eval", "--split", "train", "--planner", "blind", "--data"])
+            .arg(d.path())
+            .arg("--out")
+            .arg(&train),
+    );
+    let t = serde_json::from_slice(&std::fs::read(&train).unwrap()).unwrap();
+    by_house_is_each_houses_own_score(&t, &table);
+}
+
+/// `summary.by_scene` scores each house on its own episodes, and `worst_scene` is the
+/// house of the lowest SR (a blind planner's scores differ by house).
+fn by_house_is_each_houses_own_score(report: &serde_json::Value, table: &str) {
+    let by_scene = report["summary"]["by_scene"].as_object().unwrap();
+    let episodes = report["episodes"].as_array().unwrap();
+    assert!(by_scene.len() >= 2, "{by_scene:?}");
+    let mut lowest = (String::new(), f64::INFINITY);
+    for (house, g) in by_scene {
+        let own: Vec<&serde_json::Value> = episodes
+            .iter()
+            .filter(|e| e["scene_id"] == house.as_str())
+            .collect();
+        let reached = own.iter().filter(|e| e["success"] == true).count();
+        assert_eq!(g["episodes"].as_u64(), Some(own.len() as u64), "{house}");
+        let sr = g["sr"].as_f64().unwrap();
+        assert!(
+            (sr - reached as f64 / own.len() as f64).abs() < 1e-9,
+            "{house}: {g}"
+        );
+        if sr < lowest.1 {
+            lowest = (house.clone(), sr);
+        }
+    }
+    let worst = &report["summary"]["worst_scene"];
+    assert_eq!(
+        (worst[0].as_str(), worst[1].as_f64()),
+        (Some(lowest.0.as_str()), Some(lowest.1))
+    );
 }
 
 /// A dataset in every instruction style: `eval` scores each style apart, and the styles

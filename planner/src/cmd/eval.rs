@@ -2,7 +2,7 @@
 //! model, and with `--noise` the network on noisy maps (the paper's Table 5 rows).
 
 use anyhow::{bail, Context, Result};
-use navone_planner::eval::{evaluate, styles_table, table, Report};
+use navone_planner::eval::{evaluate, scenes_table, styles_table, table, Report};
 use navone_planner::{CostModel, PlannerKind};
 use navone_runtime::atomic_file::write_json;
 use navone_runtime::cli::numbers;
@@ -112,6 +112,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         table(&runs.iter().map(|r| &r.summary).collect::<Vec<_>>())
     );
     print!("{}", styles_table(&runs[0].summary));
+    print!("{}", scenes_table(&runs[0].summary));
     if let Some(out) = &a.out {
         let report = Report {
             summary: &runs[0].summary,
