@@ -111,6 +111,10 @@ fn by_house_is_each_houses_own_score(report: &serde_json::Value, table: &str) {
         (worst[0].as_str(), worst[1].as_f64()),
         (Some(lowest.0.as_str()), Some(lowest.1))
     );
+    assert!(
+        table.contains(&format!("worst house: {}", lowest.0)),
+        "{table}"
+    );
 }
 
 /// A dataset in every instruction style: `eval` scores each style apart, and the styles
