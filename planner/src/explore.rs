@@ -68,7 +68,7 @@ pub const EDGE_COST: f32 = 8.0;
 impl Default for ExploreConfig {
     fn default() -> Self {
         Self {
-            robot_radius_m: 0.18,
+            robot_radius_m: navone_runtime::body::Body::default().radius_m,
             margin_m: 0.05,
             min_frontier_m: 0.4,
             reach_m: 0.5,

@@ -46,6 +46,9 @@ pub struct RenderArgs {
     /// Seed of the noise and the exploration's draws.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The explorer only drives where the body's footprint is clear.
+    #[command(flatten)]
+    body: navone_runtime::body::BodyArgs,
 }
 
 pub fn run(a: RenderArgs) -> Result<()> {
@@ -67,6 +70,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     cfg.pose_noise_m = a.pose_noise_m;
     cfg.pose_noise_deg = a.pose_noise_deg;
     cfg.explore.max_frames = a.max_frames;
+    cfg.explore.robot_radius_m = a.body.load()?.radius_m;
     cfg.seed = a.seed;
     let scene_dir = DatasetLayout::new(&a.data).scene_dir(&a.scene);
     let started = std::time::Instant::now();

@@ -39,7 +39,7 @@ impl Default for ExploreConfig {
         Self {
             step_m: 0.25,
             turn_deg: 45.0,
-            robot_radius_m: 0.18,
+            robot_radius_m: navone_runtime::body::Body::default().radius_m,
             reach_m: 0.5,
             blacklist_m: 1.0,
             stall_targets: 10,
