@@ -165,7 +165,7 @@ fn a_mission_explores_maps_with_the_camera_and_navigates_on_its_own_map() {
     // 0.92-0.95), and the robot drives on its own map to the goal the network puts there.
     // That the goal is the episode's (within 3 m) is not asserted: on the built map the
     // network's goal was 0.66 m off in one run of the same mission and 5.27 m off in
-    // another (the README's explore section); neither phase touched anything.
+    // another (docs/exploring.md); neither phase touched anything.
     let reason = r["reason"].as_str().unwrap();
     assert!(
         reason.starts_with("the controller reached the plan's goal"),
