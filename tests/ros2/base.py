@@ -220,7 +220,16 @@ class Peer:
             self.tick()
             if until is not None and until():
                 return True
+            self.check_supervisor()
         return False
+
+    def check_supervisor(self):
+        """A supervisor that exits before the scenario stops it ends the scenario at once,
+        rather than after every wait for what it no longer sends has timed out."""
+        sup = getattr(self, "sup", None)
+        if sup is not None and not getattr(self, "stopping", False) and sup.poll() is not None:
+            log = os.path.join(self.args.out, f"supervisor-{self.args.mode}.log")
+            raise SystemExit(f"the supervisor exited with {sup.returncode} before the scenario stopped it; see {log}")
 
     def status(self):
         return self.statuses[-1] if self.statuses else {}
@@ -335,6 +344,7 @@ class Peer:
         r["goal_pose_distance_m"] = math.hypot(x - gx, y - gy)
         self.run_for(1.0)
         r["moving_while_waiting"] = self.moving_cmd_after(time.monotonic() - 0.5)
+        self.stopping = True
         self.sup.send_signal(signal.SIGINT)
         self.run_for(15, lambda: self.sup.poll() is not None)
         r["supervisor_exit"] = self.sup.poll()
@@ -372,6 +382,7 @@ class Peer:
             gx, gy = e["goal"]
             out.append({"id": e["id"], "state": end.get("state"), "reason": end.get("reason"),
                         "distance_m": math.hypot(x - gx, y - gy), "duration_s": time.monotonic() - t})
+        self.stopping = True
         self.sup.send_signal(signal.SIGINT)
         self.run_for(15, lambda: self.sup.poll() is not None)
         return {"episodes": out, "supervisor_exit": self.sup.poll()}
@@ -397,6 +408,7 @@ class Peer:
         r["alive_after_pause"] = self.sup.poll() is None
         self.run_for(1.0)
         t = time.monotonic()
+        self.stopping = True
         os.kill(self.sup.pid, signal.SIGKILL)
         self.sup.wait()
         self.run_for(2.0)
@@ -496,6 +508,7 @@ class Peer:
         hold(poses[-1], 5.0)
         r["status"] = self.last_status
         r["map"] = self.save_map()
+        self.stopping = True
         self.sup.send_signal(signal.SIGINT)
         hold(poses[-1], 15, lambda: self.sup.poll() is not None)
         r["supervisor_exit"] = self.sup.poll()
