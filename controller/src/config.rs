@@ -4,7 +4,7 @@
 //! Unknown fields are refused with file, line and column.
 
 use navone_runtime::body::Body;
-use navone_runtime::ron_file::{read_ron, RonFileError};
+use navone_runtime::ron_file::{parse_ron, read_text, RonFileError};
 use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -305,8 +305,10 @@ impl Default for ControllerConfig {
 impl ControllerConfig {
     /// Reads `path` with `profile`'s changes, for a robot of `body`.
     pub fn load(path: &Path, profile: Option<&str>, body: &Body) -> Result<Self, ConfigError> {
-        let mut cfg: Self = read_ron(path)?;
-        let profiles: ProfilesOnly = read_ron(path)?;
+        // Read once, parsed twice: the settings, then their profiles.
+        let text = read_text(path)?;
+        let mut cfg: Self = parse_ron(&text, path)?;
+        let profiles: ProfilesOnly = parse_ron(&text, path)?;
         let at = path.display().to_string();
         if let Some(name) = profile {
             cfg.apply(&profiles, name, &at)?;

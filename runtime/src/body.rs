@@ -58,21 +58,17 @@ impl Body {
 
     fn check(&self, path: &Path) -> Result<(), BodyError> {
         let fields = [
-            ("radius_m", self.radius_m, 2.0),
-            ("max_v", self.max_v, 10.0),
-            ("max_w", self.max_w, 20.0),
+            ("radius_m", self.radius_m, 2.0, "metres in (0, 2]"),
+            ("max_v", self.max_v, 10.0, "m/s in (0, 10]"),
+            ("max_w", self.max_w, 20.0, "rad/s in (0, 20]"),
         ];
-        for (field, value, most) in fields {
+        for (field, value, most, expected) in fields {
             if !(value.is_finite() && value > 0.0 && value <= most) {
                 return Err(BodyError::Invalid {
                     path: path.to_owned(),
                     field,
                     value,
-                    expected: match field {
-                        "radius_m" => "metres in (0, 2]",
-                        "max_v" => "m/s in (0, 10]",
-                        _ => "rad/s in (0, 20]",
-                    },
+                    expected,
                 });
             }
         }

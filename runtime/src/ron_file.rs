@@ -40,13 +40,17 @@ pub fn parse_ron<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T, RonF
     })
 }
 
-/// Reads and parses a RON file.
-pub fn read_ron<T: DeserializeOwned>(path: &Path) -> Result<T, RonFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RonFileError::Read {
+/// Reads a RON file's text, for a caller that parses it more than once ([`parse_ron`]).
+pub fn read_text(path: &Path) -> Result<String, RonFileError> {
+    std::fs::read_to_string(path).map_err(|source| RonFileError::Read {
         path: path.to_owned(),
         source,
-    })?;
-    parse_ron(&text, path)
+    })
+}
+
+/// Reads and parses a RON file.
+pub fn read_ron<T: DeserializeOwned>(path: &Path) -> Result<T, RonFileError> {
+    parse_ron(&read_text(path)?, path)
 }
 
 /// Serialises to pretty RON and writes it atomically.
