@@ -668,11 +668,10 @@ fn simulate(
     let steps = (c.sim_time / c.dt).round().max(1.0) as usize;
     let braking = v * v / (2.0 * c.acc_lin);
     let watch = braking + c.watch_margin;
-    let (mut pose_k, mut end) = (*pose, *pose);
+    let mut end = *pose;
     let mut min_clearance = f64::INFINITY;
     let mut collision_at = f64::INFINITY;
-    for k in 1..=steps {
-        pose_k = pose_k.step(v, w, c.dt);
+    for (k, pose_k) in (1..=steps).zip(pose.rollout(v, w, c.dt)) {
         let travelled = v * c.dt * k as f64;
         let clear = field.clearance(pose_k.x, pose_k.z) - c.radius;
         if clear <= lethal {

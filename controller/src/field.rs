@@ -110,6 +110,7 @@ impl ObstacleField {
 
     /// Clearance in metres at a world point, interpolated bilinearly between cell centres
     /// (0 outside the map).
+    #[inline]
     pub fn clearance(&self, x: f64, z: f64) -> f64 {
         let (r, c) = self.transform.world_to_continuous(x, z);
         let (fr, fc) = (r - 0.5, c - 0.5);

@@ -8,6 +8,9 @@
 /// into an unbounded path on the node's event loop.
 pub const MAX_CLEAR_SAMPLES: usize = 4096;
 
+/// [`PlanPath::locate`] bounds the distance first by every this many points of its window.
+const SEED_STRIDE: usize = 4;
+
 /// A polyline of `(x, z)` points.
 #[derive(Debug, Clone, Default)]
 pub struct PlanPath {
@@ -114,7 +117,15 @@ impl PlanPath {
     }
 
     /// Projects `p` onto the plan between arc lengths `from` and `from + window`: the arc
-    /// length of the projection and the distance to it.
+    /// length of the projection and the distance to it (the first segment's, of equally
+    /// near ones).
+    ///
+    /// The DWA locates two points of every arc it samples, on a plan kept clear at the map's
+    /// cell size (some 40 segments in the window), so this skips what cannot be nearer: a
+    /// segment ending `a` along the plan after a point `d` from `p` comes no nearer than
+    /// `d - a`. The window's every [`SEED_STRIDE`]th point gives a first bound. Distances are
+    /// compared squared, with one square root per point looked at (`hypot` in this loop
+    /// took a third of the control step).
     pub fn locate(&self, p: [f64; 2], from: f64, window: f64) -> (f64, f64) {
         match self.points.len() {
             0 => return (0.0, f64::INFINITY),
@@ -122,15 +133,36 @@ impl PlanPath {
             _ => {}
         }
         let (i0, i1) = (self.segment_at(from), self.segment_at(from + window));
+        let d2 = |q: [f64; 2]| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+        let seed = (i0..=i1 + 1).step_by(SEED_STRIDE).chain([i1 + 1]);
+        let mut bound = seed
+            .map(|i| d2(self.points[i]))
+            .fold(f64::INFINITY, f64::min)
+            .sqrt();
         let mut best = (from, f64::INFINITY);
-        for i in i0..=i1 {
+        let mut i = i0;
+        while i <= i1 {
+            // Segments from `i` on that end within `reach` of point `i` are farther than
+            // `bound` (less a margin for rounding, so that no tie is skipped).
+            let reach = d2(self.points[i]).sqrt() - bound - 1e-9;
+            if reach > 0.0 {
+                let (until, at) = (self.arc[i] + reach, i);
+                while i <= i1 && self.arc[i + 1] < until {
+                    i += 1;
+                }
+                if i > at {
+                    continue;
+                }
+            }
             let (t, q) = project(p, self.points[i], self.points[i + 1]);
-            let d = dist(p, q);
+            let d = d2(q);
             if d < best.1 {
                 best = (self.arc[i] + t * (self.arc[i + 1] - self.arc[i]), d);
+                bound = bound.min(d.sqrt());
             }
+            i += 1;
         }
-        best
+        (best.0, best.1.sqrt())
     }
 
     /// Distance from `p` to the plan between arc lengths `from` and `from + window`.
@@ -181,6 +213,46 @@ mod tests {
         // A window that starts past the first leg does not see it.
         let (s, _) = p.locate([1.0, 0.1], 2.5, 1.0);
         assert!(s >= 2.0);
+    }
+
+    /// `locate` skips segments by a bound; it must find what looking at every one finds.
+    fn locate_every_segment(p: &PlanPath, q: [f64; 2], from: f64, window: f64) -> (f64, f64) {
+        let (i0, i1) = (p.segment_at(from), p.segment_at(from + window));
+        let mut best = (from, f64::INFINITY);
+        for i in i0..=i1 {
+            let (t, on) = project(q, p.points[i], p.points[i + 1]);
+            let d = dist(q, on);
+            if d < best.1 {
+                best = (p.arc[i] + t * (p.arc[i + 1] - p.arc[i]), d);
+            }
+        }
+        best
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn locate_finds_what_every_segment_finds(
+            turns in proptest::collection::vec(-1.5f64..1.5, 2..120),
+            step in 0.01f64..0.5,
+            q in (-3.0f64..3.0, -3.0f64..3.0),
+            from in 0.0f64..10.0,
+            window in 0.0f64..5.0,
+        ) {
+            // A winding path of short legs, as a plan kept clear at the map's cell size.
+            let (mut yaw, mut at) = (0.0f64, [0.0, 0.0, 0.0]);
+            let mut waypoints = vec![at];
+            for t in turns {
+                yaw += t;
+                at = [at[0] + step * yaw.cos(), 0.0, at[2] + step * yaw.sin()];
+                waypoints.push(at);
+            }
+            let mut p = PlanPath::default();
+            p.set(&waypoints);
+            let (s, d) = p.locate([q.0, q.1], from, window);
+            let (s_all, d_all) = locate_every_segment(&p, [q.0, q.1], from, window);
+            proptest::prop_assert!((d - d_all).abs() < 1e-12, "{d} {d_all}");
+            proptest::prop_assert!((s - s_all).abs() < 1e-9, "{s} {s_all}");
+        }
     }
 
     /// Kept clear, the plan is sampled along its legs and every sample but the goal moved;

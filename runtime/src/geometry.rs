@@ -73,9 +73,13 @@ pub fn yaw_of_direction(dx: f64, dz: f64) -> f64 {
 
 /// Wraps an angle into `(-π, π]`.
 pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    if a > -PI && a <= PI {
+        return a;
+    }
     let two_pi = std::f64::consts::TAU;
     let mut r = a.rem_euclid(two_pi);
-    if r > std::f64::consts::PI {
+    if r > PI {
         r -= two_pi;
     }
     r
@@ -136,6 +140,7 @@ impl GridTransform {
     }
 
     /// Continuous pixel coordinates `(row, col)` of a world point (no flooring).
+    #[inline]
     pub fn world_to_continuous(&self, x: f64, z: f64) -> (f64, f64) {
         let rel = (Vector2::new(x, z) - self.origin) / self.meters_per_pixel;
         (rel.y, rel.x)

@@ -29,22 +29,80 @@ impl UnicycleState {
     /// Moves for `dt` seconds at linear speed `v` (m/s) and turn rate `w` (rad/s), exactly on
     /// the arc (a straight line when `w` ≈ 0).
     pub fn step(&self, v: f64, w: f64, dt: f64) -> Self {
+        let mut states = self.rollout(v, w, dt);
+        states.next_state()
+    }
+
+    /// The states every `dt` seconds along the arc `(v, w)` from this one, as repeated
+    /// [`UnicycleState::step`]s give them (to rounding), with two sines and cosines an arc
+    /// where each `step` takes two: each state's heading is the last one's turned by the
+    /// step's `w dt`. The controller simulates some 7000 states a control step, and the
+    /// sines and cosines were half its time.
+    pub fn rollout(&self, v: f64, w: f64, dt: f64) -> Rollout {
+        let (sin, cos) = self.yaw.sin_cos();
+        let (sin_step, cos_step) = (w * dt).sin_cos();
+        Rollout {
+            x: self.x,
+            z: self.z,
+            yaw: self.yaw,
+            sin,
+            cos,
+            sin_step,
+            cos_step,
+            v,
+            w,
+            dt,
+        }
+    }
+}
+
+/// [`UnicycleState::rollout`]'s endless sequence of states.
+#[derive(Debug, Clone, Copy)]
+pub struct Rollout {
+    x: f64,
+    z: f64,
+    /// The heading, not wrapped, and its sine and cosine.
+    yaw: f64,
+    sin: f64,
+    cos: f64,
+    /// Those of the turn a step, `w dt`.
+    sin_step: f64,
+    cos_step: f64,
+    v: f64,
+    w: f64,
+    dt: f64,
+}
+
+impl Rollout {
+    #[inline]
+    fn next_state(&mut self) -> UnicycleState {
+        let (v, w, dt) = (self.v, self.w, self.dt);
         let yaw1 = self.yaw + w * dt;
+        let sin1 = self.sin * self.cos_step + self.cos * self.sin_step;
+        let cos1 = self.cos * self.cos_step - self.sin * self.sin_step;
         let (dx, dz) = if w.abs() < 1e-9 {
-            (-self.yaw.sin() * v * dt, -self.yaw.cos() * v * dt)
+            (-self.sin * v * dt, -self.cos * v * dt)
         } else {
             // ∫ (-sin θ, -cos θ) v dt with θ = yaw + w t.
             let r = v / w;
-            (
-                r * (yaw1.cos() - self.yaw.cos()),
-                -r * (yaw1.sin() - self.yaw.sin()),
-            )
+            (r * (cos1 - self.cos), -r * (sin1 - self.sin))
         };
-        Self {
-            x: self.x + dx,
-            z: self.z + dz,
+        (self.x, self.z) = (self.x + dx, self.z + dz);
+        (self.yaw, self.sin, self.cos) = (yaw1, sin1, cos1);
+        UnicycleState {
+            x: self.x,
+            z: self.z,
             yaw: wrap_angle(yaw1),
         }
+    }
+}
+
+impl Iterator for Rollout {
+    type Item = UnicycleState;
+
+    #[inline]
+    fn next(&mut self) -> Option<UnicycleState> {
+        Some(self.next_state())
     }
 }
 
@@ -82,6 +140,15 @@ mod tests {
         }
         .step(0.4, -0.7, 1.0);
         assert!((m.x - e.x).abs() < 1e-9 && (m.z - e.z).abs() < 1e-9);
+        // So do the states of one rollout, its headings turned step by step, not recomputed.
+        let start = UnicycleState {
+            x: 1.0,
+            z: 2.0,
+            yaw: 0.3,
+        };
+        let r = start.rollout(0.4, -0.7, 0.001).nth(999).unwrap();
+        assert!((r.x - e.x).abs() < 1e-9 && (r.z - e.z).abs() < 1e-9);
+        assert!((r.yaw - e.yaw).abs() < 1e-12);
         // Turning in place.
         let t = UnicycleState::default().step(0.0, 1.0, PI);
         assert!(t.x.abs() < 1e-12 && (t.yaw.abs() - PI).abs() < 1e-9);
