@@ -11,8 +11,8 @@ use crate::dwa::{Dwa, Sampled, StepOutput};
 use crate::intake::PlanIntake;
 use crate::report::{reported, Hold};
 use crate::ControllerConfig;
-use navone_runtime::ipc::messages::{ControllerState, PlanKind};
-use navone_runtime::recording::{Logged, Seen};
+use navone_ipc::messages::{ControllerState, PlanKind};
+use navone_recording::{Logged, Seen};
 use navone_runtime::unicycle::UnicycleState;
 
 /// Commands closer than this (m/s, rad/s) are the same.
@@ -224,8 +224,8 @@ mod tests {
     use super::*;
     use crate::report::reported;
     use image::{GrayImage, Luma, RgbImage};
+    use navone_recording::RecordedPlan;
     use navone_runtime::map::{MapMeta, OCC_FREE, OCC_OBSTACLE};
-    use navone_runtime::recording::RecordedPlan;
     use navone_runtime::{Pose, TopDownMap};
 
     /// A 4 m × 3 m room of 5 cm cells, walled round, with a pillar in its middle.

@@ -3,7 +3,7 @@
 //! A replay of the node reads the same words back.
 
 use crate::dwa::{BlockReason, Status, StopReason};
-use navone_runtime::ipc::messages::ControllerState;
+use navone_ipc::messages::ControllerState;
 
 /// Why the node holds the robot still without a control step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use navone_runtime::ipc::messages::{read_frame_payload, FrameHeader};
+use navone_ipc::messages::{read_frame_payload, FrameHeader};
 
 fuzz_target!(|data: &[u8]| {
     let n = std::mem::size_of::<FrameHeader>();

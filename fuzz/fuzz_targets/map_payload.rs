@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use navone_runtime::ipc::messages::{read_map_payload, MapHeader};
+use navone_ipc::messages::{read_map_payload, MapHeader};
 
 fuzz_target!(|data: &[u8]| {
     let n = std::mem::size_of::<MapHeader>();

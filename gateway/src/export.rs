@@ -6,12 +6,11 @@
 
 use crate::wire::{attachment, bytes_of, type_name, Plain};
 use crate::GatewayError;
-use navone_runtime::ipc::iceoryx2::port::listener::Listener;
-use navone_runtime::ipc::iceoryx2::prelude::ipc;
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     frame_layers, map_layers, now_ns, FrameHeader, MapHeader, MessageError, Validate,
 };
-use navone_runtime::ipc::{
+use navone_ipc::Listener;
+use navone_ipc::{
     Bus, Channel, IpcError, NodeHarness, Receiver, SliceReceiver, SliceSender, Wakes,
 };
 use std::fmt::Debug;
@@ -20,7 +19,7 @@ use zenoh::Wait;
 
 /// One exported channel.
 pub trait Export {
-    fn listener(&self) -> &Listener<ipc::Service>;
+    fn listener(&self) -> &Listener;
     /// Sends what came since the last call.
     fn forward(&self, node: &NodeHarness) -> Result<(), GatewayError>;
 }
@@ -30,7 +29,7 @@ pub trait Export {
 pub struct Exported(pub Box<dyn Export>, pub Option<zenoh::query::Queryable<()>>);
 
 impl Wakes for Exported {
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn listener(&self) -> &Listener {
         self.0.listener()
     }
 }
@@ -85,7 +84,7 @@ pub struct Fixed<T: Plain + Validate + Debug> {
 }
 
 impl<T: Plain + Validate + Debug> Export for Fixed<T> {
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn listener(&self) -> &Listener {
         self.rx.listener()
     }
 
@@ -139,7 +138,7 @@ pub struct Slice<H: Framed> {
 }
 
 impl<H: Framed> Export for Slice<H> {
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn listener(&self) -> &Listener {
         self.rx.listener()
     }
 

@@ -16,8 +16,8 @@ pub mod wire;
 
 use config::{GatewayConfig, Topic};
 use export::{Export, Exported};
-use navone_runtime::ipc::messages::NodeState;
-use navone_runtime::ipc::{Ended, IpcError, NodeHarness, NodeRole};
+use navone_ipc::messages::NodeState;
+use navone_ipc::{Ended, IpcError, NodeHarness, NodeRole};
 use std::time::Duration;
 use thiserror::Error;
 use zenoh::qos::CongestionControl;

@@ -1,15 +1,15 @@
 //! Messages on zenoh: a message crosses machines as its own bytes (the `repr(C)` layout the
-//! Python package also reads, [`navone_runtime::ipc::messages::layout`]), a map or camera
+//! Python package also reads, [`navone_ipc::messages::layout`]), a map or camera
 //! frame as its header's bytes followed by the payload. The attachment carries the sender's
 //! `CLOCK_MONOTONIC` at sending and the iceoryx2 type name, so a receiver refuses a message
 //! of another type or version, and moves the stamps into its own clock (two machines'
 //! monotonic clocks share no origin; the transit time counts as zero).
 
-use navone_runtime::ipc::iceoryx2::prelude::ZeroCopySend;
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, PlanMsg, PoseMsg, ReplanMsg,
     VelocityMsg,
 };
+use navone_ipc::ZeroCopySend;
 use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq)]

@@ -11,8 +11,8 @@ pub mod mapper;
 pub mod output;
 pub mod ply;
 pub mod project;
+pub mod score;
 pub mod segment;
-pub use navone_runtime::map_score as score;
 pub mod sequence;
 pub mod voxels;
 

@@ -9,7 +9,7 @@ use crate::floor::{fit_floor, FloorError, FloorFit};
 use crate::project::project;
 use crate::voxels::{VoxelGrid, NO_LABEL};
 use nalgebra::Vector3;
-use navone_runtime::rgbd::{FrameView, Intrinsics};
+use navone_rgbd::{FrameView, Intrinsics};
 use navone_runtime::TopDownMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -6,7 +6,7 @@
 //! Mask2Former) run with candle on the frame's RGB, its output ids written as the labels
 //! and the mapper's config set to `labels: Ade20k`.
 
-use navone_runtime::rgbd::RgbdFrame;
+use navone_rgbd::RgbdFrame;
 use thiserror::Error;
 
 #[derive(Debug, Error)]

@@ -2,7 +2,7 @@
 //! (PNG decoding costs more than integration) and integrated in order.
 
 use crate::mapper::{Mapper, MapperError};
-use navone_runtime::rgbd::{RgbdError, RgbdFrame, Sequence};
+use navone_rgbd::{RgbdError, RgbdFrame, Sequence};
 use rayon::prelude::*;
 use thiserror::Error;
 

@@ -5,12 +5,12 @@
 //! the edge of what it has seen, looks, and the map grows. A target the robot cannot get
 //! to, or whose frontier is still there once it has arrived (and no wall hides it from
 //! there), is blacklisted; exploration is done when no frontier is left or ten targets in a
-//! row add under 1 % of the seen area (`navone_runtime::frontier`, which the simulator's
+//! row add under 1 % of the seen area (`navone_frontier`, which the simulator's
 //! offline explorer shares).
 
 use crate::extract::{CostModel, Extractor, EPSILON};
 use crate::planner::{Plan, PlanError};
-use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_frontier::{FrontierGrid, Progress, StopRule};
 use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
 use navone_runtime::map::{clearance_cells, footprint_fits, OCC_FREE, OCC_OBSTACLE};
 use navone_runtime::{Pixel, Pose, TopDownMap, UnknownCells};

@@ -12,11 +12,10 @@ use crate::inputs::{batch, model_grid, pose_features, MapLayers, MapTensors};
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::NavOne;
 use crate::noise::corrupt;
-use crate::planner::{Plan, PlanError, PlanRequest, Planner};
+use crate::planner::{Plan, PlanError, PlanRequest, Planner, StageTimes};
 use crate::text::{TextEncoder, TextError, TextFeatures};
 use candle_core::{Device, Tensor};
 use navone_runtime::{Pose, TopDownMap};
-use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 use thiserror::Error;
@@ -35,46 +34,6 @@ pub enum InferError {
         "the text encoder's hidden size is {encoder} but the checkpoint expects text_dim {model}"
     )]
     TextDim { encoder: usize, model: usize },
-}
-
-/// Milliseconds spent in each stage of one plan.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct StageTimes {
-    /// The map resampled to the model grid and its tensors; 0 when the map was prepared
-    /// before the plan (on its arrival, or by an earlier plan).
-    pub map_ms: f64,
-    /// The network's visual tokens of the map (patch embedding); 0 when prepared.
-    pub visual_ms: f64,
-    pub tokenize_ms: f64,
-    pub text_encoder_ms: f64,
-    pub network_ms: f64,
-    pub extract_ms: f64,
-}
-
-impl std::fmt::Display for StageTimes {
-    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        write!(
-            f,
-            "map {:.1}, visual tokens {:.1}, tokenise {:.1}, text encoder {:.1}, network {:.1}, extractor {:.1} ms",
-            self.map_ms,
-            self.visual_ms,
-            self.tokenize_ms,
-            self.text_encoder_ms,
-            self.network_ms,
-            self.extract_ms
-        )
-    }
-}
-
-impl StageTimes {
-    pub fn total_ms(&self) -> f64 {
-        self.map_ms
-            + self.visual_ms
-            + self.tokenize_ms
-            + self.text_encoder_ms
-            + self.network_ms
-            + self.extract_ms
-    }
 }
 
 pub struct NavOnePlanner {

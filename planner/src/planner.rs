@@ -8,6 +8,46 @@ use navone_runtime::{Episode, GridTransform, Pixel, Pose, TopDownMap};
 use serde::Serialize;
 use thiserror::Error;
 
+/// Milliseconds spent in each stage of one plan (of a planner that runs the network's stages).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StageTimes {
+    /// The map resampled to the model grid and its tensors; 0 when the map was prepared
+    /// before the plan (on its arrival, or by an earlier plan).
+    pub map_ms: f64,
+    /// The network's visual tokens of the map (patch embedding); 0 when prepared.
+    pub visual_ms: f64,
+    pub tokenize_ms: f64,
+    pub text_encoder_ms: f64,
+    pub network_ms: f64,
+    pub extract_ms: f64,
+}
+
+impl std::fmt::Display for StageTimes {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "map {:.1}, visual tokens {:.1}, tokenise {:.1}, text encoder {:.1}, network {:.1}, extractor {:.1} ms",
+            self.map_ms,
+            self.visual_ms,
+            self.tokenize_ms,
+            self.text_encoder_ms,
+            self.network_ms,
+            self.extract_ms
+        )
+    }
+}
+
+impl StageTimes {
+    pub fn total_ms(&self) -> f64 {
+        self.map_ms
+            + self.visual_ms
+            + self.tokenize_ms
+            + self.text_encoder_ms
+            + self.network_ms
+            + self.extract_ms
+    }
+}
+
 /// One planning request.
 pub struct PlanRequest<'a> {
     pub map: &'a TopDownMap,
@@ -179,7 +219,7 @@ pub trait Planner {
         Ok(())
     }
     /// How long the last plan's stages took, for planners that run stages.
-    fn stage_times(&self) -> Option<crate::infer::StageTimes> {
+    fn stage_times(&self) -> Option<StageTimes> {
         None
     }
 }

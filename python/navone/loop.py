@@ -30,7 +30,7 @@ from .messages import (
     text_of,
 )
 
-# What the Rust side (runtime/src/ipc/bus.rs) gives every service: a client must ask for
+# What the Rust side (ipc/src/bus.rs) gives every service: a client must ask for
 # the same, or iceoryx2 refuses to open a service the runtime created.
 _MAX_NODES, _MAX_PUBLISHERS, _MAX_SUBSCRIBERS = 32, 4, 16
 # The runtime's senders hand their last sample to late subscribers on each heartbeat.

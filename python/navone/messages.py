@@ -1,5 +1,5 @@
 """The runtime's messages as ctypes structures, field for field as the Rust `#[repr(C)]`
-types in `runtime/src/ipc/messages/`. Each structure's `type_name()` is the iceoryx2 type
+types in `ipc/src/messages/`. Each structure's `type_name()` is the iceoryx2 type
 name the Rust side registers (it carries a layout version), so a mismatched definition is
 refused by iceoryx2 instead of read as garbage. `layouts.json` (written from the Rust
 definitions) is what the package's tests compare these with; the wire codes (state and
@@ -135,7 +135,7 @@ class MissionStatusMsg(ctypes.Structure):
     ]
 
 
-@_named("navone_runtime::ipc::messages::RejectCount")
+@_named("navone::RejectCount/v1")
 class RejectCount(ctypes.Structure):
     _fields_ = [("count", u64), ("channel", u8 * MAX_CHANNEL_NAME)]
 

@@ -11,11 +11,11 @@ use crate::localisation::{optical_pose, Localisation};
 use crate::stamp::ros_ns;
 use crate::tf_tree::TfTree;
 use anyhow::{Context, Result};
-use navone_runtime::ipc::messages::frame_payload_len;
-use navone_runtime::ipc::{Bus, Names};
+use navone_ipc::messages::frame_payload_len;
+use navone_ipc::{Bus, Names};
+use navone_recording::encode::{cdr, from_cdr};
+use navone_recording::ros_msgs::*;
 use navone_runtime::metrics::quantile;
-use navone_runtime::recording::encode::{cdr, from_cdr};
-use navone_runtime::recording::ros_msgs::*;
 use std::time::Instant;
 
 #[derive(clap::Args)]

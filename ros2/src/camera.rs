@@ -7,9 +7,9 @@
 
 use crate::stamp::ros_ns;
 use image::RgbImage;
-use navone_runtime::ipc::messages::MAX_FRAME_SIDE;
-use navone_runtime::recording::ros_msgs::{CameraInfo, Image, Time};
-use navone_runtime::rgbd::{FrameView, Intrinsics};
+use navone_ipc::messages::MAX_FRAME_SIDE;
+use navone_recording::ros_msgs::{CameraInfo, Image, Time};
+use navone_rgbd::{FrameView, Intrinsics};
 use navone_runtime::Pose;
 use thiserror::Error;
 
@@ -295,7 +295,7 @@ fn check(what: &'static str, m: &Image, cam: &Intrinsics, bytes: usize) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
-    use navone_runtime::recording::ros_msgs::Header;
+    use navone_recording::ros_msgs::Header;
 
     fn info(w: u32, h: u32) -> CameraInfo {
         CameraInfo {

@@ -5,7 +5,7 @@
 //! holding without a successor, or the loop may no longer move the robot, one zero Twist
 //! goes out, so that a base whose own timeout is long stops all the same.
 
-use navone_runtime::ipc::messages::VelocityMsg;
+use navone_ipc::messages::VelocityMsg;
 
 /// A command whose deadline lies further ahead than this is refused, ns: as a base driver
 /// does, so that a command can never keep the robot moving long after its sender is gone.

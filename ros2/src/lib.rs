@@ -4,7 +4,7 @@
 //! loop's instructions; the controller's commands go out on `cmd_vel`, the map, the plan, its
 //! goal and the mission's status go out for RViz and scripts; an RGB-D camera's frames, placed
 //! by TF and the odometry at their stamps, go to the live mapper. It depends on the runtime only;
-//! frames turn between ROS's Z-up and the loop's Y-up in `navone_runtime::recording::zup`.
+//! frames turn between ROS's Z-up and the loop's Y-up in `navone_recording::zup`.
 
 pub mod bench;
 pub mod camera;

@@ -1,7 +1,7 @@
 //! The robot's pose in the map from REP 105's two transforms (and a goal pose's point): `map → odom` from whatever
 //! localiser publishes it on `/tf` (AMCL, slam_toolbox; identity while there is none) and
 //! `odom → base_link` from the odometry. The pose is their product, turned into the loop's
-//! Habitat frame at this one place ([`navone_runtime::recording::zup`]). A new `map → odom`
+//! Habitat frame at this one place ([`navone_recording::zup`]). A new `map → odom`
 //! (a relocalisation) moves the pose at once, with the odometry already in hand.
 //!
 //! A localiser stamps `map → odom` ahead of time on purpose (AMCL by its
@@ -11,8 +11,8 @@ use crate::config::Frames;
 use crate::history::{HistoryError, OdomHistory};
 use crate::stamp::ros_ns;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use navone_runtime::recording::ros_msgs::{self as ros, Odometry, TfMessage};
-use navone_runtime::recording::zup;
+use navone_recording::ros_msgs::{self as ros, Odometry, TfMessage};
+use navone_recording::zup;
 use navone_runtime::Pose;
 use thiserror::Error;
 
@@ -167,7 +167,7 @@ pub fn optical_pose(map_optical: &Isometry3<f64>) -> Option<Pose> {
 #[cfg(test)]
 mod tests {
     use super::{zup, Frames, Localisation, PoseError};
-    use navone_runtime::recording::ros_msgs::*;
+    use navone_recording::ros_msgs::*;
 
     fn yaw_q(yaw: f64) -> Quaternion {
         Quaternion {

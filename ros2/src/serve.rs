@@ -25,16 +25,16 @@ use crate::status::{Inputs, Mission};
 use crate::tf_tree::TfTree;
 use crate::wire::{domain_from_env, drain, CmdVel, Wire};
 use anyhow::{Context, Result};
+use navone_ipc::messages::{
+    frame_payload_len, InstructionMsg, NodeState, PoseMsg, MAX_INSTRUCTION_BYTES,
+};
+use navone_ipc::{ForeignFd, FrameSender, NodeHarness, NodeRole, Sender, Supervision};
+use navone_recording::encode;
+use navone_recording::ros_msgs::{Header, PoseStamped, StringMsg, Twist, TwistStamped};
+use navone_recording::{zup, BASE_FRAME};
 use navone_runtime::body::{Body, BodyArgs};
 use navone_runtime::clock::{monotonic_ns, wall_ns};
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{
-    frame_payload_len, InstructionMsg, NodeState, PoseMsg, MAX_INSTRUCTION_BYTES,
-};
-use navone_runtime::ipc::{ForeignFd, FrameSender, NodeHarness, NodeRole, Sender, Supervision};
-use navone_runtime::recording::encode;
-use navone_runtime::recording::ros_msgs::{Header, PoseStamped, StringMsg, Twist, TwistStamped};
-use navone_runtime::recording::{zup, BASE_FRAME};
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::time::{Duration, Instant};
@@ -383,7 +383,7 @@ impl Bridge {
             node.reject("instruction", "an empty instruction");
             return Ok(());
         }
-        let id = navone_runtime::ipc::messages::now_ns();
+        let id = navone_ipc::messages::now_ns();
         let msg = match goal {
             Some(g) => InstructionMsg::to_goal(id, text, g),
             None => InstructionMsg::new(id, text),
@@ -429,12 +429,12 @@ impl Bridge {
         }
     }
 
-    fn plan(&mut self, wire: &Wire, m: &navone_runtime::ipc::messages::PlanMsg) {
+    fn plan(&mut self, wire: &Wire, m: &navone_ipc::messages::PlanMsg) {
         self.mission.plan(m);
         let (path, _) = encode::plan(m, wall_ns());
         let goal = PoseStamped {
             header: path.header.clone(),
-            pose: navone_runtime::recording::ros_msgs::Pose {
+            pose: navone_recording::ros_msgs::Pose {
                 position: zup::point(m.goal).into(),
                 orientation: [0.0, 0.0, 0.0, 1.0].into(),
             },
@@ -450,9 +450,9 @@ impl Bridge {
     fn map(
         &mut self,
         wire: &Wire,
-        h: &navone_runtime::ipc::messages::MapHeader,
+        h: &navone_ipc::messages::MapHeader,
         payload: &[u8],
-    ) -> Result<(), navone_runtime::ipc::messages::MessageError> {
+    ) -> Result<(), navone_ipc::messages::MessageError> {
         if self.map_seq == Some(h.seq) {
             return Ok(());
         }

@@ -3,7 +3,7 @@
 //! `CLOCK_MONOTONIC`, which decides staleness. A message's age on arrival (wall now minus its
 //! stamp) carries over: its monotonic stamp is the monotonic now less that age.
 
-use navone_runtime::recording::ros_msgs::Time;
+use navone_recording::ros_msgs::Time;
 use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq)]

@@ -3,7 +3,7 @@
 //! the controller's state on that plan) and what the bridge itself waits for (odometry, the
 //! map). How a mission ended (`reached`, `failed`) is the supervisor's word.
 
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     ControllerState, ControllerStatusMsg, InstructionMsg, MissionState, MissionStatusMsg, PlanMsg,
 };
 use navone_runtime::Pose;

@@ -6,7 +6,7 @@
 
 use crate::localisation::{isometry, PoseError};
 use nalgebra::Isometry3;
-use navone_runtime::recording::ros_msgs::{TfMessage, TransformStamped};
+use navone_recording::ros_msgs::{TfMessage, TransformStamped};
 use std::collections::HashMap;
 use thiserror::Error;
 
@@ -84,7 +84,7 @@ impl TfTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use navone_runtime::recording::ros_msgs::{Header, Transform};
+    use navone_recording::ros_msgs::{Header, Transform};
 
     fn tf(parent: &str, child: &str, xyz: [f64; 3], q: [f64; 4]) -> TfMessage {
         TfMessage {

@@ -11,7 +11,7 @@
 //! `ros2 topic echo` started later sees the current ones.
 
 use crate::config::BridgeConfig;
-use navone_runtime::recording::ros_msgs::{
+use navone_recording::ros_msgs::{
     CameraInfo, Image, OccupancyGrid, Odometry, Path, PoseStamped, StringMsg, TfMessage, Twist,
     TwistStamped,
 };

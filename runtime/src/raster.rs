@@ -1,6 +1,7 @@
 //! Grid moves shared by every search and raster walk of the project: the 8-neighbourhood in
-//! its one order, and the cells of a straight segment, the one line-of-sight routine (the
-//! dataset's waypoint thinning and the extractor's shortcuts both use it).
+//! its one order, the cells of a disc, and the cells of a straight segment, the one
+//! line-of-sight routine (the dataset's waypoint thinning and the extractor's shortcuts both
+//! use it).
 
 /// The 8 neighbours of a cell as `(row, col)` offsets: the 4 sides, then the diagonals.
 /// Searches expand them in this order, which decides between paths of equal cost.
@@ -14,6 +15,32 @@ pub const NEIGHBOURS_8: [(i64, i64); 8] = [
     (1, -1),
     (1, 1),
 ];
+
+/// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
+/// within `radius` cells.
+pub fn disc(
+    (width, height): (usize, usize),
+    (r, c): (i64, i64),
+    radius: f64,
+    mut mark: impl FnMut(usize),
+) {
+    let reach = radius.ceil() as i64;
+    for dr in -reach..=reach {
+        for dc in -reach..=reach {
+            if ((dr * dr + dc * dc) as f64) <= radius * radius {
+                if let Some(j) = index((width, height), (r + dr, c + dc)) {
+                    mark(j);
+                }
+            }
+        }
+    }
+}
+
+/// The row-major index of cell `(r, c)` of a `width × height` grid, if it is inside.
+pub fn index((width, height): (usize, usize), (r, c): (i64, i64)) -> Option<usize> {
+    (r >= 0 && c >= 0 && r < height as i64 && c < width as i64)
+        .then(|| r as usize * width + c as usize)
+}
 
 /// The cells `(row, col)` of the segment between two cells, both ends included: Bresenham's
 /// walk along the major axis, from the end with the smaller major coordinate, with the

@@ -7,9 +7,9 @@ use crate::render::camera::{render, CameraRig, View};
 use crate::render::solid::Solid;
 use crate::render::CEILING_M;
 use anyhow::{Context, Result};
-use navone_runtime::ipc::messages::{frame_payload_len, now_s};
-use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Worker, WorkerContext};
-use navone_runtime::rgbd::FrameView;
+use navone_ipc::messages::{frame_payload_len, now_s};
+use navone_ipc::{spawn_worker, NodeHarness, Queue, Worker, WorkerContext};
+use navone_rgbd::FrameView;
 use navone_runtime::TopDownMap;
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! keeps doors clear and every room walkable.
 
 use crate::layout::{px, FloorPlan, Room};
-use crate::paint::object_color;
+use crate::palette::object_color;
 use crate::rect::Rect;
 use crate::rooms::RoomKind;
 use image::{GrayImage, Luma};

@@ -158,7 +158,7 @@ impl House {
             }
         }
         let occ = TopDownMap::occupancy_from_semantics(&sem);
-        let rgb = paint(self, &sem, &rooms);
+        let rgb = paint(&self.style, &self.objects, &sem, &rooms);
         let map = TopDownMap::new(self.meta(), rgb, sem, occ)
             .expect("a rasterised house is a valid map by construction");
         Raster { map, rooms }

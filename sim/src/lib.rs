@@ -11,6 +11,7 @@ pub mod house;
 pub mod instruction;
 pub mod layout;
 pub mod paint;
+pub mod palette;
 pub mod rect;
 pub mod render;
 pub mod robot;

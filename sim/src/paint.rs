@@ -2,8 +2,9 @@
 //! carpet) with texture noise, and object colours that vary per instance, so that the RGB
 //! map carries appearance rather than being a recolouring of the semantic map.
 
-use crate::house::House;
+use crate::furnish::Object;
 use crate::layout::px;
+use crate::palette::{jitter, pick};
 use crate::rooms::RoomKind;
 use image::{Rgb, RgbImage};
 use navone_runtime::categories::{VOID, WALL};
@@ -40,59 +41,6 @@ pub struct Style {
     pub floors: Vec<FloorStyle>,
     /// Salt of the texture noise.
     pub salt: u32,
-}
-
-fn jitter(rng: &mut impl Rng, c: [u8; 3], amount: f32) -> [u8; 3] {
-    let k = 1.0 + rng.random_range(-amount..amount);
-    c.map(|v| ((v as f32 * k) + rng.random_range(-8.0..8.0)).clamp(0.0, 255.0) as u8)
-}
-
-fn pick<T: Copy>(rng: &mut impl Rng, items: &[T]) -> T {
-    items[rng.random_range(0..items.len())]
-}
-
-/// A colour for one object of category `cat`, drawn from materials such objects are made of.
-pub fn object_color(rng: &mut impl Rng, cat: u8) -> [u8; 3] {
-    const WOOD: &[[u8; 3]] = &[
-        [120, 80, 50],
-        [160, 115, 70],
-        [90, 60, 40],
-        [190, 150, 105],
-        [70, 50, 35],
-    ];
-    const FABRIC: &[[u8; 3]] = &[
-        [110, 120, 140],
-        [150, 60, 60],
-        [70, 100, 80],
-        [180, 170, 150],
-        [60, 60, 70],
-        [200, 180, 120],
-    ];
-    const LINEN: &[[u8; 3]] = &[
-        [230, 230, 225],
-        [200, 210, 230],
-        [220, 200, 190],
-        [180, 200, 180],
-    ];
-    const CERAMIC: &[[u8; 3]] = &[[240, 240, 238], [225, 228, 232], [235, 232, 220]];
-    const METAL: &[[u8; 3]] = &[
-        [190, 192, 195],
-        [60, 62, 66],
-        [230, 230, 230],
-        [150, 150, 155],
-    ];
-    const GREEN: &[[u8; 3]] = &[[50, 110, 50], [70, 130, 60], [40, 90, 45]];
-    const STONE: &[[u8; 3]] = &[[140, 130, 120], [90, 85, 80], [170, 160, 150]];
-    let base = match cat {
-        10 | 34 | 8 => pick(rng, FABRIC),
-        11 | 38 | 12 | 20 => pick(rng, LINEN),
-        18 | 15 | 25 | 23 => pick(rng, CERAMIC),
-        37 | 22 | 33 | 28 | 21 => pick(rng, METAL),
-        14 => pick(rng, GREEN),
-        27 | 24 | 26 => pick(rng, STONE),
-        _ => pick(rng, WOOD),
-    };
-    jitter(rng, base, 0.12)
 }
 
 /// Draws the look of a house whose plan has `rooms`.
@@ -217,10 +165,10 @@ fn floor_texel(style: &FloorStyle, r: i32, c: i32, salt: u32) -> [f32; 3] {
     }
 }
 
-/// Paints the RGB layer from the house and its rasterised semantic layer.
-pub fn paint(house: &House, sem: &image::GrayImage, rooms: &[i16]) -> RgbImage {
+/// Paints the RGB layer of a house in `style` with its `objects` from its rasterised
+/// semantic layer and room ids.
+pub fn paint(style: &Style, objects: &[Object], sem: &image::GrayImage, rooms: &[i16]) -> RgbImage {
     let (w, h) = sem.dimensions();
-    let style = &house.style;
     let mut out = vec![[0f32; 3]; (w * h) as usize];
     let salt = style.salt;
     for y in 0..h as i32 {
@@ -250,7 +198,7 @@ pub fn paint(house: &House, sem: &image::GrayImage, rooms: &[i16]) -> RgbImage {
             };
         }
     }
-    let mut objs: Vec<&crate::furnish::Object> = house.objects.iter().collect();
+    let mut objs: Vec<&Object> = objects.iter().collect();
     objs.sort_by_key(|o| o.on_top_of.is_some());
     for o in objs {
         for (y, x) in o.rect.cells() {

@@ -9,9 +9,9 @@
 use crate::config::LaunchConfig;
 use crate::watch::{held_after, Watch};
 use anyhow::{Context, Result};
+use navone_ipc::messages::{now_ns, InstructionMsg, MapHeader, VelocityMsg};
+use navone_ipc::{Bus, Names};
 use navone_runtime::clock::wall_ns;
-use navone_runtime::ipc::messages::{now_ns, InstructionMsg, MapHeader, VelocityMsg};
-use navone_runtime::ipc::{Bus, Names};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;

@@ -5,8 +5,8 @@
 //! binaries), `{data}`, `{split}`, `{episode}` and `{scene}` (from the mission's episode) and
 //! `{out}` (the run's output folder).
 
+use navone_ipc::NodeRole;
 use navone_runtime::body::{Body, BodyError, BODY_ENV};
-use navone_runtime::ipc::NodeRole;
 use navone_runtime::ron_file::{read_ron, RonFileError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -359,8 +359,7 @@ impl LaunchConfig {
             path: path.into(),
             problem,
         };
-        navone_runtime::ipc::Names::new(&self.namespace)
-            .map_err(|e| bad(format!("namespace: {e}")))?;
+        navone_ipc::Names::new(&self.namespace).map_err(|e| bad(format!("namespace: {e}")))?;
         let serves_navigation = match self.phases.split_last() {
             None => self.task == Task::Navigate,
             Some((last, before)) => {

@@ -161,7 +161,7 @@ fn config(cli: &Cli) -> Result<LaunchConfig> {
         cfg.scene = Some(scene.clone());
     }
     if let Some(ns) = &cli.namespace {
-        navone_runtime::ipc::Names::new(ns).map_err(exit::misconfigured)?;
+        navone_ipc::Names::new(ns).map_err(exit::misconfigured)?;
         cfg.namespace = ns.clone();
     }
     Ok(cfg)

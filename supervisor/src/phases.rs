@@ -14,9 +14,9 @@ use crate::config::{LaunchConfig, Task};
 use crate::mission::{self, Outcome};
 use crate::report::{Exploration, MapQuality, PhaseSummary, RunReport};
 use anyhow::{Context, Result};
+use navone_ipc::messages::PlanKind;
+use navone_mapper::score::{coverage_of, disagreement, reachable_free, score};
 use navone_runtime::atomic_file::{write_json, write_png};
-use navone_runtime::ipc::messages::PlanKind;
-use navone_runtime::map_score::{coverage_of, disagreement, reachable_free, score};
 use navone_runtime::{DatasetLayout, TopDownMap};
 use std::path::{Path, PathBuf};
 

@@ -68,7 +68,7 @@ impl Proc {
         cmd.args(&self.cfg.args)
             .envs(&self.cfg.env)
             .envs(extra_env.iter().map(|(k, v)| (k, v)))
-            .env(navone_runtime::ipc::bus::NAMESPACE_ENV, namespace)
+            .env(navone_ipc::bus::NAMESPACE_ENV, namespace)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
             .stderr(log);

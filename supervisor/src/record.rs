@@ -1,19 +1,19 @@
 //! Recording every channel of a loop as a rosbag2 folder, in the format of
-//! [`navone_runtime::recording`] (which the replay reads back). The mission closes a chunk
+//! [`navone_recording`] (which the replay reads back). The mission closes a chunk
 //! every second ([`Recorder::flush`]) and rewrites `metadata.yaml` with it, so a reader gets
 //! a file cut off by a crash up to its last second, and [`recover`] rewrites such a file with
 //! its index. A write that fails (a full disk) stops the recording with one error; the
 //! mission goes on.
 
 use mcap::records::MessageHeader;
-use navone_runtime::clock::wall_ns;
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     now_ns, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MessageError,
     NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use navone_runtime::recording::bag::{self, BagInfo, Span, TopicCount};
-use navone_runtime::recording::encode::{self, cdr};
-use navone_runtime::recording::{self as format, schemas, RecordingError, Topic};
+use navone_recording::bag::{self, BagInfo, Span, TopicCount};
+use navone_recording::encode::{self, cdr};
+use navone_recording::{self as format, schemas, RecordingError, Topic};
+use navone_runtime::clock::wall_ns;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -378,7 +378,7 @@ impl Copy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use navone_runtime::recording::read_poses;
+    use navone_recording::read_poses;
     use navone_runtime::Pose;
 
     fn metadata(folder: &Path) -> String {

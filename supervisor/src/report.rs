@@ -3,8 +3,8 @@
 //! plan and the driven trajectory.
 
 use image::{Rgb, RgbImage};
-use navone_runtime::ipc::messages::PlanKind;
-use navone_runtime::map_score::MistakeAreas;
+use navone_ipc::messages::PlanKind;
+use navone_mapper::score::MistakeAreas;
 use navone_runtime::TopDownMap;
 use serde::Serialize;
 
@@ -218,7 +218,7 @@ pub struct Exploration {
     pub reachable_free_m2: Option<f64>,
 }
 
-/// The built map against the true house (`navone_runtime::map_score`).
+/// The built map against the true house (`navone_mapper::score`).
 #[derive(Debug, Clone, Serialize)]
 pub struct MapQuality {
     /// The scene folder the mapper wrote.
@@ -232,7 +232,7 @@ pub struct MapQuality {
     #[serde(flatten)]
     pub mistakes: MistakeAreas,
     /// An image of where the map disagrees with the house, on the house's grid
-    /// (`navone_runtime::map_score::disagreement`'s colours).
+    /// (`navone_mapper::score::disagreement`'s colours).
     pub disagreement: String,
 }
 

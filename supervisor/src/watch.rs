@@ -3,8 +3,8 @@
 //! iceoryx2 node stays on the thread that made it), and when the robot was held still by
 //! those commands.
 
-use navone_runtime::ipc::messages::{NodeState, VelocityMsg};
-use navone_runtime::ipc::{Bus, HeartbeatWatch, IpcError, Names};
+use navone_ipc::messages::{NodeState, VelocityMsg};
+use navone_ipc::{Bus, HeartbeatWatch, IpcError, Names};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

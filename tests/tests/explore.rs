@@ -273,8 +273,8 @@ fn a_batch_explores_each_house_once_and_runs_its_episodes_on_that_map() {
 
 #[test]
 fn a_serving_launch_without_a_map_explores_first_then_serves_what_came_meanwhile_on_its_map() {
-    use navone_runtime::ipc::messages::InstructionMsg;
-    use navone_runtime::ipc::{Bus, Names};
+    use navone_ipc::messages::InstructionMsg;
+    use navone_ipc::{Bus, Names};
     let _one = one_mission_at_a_time();
     let ep = episode_in_the_smallest_house();
     let start = DatasetLayout::new(dataset())

@@ -5,8 +5,8 @@
 //! shipped checkpoint) in a namespace of its own; a failed assertion kills the mission's
 //! process group.
 
-use navone_runtime::ipc::messages::{now_ns, InstructionMsg, MapHeader, VelocityMsg};
-use navone_runtime::ipc::{Bus, Names};
+use navone_ipc::messages::{now_ns, InstructionMsg, MapHeader, VelocityMsg};
+use navone_ipc::{Bus, Names};
 use navone_tests::{
     alive, dataset, held_after, namespace, navone_episodes, one_mission_at_a_time, report, show,
     signal, Launch, Process, Running, Watch,
@@ -229,7 +229,7 @@ fn commands_from_the_future_not_finite_or_beyond_the_limits_never_move_the_robot
     let names = Names::new(&ns).unwrap();
     let cmd = bus.sender(&names.velocity()).unwrap();
     let poses = bus.receiver(&names.pose()).unwrap();
-    let mut status = navone_runtime::ipc::HeartbeatWatch::new(&bus, &names, "sim").unwrap();
+    let mut status = navone_ipc::HeartbeatWatch::new(&bus, &names, "sim").unwrap();
     let position = || -> Option<[f64; 3]> {
         let deadline = Instant::now() + Duration::from_secs(10);
         loop {

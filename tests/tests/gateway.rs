@@ -5,9 +5,9 @@
 //! gets the last map without the robot sending it again, and a message that fails validation
 //! is rejected and counted by the gateway that received it.
 
-use navone_runtime::ipc::messages::{now_ns, read_frame_payload, InstructionMsg, PoseMsg};
-use navone_runtime::ipc::{Bus, HeartbeatWatch, Names};
-use navone_runtime::rgbd::{FrameView, Intrinsics};
+use navone_ipc::messages::{now_ns, read_frame_payload, InstructionMsg, PoseMsg};
+use navone_ipc::{Bus, HeartbeatWatch, Names};
+use navone_rgbd::{FrameView, Intrinsics};
 use navone_runtime::{MapMeta, Pose, TopDownMap};
 use navone_tests::*;
 use std::process::{Command, Stdio};

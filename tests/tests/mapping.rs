@@ -127,12 +127,12 @@ impl Drop for Children {
 /// Drives the simulated robot as a controller would, by velocity commands: turns to face
 /// `to`, drives there, then turns once round on the spot; the pose it ends at.
 fn drive_then_turn_round(
-    bus: &navone_runtime::ipc::Bus,
-    names: &navone_runtime::ipc::Names,
+    bus: &navone_ipc::Bus,
+    names: &navone_ipc::Names,
     to: [f64; 3],
 ) -> navone_runtime::Pose {
+    use navone_ipc::messages::{now_ns, PoseMsg, VelocityMsg};
     use navone_runtime::geometry::{wrap_angle, yaw_of_direction};
-    use navone_runtime::ipc::messages::{now_ns, PoseMsg, VelocityMsg};
     use std::time::{Duration, Instant};
     let cmd = bus.sender::<VelocityMsg>(&names.velocity()).unwrap();
     let poses = bus.receiver::<PoseMsg>(&names.pose()).unwrap();
@@ -204,8 +204,8 @@ fn the_live_mapper_maps_from_the_camera_images_alone() {
 /// processes; the robot drives, and the map must lie where the house is and call free only
 /// what is free (at least the fraction `agreement` of its free cells).
 fn live_mapping(camera_args: &[&str], mapper_args: &[&str], agreement: f64) {
-    use navone_runtime::ipc::messages::FrameHeader;
-    use navone_runtime::ipc::{Bus, Names};
+    use navone_ipc::messages::FrameHeader;
+    use navone_ipc::{Bus, Names};
     use navone_runtime::map::OCC_FREE;
     use std::time::{Duration, Instant};
 
@@ -238,7 +238,7 @@ fn live_mapping(camera_args: &[&str], mapper_args: &[&str], agreement: f64) {
     let bus = Bus::new(&format!("{ns}_test")).unwrap();
     let names = Names::new(&ns).unwrap();
     let rx = bus.map_receiver(&names.map()).unwrap();
-    let mut mapper = navone_runtime::ipc::HeartbeatWatch::new(&bus, &names, "mapper").unwrap();
+    let mut mapper = navone_ipc::HeartbeatWatch::new(&bus, &names, "mapper").unwrap();
     // Malformed frames from a foreign publisher: a size that wraps, a payload shorter than
     // the header says, a pose that is not finite. The mapper drops them and goes on.
     let frames = bus.frame_sender(&names.camera(), 4096).unwrap();

@@ -4,7 +4,7 @@
 //! planner, DWA controller and `navone-ros2`, no simulated robot) drives it over DDS, inside
 //! a private network namespace so that no discovery traffic leaves the machine.
 
-use navone_runtime::recording::zup;
+use navone_recording::zup;
 use navone_runtime::{DatasetLayout, Pixel, TopDownMap};
 use navone_tests::*;
 use std::path::Path;
@@ -478,8 +478,8 @@ fn the_reached_goal_rate_over_dds_is_the_simulated_loops_on_the_same_episodes() 
 /// `bgr8` and `16UC1` (mm) bytes; from a sequence `navone-sim render` made.
 fn camera_frames(seq: &Path, out: &Path) -> usize {
     use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    use navone_rgbd::{Association, Sequence};
     use navone_runtime::geometry::yaw_of_direction;
-    use navone_runtime::rgbd::{Association, Sequence};
     let iso = |t: [f64; 3], q: [f64; 4]| {
         Isometry3::from_parts(
             Translation3::from(t),

@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use navone_controller::critics::from_config;
 use navone_controller::replay::{replay, ArcRow, Compared, Summary};
 use navone_controller::report::reported;
-use navone_runtime::recording::read_control;
+use navone_recording::read_control;
 use std::io::Write;
 use std::path::PathBuf;
 

@@ -12,11 +12,11 @@ use anyhow::Result;
 use navone_controller::dwa::{Dwa, StepOutput};
 use navone_controller::report::{reported, Hold};
 use navone_controller::{ControllerConfig, PlanIntake};
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     now_ns, now_s, ControllerState, ControllerStatusMsg, MapHeader, NodeState, PlanKind, PlanMsg,
     PoseMsg, VelocityMsg, MAX_WAYPOINTS,
 };
-use navone_runtime::ipc::{
+use navone_ipc::{
     HeartbeatWatch, NodeHarness, NodeRole, Receiver, Sender, SliceReceiver, Supervision, HOLD_AFTER,
 };
 use navone_runtime::unicycle::UnicycleState;

@@ -9,8 +9,8 @@ use navone_mapper::depth::DepthSource;
 use navone_mapper::ply::read_ply;
 use navone_mapper::sequence::integrate_sequence;
 use navone_mapper::{output, LabelSet, Mapper, MapperConfig, Snapshot};
+use navone_rgbd::{Association, Sequence};
 use navone_runtime::progress::ProgressBar;
-use navone_runtime::rgbd::{Association, Sequence};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -5,6 +5,10 @@
 //! publishes the map as it grows (and with `--save DIR` writes it there as a scene folder).
 
 use anyhow::{Context, Result};
+use navone_ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
+use navone_ipc::{
+    spawn_worker, MapSender, Next, NodeHarness, NodeRole, Offer, Queue, Worker, WorkerContext,
+};
 use navone_mapper::depth::live::{LiveMultiview, LIVE_FOOT_RANGE_M};
 use navone_mapper::depth::DepthSource;
 use navone_mapper::output::write_scene;
@@ -12,10 +16,6 @@ use navone_mapper::segment::{RenderedLabels, Segmenter};
 use navone_mapper::{LabelSet, Mapper, MapperConfig};
 use navone_runtime::body::BodyArgs;
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{map_payload_len, read_frame_payload, CameraFrame, NodeState};
-use navone_runtime::ipc::{
-    spawn_worker, MapSender, Next, NodeHarness, NodeRole, Offer, Queue, Worker, WorkerContext,
-};
 use navone_runtime::TopDownMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};

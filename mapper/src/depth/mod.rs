@@ -9,7 +9,7 @@ pub mod live;
 pub mod multiview;
 pub mod planesweep;
 
-use navone_runtime::rgbd::Intrinsics;
+use navone_rgbd::Intrinsics;
 use navone_runtime::Pose;
 use serde::Serialize;
 

@@ -15,7 +15,7 @@ use crate::sequence::SequenceError;
 use image::imageops::{resize, FilterType};
 use image::RgbImage;
 use nalgebra::Vector3;
-use navone_runtime::rgbd::{FrameView, Intrinsics, RgbdFrame, Sequence};
+use navone_rgbd::{FrameView, Intrinsics, RgbdFrame, Sequence};
 use navone_runtime::{Pose, FLOOR};
 use std::collections::BTreeMap;
 

@@ -332,7 +332,7 @@ impl DepthEstimator for PlaneSweep {
 mod tests {
     use super::*;
     use nalgebra::UnitQuaternion;
-    use navone_runtime::rgbd::Intrinsics;
+    use navone_rgbd::Intrinsics;
     use navone_runtime::Pose;
 
     fn hash(a: i64, b: i64) -> f32 {

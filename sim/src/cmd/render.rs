@@ -63,7 +63,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         "--width / --height must be positive"
     );
     let mut cfg = RenderConfig::default();
-    cfg.rig.intrinsics = navone_runtime::rgbd::Intrinsics::from_hfov(a.width, a.height, a.hfov);
+    cfg.rig.intrinsics = navone_rgbd::Intrinsics::from_hfov(a.width, a.height, a.hfov);
     cfg.rig.height_m = a.camera_height;
     cfg.rig.pitch_deg = a.pitch;
     cfg.depth_noise = a.depth_noise;

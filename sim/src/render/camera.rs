@@ -8,7 +8,7 @@ use super::solid::{Solid, CEILING};
 use crate::paint::noise;
 use image::{GrayImage, RgbImage};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
-use navone_runtime::rgbd::Intrinsics;
+use navone_rgbd::Intrinsics;
 use navone_runtime::Pose;
 use rayon::prelude::*;
 

@@ -6,7 +6,7 @@
 use super::camera::{render, CameraRig, View};
 use super::solid::{Solid, CEILING};
 use crate::grid::Clearance;
-use navone_runtime::frontier::{FrontierGrid, Progress, StopRule};
+use navone_frontier::{FrontierGrid, Progress, StopRule};
 use navone_runtime::geometry::yaw_of_direction;
 use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
 use navone_runtime::{Pixel, Pose, FLOOR};

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use camera::CameraRig;
 use explore::{explore, ExploreConfig, ExploreStats};
 use nalgebra::{UnitQuaternion, Vector3};
-use navone_runtime::rgbd::{Intrinsics, SequenceWriter};
+use navone_rgbd::{Intrinsics, SequenceWriter};
 use navone_runtime::{Pixel, TopDownMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

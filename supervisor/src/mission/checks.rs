@@ -6,7 +6,7 @@ use super::rules::Situation;
 use super::{secs, Mission, Phase, REPLAN_TIMEOUT};
 use crate::config::Task;
 use anyhow::Result;
-use navone_runtime::ipc::messages::ControllerState;
+use navone_ipc::messages::ControllerState;
 use std::time::{Duration, Instant};
 
 /// How often the start-up says which nodes it still waits for, s.

@@ -29,11 +29,11 @@ use crate::procs::Proc;
 use crate::record::Recorder;
 use crate::report::RunReport;
 use anyhow::Result;
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     ControllerStatusMsg, InstructionMsg, MissionStatusMsg, NodeState, NodeStatusMsg, PlanMsg,
     PoseMsg, ReplanMsg, VelocityMsg,
 };
-use navone_runtime::ipc::{
+use navone_ipc::{
     Ended, FrameReceiver, HeartbeatWatch, MapReceiver, NodeHarness, NodeRole, Receiver, Sender,
 };
 use navone_runtime::{TopDownMap, SUCCESS_DISTANCE_M};

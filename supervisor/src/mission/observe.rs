@@ -7,11 +7,11 @@ use super::{secs, CurrentPlan, Inputs, Mission, Phase};
 use crate::config::Task;
 use crate::report::{PlanRecord, ReplanRecord};
 use anyhow::Result;
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     now_ns, read_map_payload, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader,
     MessageError, PlanKind, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use navone_runtime::ipc::{IpcError, NodeHarness};
+use navone_ipc::{IpcError, NodeHarness};
 use navone_runtime::map::footprint_collides;
 use std::time::Instant;
 

@@ -20,7 +20,7 @@ pub struct Outcome {
     /// A node refused its configuration.
     pub config_problem: bool,
     /// An instruction a client sent while this mission explored, for the next mission.
-    pub held: Option<navone_runtime::ipc::messages::InstructionMsg>,
+    pub held: Option<navone_ipc::messages::InstructionMsg>,
 }
 
 impl Mission {

@@ -3,7 +3,7 @@
 //! clock (the tests drive them on a simulated one).
 
 use crate::config::{ReplanKind, ReplanRule, Trigger};
-use navone_runtime::ipc::messages::{ControllerState, ControllerStatusMsg, PlanKind, ReplanReason};
+use navone_ipc::messages::{ControllerState, ControllerStatusMsg, PlanKind, ReplanReason};
 use std::time::Instant;
 
 /// What a replan rule has seen since the current plan came.

@@ -8,8 +8,8 @@
 use super::{Mission, Phase, Requests};
 use crate::report::MissionSummary;
 use anyhow::Result;
+use navone_ipc::messages::{MissionState, MissionStatusMsg};
 use navone_runtime::atomic_file::write_json;
-use navone_runtime::ipc::messages::{MissionState, MissionStatusMsg};
 use std::time::{Duration, Instant};
 
 /// The mission status goes out at least this often.

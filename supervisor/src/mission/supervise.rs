@@ -10,9 +10,9 @@ use super::Mission;
 use crate::procs::{last_words, Exit, Proc};
 use crate::report::OutageRecord;
 use anyhow::{Context, Result};
-use navone_runtime::ipc::bus::{remove_dead_nodes, RESUME_POSE_ENV};
-use navone_runtime::ipc::messages::now_ns;
-use navone_runtime::ipc::{HeartbeatWatch, NodeRole, HOLD_AFTER};
+use navone_ipc::bus::{remove_dead_nodes, RESUME_POSE_ENV};
+use navone_ipc::messages::now_ns;
+use navone_ipc::{HeartbeatWatch, NodeRole, HOLD_AFTER};
 use std::time::{Duration, Instant};
 
 /// A node that has not been ready since it started is watched for lost heartbeats and hangs

@@ -14,14 +14,14 @@ mod worker;
 
 use anyhow::{bail, Result};
 use clap::ValueEnum;
+use navone_ipc::messages::{
+    InstructionMsg, MapHeader, NodeState, PlanKind, PoseMsg, ReplanMsg, ReplanReason,
+};
+use navone_ipc::{NodeHarness, NodeRole, Receiver, SliceReceiver, Worker, WorkerState};
 use navone_planner::{CostModel, PlannerKind};
 use navone_runtime::body::{Body, BodyArgs};
 use navone_runtime::cli::EpisodeArgs;
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{
-    InstructionMsg, MapHeader, NodeState, PlanKind, PoseMsg, ReplanMsg, ReplanReason,
-};
-use navone_runtime::ipc::{NodeHarness, NodeRole, Receiver, SliceReceiver, Worker, WorkerState};
 use navone_runtime::{Episode, Pose, TopDownMap};
 use std::path::PathBuf;
 use std::sync::Arc;

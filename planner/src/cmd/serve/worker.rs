@@ -10,11 +10,11 @@
 
 use super::{NodePlanner, Request, ServeArgs};
 use anyhow::{Context, Result};
+use navone_ipc::messages::{now_ns, PlanKind, PlanMsg, ReplanReason};
+use navone_ipc::{spawn_worker, NodeHarness, Queue, Sender, Worker, WorkerContext};
 use navone_planner::explore::{ExploreConfig, Explorer, Step};
 use navone_planner::{Extractor, Plan, PlanRequest, Planner};
 use navone_runtime::body::Body;
-use navone_runtime::ipc::messages::{now_ns, PlanKind, PlanMsg, ReplanReason};
-use navone_runtime::ipc::{spawn_worker, NodeHarness, Queue, Sender, Worker, WorkerContext};
 use navone_runtime::{DatasetLayout, Episode, Pose, TopDownMap};
 use std::rc::Rc;
 use std::sync::Arc;

@@ -7,10 +7,10 @@ mod robot;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use navone_ipc::bus::RESUME_POSE_ENV;
 use navone_runtime::body::BodyArgs;
 use navone_runtime::cli::{numbers, EpisodeArgs};
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::bus::RESUME_POSE_ENV;
 use navone_runtime::{Pose, TopDownMap};
 use std::path::PathBuf;
 

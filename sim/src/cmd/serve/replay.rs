@@ -3,11 +3,11 @@
 //! with their original timing; the node stops when the last one is out.
 
 use anyhow::Result;
+use navone_ipc::messages::{now_ns, NodeState, PoseMsg};
+use navone_ipc::{NodeHarness, NodeRole};
+use navone_recording::read_poses;
+use navone_rgbd::tum::read_trajectory;
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{now_ns, NodeState, PoseMsg};
-use navone_runtime::ipc::{NodeHarness, NodeRole};
-use navone_runtime::recording::read_poses;
-use navone_runtime::tum::read_trajectory;
 use std::path::Path;
 use std::time::{Duration, Instant};
 

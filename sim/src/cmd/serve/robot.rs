@@ -6,10 +6,10 @@
 
 use super::{world, ServeArgs};
 use anyhow::{bail, Result};
+use navone_ipc::messages::{now_ns, NodeState, PoseMsg, VelocityMsg};
+use navone_ipc::{NodeHarness, NodeRole, Offer, Receiver, Sender, Worker};
+use navone_rgbd::Intrinsics;
 use navone_runtime::exit::misconfigured;
-use navone_runtime::ipc::messages::{now_ns, NodeState, PoseMsg, VelocityMsg};
-use navone_runtime::ipc::{NodeHarness, NodeRole, Offer, Receiver, Sender, Worker};
-use navone_runtime::rgbd::Intrinsics;
 use navone_runtime::TopDownMap;
 use navone_sim::camera_node::{self, ViewPose};
 use navone_sim::render::camera::CameraRig;

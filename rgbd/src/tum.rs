@@ -1,7 +1,7 @@
 //! TUM RGB-D trajectory files (`timestamp tx ty tz qx qy qz qw` per line, `#` comments):
 //! what the replay mode publishes and what recordings of this system are exported as.
 
-use crate::geometry::Pose;
+use navone_runtime::geometry::Pose;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 

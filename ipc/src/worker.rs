@@ -8,13 +8,13 @@
 //! Dropping the [`Worker`] closes its queue, waits for the thread and logs how it ended.
 
 use super::bus::{Bus, IpcError, Latest, Names};
+use super::health::{Health, WorkerState};
 use super::node::{NodeHarness, HEARTBEAT_PERIOD};
-use crate::clock::monotonic_ns;
 use crossbeam_channel::{RecvTimeoutError, TrySendError};
+use navone_runtime::clock::monotonic_ns;
 use std::cell::RefCell;
 use std::fmt::Display;
 use std::rc::Rc;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -28,19 +28,6 @@ pub enum Queue {
     Unbounded,
 }
 
-/// Where a worker stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WorkerState {
-    /// Setting up (loading a model); no job has been taken yet.
-    Starting,
-    /// Set up and taking jobs.
-    Ready,
-    /// Its set-up or a job failed and it has stopped.
-    Failed,
-    /// It has returned (its queue was closed) or panicked.
-    Ended,
-}
-
 /// What became of a job offered to a bounded queue.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Offer {
@@ -49,36 +36,6 @@ pub enum Offer {
     Full,
     /// The worker has stopped.
     Gone,
-}
-
-const STARTING: u8 = 0;
-const READY: u8 = 1;
-const FAILED: u8 = 2;
-const ENDED: u8 = 3;
-
-/// State shared between a worker and its node (and the node's heartbeat).
-pub(crate) struct Health {
-    state: AtomicU8,
-    /// Why the worker failed, once it has.
-    failure: std::sync::Mutex<Option<String>>,
-    /// `CLOCK_MONOTONIC` at which the current job came, ns; 0 while idle.
-    busy_since: AtomicU64,
-}
-
-impl Health {
-    fn mark_busy(&self) {
-        self.busy_since
-            .store(monotonic_ns().max(1), Ordering::Release);
-    }
-
-    fn mark_idle(&self) {
-        self.busy_since.store(0, Ordering::Release);
-    }
-
-    /// When the current job came (`CLOCK_MONOTONIC`, ns); 0 while idle.
-    pub(crate) fn busy_since_ns(&self) -> u64 {
-        self.busy_since.load(Ordering::Acquire)
-    }
 }
 
 /// The node's handle on its worker.
@@ -110,7 +67,7 @@ pub enum Next<J> {
 impl<J> WorkerContext<J> {
     /// Says that set-up is done: [`Worker::state`] becomes `Ready`.
     pub fn ready(&self) {
-        self.health.state.store(READY, Ordering::Release);
+        self.health.set_ready();
     }
 
     /// Keeps `sender`'s last sample reaching late subscribers while the worker waits.
@@ -186,11 +143,7 @@ where
         Queue::Bounded(n) => crossbeam_channel::bounded(n),
         Queue::Unbounded => crossbeam_channel::unbounded(),
     };
-    let health = Arc::new(Health {
-        state: AtomicU8::new(STARTING),
-        failure: std::sync::Mutex::new(None),
-        busy_since: AtomicU64::new(0),
-    });
+    let health = Arc::new(Health::default());
     node.watch_worker(health.clone());
     let full_name = format!("{}: {name}", node.role().name);
     let bus_name = format!("{}_{}_{name}", node.names().namespace(), node.role().name);
@@ -214,13 +167,10 @@ where
                 });
             shared.mark_idle();
             match outcome {
-                Ok(()) => shared.state.store(ENDED, Ordering::Release),
+                Ok(()) => shared.set_ended(),
                 Err(e) => {
                     tracing::error!("{label}: {e}");
-                    if let Ok(mut f) = shared.failure.lock() {
-                        *f = Some(e);
-                    }
-                    shared.state.store(FAILED, Ordering::Release);
+                    shared.fail(e);
                 }
             }
         })
@@ -239,22 +189,17 @@ where
 
 impl<J> Worker<J> {
     pub fn state(&self) -> WorkerState {
-        if self.thread.as_ref().is_some_and(|t| t.is_finished())
-            && self.health.state.load(Ordering::Acquire) < FAILED
-        {
+        let state = self.health.state();
+        let running = matches!(state, WorkerState::Starting | WorkerState::Ready);
+        if running && self.thread.as_ref().is_some_and(|t| t.is_finished()) {
             return WorkerState::Ended; // it panicked
         }
-        match self.health.state.load(Ordering::Acquire) {
-            STARTING => WorkerState::Starting,
-            READY => WorkerState::Ready,
-            FAILED => WorkerState::Failed,
-            _ => WorkerState::Ended,
-        }
+        state
     }
 
     /// Why the worker failed (its body's error), once it has.
     pub fn failure(&self) -> Option<String> {
-        self.health.failure.lock().ok()?.clone()
+        self.health.failure()
     }
 
     /// How long the current job has been running; `None` while idle.

@@ -2,7 +2,7 @@
 //! without copying. Each type's iceoryx2 type name carries a layout version (`…/v2`), so a
 //! process built with another layout refuses to connect instead of reading garbage. Maps
 //! ([`map`]) and camera frames ([`frame`]) are dynamic `[u8]` payloads behind a header.
-//! Every stamp is `CLOCK_MONOTONIC` ([`crate::clock`]). Everything read from shared memory
+//! Every stamp is `CLOCK_MONOTONIC` ([`navone_runtime::clock`]). Everything read from shared memory
 //! comes from another process: [`Validate`] checks a message before a node uses it.
 
 mod frame;
@@ -19,8 +19,8 @@ pub use map::{
 };
 pub use validate::Validate;
 
-use crate::geometry::Pose;
 use iceoryx2::prelude::ZeroCopySend;
+use navone_runtime::geometry::Pose;
 use thiserror::Error;
 
 /// Largest number of world waypoints a plan carries.
@@ -52,7 +52,7 @@ pub enum MessageError {
         found: usize,
     },
     #[error("map in the message is invalid: {0}")]
-    Map(#[from] crate::map::MapError),
+    Map(#[from] navone_runtime::map::MapError),
     #[error("camera frame payload is {found} bytes; its {width}×{height} header needs {expected}")]
     FramePayloadSize {
         width: u32,
@@ -72,12 +72,12 @@ pub enum MessageError {
 
 /// `CLOCK_MONOTONIC` in nanoseconds: every stamp in these messages.
 pub fn now_ns() -> u64 {
-    crate::clock::monotonic_ns()
+    navone_runtime::clock::monotonic_ns()
 }
 
 /// `CLOCK_MONOTONIC` in seconds.
 pub fn now_s() -> f64 {
-    crate::clock::monotonic_s()
+    navone_runtime::clock::monotonic_s()
 }
 
 /// Defines a wire code: a `#[repr(transparent)]` `u32` newtype with named constants and a
@@ -409,8 +409,10 @@ wire_code! {
     }
 }
 
-/// Messages of one channel a node rejected.
+/// Messages of one channel a node rejected (a part of [`NodeStatusMsg`], named like the
+/// messages rather than by its Rust path, which moves with the code).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("navone::RejectCount/v1")]
 #[repr(C)]
 pub struct RejectCount {
     pub count: u64,

@@ -1,7 +1,7 @@
 //! Every decoder of a message from another process on arbitrary input: it never panics, and
 //! it accepts a sample only when the header and the payload agree.
 
-use navone_runtime::ipc::messages::{
+use navone_ipc::messages::{
     read_frame_payload, read_map_payload, ControllerStatusMsg, FrameHeader, InstructionMsg,
     MapHeader, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, Validate, VelocityMsg,
 };

@@ -16,12 +16,12 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use navone_ipc::messages::{frame_payload_len, map_payload_len, PoseMsg};
+use navone_ipc::{Bus, FrameReceiver, FrameSender, MapReceiver, MapSender, Names};
+use navone_ipc::{Receiver, Sender};
 use navone_runtime::clock::monotonic_ns;
-use navone_runtime::ipc::iceoryx2::port::listener::Listener;
-use navone_runtime::ipc::iceoryx2::prelude::*;
-use navone_runtime::ipc::messages::{frame_payload_len, map_payload_len, PoseMsg};
-use navone_runtime::ipc::{Bus, FrameReceiver, FrameSender, MapReceiver, MapSender, Names};
-use navone_runtime::ipc::{Receiver, Sender};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::process::{Child, Command, Stdio};

@@ -1,12 +1,14 @@
-//! Frontier exploration (Yamauchi 1997; the paper's Step 1), the part that needs no camera:
-//! on an occupancy grid of what has been seen (free, obstacle, unknown), the nearest place
-//! the robot can reach next to a frontier (a seen-free cell beside unseen space), the
-//! targets not to chase again, and when to stop. The simulator's offline explorer and the
-//! planner node's live explorer both run on it.
+//! Frontier exploration (Yamauchi 1997; the paper's Step 1) on an occupancy grid: the place
+//! to go next, the targets not to chase again, and when to stop; the explorers decide with it.
+//! It stands on `navone-runtime` only; it must not depend on a transport, a node or the supervisor.
+//!
+//! On a grid of what has been seen (free, obstacle, unknown), the target is the nearest
+//! place the robot can reach next to a frontier (a seen-free cell beside unseen space). The
+//! simulator's offline explorer and the planner node's live explorer both run on it.
 
-use crate::geometry::GridTransform;
-use crate::occupancy::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
-use crate::raster::segment;
+use navone_runtime::geometry::GridTransform;
+use navone_runtime::occupancy::{OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use navone_runtime::raster::{disc, index, segment};
 use std::collections::VecDeque;
 
 /// The search's step order (which decides between targets equally far): the 4 sides, then
@@ -22,32 +24,6 @@ const STEPS: [(i64, i64); 8] = [
     (-1, 1),
     (-1, -1),
 ];
-
-/// Calls `mark` with every cell of a `width × height` grid whose offset from `(r, c)` is
-/// within `radius` cells.
-pub(crate) fn disc(
-    (width, height): (usize, usize),
-    (r, c): (i64, i64),
-    radius: f64,
-    mut mark: impl FnMut(usize),
-) {
-    let reach = radius.ceil() as i64;
-    for dr in -reach..=reach {
-        for dc in -reach..=reach {
-            if ((dr * dr + dc * dc) as f64) <= radius * radius {
-                if let Some(j) = index((width, height), (r + dr, c + dc)) {
-                    mark(j);
-                }
-            }
-        }
-    }
-}
-
-/// The row-major index of cell `(r, c)` of a `width × height` grid, if it is inside.
-fn index((width, height): (usize, usize), (r, c): (i64, i64)) -> Option<usize> {
-    (r >= 0 && c >= 0 && r < height as i64 && c < width as i64)
-        .then(|| r as usize * width + c as usize)
-}
 
 /// The value of cell `(r, c)` of a `width`-wide grid, if it is inside.
 fn value(occ: &[u8], width: usize, p: (i64, i64)) -> Option<u8> {
@@ -653,7 +629,7 @@ mod tests {
             };
             let target = *path.last().unwrap();
             order.push(target);
-            let cell = crate::Pixel::new((target / W) as i64, (target % W) as i64);
+            let cell = navone_runtime::Pixel::new((target / W) as i64, (target % W) as i64);
             let p = t.pixel_center_to_world(cell);
             progress.give_up((p.x, p.y), 0.2);
         }

@@ -1,13 +1,13 @@
 //! Checking a message from another process before a node uses it: finite numbers, known
 //! codes, counts within their arrays, UTF-8 text, and stamps that are not from the future
-//! (beyond [`crate::clock::FUTURE_TOLERANCE_NS`]). A node never reads a field of a message
-//! that failed here; the harness rejects it ([`crate::ipc::NodeHarness::reject`]).
+//! (beyond [`navone_runtime::clock::FUTURE_TOLERANCE_NS`]). A node never reads a field of a message
+//! that failed here; the harness rejects it ([`crate::NodeHarness::reject`]).
 
 use super::{
     ControllerStatusMsg, InstructionMsg, MessageError, MissionStatusMsg, NodeStatusMsg, PlanMsg,
     PoseMsg, ReplanMsg, VelocityMsg, MAX_INSTRUCTION_BYTES, MAX_WAYPOINTS,
 };
-use crate::clock::from_the_future;
+use navone_runtime::clock::from_the_future;
 
 pub trait Validate {
     /// Checks the message against the receiver's `CLOCK_MONOTONIC`, `now_ns`.
@@ -168,8 +168,8 @@ impl Validate for NodeStatusMsg {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ipc::messages::{now_ns, PlanKind};
-    use crate::Pose;
+    use crate::messages::{now_ns, PlanKind};
+    use navone_runtime::Pose;
 
     #[test]
     fn good_messages_pass_and_each_defect_is_named() {

@@ -63,8 +63,8 @@ fn xyzw(q: UnitQuaternion<f64>) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Pose;
     use nalgebra::Vector3;
+    use navone_runtime::Pose;
 
     fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
         let q = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));

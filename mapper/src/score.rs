@@ -5,9 +5,9 @@
 //! Cells are compared at the ground truth's cell centres, looked up in the mapped grid; an
 //! image of where they disagree, and how much of each kind, shows what to look at.
 
-use crate::frontier::disc;
-use crate::map::{footprint_fits, OCC_FREE};
-use crate::{Pixel, TopDownMap};
+use navone_runtime::map::{footprint_fits, OCC_FREE};
+use navone_runtime::raster::disc;
+use navone_runtime::{Pixel, TopDownMap};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -191,7 +191,7 @@ pub const AGREE_NOT_FREE: [u8; 3] = [0, 0, 0];
 /// [`Disagreement`] of the map `m` with `truth`, each true cell looked up in `m` at its
 /// centre, as [`score`] does.
 pub fn disagreement(m: &TopDownMap, truth: &TopDownMap) -> Disagreement {
-    use crate::occupancy::Occupancy;
+    use navone_runtime::occupancy::Occupancy;
     let (mt, tt) = (m.transform(), truth.transform());
     let cell = truth.meta.meters_per_pixel.powi(2);
     let mut areas = MistakeAreas {
@@ -224,9 +224,9 @@ pub fn disagreement(m: &TopDownMap, truth: &TopDownMap) -> Disagreement {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{OCC_FREE, OCC_OBSTACLE};
-    use crate::{MapMeta, FLOOR, WALL};
     use image::{GrayImage, Luma, RgbImage};
+    use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
+    use navone_runtime::{MapMeta, FLOOR, WALL};
 
     /// A 3 × 3 m room of 5 cm cells: walls round it, a wall stub and a pillar inside.
     fn room() -> TopDownMap {
@@ -272,7 +272,8 @@ mod tests {
         let truth = room();
         let mut m = truth.clone();
         // A free cell left unseen, one marked an obstacle, a wall cell marked free.
-        m.occ.put_pixel(10, 10, Luma([crate::map::OCC_UNKNOWN]));
+        m.occ
+            .put_pixel(10, 10, Luma([navone_runtime::map::OCC_UNKNOWN]));
         m.occ.put_pixel(20, 10, Luma([OCC_OBSTACLE]));
         m.occ.put_pixel(0, 10, Luma([OCC_FREE]));
         let d = disagreement(&m, &truth);
@@ -333,7 +334,8 @@ mod tests {
         let mut seen = wide.clone();
         for y in 0..60 {
             for x in 31..60 {
-                seen.occ.put_pixel(x, y, Luma([crate::map::OCC_UNKNOWN]));
+                seen.occ
+                    .put_pixel(x, y, Luma([navone_runtime::map::OCC_UNKNOWN]));
             }
         }
         let c = coverage_of(&seen, &wide, &area);

@@ -39,8 +39,8 @@
 //! late subscribers within a heartbeat period.
 
 use super::bus::{Bus, IpcError, Latest, Names, Receiver, SliceReceiver};
+use super::health::Health;
 use super::messages::{now_ns, NodeState, NodeStatusMsg, RejectCount, Validate, MAX_CHANNEL_NAME};
-use super::worker::Health;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::{WaitSetAttachmentId, WaitSetGuard, WaitSetRunResult};

@@ -11,10 +11,10 @@ use super::ros_msgs::{
 };
 use super::{bag, zup, RecordingError, CONTROLLER_STATUS, MAP, MAP_RGB, MAP_SEMANTIC, PLAN};
 use super::{PLAN_INFO, POSE, VELOCITY};
-use crate::categories::NUM_CATEGORIES;
-use crate::map::{MapMeta, TopDownMap, OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
-use crate::Pose;
 use image::{GrayImage, RgbImage};
+use navone_runtime::categories::NUM_CATEGORIES;
+use navone_runtime::map::{MapMeta, TopDownMap, OCC_FREE, OCC_OBSTACLE, OCC_UNKNOWN};
+use navone_runtime::Pose;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -253,11 +253,11 @@ fn add_layers(map: &mut TopDownMap, rgb: Option<Image>, sem: Option<Image>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ipc::messages::{
+    use crate::encode::{self, cdr};
+    use crate::Topic;
+    use navone_ipc::messages::{
         ControllerState, ControllerStatusMsg, MapHeader, PlanKind, PlanMsg, PoseMsg, VelocityMsg,
     };
-    use crate::recording::encode::{self, cdr};
-    use crate::recording::Topic;
     use serde::Serialize;
     use std::collections::BTreeMap;
 

@@ -6,11 +6,11 @@
 
 use super::ros_msgs::*;
 use super::{zup, BASE_FRAME, CAMERA_FRAME, MAP_FRAME};
-use crate::ipc::messages::{
+use navone_ipc::messages::{
     frame_layers, map_layers, ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader,
     MessageError, NodeStatusMsg, PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use crate::map::{OCC_FREE, OCC_OBSTACLE};
+use navone_runtime::map::{OCC_FREE, OCC_OBSTACLE};
 use serde::{de::DeserializeOwned, Serialize};
 
 /// The encapsulation header of little-endian plain CDR.
@@ -317,8 +317,8 @@ pub(crate) fn small_map_header() -> MapHeader {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::OCC_UNKNOWN;
-    use crate::Pose as NavPose;
+    use navone_runtime::map::OCC_UNKNOWN;
+    use navone_runtime::Pose as NavPose;
 
     #[test]
     fn a_pose_is_plain_little_endian_cdr_with_doubles_aligned_after_the_header() {

@@ -5,12 +5,12 @@
 //! `sem/` folder of per-pixel label PNGs named like the RGB files. The renderer writes it;
 //! the mapper reads it, and real TUM recordings load through the same path.
 
-use crate::atomic_file::write_atomic_with;
-use crate::geometry::Pose;
-use crate::ron_file::{read_ron, write_ron, RonFileError};
 use crate::tum::{parse_trajectory, StampedPose, TumError};
 use image::{DynamicImage, GrayImage, ImageBuffer, ImageFormat, Luma, RgbImage};
 use nalgebra::Vector3;
+use navone_runtime::atomic_file::write_atomic_with;
+use navone_runtime::geometry::Pose;
+use navone_runtime::ron_file::{read_ron, write_ron, RonFileError};
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};

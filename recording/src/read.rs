@@ -4,8 +4,8 @@
 use super::encode::from_cdr;
 use super::ros_msgs::PoseStamped;
 use super::{bag, zup, RecordingError, POSE};
-use crate::tum::StampedPose;
-use crate::Pose;
+use navone_rgbd::tum::StampedPose;
+use navone_runtime::Pose;
 use std::path::Path;
 
 /// The poses of a recording (a bag folder or an `.mcap` file), stamped with their publish
@@ -85,8 +85,8 @@ fn pose_topic(bytes: &[u8]) -> Result<String, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recording::encode::cdr;
-    use crate::recording::ros_msgs::{Header, Pose as RosPose, Time};
+    use crate::encode::cdr;
+    use crate::ros_msgs::{Header, Pose as RosPose, Time};
     use std::collections::BTreeMap;
 
     /// An MCAP file as another tool writes one: lz4 chunks, poses on a topic of its own

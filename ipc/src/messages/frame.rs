@@ -4,10 +4,10 @@
 //! side, intrinsics positive and finite, the pose finite.
 
 use super::MessageError;
-use crate::geometry::Pose;
-use crate::rgbd::{FrameView, Intrinsics, RgbdFrame};
 use iceoryx2::prelude::ZeroCopySend;
 use image::{GrayImage, RgbImage};
+use navone_rgbd::{FrameView, Intrinsics, RgbdFrame};
+use navone_runtime::geometry::Pose;
 
 /// Longest side of a camera image on the wire, pixels.
 pub const MAX_FRAME_SIDE: u32 = 8192;

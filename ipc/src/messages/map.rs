@@ -4,9 +4,9 @@
 //! bound on each side, finite and positive scales.
 
 use super::{now_ns, MessageError};
-use crate::map::{MapMeta, TopDownMap};
 use iceoryx2::prelude::ZeroCopySend;
 use image::{GrayImage, RgbImage};
+use navone_runtime::map::{MapMeta, TopDownMap};
 
 /// Longest side of a map on the wire, cells (a 400 m building at 0.05 m).
 pub const MAX_MAP_SIDE: u32 = 8192;

@@ -8,13 +8,13 @@ use super::messages::{
     ControllerStatusMsg, FrameHeader, InstructionMsg, MapHeader, MissionStatusMsg, NodeStatusMsg,
     PlanMsg, PoseMsg, ReplanMsg, VelocityMsg,
 };
-use crate::map::TopDownMap;
-use crate::rgbd::FrameView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use navone_rgbd::FrameView;
+use navone_runtime::map::TopDownMap;
 use std::fmt::Debug;
 use std::marker::PhantomData;
 use thiserror::Error;
@@ -361,7 +361,7 @@ impl Bus {
 /// A publisher whose last sample must reach subscribers that connect later (a restarted
 /// node, a viewer attached mid-run): iceoryx2 hands them its history only when the publisher
 /// updates its connections, which the harness does on every heartbeat for the senders it
-/// keeps ([`crate::ipc::NodeHarness::keep_latest`]).
+/// keeps ([`crate::NodeHarness::keep_latest`]).
 pub trait Latest {
     fn update_connections(&self);
 }

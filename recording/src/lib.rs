@@ -1,5 +1,8 @@
-//! The format of a loop's recording, shared by the supervisor that writes it and the
-//! simulated robot that replays it: a rosbag2 folder (`metadata.yaml` beside one MCAP file
+//! A loop's recording as a ROS 2 bag: the ROS 2 message structs (the bridge's too), their CDR,
+//! the MCAP writer's topics and schemas, the readers, and the frame change to ROS's Z up.
+//! It stands on the message layouts (`navone-ipc`); it must not depend on a node or the supervisor.
+//!
+//! The supervisor writes it and the simulated robot replays it: a rosbag2 folder (`metadata.yaml` beside one MCAP file
 //! with the `ros2` profile, zstd chunks), so that `ros2 bag play` replays it into a ROS 2
 //! system and Foxglove draws it without set-up. Every channel is a topic of a standard ROS 2
 //! type where one fits ([`TOPICS`]), CDR-encoded, with its `ros2msg` schema

@@ -153,7 +153,7 @@ pub fn metadata_yaml(info: &BagInfo) -> String {
 
 /// Writes `folder/metadata.yaml` atomically.
 pub fn write_metadata(folder: &Path, info: &BagInfo) -> std::io::Result<()> {
-    crate::atomic_file::write_atomic(
+    navone_runtime::atomic_file::write_atomic(
         &folder.join("metadata.yaml"),
         metadata_yaml(info).as_bytes(),
     )
