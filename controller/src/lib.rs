@@ -1,7 +1,7 @@
-//! The DWA local controller that drives the robot along NavOne's waypoints in the world
-//! frame of `navone-runtime` (its critics one module each under `critics`), and offline
-//! driving of a simulated unicycle along plans. The `navone-controller` binary adds the
-//! controller node and the command line.
+//! The DWA local controller that drives the robot along NavOne's waypoints (its critics one
+//! module each under `critics`), its replay along a recording, and offline driving of a unicycle.
+//! It stands on the runtime, the IPC layer and the recording; it must not depend on another node
+//! or the supervisor. The `navone-controller` binary adds the controller node and the command line.
 
 pub mod config;
 pub mod critics;

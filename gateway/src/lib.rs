@@ -1,8 +1,11 @@
 //! `navone-gateway`: bridges chosen channels of a loop between iceoryx2 and zenoh key
-//! expressions `navone/<namespace>/<topic>`, maps and camera frames included, so that a node
-//! runs on another machine (the planner on a GPU server) and a laptop watches a robot. The
-//! gateway is a node like the others (heartbeat, rejected-message counts, it ends when its
-//! supervisor is lost); a topic goes one way per gateway, so nothing echoes back.
+//! expressions `navone/<namespace>/<topic>`. It stands on the runtime and the IPC layer
+//! (iceoryx2 only through it); it must not depend on another node or the supervisor.
+//!
+//! Maps and camera frames cross too, so a node runs on another machine (the planner on a GPU
+//! server) and a laptop watches a robot. The gateway is a node like the others (heartbeat,
+//! rejected-message counts, it ends when its supervisor is lost); a topic goes one way per
+//! gateway, so nothing echoes back.
 //!
 //! - `config`: the RON config (zenoh session, `export` and `import` topics);
 //! - `wire`: a message's bytes on zenoh, its type check and clock shift;

@@ -1,8 +1,10 @@
-//! The NavOne planner: the frozen text encoder, the NavOne network (its layers, fused CPU
-//! kernels, checkpoints and inference copy), the path extractor (A*), dense probability maps
-//! and their targets, the planners every model is compared with, training, the evaluation
-//! harness and the benchmarks' library parts. The `navone-planner` binary puts a command line
-//! and the planner node on top.
+//! The NavOne planner: the text encoder, the NavOne network, the path extractor (A*), the
+//! baselines, training, evaluation and the planner node's parts. It stands on the runtime, the
+//! IPC layer and the frontier search; it must not depend on another node or the supervisor.
+//!
+//! The network's parts are its layers, fused CPU kernels, checkpoints and inference copy; the
+//! extractor reads dense probability maps and their targets. The `navone-planner` binary
+//! puts a command line and the planner node on top.
 
 pub mod baselines;
 pub mod bench;

@@ -2,13 +2,13 @@
 //! the MCAP writer's topics and schemas, the readers, and the frame change to ROS's Z up.
 //! It stands on the message layouts (`navone-ipc`); it must not depend on a node or the supervisor.
 //!
-//! The supervisor writes it and the simulated robot replays it: a rosbag2 folder (`metadata.yaml` beside one MCAP file
-//! with the `ros2` profile, zstd chunks), so that `ros2 bag play` replays it into a ROS 2
-//! system and Foxglove draws it without set-up. Every channel is a topic of a standard ROS 2
-//! type where one fits ([`TOPICS`]), CDR-encoded, with its `ros2msg` schema
-//! ([`schemas`]); the rest are `navone_msgs` types whose definitions travel the same way.
-//! Positions are in ROS's Z-up frame ([`zup`]); `map` is the world frame, `base_link` the
-//! robot and `camera_optical` the camera.
+//! The supervisor writes it and the simulated robot replays it: a rosbag2 folder
+//! (`metadata.yaml` beside one MCAP file with the `ros2` profile, zstd chunks), so that
+//! `ros2 bag play` replays it into a ROS 2 system and Foxglove draws it without set-up. Every
+//! channel is a topic of a standard ROS 2 type where one fits ([`TOPICS`]), CDR-encoded, with
+//! its `ros2msg` schema ([`schemas`]); the rest are `navone_msgs` types whose definitions
+//! travel the same way. Positions are in ROS's Z-up frame ([`zup`]); `map` is the world
+//! frame, `base_link` the robot and `camera_optical` the camera.
 
 pub mod bag;
 mod control;

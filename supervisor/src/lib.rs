@@ -1,7 +1,8 @@
-//! The NavOne supervisor: the launch config (which nodes run, how they restart, the mission
-//! and its replan rules), the node processes, the mission's event loop, the MCAP recording
-//! and the run report. Nodes never depend on this crate: it sits on top of
-//! `navone-runtime` and talks to them only over the loop's channels.
+//! The NavOne supervisor: the launch config, the node processes and their restarts, the
+//! mission's event loop and replan rules, the recording and the run report. It stands on the
+//! IPC layer, the recording and the mapper's scoring; no node may depend on it.
+//!
+//! It talks to the nodes only over the loop's channels.
 
 pub mod batch;
 pub mod chaos;

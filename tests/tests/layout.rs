@@ -66,8 +66,12 @@ fn crates_depend_only_downwards() {
         .map(|(n, _, d)| (n.clone(), d.clone()))
         .collect();
     let ground = &graph["navone-runtime"];
-    let navone: Vec<_> = ground.iter().filter(|d| d.starts_with("navone-")).collect();
-    assert!(navone.is_empty(), "navone-runtime depends on {navone:?}");
+    let transports = ["iceoryx2", "mcap", "cdr-encoding", "ros2-client", "zenoh"];
+    let wrong: Vec<_> = ground
+        .iter()
+        .filter(|d| d.starts_with("navone-") || transports.contains(&d.as_str()))
+        .collect();
+    assert!(wrong.is_empty(), "navone-runtime depends on {wrong:?}");
     for (name, deps) in &graph {
         if name != "navone-ipc" {
             assert!(

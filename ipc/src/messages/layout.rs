@@ -227,7 +227,7 @@ mod tests {
         }
     }
 
-    /// `NAVONE_BLESS=1 cargo test -p navone-runtime layout` rewrites the file.
+    /// `NAVONE_BLESS=1 cargo test -p navone-ipc layout` rewrites the file.
     #[test]
     fn the_python_package_file_matches_the_rust_messages() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../python/navone/layouts.json");
