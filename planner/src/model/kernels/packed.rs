@@ -6,17 +6,22 @@
 //! here a tile of up to [`MR`] rows by `NR` columns keeps its sums in registers, starts from
 //! the bias, streams one panel and writes its outputs once, GELU applied on the way out.
 //! Panels are split between rayon's threads; rows go in chunks of [`MC`] that stay in cache
-//! while the thread's panels pass. On x86-64 with AVX2 and FMA the tile runs on 256-bit
-//! vectors (chosen at run time); elsewhere the same loops run on plain floats.
+//! while the thread's panels pass. The tile runs on 512-bit vectors where the CPU has
+//! AVX-512 (a row's 16 sums in one register, 12 rows a tile), on 256-bit ones with AVX2 and
+//! FMA (6 rows), chosen at run time; elsewhere the same loops run on plain floats. On a
+//! 2-core Zen 5 the AVX2 tile left the paper network 1.6× slower than gemm's AVX-512 kernels
+//! had been (787–821 against 482–510 ms).
 
 use super::{activation, f32_slice, SharedOut};
 use candle_core::{bail, CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
-/// Output columns per panel: two AVX2 registers of f32.
+/// Output columns per panel: two AVX2 registers of f32, or one AVX-512 register.
 pub const NR: usize = 16;
-/// Rows per tile: with `NR` that is 12 accumulators of the 16 vector registers.
-pub const MR: usize = 6;
+/// Rows per tile at most, AVX-512's: 12 accumulators of its 32 registers, enough independent
+/// sums to keep both FMA units busy through their latency. AVX2 and the scalar loops take 6
+/// (12 accumulators of AVX2's 16 registers).
+pub const MR: usize = 12;
 /// Rows per chunk: a chunk's inputs stay in L2 while the panels stream past.
 pub const MC: usize = 96;
 
@@ -76,7 +81,7 @@ impl PackedLinear {
     }
 
     /// `out[rows, n] = GELU?(x[rows, k]·Wᵀ + b)`, panels split between the pool's threads.
-    fn product(&self, x: &[f32], out: &mut [f32], gelu: bool, vector: bool) {
+    fn product(&self, x: &[f32], out: &mut [f32], gelu: bool, kernel: Kernel) {
         let rows = out.len() / self.n.max(1);
         let panels = self.n.div_ceil(NR);
         if rows == 0 || self.n == 0 {
@@ -94,14 +99,15 @@ impl PackedLinear {
                 for p in p0..p1 {
                     // SAFETY: `out` holds rows×n values; this thread writes only columns of
                     // its panels p0..p1, of rows r0..r0+chunk.
-                    unsafe { self.panel(x, ({ dst }.0, r0, chunk), p, gelu, vector) };
+                    unsafe { self.panel(x, ({ dst }.0, r0, chunk), p, gelu, kernel) };
                 }
             }
         });
     }
 
-    /// One panel's columns for `chunk` rows from `r0`, in tiles of at most [`MR`] rows of
-    /// near-equal size (20 rows: four of 5, not three of 6 and one of 2).
+    /// One panel's columns for `chunk` rows from `r0`, in tiles of at most the kernel's
+    /// height of near-equal size (20 rows in tiles of 6: four of 5, not three of 6 and one
+    /// of 2).
     ///
     /// # Safety
     /// `out` holds the product's rows×n values, rows r0..r0+chunk exist.
@@ -111,9 +117,9 @@ impl PackedLinear {
         (out, r0, chunk): (*mut f32, usize, usize),
         p: usize,
         gelu: bool,
-        vector: bool,
+        kernel: Kernel,
     ) {
-        let tiles = chunk.div_ceil(MR);
+        let tiles = chunk.div_ceil(kernel.rows());
         let (base, extra) = (chunk / tiles, chunk % tiles);
         let cols = NR.min(self.n - p * NR);
         let len = self.k * NR;
@@ -137,7 +143,7 @@ impl PackedLinear {
                 gelu,
                 prefetch: if t == 0 { next } else { None },
             };
-            tile.run(m, vector);
+            tile.run(m, kernel);
             r += m;
         }
     }
@@ -160,19 +166,41 @@ impl CustomOp1 for Apply<'_> {
             bail!("{OP}: input has {k} features, the weight {}", self.w.k)
         }
         let mut out = vec![0f32; rows * self.w.n];
-        self.w.product(x, &mut out, self.gelu, vector_kernel());
+        self.w.product(x, &mut out, self.gelu, Kernel::detect());
         Ok((CpuStorage::F32(out), Shape::from((rows, self.w.n))))
     }
 }
 
-/// Whether this CPU runs the AVX2 and FMA tile.
-fn vector_kernel() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+/// Which tile a CPU runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kernel {
+    Scalar,
+    Avx2,
+    Avx512,
+}
+
+impl Kernel {
+    /// The widest this CPU has.
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Scalar
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
+
+    /// Rows a tile of this kernel holds at most.
+    fn rows(self) -> usize {
+        match self {
+            Kernel::Avx512 => MR,
+            Kernel::Scalar | Kernel::Avx2 => 6,
+        }
+    }
 }
 
 /// One tile: `m` rows of `a` (`m × k`, row-major) times a panel, onto its bias, written to
@@ -193,23 +221,22 @@ struct Tile<'a> {
 impl Tile<'_> {
     /// # Safety
     /// `out` addresses `m` rows of `cols` values at stride `ldo`, owned by this caller.
-    unsafe fn run(&self, m: usize, vector: bool) {
+    unsafe fn run(&self, m: usize, kernel: Kernel) {
         macro_rules! rows {
             ($($m:literal)*) => {
                 match m {
-                    $($m => {
+                    $($m => match kernel {
                         #[cfg(target_arch = "x86_64")]
-                        if vector {
-                            return self.avx2::<$m>();
-                        }
-                        let _ = vector;
-                        self.scalar::<$m>()
-                    })*
+                        Kernel::Avx512 => self.avx512::<$m>(),
+                        #[cfg(target_arch = "x86_64")]
+                        Kernel::Avx2 => self.avx2::<$m>(),
+                        _ => self.scalar::<$m>(),
+                    },)*
                     _ => unreachable!("a tile has 1 to {MR} rows"),
                 }
             };
         }
-        rows!(1 2 3 4 5 6)
+        rows!(1 2 3 4 5 6 7 8 9 10 11 12)
     }
 
     /// Writes a row's sums (GELU applied when asked) to its `cols` outputs.
@@ -271,6 +298,31 @@ impl Tile<'_> {
             self.store(r, &mut row);
         }
     }
+
+    /// # Safety
+    /// As [`Tile::run`], on a CPU with AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn avx512<const M: usize>(&self) {
+        use std::arch::x86_64::*;
+        let (panel, a) = (self.panel.as_ptr(), self.a.as_ptr());
+        let mut acc = [_mm512_loadu_ps(self.bias.as_ptr()); M];
+        for kk in 0..self.k {
+            let w = _mm512_loadu_ps(panel.add(kk * NR));
+            if let Some(next) = self.prefetch {
+                _mm_prefetch::<_MM_HINT_T0>(next.as_ptr().add(kk * NR).cast());
+            }
+            for (r, sums) in acc.iter_mut().enumerate() {
+                let x = _mm512_set1_ps(*a.add(r * self.k + kk));
+                *sums = _mm512_fmadd_ps(x, w, *sums);
+            }
+        }
+        let mut row = [0f32; NR];
+        for (r, sums) in acc.iter().enumerate() {
+            _mm512_storeu_ps(row.as_mut_ptr(), *sums);
+            self.store(r, &mut row);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -292,6 +344,14 @@ mod tests {
         y
     }
 
+    /// Every kernel this CPU runs, down to the scalar one.
+    fn kernels() -> Vec<Kernel> {
+        let all = [Kernel::Avx512, Kernel::Avx2, Kernel::Scalar];
+        let best = all.iter().position(|&k| k == Kernel::detect()).unwrap();
+        // A CPU with AVX-512 but no AVX2 and FMA does not exist.
+        all[best..].to_vec()
+    }
+
     fn values(len: usize, seed: u32) -> Vec<f32> {
         (0..len as u32)
             .map(|i| ((i.wrapping_mul(2_654_435_761) ^ seed) % 1000) as f32 / 500.0 - 1.0)
@@ -301,22 +361,23 @@ mod tests {
     #[test]
     fn every_tile_height_and_a_ragged_last_panel_give_the_product() {
         let dev = Device::Cpu;
-        // Rows cover tiles of 1–6 and more than one chunk; 37 outputs leave a panel of 5.
-        for (rows, k, n) in [(1, 7, 37), (5, 16, 16), (20, 33, 37), (MC + 13, 9, 40)] {
+        // Rows cover tiles of 1–12 and more than one chunk; 37 outputs leave a panel of 5.
+        let sizes = [(1, 7, 37), (5, 16, 16), (11, 5, 16), (20, 33, 37), (MC + 13, 9, 40)];
+        for (rows, k, n) in sizes {
             let (x, w, b) = (values(rows * k, 1), values(n * k, 2), values(n, 3));
             let want = reference(&x, &w, &b, (rows, k, n));
             let wt = Tensor::from_vec(w, (n, k), &dev).unwrap();
             let bt = Tensor::from_vec(b, n, &dev).unwrap();
             let packed = PackedLinear::new(&wt, Some(&bt)).unwrap();
-            for vector in [false, vector_kernel()] {
+            for kernel in kernels() {
                 let mut got = vec![f32::NAN; rows * n];
-                packed.product(&x, &mut got, false, vector);
+                packed.product(&x, &mut got, false, kernel);
                 let diff = got
                     .iter()
                     .zip(&want)
                     .map(|(g, w)| (g - w).abs())
                     .fold(0f32, f32::max);
-                assert!(diff < 1e-4, "{rows}×{k}×{n}, vector {vector}: {diff}");
+                assert!(diff < 1e-4, "{rows}×{k}×{n}, {kernel:?}: {diff}");
             }
         }
     }
