@@ -362,16 +362,31 @@ mod tests {
     fn every_tile_height_and_a_ragged_last_panel_give_the_product() {
         let dev = Device::Cpu;
         // Rows cover tiles of 1–12 and more than one chunk; 37 outputs leave a panel of 5.
-        let sizes = [(1, 7, 37), (5, 16, 16), (11, 5, 16), (20, 33, 37), (MC + 13, 9, 40)];
+        let sizes = [
+            (1, 7, 37),
+            (5, 16, 16),
+            (11, 5, 16),
+            (20, 33, 37),
+            (MC + 13, 9, 40),
+        ];
         for (rows, k, n) in sizes {
             let (x, w, b) = (values(rows * k, 1), values(n * k, 2), values(n, 3));
             let want = reference(&x, &w, &b, (rows, k, n));
             let wt = Tensor::from_vec(w, (n, k), &dev).unwrap();
             let bt = Tensor::from_vec(b, n, &dev).unwrap();
             let packed = PackedLinear::new(&wt, Some(&bt)).unwrap();
+            let mut vector: Option<Vec<f32>> = None;
             for kernel in kernels() {
                 let mut got = vec![f32::NAN; rows * n];
                 packed.product(&x, &mut got, false, kernel);
+                // The vector tiles run the same fused multiply-adds in the same order.
+                if kernel != Kernel::Scalar {
+                    let first = vector.get_or_insert_with(|| got.clone());
+                    assert_eq!(
+                        *first, got,
+                        "{rows}×{k}×{n}: {kernel:?} against a wider tile"
+                    );
+                }
                 let diff = got
                     .iter()
                     .zip(&want)
