@@ -9,9 +9,8 @@ use crate::GatewayError;
 use navone_ipc::messages::{
     frame_layers, map_layers, now_ns, FrameHeader, MapHeader, MessageError, Validate,
 };
-use navone_ipc::Listener;
 use navone_ipc::{
-    Bus, Channel, IpcError, NodeHarness, Receiver, SliceReceiver, SliceSender, Wakes,
+    Bus, Channel, IpcError, Listener, NodeHarness, Receiver, SliceReceiver, SliceSender, Wakes,
 };
 use std::fmt::Debug;
 use std::sync::{Arc, Mutex};

@@ -19,6 +19,7 @@ pub enum WorkerState {
     Ended,
 }
 
+/// 0, so that `Health::default()` is a worker starting.
 const STARTING: u8 = 0;
 const READY: u8 = 1;
 const FAILED: u8 = 2;

@@ -29,8 +29,7 @@ impl UnicycleState {
     /// Moves for `dt` seconds at linear speed `v` (m/s) and turn rate `w` (rad/s), exactly on
     /// the arc (a straight line when `w` ≈ 0).
     pub fn step(&self, v: f64, w: f64, dt: f64) -> Self {
-        let mut states = self.rollout(v, w, dt);
-        states.next_state()
+        self.rollout(v, w, dt).next_state()
     }
 
     /// The states every `dt` seconds along the arc `(v, w)` from this one, as repeated
