@@ -4,7 +4,7 @@
 use crate::baselines::{Blind, Oracle};
 use crate::infer::{InferError, NavOnePlanner};
 use crate::planner::Planner;
-use crate::text::default_dir;
+use crate::text::dir_for;
 use candle_core::Device;
 use navone_runtime::{DatasetLayout, EpisodeError};
 use std::path::Path;
@@ -51,9 +51,10 @@ impl PlannerKind {
         })
     }
 
-    /// The NavOne planner from `checkpoint` and the fetched text encoder, on the CPU.
+    /// The NavOne planner from `checkpoint` and the fetched text encoder ([`dir_for`]), on
+    /// the CPU.
     pub fn navone(checkpoint: &Path) -> Result<NavOnePlanner, LoadError> {
-        NavOnePlanner::load(checkpoint, &default_dir(), &Device::Cpu).map_err(|e| {
+        NavOnePlanner::load(checkpoint, &dir_for(Some(checkpoint)), &Device::Cpu).map_err(|e| {
             LoadError::Checkpoint {
                 path: checkpoint.display().to_string(),
                 source: Box::new(e),

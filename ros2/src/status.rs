@@ -132,9 +132,12 @@ impl Mission {
             return ("planning", "planning the path for the instruction".into());
         };
         match self.controller.filter(|c| c.plan_id == plan.id) {
-            Some(c) if c.state == ControllerState::REACHED => {
-                ("reached", "the robot reached the predicted goal".into())
-            }
+            // Reached is the supervisor's word, which follows within a message: a client
+            // that sends the next instruction on `reached` must not replace this mission.
+            Some(c) if c.state == ControllerState::REACHED => (
+                "driving",
+                "at the predicted goal; the supervisor judges the mission".into(),
+            ),
             Some(c) if c.state == ControllerState::FOLLOWING => ("driving", String::new()),
             Some(c) => ("driving", format!("{}: {}", c.state.name(), c.reason())),
             None => (
@@ -221,10 +224,21 @@ mod tests {
         );
         c.state = ControllerState::REACHED;
         m.controller(&c);
-        assert_eq!(m.status(&inputs(true, true)).state, "reached");
+        assert_eq!(
+            m.status(&inputs(true, true)).state,
+            "driving",
+            "the controller at the plan's goal has not ended the mission"
+        );
         // The supervisor's word on how the mission ended, for this instruction only.
         m.supervisor(&MissionStatusMsg::new(MissionState::FAILED, 6, "timed out"));
-        assert_eq!(m.status(&inputs(true, true)).state, "reached");
+        assert_eq!(m.status(&inputs(true, true)).state, "driving");
+        m.supervisor(&MissionStatusMsg::new(
+            MissionState::REACHED,
+            7,
+            "0.3 m away",
+        ));
+        let s = m.status(&inputs(true, true));
+        assert_eq!((s.state, s.reason.as_str()), ("reached", "0.3 m away"));
         m.supervisor(&MissionStatusMsg::new(
             MissionState::FAILED,
             7,

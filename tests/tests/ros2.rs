@@ -230,6 +230,15 @@ fn a_ros2_base_is_driven_instruction_after_instruction_over_dds_and_stopped_on_e
         "{after:?}: {r}"
     );
     assert_eq!(r["first_reached"]["state"], "reached", "{r}");
+    // `reached` is the supervisor's judgement, not the controller's arrival: a client that
+    // sends the next instruction on it ends no mission early (the mission list below).
+    assert!(
+        r["first_reached"]["reason"]
+            .as_str()
+            .unwrap()
+            .starts_with("the controller reached the plan's goal"),
+        "{r}"
+    );
     assert_eq!(r["first_reached"]["localised"], true, "{r}");
     assert_eq!(r["alive_after_reached"], true, "the launch serves on: {r}");
     let goal = zup::point(episode.goal_position());

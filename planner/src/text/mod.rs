@@ -49,16 +49,30 @@ pub struct TextFeatures {
 /// The folder the encoder is read from: `NAVONE_TEXT_ENCODER`, else [`DEFAULT_DIR`] under the
 /// current directory or, when run from inside the workspace, its root.
 pub fn default_dir() -> PathBuf {
+    dir_for(None)
+}
+
+/// The encoder a checkpoint is read with: `NAVONE_TEXT_ENCODER`, else `text-encoder/` beside
+/// the checkpoint (where `scripts/fetch-text-encoder.sh` puts it for the shipped ones), else
+/// [`default_dir`]'s places. The checkpoint's folder comes first because a node runs from
+/// wherever its launch was started, and a binary's build-time workspace may not be this one
+/// (one target directory serves several clones).
+pub fn dir_for(checkpoint: Option<&Path>) -> PathBuf {
     if let Ok(p) = std::env::var("NAVONE_TEXT_ENCODER") {
         return PathBuf::from(p);
     }
+    let beside = checkpoint
+        .and_then(Path::parent)
+        .map(|d| d.join("text-encoder"));
     let here = PathBuf::from(DEFAULT_DIR);
-    if here.exists() {
-        return here;
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    let built = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
-        .join(DEFAULT_DIR)
+        .join(DEFAULT_DIR);
+    beside
+        .into_iter()
+        .chain([here])
+        .find(|d| d.join("config.json").exists())
+        .unwrap_or(built)
 }
 
 impl TextEncoder {
