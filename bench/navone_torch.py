@@ -3,7 +3,9 @@ weights (same tensor names and layouts), for two measurements:
 
     python3 bench/navone_torch.py parity DIR   # max |logits(torch) - logits(candle)|
     python3 bench/navone_torch.py time DIR --threads N --reps R   # median forward ms
-    python3 bench/navone_torch.py serve DIR --threads N   # per stdin line N: N timed forwards
+    python3 bench/navone_torch.py serve DIR --threads N [--bf16]   # per stdin line N: N timed
+        forwards (with --bf16 under CPU autocast to bf16); the line "diff": the largest
+        |logit difference| of its forward from candle's f32 logits
     python3 bench/navone_torch.py train DIR --threads N --reps R --batch B   # training step
 
 DIR is written by `navone-planner bench parity|model`: model.safetensors (weights with the
@@ -182,6 +184,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--bf16", action="store_true", help="serve: forwards under torch.autocast('cpu', torch.bfloat16)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     config, w, io = load(a.dir)
@@ -199,14 +202,21 @@ def main():
             # Each stdin line N asks for a block: one warm-up forward, then N timed ones, back
             # to back; their times (ms) go out on one line. The caller alternates these blocks
             # with blocks of its own runs, so that both see the same machine load.
-            forward(config, w, inp)
+            def run():
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=a.bf16):
+                    return forward(config, w, inp).float()
+
+            run()
             print("ready", flush=True)
             for line in sys.stdin:
-                forward(config, w, inp)
+                if line.strip() == "diff":
+                    print((run() - io["logits"]).abs().max().item(), flush=True)
+                    continue
+                run()
                 times = []
                 for _ in range(int(line)):
                     t = time.perf_counter()
-                    forward(config, w, inp)
+                    run()
                     times.append((time.perf_counter() - t) * 1e3)
                 print(" ".join(str(t) for t in times), flush=True)
         else:

@@ -4,7 +4,7 @@
 use candle_core::{DType, Device, Tensor};
 use navone_planner::model::checkpoint::{self, CheckpointError};
 use navone_planner::model::config::Modalities;
-use navone_planner::model::{Attention, ModelConfig, ModelInput};
+use navone_planner::model::{Attention, ModelConfig, ModelInput, Precision};
 use navone_planner::text::{default_dir, TextEncoder};
 use std::path::Path;
 
@@ -153,6 +153,38 @@ fn checkpoint_round_trip_is_bit_exact() {
 }
 
 #[test]
+fn the_bf16_copy_stays_within_0_05_of_the_f32_logits() {
+    let c = config("tiny.ron");
+    let m = checkpoint::init(&c, 0, &Device::Cpu).unwrap();
+    let x = random_input(&c, 2, 6, 4);
+    let f32 = m
+        .inference(Precision::F32)
+        .unwrap()
+        .forward(&x, false)
+        .unwrap();
+    let bf16 = m
+        .inference(Precision::Bf16)
+        .unwrap()
+        .forward(&x, false)
+        .unwrap();
+    let d = (&f32 - bf16)
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap();
+    assert!(d <= 0.05, "bf16 logits {d} from f32");
+    // Without AVX512-BF16 the bf16 copy is the f32 one.
+    if !navone_planner::model::kernels::bf16_supported() {
+        assert_eq!(d, 0.0);
+    } else {
+        assert!(d > 0.0, "the bf16 copy computed in f32");
+    }
+}
+
+#[test]
 fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
     for attention in [Attention::Standard, Attention::ArFull, Attention::ArFullSq] {
         let mut c = config("tiny.ron");
@@ -162,7 +194,11 @@ fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
         let x = random_input(&c, 2, 6, 4);
         m.model.forward(&x, true).unwrap();
         let trained = m.model.forward(&x, false).unwrap();
-        let frozen = m.into_inference().unwrap().forward(&x, false).unwrap();
+        let frozen = m
+            .inference(Precision::F32)
+            .unwrap()
+            .forward(&x, false)
+            .unwrap();
         let d = (trained - frozen)
             .unwrap()
             .abs()

@@ -3,7 +3,8 @@
 //! Loading refuses a file whose tensors do not match the config, naming the tensor and both
 //! shapes. Written atomically.
 
-use super::config::{ConfigError, ModelConfig};
+use super::config::{ConfigError, ModelConfig, Precision, PRECISION_ENV};
+use super::kernels::{self, with_packing, Packing};
 use super::navone::NavOne;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
@@ -56,19 +57,42 @@ pub struct Loaded {
 impl Loaded {
     /// The model rebuilt for inference only: its tensors are copies, detached from the
     /// variables (so that nothing tracks ops, the fused inference kernels run, linear
-    /// weights are packed once and the variables can be freed).
+    /// weights are packed once and the variables can be freed), at the config's precision
+    /// unless `NAVONE_PRECISION` says otherwise.
     pub fn into_inference(self) -> Result<NavOne, CheckpointError> {
+        let precision =
+            self.model
+                .config
+                .precision
+                .or_env()
+                .map_err(|source| CheckpointError::Config {
+                    path: PathBuf::from(PRECISION_ENV),
+                    source,
+                })?;
+        self.inference(precision)
+    }
+
+    /// An inference copy at `precision` (the variables stay, for another copy).
+    pub fn inference(&self, precision: Precision) -> Result<NavOne, CheckpointError> {
         let config = self.model.config.clone();
         let tensors = inference_tensors(&self.vars)?;
         let device = tensors
             .values()
             .next()
             .map_or(Device::Cpu, |t| t.device().clone());
-        drop(self);
-        Ok(NavOne::new(
-            &config,
-            VarBuilder::from_tensors(tensors, DType::F32, &device),
-        )?)
+        let packing = precision.packing(kernels::bf16_supported());
+        if precision == Precision::Bf16 && packing != Packing::Bf16 {
+            tracing::warn!(
+                "bf16 asked for, but this CPU has no AVX512-BF16: the network runs in f32"
+            );
+        }
+        tracing::debug!("network packed as {packing:?} ({precision:?} asked for)");
+        Ok(with_packing(packing, || {
+            NavOne::new(
+                &config,
+                VarBuilder::from_tensors(tensors, DType::F32, &device),
+            )
+        })?)
     }
 }
 

@@ -1,6 +1,7 @@
 //! The network's RON configuration (`configs/model/*.ron`), stored inside every checkpoint
 //! so that a checkpoint describes itself.
 
+use super::kernels::Packing;
 use navone_runtime::ron_file::{parse_ron, read_ron, RonFileError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -29,6 +30,55 @@ pub enum Modalities {
     Sem,
 }
 
+/// The arithmetic of the network's linear layers when it infers (training is f32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Precision {
+    /// bf16 where the CPU multiplies it, f32 otherwise: on a 2-core Zen 5 the network alone
+    /// ran 0.57× of its f32 time for the paper config and 0.77× for the tiny one (the
+    /// narrowest shipped), the tiny model's SR on `val_unseen` 86.8 % against 86.9 %
+    /// (docs/results.md).
+    #[default]
+    Auto,
+    F32,
+    /// bf16 weights and inputs with f32 sums, on a CPU with AVX512-BF16; f32 on others.
+    Bf16,
+}
+
+/// Overrides a checkpoint's precision for a whole run (`auto`, `f32` or `bf16`).
+pub const PRECISION_ENV: &str = "NAVONE_PRECISION";
+
+impl Precision {
+    /// How the network packs its layers on a CPU that does (`bf16_cpu`) or does not
+    /// multiply bf16.
+    pub fn packing(self, bf16_cpu: bool) -> Packing {
+        match self {
+            Precision::Bf16 | Precision::Auto if bf16_cpu => Packing::Bf16,
+            _ => Packing::F32,
+        }
+    }
+
+    /// [`PRECISION_ENV`]'s precision, else `self`; an unknown value is an error naming it.
+    pub fn or_env(self) -> Result<Self, ConfigError> {
+        match std::env::var(PRECISION_ENV) {
+            Err(_) => Ok(self),
+            Ok(v) => Self::parse(&v).ok_or(ConfigError::Invalid {
+                origin: PRECISION_ENV.into(),
+                problem: format!("{v:?} is not auto, f32 or bf16"),
+            }),
+        }
+    }
+
+    /// `auto`, `f32` or `bf16` (any case).
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.to_ascii_lowercase().as_str() {
+            "auto" => Some(Precision::Auto),
+            "f32" => Some(Precision::F32),
+            "bf16" => Some(Precision::Bf16),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
@@ -54,6 +104,9 @@ pub struct ModelConfig {
     pub max_text_tokens: usize,
     #[serde(default)]
     pub modalities: Modalities,
+    /// Inference arithmetic; a checkpoint without it is `Auto`.
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 #[derive(Debug, Error)]
@@ -151,5 +204,48 @@ impl ModelConfig {
             return bad("max_text_tokens ≥ 2 and text_dim, mlp_ratio, sem_dim ≥ 1 expected".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bf16_is_taken_only_where_the_cpu_multiplies_it() {
+        use Packing::{Bf16, F32};
+        for (precision, cpu, want) in [
+            (Precision::Bf16, true, Bf16),
+            (Precision::Auto, true, Bf16),
+            // The fallback: no AVX512-BF16, f32 whatever was asked.
+            (Precision::Bf16, false, F32),
+            (Precision::Auto, false, F32),
+            (Precision::F32, true, F32),
+        ] {
+            assert_eq!(
+                precision.packing(cpu),
+                want,
+                "{precision:?}, bf16 CPU {cpu}"
+            );
+        }
+        assert_eq!(Precision::parse("BF16"), Some(Precision::Bf16));
+        assert_eq!(Precision::parse("fp16"), None);
+    }
+
+    #[test]
+    fn a_config_without_a_precision_is_auto_and_one_with_it_keeps_it() {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/model/tiny.ron"),
+        )
+        .unwrap();
+        let c = ModelConfig::parse(&text, "tiny.ron").unwrap();
+        assert_eq!(c.precision, Precision::Auto);
+        let f32 = ModelConfig {
+            precision: Precision::F32,
+            ..c
+        };
+        assert_eq!(ModelConfig::parse(&f32.to_ron(), "stored").unwrap(), f32);
+        let e = ModelConfig::parse(&text.replace("grid:", "precision: Fp16, grid:"), "x.ron");
+        assert!(e.unwrap_err().to_string().contains("Fp16"));
     }
 }

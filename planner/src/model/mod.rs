@@ -9,7 +9,7 @@ pub mod layers;
 pub mod navone;
 pub mod seeded;
 
-pub use config::{Attention, ModelConfig};
+pub use config::{Attention, ModelConfig, Precision};
 pub use navone::{ModelInput, NavOne};
 
 /// The largest absolute difference between two tensors of one shape (for tests).

@@ -9,7 +9,7 @@ use crate::extract::CostModel;
 use crate::infer::NavOnePlanner;
 use crate::model::checkpoint::{self, CheckpointError};
 use crate::model::kernels::on_workers;
-use crate::model::{ModelConfig, ModelInput, NavOne};
+use crate::model::{ModelConfig, ModelInput, NavOne, Precision};
 use crate::noise::corrupt;
 use crate::text::TextEncoder;
 use crate::train::augment::{GridSample, Warp};
@@ -412,7 +412,9 @@ impl<'a> Run<'a> {
     fn validate(&mut self) -> Result<(), TrainError> {
         self.save(LAST)?;
         let text = TextEncoder::load(self.text_dir, self.model_cfg.max_text_tokens, &self.device)?;
-        let model = checkpoint::load(&self.out.join(LAST), &self.device)?.into_inference()?;
+        // In f32 whatever the CPU: which checkpoint is best must not depend on the machine.
+        let model =
+            checkpoint::load(&self.out.join(LAST), &self.device)?.inference(Precision::F32)?;
         let mut planner = NavOnePlanner::new(model, text, self.device.clone())
             .map_err(|e| TrainError::Resume(e.to_string()))?;
         let run = evaluate(

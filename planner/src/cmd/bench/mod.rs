@@ -2,6 +2,7 @@
 //! planning against PyTorch, a training step against PyTorch, and logit parity.
 
 mod model;
+mod network;
 
 use anyhow::Result;
 use std::path::PathBuf;
@@ -26,6 +27,10 @@ pub enum BenchWhat {
         /// Skip the PyTorch comparisons (network and text encoder).
         #[arg(long)]
         no_torch: bool,
+        /// Also write the rows (network f32 and bf16 beside PyTorch, the planning cases)
+        /// to this JSON file.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
     /// One training step here and in PyTorch (same network, batch, thread count): the ratio.
     Train {
@@ -59,7 +64,8 @@ pub fn run(what: BenchWhat) -> Result<()> {
             model,
             reps,
             no_torch,
-        } => model::model(&model, reps.max(1), !no_torch)?,
+            json,
+        } => model::model(&model, reps.max(1), !no_torch, json.as_deref())?,
         BenchWhat::Train { model, batch, reps } => model::train(&model, batch.max(1), reps.max(1))?,
         BenchWhat::Parity { model, out } => model::parity(&model, &out)?,
     };

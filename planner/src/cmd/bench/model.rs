@@ -13,7 +13,8 @@ use navone_planner::extract::CostModel;
 use navone_planner::infer::NavOnePlanner;
 use navone_planner::inputs::{batch, pose_features, MapTensors};
 use navone_planner::model::checkpoint;
-use navone_planner::model::{ModelConfig, ModelInput};
+use navone_planner::model::kernels::bf16_supported;
+use navone_planner::model::{ModelConfig, ModelInput, Precision};
 use navone_planner::planner::StageTimes;
 use navone_planner::text::{default_dir, TextEncoder};
 use navone_runtime::Pose;
@@ -64,7 +65,11 @@ fn bench_start() -> Pose {
 }
 
 /// `n` copies of the bench input (map, start, instruction) as one batch.
-fn bench_input(config: &ModelConfig, text: &TextEncoder, n: usize) -> Result<ModelInput> {
+pub(super) fn bench_input(
+    config: &ModelConfig,
+    text: &TextEncoder,
+    n: usize,
+) -> Result<ModelInput> {
     let dev = Device::Cpu;
     let map = BenchGrid::building(config.grid, 11).top_down_map();
     let maps = MapTensors::from_map(&map, &dev)?;
@@ -93,7 +98,7 @@ const NEW_INSTRUCTIONS: [&str; 6] = [
 /// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
 /// candle's logits) for `bench/navone_torch.py`; returns the input's text length and the
 /// model itself, so that the caller times exactly what was written.
-fn write_parity_files(
+pub(super) fn write_parity_files(
     config: &ModelConfig,
     text: &TextEncoder,
     dir: &Path,
@@ -245,18 +250,27 @@ impl Drop for PyServer {
 }
 
 /// `bench/navone_torch.py serve`: blocks of PyTorch forward passes on request.
-struct TorchServer(PyServer);
+pub(super) struct TorchServer(PyServer);
 
 impl TorchServer {
-    fn start(dir: &Path, threads: usize) -> Result<Self> {
-        Ok(Self(PyServer::start(
-            torch_command("serve", dir, threads),
-            torch_script(),
-        )?))
+    /// In f32, or with `bf16` under PyTorch's CPU autocast to bf16.
+    pub(super) fn start(dir: &Path, threads: usize, bf16: bool) -> Result<Self> {
+        let mut c = torch_command("serve", dir, threads);
+        if bf16 {
+            c.arg("--bf16");
+        }
+        Ok(Self(PyServer::start(c, torch_script())?))
+    }
+
+    /// The largest |logit difference| of its forward from candle's f32 logits.
+    pub(super) fn diff(&mut self) -> Result<f64> {
+        let line = self.0.ask("diff")?;
+        line.parse()
+            .with_context(|| format!("bench/navone_torch.py serve replied {line:?} to diff"))
     }
 
     /// A warm-up forward pass, then `n` timed ones back to back: their times in ms.
-    fn block(&mut self, n: usize) -> Result<Vec<f64>> {
+    pub(super) fn block(&mut self, n: usize) -> Result<Vec<f64>> {
         let line = self.0.ask(&n.to_string())?;
         let times = line
             .split_whitespace()
@@ -323,7 +337,7 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
     // function as the training path, which is what PyTorch was compared with.
     let input = bench_input(&config, &text, 1)?;
     let io = candle_core::safetensors::load(dir.join("io.safetensors"), &Device::Cpu)?;
-    let inference = loaded.into_inference()?.forward(&input, false)?;
+    let inference = loaded.inference(Precision::F32)?.forward(&input, false)?;
     let copy_diff = (inference - &io["logits"])?
         .abs()?
         .max_all()?
@@ -337,7 +351,7 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
 }
 
 /// The thread count candle uses: rayon's global pool (`RAYON_NUM_THREADS`, else every core).
-fn threads() -> usize {
+pub(super) fn threads() -> usize {
     rayon::current_num_threads()
 }
 
@@ -394,31 +408,32 @@ pub fn train(config_path: &Path, batch_size: usize, reps: usize) -> Result<Strin
 /// How long the planner waits before each plan of the idle case.
 const IDLE: std::time::Duration = std::time::Duration::from_millis(200);
 
-/// `bench model`: stage times of `reps` plans, FLOPs and rates, and the PyTorch forward.
-pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String> {
+/// `bench model`: stage times of `reps` plans at the config's precision, FLOPs and rates,
+/// then the network in f32 and bf16 beside PyTorch's ([`network`](super::network)); with
+/// `json`, the rows also go to that file.
+pub fn model(
+    config_path: &Path,
+    reps: usize,
+    with_torch: bool,
+    json: Option<&Path>,
+) -> Result<String> {
     let config = ModelConfig::load(config_path)?;
     let dev = Device::Cpu;
     let threads = threads();
     let text = TextEncoder::load(&default_dir(), config.max_text_tokens, &dev)?;
     let dir = tempfile_dir()?;
-    // The model the files were written from is the one timed: no second copy in memory.
+    // The model the files were written from is the one timed.
     let (tokens, loaded) = write_parity_files(&config, &text, &dir)?;
+    let input = bench_input(&config, &text, 1)?;
     let mut text_side = TextSide::new(&text, with_torch.then_some(threads))?;
-    let mut planner = NavOnePlanner::new(loaded.into_inference()?, text, dev)?;
+    let precision = config.precision.or_env()?;
+    let mut planner = NavOnePlanner::new(loaded.inference(precision)?, text, dev)?;
     let map = BenchGrid::building(config.grid, 11).top_down_map();
     let start = bench_start();
     // Peak memory of inference: from here on (writing the comparison files serialised the
     // whole model once more).
     let peak_from_here = navone_runtime::memory::reset_peak_rss();
     planner.plan_map(&map, &start, INSTRUCTION, CostModel::Paper)?;
-    // Blocks of plans alternate with blocks of PyTorch forward passes, each block after a
-    // warm-up run that is not counted: a change in the machine's load reaches both sides of
-    // the ratio, and each side runs warm, as it would alone.
-    let mut torch = if with_torch {
-        Some(TorchServer::start(&dir, threads)?)
-    } else {
-        None
-    };
     const BLOCK: usize = 5;
     // The cases, in blocks: a new instruction on a new map (nothing kept), a new instruction
     // on a map prepared when it arrived, the same after the planner sat idle (a mission's
@@ -427,7 +442,6 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     // (everything but the text encoder), and replans on the prepared map.
     let mut cases: [Vec<StageTimes>; 5] = Default::default();
     let mut prepare_ms = Vec::new();
-    let mut torch_ms = Vec::new();
     for b in 0..reps.div_ceil(BLOCK) {
         for i in 0..BLOCK {
             let text = NEW_INSTRUCTIONS[(b * BLOCK + i) % NEW_INSTRUCTIONS.len()];
@@ -457,9 +471,6 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
                 }
             }
         }
-        if let Some(t) = &mut torch {
-            torch_ms.extend(t.block(BLOCK)?);
-        }
     }
     let reps = cases[0].len();
     let median_of = |runs: &[StageTimes], f: &dyn Fn(&StageTimes) -> f64| {
@@ -472,9 +483,10 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{} ({} threads, {reps} plans, medians)",
+        "{} ({} threads, {reps} plans, medians, the network packed {:?})",
         config_path.display(),
-        threads
+        threads,
+        precision.packing(bf16_supported())
     );
     let _ = writeln!(
         s,
@@ -525,15 +537,30 @@ pub fn model(config_path: &Path, reps: usize, with_torch: bool) -> Result<String
         };
         let _ = writeln!(s, "  peak resident memory {what}: {mib:.0} MiB");
     }
-    if with_torch {
-        let tm = quantile(&torch_ms, 0.5);
-        let _ = writeln!(
-            s,
-            "  PyTorch forward {tm:.2} ms ({threads} threads, in blocks alternating with the plans): candle / PyTorch = {:.2}",
-            network / tm
-        );
-    }
+    drop(planner);
+    let rows = super::network::compare(&loaded, &input, (&dir, with_torch), (reps, BLOCK), flops)?;
+    super::network::report(&mut s, &rows, precision.packing(bf16_supported()));
     std::fs::remove_dir_all(&dir).ok();
+    if let Some(path) = json {
+        let plans = names.iter().zip(&cases).map(|(name, runs)| {
+            let total: Vec<f64> = runs.iter().map(StageTimes::total_ms).collect();
+            serde_json::json!({
+                "name": format!("plan: {name}"),
+                "ours_ms": quantile(&total, 0.5),
+                "ours_p99_ms": quantile(&total, 0.99),
+            })
+        });
+        let doc = serde_json::json!({
+            "config": config_path.display().to_string(),
+            "threads": threads,
+            "cpu": super::network::cpu_name(),
+            "planner_precision": format!("{:?}", precision.packing(bf16_supported())),
+            "forward_gflop": flops / 1e9,
+            "rows": rows.iter().map(super::network::Row::json).chain(plans).collect::<Vec<_>>(),
+        });
+        navone_runtime::atomic_file::write_json(path, &doc)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(s)
 }
 
@@ -616,7 +643,7 @@ impl TextSide {
     }
 }
 
-fn tempfile_dir() -> Result<std::path::PathBuf> {
+pub(super) fn tempfile_dir() -> Result<std::path::PathBuf> {
     let d = std::env::temp_dir().join(format!("navone-bench-{}", std::process::id()));
     std::fs::create_dir_all(&d)?;
     Ok(d)

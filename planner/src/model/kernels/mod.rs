@@ -25,7 +25,7 @@ pub use broadcast::{add_channels, add_rows, mul_rows};
 pub use conv::conv_same;
 pub use depth_mix::frozen_depth_mix;
 pub use norm::{batch_norm_train, layer_norm};
-pub use packed::PackedLinear;
+pub use packed::{bf16_supported, with_packing, PackedLinear, Packing};
 pub use upsample::{scatter_affine_relu, GridLayout};
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
