@@ -152,6 +152,13 @@ fn checkpoint_round_trip_is_bit_exact() {
         .all(|(a, b)| a.to_bits() == b.to_bits()));
 }
 
+/// The largest |a − b| of two tensors of one shape.
+fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
+    (a - b)
+        .and_then(|d| d.abs()?.max_all()?.to_scalar::<f32>())
+        .unwrap()
+}
+
 #[test]
 fn the_bf16_copy_stays_within_0_05_of_the_f32_logits() {
     let c = config("tiny.ron");
@@ -167,14 +174,7 @@ fn the_bf16_copy_stays_within_0_05_of_the_f32_logits() {
         .unwrap()
         .forward(&x, false)
         .unwrap();
-    let d = (&f32 - bf16)
-        .unwrap()
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap();
+    let d = max_abs_diff(&f32, &bf16);
     assert!(d <= 0.05, "bf16 logits {d} from f32");
     // Without AVX512-BF16 the bf16 copy is the f32 one.
     if !navone_planner::model::kernels::bf16_supported() {
@@ -199,14 +199,7 @@ fn inference_copy_computes_the_same_logits_for_every_attention_variant() {
             .unwrap()
             .forward(&x, false)
             .unwrap();
-        let d = (trained - frozen)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let d = max_abs_diff(&trained, &frozen);
         assert!(d < 1e-5, "{attention:?}: {d}");
     }
 }

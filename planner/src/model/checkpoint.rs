@@ -86,7 +86,7 @@ impl Loaded {
                 "bf16 asked for, but this CPU has no AVX512-BF16: the network runs in f32"
             );
         }
-        tracing::debug!("network packed as {packing:?} ({precision:?} asked for)");
+        tracing::info!("network packed as {packing:?} ({precision:?} asked for)");
         Ok(with_packing(packing, || {
             NavOne::new(
                 &config,

@@ -34,9 +34,9 @@ pub enum Modalities {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Precision {
     /// bf16 where the CPU multiplies it, f32 otherwise: on a 2-core Zen 5 the network alone
-    /// ran 0.57× of its f32 time for the paper config and 0.77× for the tiny one (the
-    /// narrowest shipped), the tiny model's SR on `val_unseen` 86.8 % against 86.9 %
-    /// (docs/results.md).
+    /// ran 0.56–0.74× of its f32 time for the paper config and 0.69–0.92× for the tiny one
+    /// (the narrowest shipped), the tiny model's SR on `val_unseen` 86.8 % against 86.9 %
+    /// (docs/training-and-evaluation.md).
     #[default]
     Auto,
     F32,

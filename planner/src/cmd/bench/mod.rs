@@ -3,6 +3,7 @@
 
 mod model;
 mod network;
+mod torch;
 
 use anyhow::Result;
 use std::path::PathBuf;

@@ -1,11 +1,12 @@
-//! `navone-planner bench model` and `bench parity`: end-to-end planning time split by stage
-//! (tokenise, text encoder, network, extractor) for a model config, the forward pass's FLOPs
-//! and achieved rate next to this machine's measured matmul rate, peak memory, and the same
-//! network in PyTorch (`bench/navone_torch.py`) on the same weights, input and thread count:
-//! its forward time (the ratio) and the largest logit difference (parity); and the text
-//! encoder beside sentence-transformers on the same sentences (`bench/text_torch.py`).
+//! `navone-planner bench model`, `bench train` and `bench parity`: end-to-end planning time
+//! split by stage (tokenise, text encoder, network, extractor) for a model config, the forward
+//! pass's FLOPs and achieved rate next to this machine's measured matmul rate, peak memory,
+//! the network alone beside PyTorch ([`network`](super::network)), the text encoder beside
+//! sentence-transformers on the same sentences, a training step, and the largest logit
+//! difference from the PyTorch rebuild (parity).
 
-use anyhow::{bail, Context, Result};
+use super::torch::{torch, SentenceTimes, SentenceTransformers};
+use anyhow::{Context, Result};
 use candle_core::{DType, Device, Tensor};
 use navone_planner::bench::BenchGrid;
 use navone_planner::eval::quantile;
@@ -20,7 +21,6 @@ use navone_planner::text::{default_dir, TextEncoder};
 use navone_runtime::Pose;
 use std::fmt::Write;
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
 
 /// Multiply-add FLOPs (×2) of one forward pass for `t` text tokens.
@@ -137,188 +137,6 @@ pub(super) fn write_parity_files(
         &dir.join("io.safetensors"),
     )?;
     Ok((input.text.dim(1)?, m))
-}
-
-const NO_PYTHON: &str = "cannot run the Python with PyTorch (NAVONE_TORCH_PYTHON, else python3; `scripts/python-env.sh torch` makes one)";
-
-/// The Python that runs the PyTorch side: `NAVONE_TORCH_PYTHON` (`scripts/python-env.sh torch`
-/// prints one), else `python3`.
-fn python() -> Command {
-    Command::new(std::env::var_os("NAVONE_TORCH_PYTHON").unwrap_or_else(|| "python3".into()))
-}
-
-fn bench_script(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../bench")
-        .join(name)
-}
-
-fn torch_script() -> std::path::PathBuf {
-    bench_script("navone_torch.py")
-}
-
-/// `bench/navone_torch.py MODE DIR --threads N`.
-fn torch_command(mode: &str, dir: &Path, threads: usize) -> Command {
-    let mut c = python();
-    c.arg(torch_script())
-        .arg(mode)
-        .arg(dir)
-        .args(["--threads", &threads.to_string()]);
-    c
-}
-
-/// Runs `bench/navone_torch.py MODE DIR` with the thread count, repetitions and `extra`
-/// arguments; returns the JSON it prints.
-fn torch(
-    mode: &str,
-    dir: &Path,
-    threads: usize,
-    reps: usize,
-    extra: &[&str],
-) -> Result<serde_json::Value> {
-    let out = torch_command(mode, dir, threads)
-        .args(["--reps", &reps.to_string()])
-        .args(extra)
-        .output()
-        .context(NO_PYTHON)?;
-    if !out.status.success() {
-        bail!(
-            "{} {mode} failed:\n{}",
-            torch_script().display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Ok(serde_json::from_slice(&out.stdout)?)
-}
-
-/// A Python process of `bench/` that answers one line per request line, after `ready`.
-struct PyServer {
-    child: std::process::Child,
-    replies: std::io::BufReader<std::process::ChildStdout>,
-    script: std::path::PathBuf,
-}
-
-impl PyServer {
-    fn start(mut command: Command, script: std::path::PathBuf) -> Result<Self> {
-        use std::process::Stdio;
-        let mut child = command
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .context(NO_PYTHON)?;
-        let stdout = child.stdout.take().context("python's stdout")?;
-        let mut server = Self {
-            child,
-            replies: std::io::BufReader::new(stdout),
-            script,
-        };
-        let line = server.reply()?;
-        if line != "ready" {
-            bail!("{}: expected ready, got {line:?}", server.script.display());
-        }
-        Ok(server)
-    }
-
-    fn reply(&mut self) -> Result<String> {
-        use std::io::BufRead;
-        let mut line = String::new();
-        if self.replies.read_line(&mut line)? == 0 {
-            let status = self.child.wait()?;
-            bail!(
-                "{} ended ({status}); its errors are above",
-                self.script.display()
-            );
-        }
-        Ok(line.trim().to_owned())
-    }
-
-    fn ask(&mut self, request: &str) -> Result<String> {
-        use std::io::Write;
-        let stdin = self.child.stdin.as_mut().context("python's stdin")?;
-        writeln!(stdin, "{request}")?;
-        stdin.flush()?;
-        self.reply()
-    }
-}
-
-impl Drop for PyServer {
-    fn drop(&mut self) {
-        // Closing stdin ends its loop.
-        drop(self.child.stdin.take());
-        let _ = self.child.wait();
-    }
-}
-
-/// `bench/navone_torch.py serve`: blocks of PyTorch forward passes on request.
-pub(super) struct TorchServer(PyServer);
-
-impl TorchServer {
-    /// In f32, or with `bf16` under PyTorch's CPU autocast to bf16.
-    pub(super) fn start(dir: &Path, threads: usize, bf16: bool) -> Result<Self> {
-        let mut c = torch_command("serve", dir, threads);
-        if bf16 {
-            c.arg("--bf16");
-        }
-        Ok(Self(PyServer::start(c, torch_script())?))
-    }
-
-    /// The largest |logit difference| of its forward from candle's f32 logits.
-    pub(super) fn diff(&mut self) -> Result<f64> {
-        let line = self.0.ask("diff")?;
-        line.parse()
-            .with_context(|| format!("bench/navone_torch.py serve replied {line:?} to diff"))
-    }
-
-    /// A warm-up forward pass, then `n` timed ones back to back: their times in ms.
-    pub(super) fn block(&mut self, n: usize) -> Result<Vec<f64>> {
-        let line = self.0.ask(&n.to_string())?;
-        let times = line
-            .split_whitespace()
-            .map(str::parse)
-            .collect::<Result<Vec<f64>, _>>()
-            .with_context(|| format!("bench/navone_torch.py serve replied {line:?}"))?;
-        if times.len() != n {
-            bail!(
-                "bench/navone_torch.py serve sent {} times for {n}",
-                times.len()
-            );
-        }
-        Ok(times)
-    }
-}
-
-/// `bench/text_torch.py`: the text encoder in sentence-transformers on the same files.
-struct SentenceTransformers(PyServer);
-
-/// What sentence-transformers measured for a list of sentences, one entry each.
-#[derive(serde::Deserialize, Default)]
-struct SentenceTimes {
-    /// `SentenceTransformer.encode`: tokenise, forward, pooling.
-    encode_ms: Vec<f64>,
-    /// The bare BERT forward on the tokenised input.
-    forward_ms: Vec<f64>,
-    embeddings: Vec<Vec<f32>>,
-}
-
-impl SentenceTransformers {
-    fn start(threads: usize) -> Result<Self> {
-        let script = bench_script("text_torch.py");
-        let mut c = python();
-        c.arg(&script)
-            .arg(default_dir())
-            .args(["--threads", &threads.to_string()]);
-        Ok(Self(PyServer::start(c, script)?))
-    }
-
-    fn encode(&mut self, sentences: &[&str]) -> Result<SentenceTimes> {
-        let line = self.0.ask(&serde_json::to_string(sentences)?)?;
-        let t: SentenceTimes = serde_json::from_str(&line)
-            .with_context(|| format!("bench/text_torch.py replied {line:?}"))?;
-        if t.encode_ms.len() != sentences.len() || t.embeddings.len() != sentences.len() {
-            bail!("bench/text_torch.py answered for another number of sentences: {line:?}");
-        }
-        Ok(t)
-    }
 }
 
 /// Cosine similarity.
@@ -523,7 +341,7 @@ pub fn model(
     text_side.report(&mut s, &cases[0], rate);
     let _ = writeln!(
         s,
-        "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",
+        "  forward {:.2} GFLOP, {:.1} GFLOP/s achieved; f32 matmul 1024×768×3072 here: {:.1} GFLOP/s (floor {:.2} ms)",
         flops / 1e9,
         flops / (network / 1e3) / 1e9,
         rate,

@@ -1,15 +1,18 @@
 //! `bench model`'s network rows: the forward pass alone, ours in f32 and in bf16 (where the
 //! CPU multiplies bf16) beside PyTorch's f32 and bf16 autocast on the same weights, input and
 //! thread count, in blocks that alternate in one run; how far each bf16 side's logits are
-//! from f32; and each path's floor, the forward's FLOPs over its packed layers' measured rate.
+//! from f32; and each path's floor, the forward's FLOPs over its instruction's measured peak
+//! ([`peak_gflops`]), beside the rate its packed layers reach.
 
-use super::model::{threads, TorchServer};
+use super::torch::TorchServer;
 use anyhow::Result;
 use candle_core::{Device, Tensor};
 use navone_planner::eval::quantile;
 use navone_planner::model::checkpoint::Loaded;
 use navone_planner::model::kernels::PackedLinear;
-use navone_planner::model::kernels::{bf16_supported, on_workers, with_packing, Packing};
+use navone_planner::model::kernels::{
+    bf16_supported, on_workers, peak_gflops, with_packing, Packing,
+};
 use navone_planner::model::{ModelInput, NavOne, Precision};
 use std::fmt::Write;
 use std::path::Path;
@@ -30,7 +33,9 @@ pub struct Row {
     pub logit_scale: f64,
     /// The packed layers' rate on the network's widest product, GFLOP/s.
     pub kernel_gflops: f64,
-    /// The forward's FLOPs at that rate, ms.
+    /// The instruction's peak on the pool's threads, GFLOP/s (none without AVX-512).
+    pub peak_gflops: Option<f64>,
+    /// The forward's FLOPs at the peak, else at the packed layers' rate, ms.
     pub floor_ms: f64,
 }
 
@@ -63,6 +68,7 @@ impl Row {
             "torch_max_logit_diff": self.torch_max_logit_diff,
             "logit_scale": self.logit_scale,
             "kernel_gflops": self.kernel_gflops,
+            "peak_gflops": self.peak_gflops,
             "floor_ms": self.floor_ms,
         })
     }
@@ -97,10 +103,11 @@ pub fn compare(
             Packing::Bf16 => Precision::Bf16,
         };
         let kernel_gflops = kernel_rate(packing, k)?;
+        let peak_gflops = on_workers(|| peak_gflops(packing));
         let mut torch = match with_torch {
             true => Some(TorchServer::start(
                 dir,
-                threads(),
+                rayon::current_num_threads(),
                 packing == Packing::Bf16,
             )?),
             false => None,
@@ -113,7 +120,8 @@ pub fn compare(
             torch_max_logit_diff: torch.as_mut().map(TorchServer::diff).transpose()?,
             logit_scale: 0.0,
             kernel_gflops,
-            floor_ms: flops / (kernel_gflops * 1e9) * 1e3,
+            peak_gflops,
+            floor_ms: flops / (peak_gflops.unwrap_or(kernel_gflops) * 1e9) * 1e3,
         };
         let model = loaded.inference(precision)?;
         sides.push(Side { row, model, torch });
@@ -176,7 +184,7 @@ pub fn report(s: &mut String, rows: &[Row], planner: Packing) {
         "  the network alone, {} forwards of each in alternating blocks, on {} ({} threads; the planner above ran {planner:?}):",
         rows.first().map_or(0, |r| r.ours.len()),
         cpu_name(),
-        threads()
+        rayon::current_num_threads()
     );
     for r in rows {
         let (path, theirs) = match r.packing {
@@ -198,12 +206,16 @@ pub fn report(s: &mut String, rows: &[Row], planner: Packing) {
                 ours / t
             );
         }
+        let at = match r.peak_gflops {
+            Some(p) => format!("the instruction's peak {p:.0} GFLOP/s"),
+            None => "the packed layers' rate".into(),
+        };
         let _ = writeln!(
             s,
-            " | floor {:.1} ms at the packed layers' {:.0} GFLOP/s: {:.2}× the floor",
+            " | floor {:.1} ms at {at}: {:.2}× the floor; the packed layers alone {:.0} GFLOP/s (an MLP's first layer)",
             r.floor_ms,
-            r.kernel_gflops,
-            ours / r.floor_ms
+            ours / r.floor_ms,
+            r.kernel_gflops
         );
         if r.packing != Packing::F32 {
             let torch = r

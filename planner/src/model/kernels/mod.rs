@@ -3,7 +3,8 @@
 //! as one graph node (`attention`), the small K×K convolutions of the decoder head and the
 //! loss filters (`conv`; candle's conv2d goes through an im2col buffer K² times the input and
 //! its backward through a naive transposed convolution), biases broadcast over rows or
-//! channels (`broadcast`), layer and batch normalisation (`norm`). Each is a `CustomOp` on
+//! channels (`broadcast`), layer and batch normalisation (`norm`), and the linear layers of
+//! a model that only infers (`packed`, with the CPU's peak rate for them in `peak`). Each is a `CustomOp` on
 //! contiguous f32 CPU tensors; on other devices or dtypes the same function is computed
 //! with candle's own ops. This module holds what they share: slice access, a vectorisable
 //! `exp` and `erf`, and row-wise loops.
@@ -15,6 +16,7 @@ mod conv;
 mod depth_mix;
 mod norm;
 mod packed;
+mod peak;
 #[cfg(test)]
 mod tests;
 mod upsample;
@@ -26,6 +28,7 @@ pub use conv::conv_same;
 pub use depth_mix::frozen_depth_mix;
 pub use norm::{batch_norm_train, layer_norm};
 pub use packed::{bf16_supported, with_packing, PackedLinear, Packing};
+pub use peak::peak_gflops;
 pub use upsample::{scatter_affine_relu, GridLayout};
 
 use candle_core::{bail, CpuStorage, DType, Device, Layout, Result, Tensor};
