@@ -38,9 +38,12 @@ pub enum Precision {
     /// (the narrowest shipped), the tiny model's SR on `val_unseen` 86.8 % against 86.9 %
     /// (docs/training-and-evaluation.md).
     #[default]
+    #[serde(alias = "auto")]
     Auto,
+    #[serde(alias = "f32")]
     F32,
     /// bf16 weights and inputs with f32 sums, on a CPU with AVX512-BF16; f32 on others.
+    #[serde(alias = "bf16")]
     Bf16,
 }
 
@@ -245,6 +248,9 @@ mod tests {
             ..c
         };
         assert_eq!(ModelConfig::parse(&f32.to_ron(), "stored").unwrap(), f32);
+        // The names `NAVONE_PRECISION` takes work in a file too.
+        let lower = ModelConfig::parse(&text.replace("grid:", "precision: bf16, grid:"), "x.ron");
+        assert_eq!(lower.unwrap().precision, Precision::Bf16);
         let e = ModelConfig::parse(&text.replace("grid:", "precision: Fp16, grid:"), "x.ron");
         assert!(e.unwrap_err().to_string().contains("Fp16"));
     }
