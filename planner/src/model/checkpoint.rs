@@ -69,31 +69,45 @@ impl Loaded {
                     path: PathBuf::from(PRECISION_ENV),
                     source,
                 })?;
-        self.inference(precision)
+        let config = self.model.config.clone();
+        let tensors = inference_tensors(&self.vars)?;
+        // The variables go before the weights are packed: the copies are all that is read.
+        drop(self);
+        build(&config, tensors, precision)
     }
 
     /// An inference copy at `precision` (the variables stay, for another copy).
     pub fn inference(&self, precision: Precision) -> Result<NavOne, CheckpointError> {
-        let config = self.model.config.clone();
-        let tensors = inference_tensors(&self.vars)?;
-        let device = tensors
-            .values()
-            .next()
-            .map_or(Device::Cpu, |t| t.device().clone());
-        let packing = precision.packing(kernels::bf16_supported());
-        if precision == Precision::Bf16 && packing != Packing::Bf16 {
-            tracing::warn!(
-                "bf16 asked for, but this CPU has no AVX512-BF16: the network runs in f32"
-            );
-        }
-        tracing::info!("network packed as {packing:?} ({precision:?} asked for)");
-        Ok(with_packing(packing, || {
-            NavOne::new(
-                &config,
-                VarBuilder::from_tensors(tensors, DType::F32, &device),
-            )
-        })?)
+        build(
+            &self.model.config,
+            inference_tensors(&self.vars)?,
+            precision,
+        )
     }
+}
+
+/// The model for inference from detached `tensors`, its linear layers packed for
+/// `precision` on this CPU.
+fn build(
+    config: &ModelConfig,
+    tensors: HashMap<String, Tensor>,
+    precision: Precision,
+) -> Result<NavOne, CheckpointError> {
+    let device = tensors
+        .values()
+        .next()
+        .map_or(Device::Cpu, |t| t.device().clone());
+    let packing = precision.packing(kernels::bf16_supported());
+    if precision == Precision::Bf16 && packing != Packing::Bf16 {
+        tracing::warn!("bf16 asked for, but this CPU has no AVX512-BF16: the network runs in f32");
+    }
+    tracing::info!("network packed as {packing:?} ({precision:?} asked for)");
+    Ok(with_packing(packing, || {
+        NavOne::new(
+            config,
+            VarBuilder::from_tensors(tensors, DType::F32, &device),
+        )
+    })?)
 }
 
 /// Copies of the variables for a model that only infers, detached from them.

@@ -65,11 +65,7 @@ fn bench_start() -> Pose {
 }
 
 /// `n` copies of the bench input (map, start, instruction) as one batch.
-pub(super) fn bench_input(
-    config: &ModelConfig,
-    text: &TextEncoder,
-    n: usize,
-) -> Result<ModelInput> {
+fn bench_input(config: &ModelConfig, text: &TextEncoder, n: usize) -> Result<ModelInput> {
     let dev = Device::Cpu;
     let map = BenchGrid::building(config.grid, 11).top_down_map();
     let maps = MapTensors::from_map(&map, &dev)?;
@@ -98,7 +94,7 @@ const NEW_INSTRUCTIONS: [&str; 6] = [
 /// Writes `DIR/model.safetensors` (a fresh model) and `DIR/io.safetensors` (an input and
 /// candle's logits) for `bench/navone_torch.py`; returns the input's text length and the
 /// model itself, so that the caller times exactly what was written.
-pub(super) fn write_parity_files(
+fn write_parity_files(
     config: &ModelConfig,
     text: &TextEncoder,
     dir: &Path,
@@ -169,7 +165,7 @@ pub fn parity(config_path: &Path, dir: &Path) -> Result<String> {
 }
 
 /// The thread count candle uses: rayon's global pool (`RAYON_NUM_THREADS`, else every core).
-pub(super) fn threads() -> usize {
+fn threads() -> usize {
     rayon::current_num_threads()
 }
 
@@ -245,6 +241,7 @@ pub fn model(
     let input = bench_input(&config, &text, 1)?;
     let mut text_side = TextSide::new(&text, with_torch.then_some(threads))?;
     let precision = config.precision.or_env()?;
+    let packing = precision.packing(bf16_supported());
     let mut planner = NavOnePlanner::new(loaded.inference(precision)?, text, dev)?;
     let map = BenchGrid::building(config.grid, 11).top_down_map();
     let start = bench_start();
@@ -304,7 +301,7 @@ pub fn model(
         "{} ({} threads, {reps} plans, medians, the network packed {:?})",
         config_path.display(),
         threads,
-        precision.packing(bf16_supported())
+        packing
     );
     let _ = writeln!(
         s,
@@ -357,7 +354,7 @@ pub fn model(
     }
     drop(planner);
     let rows = super::network::compare(&loaded, &input, (&dir, with_torch), (reps, BLOCK), flops)?;
-    super::network::report(&mut s, &rows, precision.packing(bf16_supported()));
+    super::network::report(&mut s, &rows, packing);
     std::fs::remove_dir_all(&dir).ok();
     if let Some(path) = json {
         let plans = names.iter().zip(&cases).map(|(name, runs)| {
@@ -372,7 +369,7 @@ pub fn model(
             "config": config_path.display().to_string(),
             "threads": threads,
             "cpu": super::network::cpu_name(),
-            "planner_precision": format!("{:?}", precision.packing(bf16_supported())),
+            "planner_precision": format!("{:?}", packing),
             "forward_gflop": flops / 1e9,
             "rows": rows.iter().map(super::network::Row::json).chain(plans).collect::<Vec<_>>(),
         });
@@ -461,7 +458,7 @@ impl TextSide {
     }
 }
 
-pub(super) fn tempfile_dir() -> Result<std::path::PathBuf> {
+fn tempfile_dir() -> Result<std::path::PathBuf> {
     let d = std::env::temp_dir().join(format!("navone-bench-{}", std::process::id()));
     std::fs::create_dir_all(&d)?;
     Ok(d)

@@ -556,10 +556,11 @@ impl Tile<'_, u32> {
     /// # Safety
     /// As [`Tile::store`].
     unsafe fn scalar_bf16<const M: usize>(&self) {
-        let half = |v: u32, shift: u32| f32::from_bits((v >> shift) << 16);
+        // A bf16 is an f32's upper 16 bits.
+        let value = |v: u32, shift: u32| f32::from_bits((v >> shift) << 16);
         self.scalar_with::<M>(|s, a, &w| {
-            *s += half(a, 0) * half(w, 0);
-            *s += half(a, 16) * half(w, 16);
+            *s += value(a, 0) * value(w, 0);
+            *s += value(a, 16) * value(w, 16);
         })
     }
 
@@ -633,6 +634,13 @@ mod tests {
             .fold(0f32, f32::max)
     }
 
+    /// A `[n, k]` weight and its bias as a layer packed as `packing`.
+    fn layer(w: Vec<f32>, b: Vec<f32>, (n, k): (usize, usize), packing: Packing) -> PackedLinear {
+        let wt = Tensor::from_vec(w, (n, k), &Device::Cpu).unwrap();
+        let bt = Tensor::from_vec(b, n, &Device::Cpu).unwrap();
+        with_packing(packing, || PackedLinear::new(&wt, Some(&bt))).unwrap()
+    }
+
     fn values(len: usize, seed: u32) -> Vec<f32> {
         (0..len as u32)
             .map(|i| ((i.wrapping_mul(2_654_435_761) ^ seed) % 1000) as f32 / 500.0 - 1.0)
@@ -641,7 +649,6 @@ mod tests {
 
     #[test]
     fn every_tile_height_and_a_ragged_last_panel_give_the_product() {
-        let dev = Device::Cpu;
         // Rows cover tiles of 1–12 and more than one chunk; 37 outputs leave a panel of 5.
         let sizes = [
             (1, 7, 37),
@@ -653,9 +660,7 @@ mod tests {
         for (rows, k, n) in sizes {
             let (x, w, b) = (values(rows * k, 1), values(n * k, 2), values(n, 3));
             let want = reference(&x, &w, &b, (rows, k, n));
-            let wt = Tensor::from_vec(w, (n, k), &dev).unwrap();
-            let bt = Tensor::from_vec(b, n, &dev).unwrap();
-            let packed = PackedLinear::new(&wt, Some(&bt)).unwrap();
+            let packed = layer(w, b, (n, k), Packing::F32);
             let mut vector: Option<Vec<f32>> = None;
             for kernel in kernels() {
                 let mut got = vec![f32::NAN; rows * n];
@@ -676,7 +681,6 @@ mod tests {
 
     #[test]
     fn bf16_tiles_give_the_product_of_the_rounded_values_on_odd_shapes() {
-        let dev = Device::Cpu;
         // Odd inputs (a pair half zero), inputs past a 32-value block, ragged panels, tiles
         // of every height and more than one chunk.
         let sizes = [
@@ -691,10 +695,7 @@ mod tests {
             let (x, w, b) = (values(rows * k, 7), values(n * k, 8), values(n, 9));
             let exact = reference(&x, &w, &b, (rows, k, n));
             let want = reference(&rounded(&x), &rounded(&w), &b, (rows, k, n));
-            let wt = Tensor::from_vec(w, (n, k), &dev).unwrap();
-            let bt = Tensor::from_vec(b, n, &dev).unwrap();
-            let packed = with_packing(Packing::Bf16, || PackedLinear::new(&wt, Some(&bt)));
-            let packed = packed.unwrap();
+            let packed = layer(w, b, (n, k), Packing::Bf16);
             assert_eq!(packed.packing(), Packing::Bf16);
             for kernel in bf16_kernels() {
                 let mut got = vec![f32::NAN; rows * n];
